@@ -1,0 +1,1 @@
+"""Depth image to filtered cloud, nearest point of interest, ORB scene recognition (pure)."""

@@ -1,0 +1,1 @@
+"""The paper's view-planning equations: inspection view poses and exploration headings (pure)."""
