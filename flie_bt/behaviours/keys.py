@@ -1,0 +1,180 @@
+"""Every blackboard key the FLIE behaviours share, in one place.
+
+All keys live under ``/flie/``. A behaviour registers the keys it uses (with read or write access) in
+its constructor; a mission can remap any of them (``remappings={"/flie/pose": "/uav2/pose"}``, or the
+short form ``{"pose": "/uav2/pose"}``), e.g. to run two vehicles in one tree.
+
+The table :data:`KEYS` documents each key: the value's type and meaning. Writers are listed so that a
+reader knows where a value comes from; readers are listed in each behaviour's docstring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+NAMESPACE = "/flie"
+
+
+@dataclass(frozen=True)
+class Key:
+    """A documented blackboard key."""
+
+    name: str  # absolute, e.g. "/flie/pose"
+    type: str  # the value's Python type, for the docs
+    doc: str
+    writers: str = ""
+
+    @property
+    def short(self) -> str:
+        """The name relative to ``/flie/`` (used as the short form in remappings)."""
+        return self.name[len(NAMESPACE) + 1 :] if self.name.startswith(NAMESPACE + "/") else self.name
+
+
+def _k(short: str, type_: str, doc: str, writers: str = "") -> Key:
+    return Key(f"{NAMESPACE}/{short}", type_, doc, writers)
+
+
+# --- sensing ------------------------------------------------------------------------------------------
+POSE = _k(
+    "pose",
+    "VehicleState",
+    "ξ: latest vehicle state (position (3,) m world ENU, yaw rad, stamp s, velocity, flight_state).",
+    "GatherPose (every tick)",
+)
+FRAME_REQUEST = _k(
+    "frame/request",
+    "bool",
+    "Set True by a decision behaviour that wants a new capture; GatherFrame captures on the next tick "
+    "and clears it (rendering costs ~80 ms in simulation, so frames are taken only on request).",
+    "Inspect, ExploreE1/E2/E3, StructureInView (set); GatherFrame (clear)",
+)
+FRAME_SEQ = _k(
+    "frame/seq",
+    "int",
+    "Number of frames gathered so far (0 before the first); a behaviour waits for it to grow past the "
+    "value it saw when requesting.",
+    "GatherFrame",
+)
+FRAME_STAMP = _k("frame/stamp", "float", "Backend time (s) of the latest gathered frame.", "GatherFrame")
+FRAME = _k(
+    "frame/raw",
+    "SensorFrame | None",
+    "The latest raw frame (depth, rgb, intrinsics, T_world_optical), for behaviours that filter "
+    "differently (exploration's longer range).",
+    "GatherFrame",
+)
+CAPTURE_POSE = _k(
+    "frame/pose", "VehicleState", "Vehicle state at the capture of the latest frame.", "GatherFrame"
+)
+CLOUD = _k(
+    "cloud",
+    "np.ndarray (M,3)",
+    "P_c: the latest frame filtered (range, lateral, ground mask, voxel grid), world frame, metres.",
+    "GatherFrame",
+)
+RGB = _k("rgb", "np.ndarray (H,W,3) uint8 | None", "RGB image of the latest frame.", "GatherFrame")
+
+# --- inspection ---------------------------------------------------------------------------------------
+POI = _k(
+    "poi", "np.ndarray (3,) | None", "p_poi: nearest point of P_c to the MAV at the last step.", "Inspect"
+)
+VISITED_SCENE = _k(
+    "visited_scene",
+    "bool",
+    "True when scene recognition fired a revisit on the latest frame: the next view pose climbs a level.",
+    "SceneRecog",
+)
+SCENE = _k(
+    "scene/result",
+    "SceneResult | None",
+    "Latest scene-recognition result (similarity, threshold, revisit...), for telemetry.",
+    "SceneRecog",
+)
+SCENE_NEW_LOOP = _k(
+    "scene/new_loop",
+    "bool",
+    "Request for SceneRecog to take a new query image I_q from the next frame (a new structure starts).",
+    "Inspect (set), SceneRecog (clear)",
+)
+SCENE_SEQ = _k("scene/seq", "int", "frame/seq of the last frame SceneRecog processed.", "SceneRecog")
+ENGAGED = _k(
+    "engaged",
+    "bool",
+    "An inspection is in progress and not finished (set by Inspect's first step; cleared when the "
+    "inspection finishes or when E1 cannot re-engage). Selects E1 after the structure is lost.",
+    "Inspect, ExploreE1",
+)
+INSPECTION_POSES = _k(
+    "inspection/poses",
+    "list[ViewPose]",
+    "ξ_insp: the ordered view poses of the base (first) inspection loop of the current structure; "
+    "E3 backtracks through them and empties the list.",
+    "Inspect (append), ExploreE3 (clear)",
+)
+INSPECTION_LEVEL = _k(
+    "inspection/level", "int", "Inspection loop index of the current structure (0 = base loop).", "Inspect"
+)
+INSPECTION_POIS = _k(
+    "inspection/pois",
+    "list[np.ndarray (3,)]",
+    "Points of interest of the current structure (all levels).",
+    "Inspect",
+)
+INSPECTED_POIS = _k(
+    "inspected/pois",
+    "np.ndarray (K,3)",
+    "POIs of every *finished* structure: exploration and inspection ignore cloud points within "
+    "`exclude_radius` (horizontal distance) of them, so the MAV does not re-inspect a structure.",
+    "Inspect (on finish)",
+)
+STRUCTURES = _k("inspected/count", "int", "Number of structures whose inspection finished.", "Inspect")
+BASE_POSE = _k(
+    "base_pose",
+    "ViewPose | None",
+    "First view pose of the current structure's base loop (ReturnToBase's target).",
+    "Inspect",
+)
+HOME = _k("home", "ViewPose | None", "Where the vehicle took off (fallback for ReturnToBase).", "TakeOff")
+
+# --- exploration --------------------------------------------------------------------------------------
+GAINS = _k(
+    "explore/gains",
+    "list[tuple[float, int]]",
+    "(heading rad, G) of each view of the latest exploration phase, in the order flown.",
+    "ExploreE1, ExploreE2, ExploreE3",
+)
+TARGET = _k(
+    "explore/target",
+    "ViewPose | None",
+    "Approach pose found by exploration: d_safety (horizontally) short of the nearest point of the best "
+    "view's cloud, facing it. GoTo(key='/flie/explore/target') flies there.",
+    "ExploreE1, ExploreE2, ExploreE3",
+)
+PHASE = _k("explore/phase", "str", "Last exploration policy run ('E1', 'E2', 'E3').", "ExploreE1/E2/E3")
+
+# --- mission ------------------------------------------------------------------------------------------
+REFERENCE = _k("reference", "Reference | None", "Last reference sent to the backend.", "every mover")
+OUTCOME = _k(
+    "outcome",
+    "str",
+    "Mission outcome: '' while running, 'complete' after the final landing, or what failed.",
+    "Land, GatherPose",
+)
+
+KEYS: tuple[Key, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Key))
+"""Every declared key, in declaration order."""
+
+BY_NAME: dict[str, Key] = {k.name: k for k in KEYS}
+
+
+def absolute(name: str) -> str:
+    """``"pose"`` -> ``"/flie/pose"``; absolute names are returned unchanged."""
+    return name if name.startswith("/") else f"{NAMESPACE}/{name}"
+
+
+def markdown_table() -> str:
+    """All keys as a Markdown table, for docs/behaviours.md."""
+    lines = ["| key | type | meaning | written by |", "|---|---|---|---|"]
+    for k in KEYS:
+        lines.append(f"| `{k.name}` | {k.type} | {k.doc} | {k.writers} |")
+    return "\n".join(lines)
