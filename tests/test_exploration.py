@@ -75,6 +75,12 @@ def test_e1_at_exactly_ninety_degrees_uses_half_fov_steps():
     np.testing.assert_allclose(np.degrees(e1_headings(0.0, math.pi / 2)), [-90, -45, 0, 45, 90], atol=1e-9)
 
 
+def test_e1_step_count_ignores_rounding_noise_in_the_fov():
+    # A FOV a rounding error below 90° (e.g. from a degrees conversion) still gives 4 steps, not 5.
+    assert len(e1_headings(0.0, math.pi / 2 * (1 - 1e-12))) == 5
+    assert len(e1_headings(0.0, math.pi / 2 * (1 - 1e-6))) == 6
+
+
 def test_e1_headings_are_wrapped():
     # Looking west (yaw = π): the sweep goes from north (+π/2) through west (±π) to south (-π/2).
     out = e1_headings(math.pi, ALPHA)
