@@ -1,0 +1,270 @@
+"""ORB scene recognition: has the MAV come back to the view it started the inspection loop from?
+
+The paper (section 2, "Scene Recognition") takes a query image I_q at the start of each inspection loop and
+scores every later candidate I_c with
+
+    γ_similarity = n_matches / n_descriptors(I_c)  ≥  γ̄_threshold,
+
+where γ̄_threshold starts at 0.6 and becomes the arithmetic mean of the first N (= 6) scores of the loop.
+A revisit tells the planner to add the vertical step (the loop is closed). The paper leaves three things
+open; this module fixes them as follows (all are constructor parameters).
+
+*Unique matches.* Candidate and query descriptors are matched one-to-one: a pair counts when each is the
+other's nearest neighbour in Hamming distance (a cross-check), the distance is at most ``max_distance``
+bits, and, when ``ratio`` is set, the candidate's best match is clearly better than its second best
+(Lowe's ratio test). The cross-check makes n_matches <= n_descriptors, so γ lies in [0, 1], and an image
+scored against itself gives γ = 1; the distance cap and the ratio test keep the chance matches between
+unrelated textures (a random 256-bit pair differs in ~128 bits) out of the count.
+
+*The departure guard.* The frames right after I_q look like I_q and would fire at once. A revisit can only
+fire once the view has *left* the start: at least ``min_departure_frames`` scored candidates since I_q (by
+default the horizon, so the threshold has settled first) and some candidate since I_q scored below
+``departure_ratio`` x threshold. The margin below the threshold is a hysteresis: a vehicle hovering at the
+start, whose scores jitter around the threshold, does not count as having left. After a revisit fires
+the guard closes again until the view leaves once more, so one return to the start fires once.
+
+*Textureless frames.* A candidate with fewer than ``min_descriptors`` descriptors (a blank wall, a dark
+or blurred frame; ORB finds nothing), or any candidate while the query itself has too few, carries no
+evidence about the scene: it is reported with similarity 0.0 (when it has no descriptors at all) and
+revisit False, and it is *not* recorded, so it neither moves the threshold nor opens the guard. The rule
+lives in one method, ``SceneRecognizer._featureless``, which is where a fallback (issue 7) plugs in.
+
+The module is pure (numpy and OpenCV only). Hamming distances are computed as one float32 matrix product of
+±1-unpacked descriptors (exact for 256-bit descriptors), which is several times faster than OpenCV's
+brute-force Hamming matcher with cross-check on a single core.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+__all__ = ["SceneRecognizer", "SceneResult"]
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    """One candidate's verdict: its score, the threshold it was compared with, and the guard's state.
+
+    ``departed`` is whether the departure guard was open when this candidate was judged (a revisit implies
+    it); ``n_descriptors`` and ``n_matches`` are the candidate's counts behind ``similarity``.
+    """
+
+    similarity: float
+    threshold: float
+    revisit: bool
+    n_descriptors: int
+    n_matches: int
+    departed: bool
+
+
+@dataclass(frozen=True)
+class _Features:
+    """Descriptors of one image, unpacked to ±1 float32 rows so a matrix product gives Hamming distances."""
+
+    signs: np.ndarray  # (n, bits) float32, +1 / -1
+
+    @property
+    def count(self) -> int:
+        return int(self.signs.shape[0])
+
+
+class SceneRecognizer:
+    """Scores candidate images against the loop's query image and decides when the loop has closed.
+
+    Parameters (paper table 1 for the first three):
+        n_features: ORB keypoints per image (``cv2.ORB_create(nfeatures=...)``).
+        horizon: N, the number of scores whose mean becomes the threshold.
+        initial_threshold: the threshold until N scores exist.
+        min_departure_frames: scored candidates after I_q before a revisit may fire (None: ``horizon``).
+        departure_ratio: the view has left the start once a score falls below this fraction of the
+            threshold (1.0 is "below the threshold"; less adds hysteresis against jitter at the start).
+        max_distance: largest Hamming distance (bits, of 256) of a counted match.
+        ratio: Lowe's ratio: best distance must be < ratio x second best (None disables the test).
+        min_descriptors: fewer descriptors than this on the candidate or the query make it featureless.
+        orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
+    """
+
+    def __init__(
+        self,
+        n_features: int = 1000,
+        horizon: int = 6,
+        initial_threshold: float = 0.6,
+        *,
+        min_departure_frames: int | None = None,
+        departure_ratio: float = 0.75,
+        max_distance: int = 64,
+        ratio: float | None = 0.8,
+        min_descriptors: int = 10,
+        orb_options: Mapping[str, Any] | None = None,
+    ) -> None:
+        if n_features < 1:
+            raise ValueError(f"n_features must be >= 1, got {n_features}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if not 0.0 <= initial_threshold <= 1.0:
+            raise ValueError(f"initial_threshold must be in [0, 1], got {initial_threshold}")
+        if min_departure_frames is None:
+            min_departure_frames = horizon
+        if min_departure_frames < 1:
+            raise ValueError(f"min_departure_frames must be >= 1, got {min_departure_frames}")
+        if not 0.0 < departure_ratio <= 1.0:
+            raise ValueError(f"departure_ratio must be in (0, 1], got {departure_ratio}")
+        if not 0 <= max_distance <= 256:
+            raise ValueError(f"max_distance must be in [0, 256], got {max_distance}")
+        if ratio is not None and not 0.0 < ratio <= 1.0:
+            raise ValueError(f"ratio must be in (0, 1] or None, got {ratio}")
+        if min_descriptors < 1:
+            raise ValueError(f"min_descriptors must be >= 1, got {min_descriptors}")
+        self.n_features = int(n_features)
+        self.horizon = int(horizon)
+        self.initial_threshold = float(initial_threshold)
+        self.min_departure_frames = int(min_departure_frames)
+        self.departure_ratio = float(departure_ratio)
+        self.max_distance = int(max_distance)
+        self.ratio = None if ratio is None else float(ratio)
+        self.min_descriptors = int(min_descriptors)
+        self._orb = cv2.ORB_create(nfeatures=self.n_features, **dict(orb_options or {}))
+        self._query: _Features | None = None
+        self._scores: list[float] = []
+        self._threshold = self.initial_threshold
+        self._departed = False
+        self._lowest_since_armed = math.inf
+
+    # ------------------------------------------------------------------ loop state
+
+    @property
+    def has_query(self) -> bool:
+        """Whether a loop has been started with :meth:`set_query`."""
+        return self._query is not None
+
+    @property
+    def n_query_descriptors(self) -> int:
+        """Descriptors found on the query image (0 before :meth:`set_query` or on a blank query)."""
+        return 0 if self._query is None else self._query.count
+
+    @property
+    def threshold(self) -> float:
+        """γ̄_threshold now: the initial value until ``horizon`` scores exist, then their mean."""
+        return self._threshold
+
+    @property
+    def scores(self) -> tuple[float, ...]:
+        """The similarities recorded in this loop, oldest first (featureless candidates are not recorded)."""
+        return tuple(self._scores)
+
+    def set_query(self, image: np.ndarray) -> None:
+        """Start a loop: ``image`` becomes I_q; the threshold, the history and the guard are reset."""
+        self._query = self._features(image)
+        self._scores = []
+        self._threshold = self.initial_threshold
+        self._departed = False
+        self._lowest_since_armed = math.inf
+
+    # ------------------------------------------------------------------ scoring
+
+    def score(self, image: np.ndarray) -> tuple[float, int, int]:
+        """(γ_similarity, n_matches, n_descriptors of the candidate) against I_q; changes no state.
+
+        A candidate without descriptors scores 0.0. Raises RuntimeError before :meth:`set_query`.
+        """
+        query = self._require_query()
+        candidate = self._features(image)
+        n_matches = self._count_matches(candidate, query)
+        n_descriptors = candidate.count
+        similarity = n_matches / n_descriptors if n_descriptors else 0.0
+        return similarity, n_matches, n_descriptors
+
+    def update(self, image: np.ndarray) -> SceneResult:
+        """Score one candidate, update the dynamic threshold and the departure guard, report a revisit.
+
+        The candidate's score joins the history first, so the N-th score is already compared with the mean
+        of the first N. Raises RuntimeError before :meth:`set_query`; never raises on a blank image.
+        """
+        similarity, n_matches, n_descriptors = self.score(image)
+        if n_descriptors < self.min_descriptors or self.n_query_descriptors < self.min_descriptors:
+            return self._featureless(similarity, n_matches, n_descriptors)
+
+        self._scores.append(similarity)
+        if len(self._scores) == self.horizon:
+            self._threshold = math.fsum(self._scores) / self.horizon
+        self._lowest_since_armed = min(self._lowest_since_armed, similarity)
+        if (
+            not self._departed
+            and len(self._scores) >= self.min_departure_frames
+            and self._lowest_since_armed < self.departure_ratio * self._threshold
+        ):
+            self._departed = True
+
+        departed = self._departed
+        revisit = departed and similarity >= self._threshold
+        if revisit:  # close the guard: the next revisit needs the view to leave the start again
+            self._departed = False
+            self._lowest_since_armed = math.inf
+        return SceneResult(similarity, self._threshold, revisit, n_descriptors, n_matches, departed)
+
+    def _featureless(self, similarity: float, n_matches: int, n_descriptors: int) -> SceneResult:
+        """Verdict on a candidate that carries no evidence (too few descriptors on it or on I_q).
+
+        It never fires and is not recorded: the threshold and the guard stay as they are. This is the
+        single place where a fallback rule for textureless scenes belongs.
+        """
+        return SceneResult(similarity, self._threshold, False, n_descriptors, n_matches, self._departed)
+
+    # ------------------------------------------------------------------ ORB and matching
+
+    def _require_query(self) -> _Features:
+        if self._query is None:
+            raise RuntimeError("SceneRecognizer: call set_query() before scoring candidates")
+        return self._query
+
+    def _features(self, image: np.ndarray) -> _Features:
+        """ORB descriptors of an RGB/RGBA/grayscale uint8 image, as ±1 rows (empty for a blank image)."""
+        gray = _to_gray(image)
+        descriptors = None
+        if gray.size:
+            _, descriptors = self._orb.detectAndCompute(gray, None)
+        if descriptors is None or len(descriptors) == 0:
+            return _Features(np.empty((0, 256), np.float32))
+        bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
+        return _Features(2.0 * bits - 1.0)
+
+    def _count_matches(self, candidate: _Features, query: _Features) -> int:
+        """Unique matches: mutual nearest neighbours within ``max_distance``, passing the ratio test."""
+        if candidate.count == 0 or query.count == 0:
+            return 0
+        bits = candidate.signs.shape[1]
+        agree = candidate.signs @ query.signs.T  # = bits - 2 * Hamming distance, exact in float32
+        rows = np.arange(candidate.count)
+        best = np.argmax(agree, axis=1)  # candidate -> its nearest query descriptor
+        best_agree = agree[rows, best]
+        # Cross-check: the query descriptor's own nearest candidate is this one. A column maximum (cheaper
+        # than a column argmax) and a final count of distinct query descriptors keep ties one-to-one.
+        keep = best_agree >= agree.max(axis=0)[best]
+        keep &= (bits - best_agree) / 2.0 <= self.max_distance
+        if self.ratio is not None and query.count > 1:
+            agree[rows, best] = -np.inf
+            second_agree = agree.max(axis=1)
+            keep &= (bits - best_agree) < self.ratio * (bits - second_agree)
+        return int(np.unique(best[keep]).size)
+
+
+def _to_gray(image: np.ndarray) -> np.ndarray:
+    """8-bit grayscale view of an HxW, HxWx1, HxWx3 (RGB) or HxWx4 (RGBA) uint8 image."""
+    array = np.asarray(image)
+    if array.dtype != np.uint8:
+        raise TypeError(f"SceneRecognizer expects a uint8 image, got dtype {array.dtype}")
+    if array.ndim == 3 and array.shape[2] == 1:
+        array = array[:, :, 0]
+    if array.ndim == 2:
+        return np.ascontiguousarray(array)
+    if array.ndim == 3 and array.shape[2] == 3:
+        return cv2.cvtColor(np.ascontiguousarray(array), cv2.COLOR_RGB2GRAY)
+    if array.ndim == 3 and array.shape[2] == 4:
+        return cv2.cvtColor(np.ascontiguousarray(array), cv2.COLOR_RGBA2GRAY)
+    raise ValueError(f"SceneRecognizer expects an HxW or HxWx{{1,3,4}} image, got shape {array.shape}")
