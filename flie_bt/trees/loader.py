@@ -1,0 +1,562 @@
+"""Load a mission file: sections, includes, subtrees and the tree, with every error located.
+
+:func:`load_mission` returns a :class:`Mission` (the built py_trees root plus the checked backend,
+vehicle, camera and parameter sections) or raises :class:`~flie_bt.trees.errors.MissionErrors` listing
+everything wrong with the file and the files it includes. :func:`check_mission` returns the errors
+instead of raising. Nothing here imports a backend: ``backend:`` is checked structurally.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import py_trees
+
+from flie_bt.trees import schema
+from flie_bt.trees.builder import (
+    COMPOSITE_ALIASES,
+    COMPOSITES,
+    DECORATORS,
+    Layer,
+    Scope,
+    SubtreeDef,
+    TreeBuilder,
+)
+from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.trees.registry import Registry, default_registry
+from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml, load_yaml_text
+
+LIBRARY_DIR = Path(__file__).parent / "library"
+
+
+def library_names() -> list[str]:
+    """Names of the subtree libraries shipped in the package (``include: [flie]``)."""
+    return sorted(p.stem for p in LIBRARY_DIR.glob("*.yaml"))
+
+
+def plain(value: Any) -> Any:
+    """MarkedDict/MarkedList -> dict/list, recursively (what the backend factory receives)."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value
+
+
+@dataclass
+class Mission:
+    """A loaded, checked mission: the tree's root and the sections a backend needs."""
+
+    path: Path | None
+    root: py_trees.behaviour.Behaviour
+    version: int = schema.FORMAT_VERSION
+    backend: dict[str, Any] = field(default_factory=dict)
+    vehicle: dict[str, Any] = field(default_factory=dict)
+    camera: dict[str, Any] = field(default_factory=dict)
+    parameters: dict[str, Any] = field(default_factory=dict)
+    faults: Any = None
+    subtrees: list[str] = field(default_factory=list)
+    warnings: list[MissionError] = field(default_factory=list)
+
+    @property
+    def base_dir(self) -> Path:
+        """The directory relative paths in the file (world, includes) are resolved against."""
+        return self.path.parent if self.path is not None else Path.cwd()
+
+    def behaviour_tree(self) -> py_trees.trees.BehaviourTree:
+        """A py_trees BehaviourTree around the root (call ``setup(backend=...)`` before ticking)."""
+        return py_trees.trees.BehaviourTree(root=self.root)
+
+
+def _display(path: Path) -> str:
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # pragma: no cover - other drive on Windows
+        return str(path)
+    return rel if not rel.startswith(".." + os.sep + "..") else str(path)
+
+
+def _vmark(d: Any, key: Any, fallback: Mark) -> Mark:
+    return getattr(d, "value_marks", {}).get(key, getattr(d, "mark", fallback))
+
+
+def _kmark(d: Any, key: Any, fallback: Mark) -> Mark:
+    return getattr(d, "key_marks", {}).get(key, getattr(d, "mark", fallback))
+
+
+class _Loader:
+    def __init__(self, registry: Registry) -> None:
+        self.registry = registry
+        self.errors: list[MissionError] = []
+        self.warnings: list[MissionError] = []
+        self.subtrees: dict[str, SubtreeDef] = {}
+        self.loaded: set[Path] = set()
+        self.include_layers: list[tuple[Layer, bool]] = []
+
+    def error(
+        self, message: str, mark: Mark, path: str, expected: str | None = None, suggestion: str | None = None
+    ) -> None:
+        self.errors.append(MissionError(message, mark, path, expected, suggestion))
+
+    # ---------------------------------------------------------------------------------------- sections
+    def check_fields(
+        self,
+        raw: Any,
+        fields: tuple[schema.Field, ...],
+        path: str,
+        mark: Mark,
+        open_keys: bool = False,
+        fill_defaults: bool = True,
+    ) -> dict[str, Any]:
+        """Check a section mapping against its fields; returns the values with defaults filled."""
+        if raw is None:
+            raw = MarkedDict()
+        if not isinstance(raw, dict):
+            self.error(f"'{path}' must be a mapping, got {raw!r}", mark, path, "a mapping of keys")
+            return {}
+        by_name = {f.name: f for f in fields}
+        out: dict[str, Any] = {}
+        for key, value in raw.items():
+            spec = by_name.get(key)
+            if spec is None:
+                if open_keys:
+                    out[key] = plain(value)
+                    continue
+                self.error(
+                    f"unknown key '{key}' in {path}",
+                    _kmark(raw, key, mark),
+                    f"{path}.{key}",
+                    expected="one of " + ", ".join(by_name),
+                    suggestion=suggest(str(key), by_name),
+                )
+                continue
+            if spec.type is float and isinstance(value, str):
+                with contextlib.suppress(ValueError):
+                    value = float(value)
+            converted, problem = schema.check_value(plain(value), spec)
+            if problem is not None:
+                self.error(
+                    f"bad value for '{key}': {problem}",
+                    _vmark(raw, key, mark),
+                    f"{path}.{key}",
+                    spec.expected,
+                )
+                continue
+            out[key] = converted
+        for spec in fields:
+            if spec.name not in out and spec.name not in raw:
+                if spec.required:
+                    self.error(
+                        f"missing '{spec.name}' in {path}", mark, path, f"{spec.name}: {spec.expected}"
+                    )
+                elif fill_defaults:
+                    out[spec.name] = spec.default
+        return out
+
+    def check_backend(self, raw: Any, mark: Mark, base_dir: Path) -> dict[str, Any]:
+        if raw is None:
+            self.error(
+                "missing 'backend' section", mark, "backend", "backend: {type: scripted | pybullet, ...}"
+            )
+            return {}
+        if not isinstance(raw, dict):
+            self.error(f"'backend' must be a mapping, got {raw!r}", mark, "backend", "backend: {type: ...}")
+            return {}
+        kind = raw.get("type")
+        tmark = _vmark(raw, "type", mark)
+        if not isinstance(kind, str) or not kind:
+            self.error(
+                "missing backend 'type'", mark, "backend.type", "one of " + ", ".join(schema.KNOWN_BACKENDS)
+            )
+            return {}
+        if kind in schema.BACKEND_FIELDS:
+            fields = (*schema.BACKEND_COMMON, *schema.BACKEND_FIELDS[kind])
+            out = self.check_fields(raw, fields, "backend", mark)
+        elif ":" in kind:  # a user's own backend factory: it checks its own keys when built
+            out = self.check_fields(raw, schema.BACKEND_COMMON, "backend", mark, open_keys=True)
+        else:
+            self.error(
+                f"unknown backend type '{kind}'",
+                tmark,
+                "backend.type",
+                expected="one of " + ", ".join(schema.KNOWN_BACKENDS) + ", or package.module:factory",
+                suggestion=suggest(kind, schema.KNOWN_BACKENDS),
+            )
+            return {}
+        boxes = raw.get("boxes")
+        if isinstance(boxes, list):
+            bmark = _vmark(raw, "boxes", mark)
+            for i, box in enumerate(boxes):
+                item_mark = box.mark if isinstance(box, MarkedDict) else bmark
+                checked = self.check_fields(box, schema.BOX_FIELDS, f"backend.boxes[{i}]", item_mark)
+                size = checked.get("size")
+                if size is not None and min(size) <= 0:
+                    self.error(
+                        f"bad box size {size}",
+                        _vmark(box, "size", item_mark),
+                        f"backend.boxes[{i}].size",
+                        "> 0 m",
+                    )
+        world = out.get("world")
+        if isinstance(world, str):
+            world_path = (base_dir / world).resolve()
+            if not world_path.is_file():
+                self.warnings.append(
+                    MissionError(
+                        f"world file '{world}' not found (looked for {_display(world_path)})",
+                        _vmark(raw, "world", mark),
+                        "backend.world",
+                        expected="an existing world file, relative to the mission file",
+                    )
+                )
+        return out
+
+    # ---------------------------------------------------------------------------------------- includes
+    def resolve_include(self, item: Any, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
+        """(file, is_library) of one include item, or None (error recorded)."""
+        name = item
+        if isinstance(item, dict):
+            keys = [k for k in ("library", "file") if k in item]
+            if len(keys) != 1:
+                self.error(
+                    "an include mapping names one 'library' or one 'file'",
+                    mark,
+                    path,
+                    expected="{library: flie} or {file: other.yaml}, with optional parameters and remap",
+                )
+                return None
+            for key in item:
+                if key not in ("library", "file", "parameters", "remap"):
+                    self.error(
+                        f"unknown key '{key}' in include",
+                        _kmark(item, key, mark),
+                        f"{path}.{key}",
+                        expected="library or file, parameters, remap",
+                        suggestion=suggest(str(key), ["library", "file", "parameters", "remap"]),
+                    )
+            name = item[keys[0]]
+            mark = _vmark(item, keys[0], mark)
+            if keys[0] == "library":
+                return self._library(name, mark, path)
+            if not isinstance(name, str):
+                self.error(f"bad include file {name!r}", mark, f"{path}.file", "a path")
+                return None
+            return self._file(name, mark, path, base_dir)
+        if not isinstance(name, str) or not name:
+            self.error(f"bad include {name!r}", mark, path, "a library name (flie) or a file path")
+            return None
+        if "/" not in name and not name.endswith((".yaml", ".yml")):
+            return self._library(name, mark, path)
+        return self._file(name, mark, path, base_dir)
+
+    def _library(self, name: Any, mark: Mark, path: str) -> tuple[Path, bool] | None:
+        names = library_names()
+        if name not in names:
+            self.error(
+                f"unknown subtree library {name!r}",
+                mark,
+                path,
+                expected="one of " + ", ".join(names) + " (or a file path ending in .yaml)",
+                suggestion=suggest(str(name), names),
+            )
+            return None
+        return LIBRARY_DIR / f"{name}.yaml", True
+
+    def _file(self, name: str, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
+        target = (base_dir / name).resolve()
+        if not target.is_file():
+            self.error(
+                f"included file '{name}' not found (looked for {_display(target)})",
+                mark,
+                path,
+                expected="an existing file, relative to the including file",
+            )
+            return None
+        return target, False
+
+    def load_file(
+        self,
+        file: Path,
+        data: Any,
+        stack: tuple[Path, ...],
+        params: tuple[Layer, ...],
+        remaps: tuple[Layer, ...],
+        library: bool,
+        is_mission: bool,
+    ) -> None:
+        """Check a file's sections, follow its includes, register its subtrees."""
+        name = _display(file)
+        top = Mark(name, 1, 1)
+        if data is None:
+            data = MarkedDict()
+            data.mark = top
+        if not isinstance(data, dict):
+            self.error(
+                "a mission file is a mapping of sections",
+                getattr(data, "mark", top),
+                "",
+                "version, backend, tree, ...",
+            )
+            return
+        allowed = schema.MISSION_SECTIONS if is_mission else schema.INCLUDE_SECTIONS
+        for key in data:
+            if key not in allowed:
+                extra = (
+                    ""
+                    if is_mission or key not in schema.MISSION_SECTIONS
+                    else " (an included file only provides subtrees)"
+                )
+                self.error(
+                    f"unknown section '{key}'{extra}",
+                    _kmark(data, key, top),
+                    str(key),
+                    expected="one of " + ", ".join(allowed),
+                    suggestion=suggest(str(key), allowed),
+                )
+        version = data.get("version", schema.FORMAT_VERSION)
+        if version != schema.FORMAT_VERSION or isinstance(version, bool):
+            self.error(
+                f"unsupported format version {version!r}",
+                _vmark(data, "version", top),
+                "version",
+                expected=str(schema.FORMAT_VERSION),
+            )
+        includes = data.get("include", [])
+        imark = _vmark(data, "include", top)
+        if isinstance(includes, str | dict):
+            includes = MarkedList([includes])
+            includes.item_marks = [imark]
+        if not isinstance(includes, list):
+            self.error(
+                f"'include' must be a list, got {includes!r}", imark, "include", "include: [flie, other.yaml]"
+            )
+            includes = []
+        for i, item in enumerate(includes):
+            ipath = f"include[{i}]"
+            mark = (
+                includes.item_marks[i]
+                if hasattr(includes, "item_marks") and i < len(includes.item_marks)
+                else imark
+            )
+            resolved = self.resolve_include(item, mark, ipath, file.parent)
+            if resolved is None:
+                continue
+            target, is_lib = resolved
+            if target in stack:
+                chain = " -> ".join(_display(p) for p in (*stack[stack.index(target) :], target))
+                self.error(
+                    f"include cycle: {chain}", mark, ipath, expected="includes that do not include back"
+                )
+                continue
+            if target in self.loaded:
+                continue
+            self.loaded.add(target)
+            sub_params, sub_remaps = params, remaps
+            if isinstance(item, dict):
+                label = f"include {_display(target)}"
+                if "parameters" in item:
+                    values = item["parameters"]
+                    if isinstance(values, MarkedDict):
+                        layer = Layer(values, f"{ipath}.parameters", label)
+                        self.include_layers.append((layer, False))
+                        sub_params = (*params, layer)
+                    else:
+                        self.error(
+                            "include 'parameters' must be a mapping",
+                            _vmark(item, "parameters", mark),
+                            f"{ipath}.parameters",
+                            "a mapping",
+                        )
+                if "remap" in item:
+                    rl = TreeBuilder(self.registry, {}, errors=self.errors)._remap_layer(
+                        item, ipath, mark, label
+                    )
+                    if rl is not None:
+                        self.include_layers.append((rl, True))
+                        sub_remaps = (*remaps, rl)
+            sub_data, problems = load_yaml(target, _display(target))
+            self.errors.extend(problems)
+            if sub_data is None and problems:
+                continue
+            self.load_file(
+                target, sub_data, (*stack, target), sub_params, sub_remaps, library or is_lib, False
+            )
+        self.register_subtrees(data, top, params, remaps, library)
+
+    def register_subtrees(
+        self,
+        data: Mapping[str, Any],
+        top: Mark,
+        params: tuple[Layer, ...],
+        remaps: tuple[Layer, ...],
+        library: bool,
+    ) -> None:
+        raw = data.get("subtrees")
+        if raw is None:
+            return
+        smark = _vmark(data, "subtrees", top)
+        if not isinstance(raw, dict):
+            self.error(
+                f"'subtrees' must be a mapping of name: node, got {raw!r}", smark, "subtrees", "a mapping"
+            )
+            return
+        reserved = {*COMPOSITES, *COMPOSITE_ALIASES, *DECORATORS, "subtree"}
+        for name, body in raw.items():
+            kmark = _kmark(raw, name, smark)
+            path = f"subtrees.{name}"
+            if not isinstance(name, str) or name in reserved:
+                self.error(
+                    f"{name!r} cannot name a subtree",
+                    kmark,
+                    path,
+                    "a name that is not a composite or decorator",
+                )
+                continue
+            if name in self.registry:
+                self.error(
+                    f"subtree '{name}' has the name of a behaviour", kmark, path, "a name no behaviour has"
+                )
+                continue
+            if name in self.subtrees:
+                first = self.subtrees[name].mark
+                self.error(
+                    f"subtree '{name}' is defined twice (first at {first})",
+                    kmark,
+                    path,
+                    "unique subtree names",
+                )
+                continue
+            doc = ""
+            node = body
+            node_mark = _vmark(raw, name, smark)
+            if isinstance(body, dict) and "tree" in body:
+                for key in body:
+                    if key not in ("tree", "doc"):
+                        self.error(
+                            f"unknown key '{key}' in subtree '{name}'",
+                            _kmark(body, key, node_mark),
+                            f"{path}.{key}",
+                            "tree, doc",
+                            suggest(str(key), ["tree", "doc"]),
+                        )
+                doc = str(body.get("doc", ""))
+                node = body["tree"]
+                node_mark = _vmark(body, "tree", node_mark)
+                path = f"{path}.tree"
+            self.subtrees[name] = SubtreeDef(name, node, node_mark, path, doc, params, remaps, library)
+
+
+def _load(
+    data: Any, problems: list[MissionError], file: Path | None, display: str, registry: Registry | None
+) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
+    registry = registry if registry is not None else default_registry()
+    loader = _Loader(registry)
+    loader.errors.extend(problems)
+    if data is None and problems:
+        return None, loader.errors, []
+    top = Mark(display, 1, 1)
+    base = file.parent if file is not None else Path.cwd()
+    key = file if file is not None else Path(display)
+    loader.loaded.add(key)
+    loader.load_file(key, data, (key,), (), (), False, True)
+    if not isinstance(data, dict):
+        return None, loader.errors, []
+    backend = loader.check_backend(data.get("backend"), _vmark(data, "backend", top), base)
+    vehicle = loader.check_fields(
+        data.get("vehicle"), schema.VEHICLE_FIELDS, "vehicle", _vmark(data, "vehicle", top)
+    )
+    camera = loader.check_fields(
+        data.get("camera"), schema.CAMERA_FIELDS, "camera", _vmark(data, "camera", top)
+    )
+
+    mission_params = data.get("parameters")
+    pmark = _vmark(data, "parameters", top)
+    layer = None
+    if mission_params is not None:
+        if isinstance(mission_params, MarkedDict):
+            layer = Layer(mission_params, "parameters", "the mission's parameters")
+        else:
+            loader.error(
+                f"'parameters' must be a mapping, got {mission_params!r}", pmark, "parameters", "name: value"
+            )
+    builder = TreeBuilder(registry, loader.subtrees, layer, errors=loader.errors)
+    root = None
+    if "tree" not in data:
+        loader.error("missing 'tree' section", top, "tree", "tree: <the root node>")
+    else:
+        root = builder.build(data["tree"], "tree", _vmark(data, "tree", top), Scope(), default_name=None)
+    # Subtrees of this file that the tree does not use are still checked (a caller may supply required
+    # parameters, so those are not demanded).
+    for definition in list(loader.subtrees.values()):
+        if not definition.used and not definition.library:
+            builder.build(
+                definition.body,
+                definition.path,
+                definition.mark,
+                Scope(stack=(definition.name,), lenient=True),
+                default_name=definition.name,
+            )
+    all_names = registry.all_parameter_names()
+    if layer is not None:
+        builder.check_layer(layer, "this mission", remap=False, fallback=all_names)
+    for inc_layer, is_remap in loader.include_layers:
+        builder.check_layer(inc_layer, inc_layer.label, remap=is_remap, fallback=None)
+    errors = sorted(loader.errors, key=lambda e: (e.file or "", e.line or 0, e.column or 0))
+    if errors or root is None:
+        return None, errors, loader.warnings
+    mission = Mission(
+        path=file,
+        root=root,
+        version=int(data.get("version", schema.FORMAT_VERSION)),
+        backend=backend,
+        vehicle=vehicle,
+        camera=camera,
+        parameters=plain(mission_params) if isinstance(mission_params, dict) else {},
+        faults=plain(data.get("faults")),
+        subtrees=sorted(loader.subtrees),
+        warnings=loader.warnings,
+    )
+    return mission, [], loader.warnings
+
+
+def check_mission(
+    path: str | Path, registry: Registry | None = None
+) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
+    """(mission or None, errors, warnings) for a mission file; never raises for a bad file."""
+    file = Path(path)
+    display = _display(file.resolve()) if file.exists() else str(path)
+    if not file.is_file():
+        return (
+            None,
+            [MissionError(f"mission file '{path}' not found", Mark(str(path), 1, 1), "", "an existing file")],
+            [],
+        )
+    data, problems = load_yaml(file, display)
+    return _load(data, problems, file.resolve(), display, registry)
+
+
+def load_mission(path: str | Path, registry: Registry | None = None) -> Mission:
+    """Load and check a mission file; raises MissionErrors with every problem found."""
+    mission, errors, _ = check_mission(path, registry)
+    if errors or mission is None:
+        raise MissionErrors(errors)
+    return mission
+
+
+def load_mission_text(
+    text: str, file: str = "<string>", registry: Registry | None = None, base_dir: str | Path | None = None
+) -> Mission:
+    """Load a mission from a string (tests, notebooks); includes resolve against ``base_dir``."""
+    data, problems = load_yaml_text(text, file)
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    mission, errors, _ = _load(
+        data, problems, (base / file).resolve() if base_dir is not None else None, file, registry
+    )
+    if errors or mission is None:
+        raise MissionErrors(errors)
+    return mission

@@ -1,0 +1,246 @@
+"""The mission file's sections and the value checks shared by sections and behaviour parameters.
+
+A mission file has these top-level sections (all optional except ``tree`` in a mission; an included file
+holds only ``version``, ``include`` and ``subtrees``):
+
+``version``     the format version, 1
+``backend``     which backend runs the mission (``type``) and its options
+``vehicle``     the airframe the backend simulates or drives
+``camera``      the depth+RGB camera (D455 defaults)
+``parameters``  mission-wide behaviour parameters, inherited by every behaviour that declares them
+``faults``      reserved for fault injection (accepted, not interpreted yet)
+``include``     library subtrees (``flie``) or other files providing subtrees
+``subtrees``    named subtrees this file defines
+``tree``        the root node
+
+Sections other than ``tree``/``subtrees``/``include``/``parameters`` are checked *structurally* here: the
+keys, types, units and ranges, without importing a backend, so ``flie-bt validate`` works on a machine
+where the simulator is missing. Values are checked by :func:`check_value`, which also checks behaviour
+parameters (anything with ``type``, ``minimum``, ``maximum``, ``choices`` and ``unit`` attributes).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+FORMAT_VERSION = 1
+
+MISSION_SECTIONS = (
+    "version",
+    "backend",
+    "vehicle",
+    "camera",
+    "parameters",
+    "faults",
+    "include",
+    "subtrees",
+    "tree",
+)
+INCLUDE_SECTIONS = ("version", "include", "subtrees")
+
+_NO_DEFAULT = object()
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a section: its type, unit, range and meaning."""
+
+    name: str
+    type: Any
+    default: Any = _NO_DEFAULT
+    unit: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[Any, ...] | None = None
+    doc: str = ""
+    length: int | None = None  # for list fields: the number of numbers (e.g. 3 for a position)
+
+    @property
+    def required(self) -> bool:
+        """True when the key must be given."""
+        return self.default is _NO_DEFAULT
+
+    @property
+    def expected(self) -> str:
+        """What a valid value looks like, for messages."""
+        return describe(self)
+
+    def validate(self, value: Any) -> Any:
+        """``value`` converted, or ValueError saying why not (the same contract as behaviour Parameters)."""
+        converted, problem = check_value(value, self)
+        if problem is not None:
+            raise ValueError(problem)
+        return converted
+
+
+# Keys every backend accepts. Backend-specific keys are listed per type below; a backend added later
+# without an entry here accepts any extra key (it validates them itself when it is built).
+BACKEND_COMMON = (
+    Field("type", str, doc="backend name: scripted, pybullet, or module:factory"),
+    Field("tick_period", float, 0.05, "s", 1e-4, 10.0, doc="backend time that passes per tree tick"),
+    Field("seed", int, 0, minimum=0, doc="random seed (noise, drift); --seed overrides it"),
+    Field("max_time", float, 3600.0, "s", 0.0, None, doc="give up (mission failed) after this much time"),
+)
+BACKEND_FIELDS: dict[str, tuple[Field, ...]] = {
+    "scripted": (
+        Field(
+            "boxes", list, [], doc="the world: [{center: [x,y,z], size: [sx,sy,sz], yaw: rad, texture: int}]"
+        ),
+        Field("ground", bool, True, doc="the camera sees the ground plane z = 0"),
+        Field("start_position", list, [0.0, 0.0, 0.0], "m", length=3),
+        Field("start_yaw", float, 0.0, "rad", -math.pi, math.pi),
+        Field(
+            "flying", bool, False, doc="start hovering at start_position instead of disarmed on the ground"
+        ),
+        Field("climb_speed", float, 0.5, "m/s", 0.01, 20.0),
+        Field("step", float, 0.05, "s", 1e-4, 1.0, doc="integration step of advance()"),
+        Field("drift", list, [0.0, 0.0, 0.0], "m/s", length=3, doc="drift of the estimated position"),
+    ),
+    "pybullet": (
+        Field("world", str, doc="world file (boxes, textures, ground truth), relative to the mission file"),
+        Field("gui", bool, False, doc="open the PyBullet GUI (--gui overrides it)"),
+        Field("realtime", bool, False, doc="pace the simulation on the wall clock (--realtime)"),
+        Field("physics_hz", float, 240.0, "Hz", 1.0, 10000.0),
+        Field("control_hz", float, 20.0, "Hz", 1.0, 1000.0),
+        Field("start_position", list, [0.0, 0.0, 0.0], "m", length=3),
+        Field("start_yaw", float, 0.0, "rad", -math.pi, math.pi),
+        Field("pose_noise", float, 0.0, "m", 0.0, 1.0, doc="motion-capture position noise (std dev)"),
+        Field("drift", float, 0.0, "m/s", 0.0, 1.0, doc="slow pose-source drift rate"),
+        Field("solver", str, "fatrop", doc="NMPC solver"),
+    ),
+}
+KNOWN_BACKENDS = tuple(BACKEND_FIELDS)
+
+BOX_FIELDS = (
+    Field("center", list, unit="m", length=3, doc="box centre, world"),
+    Field("size", list, unit="m", length=3, doc="full extents along the box's axes"),
+    Field("yaw", float, 0.0, "rad", -2 * math.pi, 2 * math.pi),
+    Field("texture", int, 0, minimum=0, doc="seed of the face colours"),
+)
+
+VEHICLE_FIELDS = (
+    Field("name", str, "ltu-mav"),
+    Field("mass", float, 1.0, "kg", 0.01, 100.0),
+    Field("arm_length", float, 0.2, "m", 0.01, 5.0),
+    Field("radius", float, 0.3, "m", 0.01, 5.0, doc="collision radius for clearance metrics"),
+    Field("max_tilt", float, 0.4, "rad", 0.01, 1.5),
+    Field("max_thrust", float, 15.5, "m/s^2", 1.0, 100.0, doc="mass-normalised"),
+    Field("min_thrust", float, 3.0, "m/s^2", 0.0, 100.0, doc="mass-normalised"),
+    Field("max_speed", float, 1.0, "m/s", 0.01, 50.0),
+    Field("max_yaw_rate", float, 1.0, "rad/s", 0.01, 20.0),
+)
+
+CAMERA_FIELDS = (
+    Field("model", str, "d455"),
+    Field("width", int, 848, "px", 1, 10000),
+    Field("height", int, 480, "px", 1, 10000),
+    Field("hfov_deg", float, 86.0, "deg", 1.0, 179.0),
+    Field("vfov_deg", float, 57.0, "deg", 1.0, 179.0),
+    Field("near", float, 0.1, "m", 0.001, 100.0, doc="render near plane"),
+    Field("far", float, 10.0, "m", 0.01, 1000.0, doc="render far plane / max depth"),
+    Field("min_depth", float, 0.4, "m", 0.0, 100.0, doc="dropouts below this depth"),
+    Field("noise", float, 0.0, "1/m", 0.0, 1.0, doc="depth noise std dev coefficient, grows with Z^2"),
+    Field("mount_translation", list, [0.0, 0.0, 0.0], "m", length=3, doc="camera in the body frame"),
+    Field("mount_pitch", float, 0.0, "rad", -math.pi / 2, math.pi / 2),
+    Field("rgb", bool, True, doc="render an RGB image with each depth frame"),
+)
+
+
+def _type_name(t: Any) -> str:
+    names = {float: "a number", int: "an integer", bool: "true or false", str: "a string", list: "a list"}
+    if t in names:
+        return names[t]
+    if t is tuple:
+        return "a list"
+    if t is dict:
+        return "a mapping"
+    if t is object or t is Any:
+        return "any value"
+    return f"a {getattr(t, '__name__', str(t))}"
+
+
+def describe(spec: Any) -> str:
+    """What a valid value looks like: ``a number in [0.1, 5] m``."""
+    choices = getattr(spec, "choices", None)
+    if choices:
+        return "one of " + ", ".join(repr(c) for c in choices)
+    text = _type_name(getattr(spec, "type", object))
+    length = getattr(spec, "length", None)
+    if length:
+        text = f"a list of {length} numbers"
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    if lo is not None and hi is not None:
+        text += f" in [{lo:g}, {hi:g}]"
+    elif lo is not None:
+        text += f" >= {lo:g}"
+    elif hi is not None:
+        text += f" <= {hi:g}"
+    unit = getattr(spec, "unit", "")
+    if unit:
+        text += f" {unit}"
+    return text
+
+
+def _as_number(value: Any) -> float | None:
+    """A YAML number (PyYAML reads ``1e-3`` as a string, so accept numeric strings too)."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int | float):
+        return value
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
+    """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem)."""
+    t = getattr(spec, "type", object)
+    problem = f"got {value!r}"
+    if t is float:
+        num = _as_number(value)
+        if num is None or (isinstance(num, float) and math.isnan(num)):
+            return value, problem
+        value = float(num)
+    elif t is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            return value, problem
+    elif t is bool:
+        if not isinstance(value, bool):
+            return value, problem
+    elif t is str:
+        if not isinstance(value, str):
+            return value, problem
+    elif t in (list, tuple):
+        if not isinstance(value, list | tuple):
+            return value, problem
+        length = getattr(spec, "length", None)
+        if length is not None:
+            nums = [_as_number(v) for v in value]
+            if len(value) != length or any(n is None for n in nums):
+                return value, problem
+            value = [float(n) for n in nums]  # type: ignore[arg-type]
+        value = tuple(value) if t is tuple else list(value)
+    elif t is dict:
+        if not isinstance(value, Mapping):
+            return value, problem
+    elif t is object or t is Any:
+        pass
+    elif isinstance(t, type) and not isinstance(value, t):
+        try:
+            value = t(value)  # e.g. an enum from its value
+        except Exception:
+            return value, problem
+    choices = getattr(spec, "choices", None)
+    if choices and value not in choices:
+        return value, problem
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    numeric = isinstance(value, int | float) and not isinstance(value, bool)
+    if numeric and ((lo is not None and value < lo) or (hi is not None and value > hi)):
+        return value, f"got {value!r} (out of range)"
+    return value, None
