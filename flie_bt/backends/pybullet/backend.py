@@ -1,0 +1,365 @@
+"""The PyBullet backend: world, quadrotor, emulated flight controller, NMPC, D455 and pose source wired
+behind :class:`flie_bt.backends.base.Backend`.
+
+Time passes only in :meth:`PybulletBackend.advance`: it steps physics at ``physics_rate`` (240 Hz by
+default) and, every ``1 / control_rate`` seconds (0.05 s), runs the position loop on the *estimated*
+state — a reference governor that moves a set point towards the latest reference at ``max_speed``, the
+NMPC for [φ, θ, T] and the yaw loop for ψ̇ — and hands u = [φ, θ, ψ̇, T] to the flight controller, which
+runs at the physics rate on the true attitude (as a PixHawk does on its IMU). Contacts with a structure
+(or with the ground while flying) end the flight: FlightState.FAILED, with :attr:`failure` saying what
+was hit, where and when. Frames are rendered only when :meth:`frame` is called, at the true camera pose,
+and stamped with the pose the vehicle *believes* it had (so drift misplaces the cloud, as on a real MAV).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import shutil
+import tempfile
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
+from flie_bt.backends.pybullet.camera import CameraParams, D455Camera
+from flie_bt.backends.pybullet.flight_controller import FlightController, FlightControllerParams
+from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
+from flie_bt.backends.pybullet.scene import build_scene
+from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
+from flie_bt.backends.pybullet.world import World
+from flie_bt.control.nmpc import Nmpc, NmpcParams, YawController
+from flie_bt.perception.camera import optical_pose, rotation_rpy
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class SimulationParams:
+    """Rates, the reference governor and the take-off / landing behaviour of the simulated vehicle."""
+
+    physics_rate: float = 240.0  # Hz
+    control_rate: float = 20.0  # Hz (the NMPC's dt is 1 / control_rate)
+    max_speed: float = 0.6  # m/s: the tracked set point moves towards the reference at most this fast
+    takeoff_tolerance: float = 0.1  # m: TAKING_OFF -> FLYING within this of the take-off altitude
+    land_speed: float = 0.4  # m/s descent set-point speed while LANDING
+    yaw_gain: float = 1.5  # 1/s, yaw loop P gain
+    yaw_max_rate: float = 0.8  # rad/s
+    solver: str = "fatrop"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS)
+    gui: bool = False
+    realtime: bool = False  # pace advance() with the wall clock
+
+
+@dataclass
+class BackendStats:
+    """Where the simulation's wall time goes, and what the controller did (for telemetry/benchmarks)."""
+
+    physics_steps: int = 0
+    physics_time_s: float = 0.0  # wall time in physics + flight controller
+    control_steps: int = 0
+    nmpc_time_s: float = 0.0  # wall time in NMPC + yaw loop
+    nmpc_failures: int = 0  # solves that returned ok=False (a safe command was flown instead)
+    nmpc_solve_times: list[float] = field(default_factory=list)
+    frames: int = 0
+    render_time_s: float = 0.0
+    last_nmpc_status: str = ""
+
+
+class PybulletBackend:
+    """A simulated MAV in a :class:`~flie_bt.backends.pybullet.world.World` (implements ``Backend``)."""
+
+    def __init__(
+        self,
+        world: World,
+        *,
+        sim: SimulationParams = SimulationParams(),
+        vehicle: VehicleParams = VehicleParams(),  # noqa: B008
+        flight_controller: FlightControllerParams = FlightControllerParams(),  # noqa: B008
+        camera: CameraParams = CameraParams(),  # noqa: B008
+        pose: PoseNoiseParams = PoseNoiseParams(),  # noqa: B008
+        nmpc: NmpcParams | None = None,
+        seed: int = 0,
+        texture_dir: Path | None = None,
+    ) -> None:
+        steps = sim.physics_rate / sim.control_rate
+        if sim.physics_rate < 240 or abs(steps - round(steps)) > 1e-9:
+            raise BackendError(
+                f"physics_rate ({sim.physics_rate:g} Hz) must be >= 240 and a multiple of control_rate "
+                f"({sim.control_rate:g} Hz)"
+            )
+        nmpc_params = nmpc if nmpc is not None else NmpcParams(dt=1.0 / sim.control_rate)
+        if abs(nmpc_params.dt - 1.0 / sim.control_rate) > 1e-9:
+            raise BackendError(f"the NMPC's dt ({nmpc_params.dt}) must be 1 / control_rate")
+        self.world = world
+        self.sim = sim
+        self.seed = seed
+        self._dt = 1.0 / sim.physics_rate
+        self._steps_per_control = round(steps)
+        self.client = p.connect(p.GUI if sim.gui else p.DIRECT)
+        self._closed = False
+        self._own_textures = texture_dir is None
+        self._texture_dir = (
+            Path(tempfile.mkdtemp(prefix="flie_bt_tex_")) if texture_dir is None else texture_dir
+        )
+        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=self.client)
+        p.setTimeStep(self._dt, physicsClientId=self.client)
+        if sim.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
+        self.bodies = build_scene(self.client, world, self._texture_dir)
+        self.vehicle = Quadrotor(self.client, vehicle)
+        self._ground_z = float(world.start.position[2])
+        start = world.start.position.copy()
+        start[2] = self._ground_z + self.vehicle.half_height + 1e-3
+        self.vehicle.reset(start, world.start.yaw)
+        self.fc = FlightController(vehicle, flight_controller)
+        self.camera = D455Camera(self.client, camera, seed=seed)
+        self.pose_source = PoseSource(pose, seed=seed + 1)
+        self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
+        self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
+        self.stats = BackendStats()
+        self.failure: str | None = None
+        self._flight_state = FlightState.DISARMED
+        self._step_count = 0
+        self._pending = 0.0
+        self._target: Reference | None = None  # the latest reference (set_reference, takeoff, land)
+        self._setpoint = start.copy()  # the governor's set point, moving towards the target
+        self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
+        self._touchdown_time = 0.0
+        self._wall_start: float | None = None
+        self._frame_cache: tuple[int, SensorFrame] | None = None
+        self._truth = self.vehicle.read()
+        self._estimate = self._measure()
+
+    # ------------------------------------------------------------------ Backend protocol
+    def arm(self) -> None:
+        """Arm on the ground (DISARMED -> LANDED); refused after a failure."""
+        if self._flight_state is FlightState.FAILED:
+            raise BackendError(f"cannot arm: {self.failure}")
+        if self._flight_state is FlightState.DISARMED:
+            self.fc.reset()
+            self._flight_state = FlightState.LANDED
+
+    def takeoff(self, altitude: float) -> None:
+        """Climb to ``altitude`` metres above the ground at the take-off point, holding x, y and yaw."""
+        if self._flight_state is FlightState.DISARMED:
+            raise BackendError("cannot take off: the vehicle is not armed (call arm() first)")
+        if self._flight_state is FlightState.FAILED:
+            raise BackendError(f"cannot take off: {self.failure}")
+        if not (math.isfinite(altitude) and altitude > 0):
+            raise BackendError(f"take-off altitude must be > 0 m, got {altitude}")
+        est = self._estimate
+        if self._flight_state is FlightState.LANDED:
+            self.nmpc.reset()
+            self._setpoint = est.position.copy()
+        target = np.array([est.position[0], est.position[1], self._ground_z + altitude])
+        self._target = Reference(target, est.yaw)
+        self._flight_state = FlightState.TAKING_OFF
+
+    def land(self) -> None:
+        """Descend where the vehicle is; LANDED (motors idle) once it rests on the ground."""
+        if self._flight_state in (FlightState.FLYING, FlightState.TAKING_OFF):
+            est = self._estimate
+            target = np.array([est.position[0], est.position[1], self._ground_z - 0.2])
+            self._target = Reference(target, est.yaw)
+            self._flight_state = FlightState.LANDING
+            self._touchdown_time = 0.0
+
+    def state(self) -> VehicleState:
+        """The estimated state (what the pose source measures), with the flight state."""
+        est = self._estimate
+        return VehicleState(
+            est.position.copy(),
+            est.yaw,
+            self.time(),
+            est.velocity.copy(),
+            est.roll,
+            est.pitch,
+            self._flight_state,
+        )
+
+    def frame(self) -> SensorFrame | None:
+        """Render a depth + RGB frame now (cached until time moves on)."""
+        if self._frame_cache is not None and self._frame_cache[0] == self._step_count:
+            return self._frame_cache[1]
+        t0 = _time.perf_counter()
+        truth, est = self._truth, self._estimate
+        prm = self.camera.params
+        mount = np.asarray(prm.mount_translation, dtype=float)
+        pitch = math.radians(prm.mount_pitch_deg)
+        t_true = optical_pose(truth.position, truth.rotation, mount, pitch)
+        t_est = optical_pose(est.position, rotation_rpy(est.roll, est.pitch, est.yaw), mount, pitch)
+        depth, rgb = self.camera.render(t_true)
+        frame = SensorFrame(depth, rgb, self.camera.intrinsics, t_est, self.time())
+        self.stats.frames += 1
+        self.stats.render_time_s += _time.perf_counter() - t0
+        self._frame_cache = (self._step_count, frame)
+        return frame
+
+    def set_reference(self, reference: Reference) -> None:
+        """Fly to and hold ``reference`` (position + yaw). A reference during take-off ends the take-off."""
+        if self._flight_state is FlightState.FAILED:
+            return  # the mission sees FAILED in state(); nothing to fly
+        if self._flight_state in (FlightState.DISARMED, FlightState.LANDED):
+            raise BackendError(f"cannot fly to a reference while {self._flight_state.value}: take off first")
+        position = np.asarray(reference.position, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(position)) and math.isfinite(reference.yaw)):
+            raise BackendError(f"reference must be finite, got {position.tolist()}, yaw {reference.yaw}")
+        self._target = Reference(position.copy(), math.remainder(float(reference.yaw), 2.0 * math.pi))
+        if self._flight_state in (FlightState.TAKING_OFF, FlightState.LANDING):
+            self._flight_state = FlightState.FLYING
+
+    def time(self) -> float:
+        """Simulated seconds since the start."""
+        return self._step_count * self._dt
+
+    def advance(self, duration: float) -> None:
+        """Step physics for ``duration`` simulated seconds, running the control loop every control period."""
+        if duration < 0 or not math.isfinite(duration):
+            raise BackendError(f"advance() needs a finite duration >= 0, got {duration}")
+        self._pending += duration * self.sim.physics_rate
+        n = math.floor(self._pending + 1e-6)
+        self._pending -= n
+        if self.sim.realtime and self._wall_start is None:
+            self._wall_start = _time.perf_counter() - self.time()
+        for _ in range(n):
+            if self._step_count % self._steps_per_control == 0:
+                self._control_step()
+            self._physics_step()
+        if self.sim.realtime and self._wall_start is not None:
+            lag = self._wall_start + self.time() - _time.perf_counter()
+            if lag > 0:
+                _time.sleep(lag)
+
+    def close(self) -> None:
+        """Disconnect from PyBullet and delete generated textures; safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        with contextlib.suppress(p.error):  # already gone (GUI window closed)
+            p.disconnect(physicsClientId=self.client)
+        if self._own_textures:
+            shutil.rmtree(self._texture_dir, ignore_errors=True)
+
+    def __enter__(self) -> PybulletBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ extras (metrics, telemetry)
+    def true_state(self) -> VehicleState:
+        """Ground-truth state for metrics (never for control)."""
+        s = self._truth
+        roll, pitch, yaw = s.rpy
+        return VehicleState(
+            s.position.copy(), yaw, self.time(), s.velocity.copy(), roll, pitch, self._flight_state
+        )
+
+    @property
+    def flight_state(self) -> FlightState:
+        """The current flight state."""
+        return self._flight_state
+
+    @property
+    def target(self) -> Reference | None:
+        """The latest reference being flown to (None before take-off)."""
+        return self._target
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        """The governor's current position set point (what the NMPC tracks this step)."""
+        return self._setpoint.copy()
+
+    @property
+    def command(self) -> tuple[float, float, float, float]:
+        """The last u = [φ, θ, ψ̇, T] sent to the flight controller."""
+        return self._command
+
+    # ------------------------------------------------------------------ internals
+    def _measure(self) -> VehicleState:
+        s = self._truth
+        roll, pitch, yaw = s.rpy
+        pos, yaw_est, vel = self.pose_source.estimate(s.position, yaw, s.velocity)
+        return VehicleState(pos, yaw_est, self.time(), vel, roll, pitch, self._flight_state)
+
+    def _control_step(self) -> None:
+        """20 Hz: measure, move the set point, solve the NMPC, command the flight controller."""
+        t0 = _time.perf_counter()
+        self.pose_source.advance(1.0 / self.sim.control_rate)
+        self._estimate = est = self._measure()
+        state = self._flight_state
+        if state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED) or self._target is None:
+            self._command = (0.0, 0.0, 0.0, 0.0)
+            self.fc.command(*self._command)
+            return
+        target = self._target
+        speed = self.sim.land_speed if state is FlightState.LANDING else self.sim.max_speed
+        step = target.position - self._setpoint
+        dist = float(np.linalg.norm(step))
+        max_step = speed / self.sim.control_rate
+        self._setpoint = (
+            target.position.copy() if dist <= max_step else self._setpoint + step * (max_step / dist)
+        )
+        yaw_rate = self.yaw_loop.rate(est.yaw, target.yaw)
+        x = np.concatenate([est.position, est.velocity, [est.roll, est.pitch]])
+        result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
+        self.stats.control_steps += 1
+        self.stats.nmpc_solve_times.append(result.solve_time_s)
+        self.stats.last_nmpc_status = result.status
+        if not result.ok:
+            self.stats.nmpc_failures += 1
+        self._command = (result.roll_cmd, result.pitch_cmd, yaw_rate, result.thrust)
+        self.fc.command(*self._command)
+        reached = float(np.linalg.norm(est.position - target.position)) < self.sim.takeoff_tolerance
+        if state is FlightState.TAKING_OFF and reached:
+            self._flight_state = FlightState.FLYING
+        self.stats.nmpc_time_s += _time.perf_counter() - t0
+
+    def _physics_step(self) -> None:
+        t0 = _time.perf_counter()
+        truth = self._truth
+        flying = self._flight_state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
+        if flying:
+            motors = self.fc.update(truth, self._dt)
+        else:
+            motors = np.zeros(4)
+            self.vehicle.stop_motors()
+        self.vehicle.apply(motors, self._dt, truth)
+        p.stepSimulation(physicsClientId=self.client)
+        self._step_count += 1
+        self._truth = self.vehicle.read()
+        self._check_contacts()
+        self.stats.physics_steps += 1
+        self.stats.physics_time_s += _time.perf_counter() - t0
+
+    def _check_contacts(self) -> None:
+        contacts = p.getContactPoints(bodyA=self.vehicle.body, physicsClientId=self.client)
+        state = self._flight_state
+        ground_contact = False
+        for contact in contacts:
+            other = contact[2]
+            if other in self.bodies.structure_of:
+                if state is not FlightState.FAILED:
+                    where = np.round(np.array(contact[6]), 3).tolist()
+                    self._fail(f"collision with structure '{self.bodies.structure_of[other]}' at {where}")
+                return
+            if other == self.bodies.ground:
+                ground_contact = True
+        if ground_contact and state is FlightState.FLYING:
+            self._fail(f"hit the ground at {np.round(self._truth.position, 3).tolist()}")
+        elif state is FlightState.LANDING:
+            resting = ground_contact and float(np.linalg.norm(self._truth.velocity)) < 0.15
+            self._touchdown_time = self._touchdown_time + self._dt if resting else 0.0
+            if self._touchdown_time >= 0.2:
+                self._flight_state = FlightState.LANDED
+                self._target = None
+                self.fc.command(0.0, 0.0, 0.0, 0.0)
+
+    def _fail(self, reason: str) -> None:
+        self.failure = f"{reason} (t = {self.time():.2f} s)"
+        self._flight_state = FlightState.FAILED
+        self.fc.command(0.0, 0.0, 0.0, 0.0)
+        self.vehicle.stop_motors()
