@@ -177,6 +177,16 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         """Where a declared key is stored after remapping."""
         return self.remappings.get(key.name, key.name)
 
+    # -- frame requests ------------------------------------------------------------------------------
+    def request_frame(self) -> None:
+        """Ask GatherFrame for a capture on the next tick (needs FRAME_REQUEST written, FRAME_SEQ read)."""
+        self._frame_seen = int(self.read(keys.FRAME_SEQ, 0))
+        self.write(keys.FRAME_REQUEST, True)
+
+    def frame_arrived(self) -> bool:
+        """True once a frame captured after the last :meth:`request_frame` is on the blackboard."""
+        return int(self.read(keys.FRAME_SEQ, 0)) > getattr(self, "_frame_seen", 0)
+
     # -- vehicle helpers -------------------------------------------------------------------------------
     def pose(self) -> VehicleState:
         """ξ from the blackboard (GatherPose must run earlier in the tick)."""

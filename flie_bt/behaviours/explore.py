@@ -1,0 +1,256 @@
+"""Exploration (Algorithm 2): E1, E2 and E3 look for a structure to inspect next.
+
+Each policy flies through its views (E1/E2: headings turned on the spot; E3: the base loop's poses in
+reverse, looking away from the structure), requests a frame at each, filters it with its own, longer
+detection range, removes points near already-inspected structures, and records the gain G = |P_c|.
+E1 and E2 pick the heading of largest G after the whole sweep; E3 stops at the first view with G > 0.
+
+On success the policy writes ``/flie/explore/target``: the pose d_safety (horizontally) short of the
+point nearest the MAV in that view's cloud, facing it. Flying there is left to
+``GoTo(key="/flie/explore/target")``, so every policy ends the same way and the approach can be
+decorated (timeout, retry) in the tree.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from py_trees.common import Status
+
+from flie_bt.backends.base import FlightState
+from flie_bt.behaviours import common, keys
+from flie_bt.behaviours.base import Arrival, FlieBehaviour
+from flie_bt.behaviours.parameters import Parameter
+from flie_bt.perception.cloud import FilterParams, filter_frame, nearest_point
+from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
+from flie_bt.planning.inspection import ViewPose
+
+
+class _Explore(FlieBehaviour):
+    """Shared machinery: fly through views, capture, score, choose, publish the target."""
+
+    POLICY = ""
+    FIRST_HIT = False  # stop at the first view with G > 0 (E3) instead of sweeping all (E1, E2)
+    PARAMETERS = (
+        common.HFOV,
+        common.D_SAFETY,
+        Parameter(
+            "detection_range",
+            float,
+            3.0,
+            "m",
+            0.1,
+            50.0,
+            doc="Farthest depth counted for G (the paper's 1.5 m was forced by a small room).",
+        ),
+        common.MIN_RANGE,
+        Parameter("lateral_limit", float, 3.0, "m", 0.01, 50.0, doc="|optical x| counted for G."),
+        common.GROUND_MASK,
+        common.VOXEL_SIZE,
+        common.STRIDE,
+        Parameter(
+            "min_gain", int, 1, "points", 1, 10**7, doc="A view counts as G > 0 from this many points."
+        ),
+        common.EXCLUDE_RADIUS,
+        *common.MOTION,
+    )
+    READS = (keys.POSE, keys.FRAME_SEQ, keys.FRAME, keys.CAPTURE_POSE, keys.INSPECTED_POIS)
+    WRITES = (keys.FRAME_REQUEST, keys.GAINS, keys.TARGET, keys.PHASE, keys.REFERENCE)
+
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(name=name, remappings=remappings, **parameters)
+        p = self.params
+        self.filter_params = FilterParams(
+            min_range=p.min_range,
+            max_range=p.detection_range,
+            lateral_limit=p.lateral_limit,
+            ground_mask=p.ground_mask,
+            voxel_size=p.voxel_size,
+            stride=p.stride,
+        )
+        self.arrival = Arrival(p.position_tolerance, p.yaw_tolerance, p.settle_time)
+
+    # -- to override ----------------------------------------------------------------------------------
+    def views(self, state: object) -> list[ViewPose]:
+        """The views to fly through, from the vehicle state at initialise."""
+        raise NotImplementedError
+
+    def finished(self, found: bool) -> None:
+        """Hook called once with the outcome (E1 clears ``engaged``, E3 empties ξ_insp)."""
+
+    # -- lifecycle -------------------------------------------------------------------------------------
+    def initialise(self) -> None:
+        """Plan the views and fly to the first."""
+        state = self.pose()
+        self.plan = self.views(state)
+        self.gains: list[tuple[float, int]] = []
+        self.clouds: list[tuple[np.ndarray, np.ndarray]] = []
+        self.index = 0
+        self.capturing = False
+        self.write(keys.PHASE, self.POLICY)
+        self.write(keys.GAINS, [])
+        self.write(keys.TARGET, None)
+        if self.plan:
+            self._fly_view()
+
+    def _fly_view(self) -> None:
+        assert self.backend is not None
+        self.arrival.reset()
+        self.capturing = False
+        self._sent_at = self.backend.time()
+        view = self.plan[self.index]
+        self.send(view.position, view.yaw)
+
+    def update(self) -> Status:
+        """Turn/fly, capture, score; choose when done."""
+        assert self.backend is not None
+        if not self.plan:
+            self.finished(False)
+            self.feedback_message = f"{self.POLICY}: no views to explore"
+            return Status.FAILURE
+        view = self.plan[self.index]
+        label = f"{self.POLICY} view {self.index + 1}/{len(self.plan)} (yaw {math.degrees(view.yaw):.0f}°)"
+        if not self.capturing:
+            state = self.pose()
+            if state.flight_state == FlightState.FAILED:
+                self.feedback_message = "vehicle failed"
+                return Status.FAILURE
+            if self.arrival.update(state, view.position, view.yaw):
+                self.request_frame()
+                self.capturing = True
+                self.feedback_message = f"{label}: capturing"
+                return Status.RUNNING
+            elapsed = self.backend.time() - self._sent_at
+            if self.params.timeout and elapsed > self.params.timeout:
+                self.finished(False)
+                self.feedback_message = f"{label}: not reached in {elapsed:.1f} s"
+                return Status.FAILURE
+            self.feedback_message = f"{label}: turning/flying"
+            return Status.RUNNING
+        if not self.frame_arrived():
+            self.feedback_message = f"{label}: waiting for a frame"
+            return Status.RUNNING
+        cloud, position = self._score()
+        g = gain(cloud)
+        g = g if g >= self.params.min_gain else 0
+        self.gains.append((float(view.yaw), g))
+        self.clouds.append((cloud, position))
+        self.write(keys.GAINS, list(self.gains))
+        if self.FIRST_HIT and g > 0:
+            return self._choose(len(self.gains) - 1)
+        self.index += 1
+        if self.index < len(self.plan):
+            self._fly_view()
+            self.feedback_message = f"{label}: G = {g}; next view"
+            return Status.RUNNING
+        best = best_index([gv for _, gv in self.gains])
+        if best is None:
+            self.finished(False)
+            self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views"
+            return Status.FAILURE
+        return self._choose(best)
+
+    def excluded(self) -> np.ndarray | None:
+        """POIs whose surroundings do not count for G (finished structures)."""
+        return self.read(keys.INSPECTED_POIS, None)
+
+    def _score(self) -> tuple[np.ndarray, np.ndarray]:
+        frame = self.read(keys.FRAME)
+        capture = self.read(keys.CAPTURE_POSE)
+        position = np.asarray(capture.position, dtype=float)
+        if frame is None:
+            return np.zeros((0, 3)), position
+        cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
+        cloud = common.exclude_near(cloud, self.excluded(), self.params.exclude_radius)
+        return cloud, position
+
+    def _choose(self, index: int) -> Status:
+        cloud, position = self.clouds[index]
+        yaw, g = self.gains[index]
+        poi = nearest_point(cloud, position)
+        assert poi is not None
+        target = common.approach_pose(position, poi, self.params.d_safety, yaw)
+        self.write(keys.TARGET, target)
+        self.finished(True)
+        where = common.fmt_xyz(target.position)
+        self.feedback_message = f"{self.POLICY}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
+        return Status.SUCCESS
+
+
+class ExploreE1(_Explore):
+    """E1: after losing the structure mid-inspection, sweep the forward half-space (ψ ± 90°) on the spot.
+
+    Headings in equal steps of at most α/2 (``e1_headings``); picks the largest G. Meant for surface
+    discontinuities (a broken wall): the inspection re-engages with the same structure.
+
+    Reads/writes as the module says, plus ``/flie/engaged`` (cleared on FAILURE: the structure is
+    abandoned, the next inspection starts afresh).
+
+    Status: RUNNING while turning and capturing; SUCCESS with ``/flie/explore/target`` set when some
+    heading has G > 0; FAILURE when G = 0 at every heading, on timeout or on an error.
+    """
+
+    POLICY = "E1"
+    WRITES = (*_Explore.WRITES, keys.ENGAGED)
+
+    def views(self, state: object) -> list[ViewPose]:
+        """Headings about the current yaw, at the current position."""
+        p = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
+        return [ViewPose(p, float(y)) for y in e1_headings(state.yaw, math.radians(self.params.hfov_deg))]  # type: ignore[attr-defined]
+
+    def finished(self, found: bool) -> None:
+        """Abandon the engaged structure when nothing was found."""
+        if not found:
+            self.write(keys.ENGAGED, False)
+
+
+class ExploreE2(_Explore):
+    """E2: a full turn on the spot in m = round(2π/α) equal steps (``e2_headings``); picks the largest G.
+
+    Status: RUNNING while turning and capturing; SUCCESS with ``/flie/explore/target`` set when some
+    heading has G > 0; FAILURE when G = 0 at every heading, on timeout or on an error.
+    """
+
+    POLICY = "E2"
+
+    def views(self, state: object) -> list[ViewPose]:
+        """Headings of a full turn at the current position."""
+        p = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
+        return [ViewPose(p, float(y)) for y in e2_headings(state.yaw, math.radians(self.params.hfov_deg))]  # type: ignore[attr-defined]
+
+
+class ExploreE3(_Explore):
+    """E3: backtrack through ξ_insp (the base loop) in reverse, each view turned by π to look outward.
+
+    Stops at the first view whose cloud, without the points near inspected structures (``exclude_radius``
+    around their POIs, horizontally: finished structures in ``/flie/inspected/pois`` and the one whose
+    loop is backtracked in ``/flie/inspection/pois``), has G > 0. Empties ``/flie/inspection/poses``
+    when done, so a second E3 in the same round has nothing left to backtrack.
+
+    Status: RUNNING while flying and capturing; SUCCESS with ``/flie/explore/target`` set at the first view
+    with G > 0; FAILURE when ξ_insp is empty, when G = 0 at every view, on timeout or on an error.
+    """
+
+    POLICY = "E3"
+    FIRST_HIT = True
+    READS = (*_Explore.READS, keys.INSPECTION_POIS)
+    WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES)
+
+    def excluded(self) -> np.ndarray | None:
+        """Finished structures and the structure whose loop is backtracked (even if unfinished)."""
+        finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        current = np.asarray(self.read(keys.INSPECTION_POIS, []) or np.zeros((0, 3)), dtype=float).reshape(
+            -1, 3
+        )
+        return np.vstack([finished, current])
+
+    def views(self, state: object) -> list[ViewPose]:
+        """The backtracking poses."""
+        return e3_poses(list(self.read(keys.INSPECTION_POSES, []) or []))
+
+    def finished(self, found: bool) -> None:
+        """The base loop has been backtracked: forget it."""
+        self.write(keys.INSPECTION_POSES, [])

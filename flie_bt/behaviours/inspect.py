@@ -1,0 +1,215 @@
+"""Inspect: the paper's recursive view planner (Algorithm 1), one step per reached view pose.
+
+A step is: take a fresh frame at the reached pose, find p_poi (the point of P_c nearest the MAV), plan
+the next view pose ξ+ (horizontal overlap step along v_y, standoff correction along v_x, plus a vertical
+step when scene recognition reported a revisit), check the end of inspection, and fly to ξ+. The step
+is taken from the *capture* pose, so the planner stays map-free: every decision uses the current frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from py_trees.common import Status
+
+from flie_bt.backends.base import FlightState
+from flie_bt.behaviours import common, keys
+from flie_bt.behaviours.base import Arrival, FlieBehaviour
+from flie_bt.behaviours.parameters import Parameter
+from flie_bt.perception.cloud import nearest_point
+from flie_bt.planning.inspection import InspectionParams, ViewPose, inspection_finished, next_view_pose
+
+
+class Inspect(FlieBehaviour):
+    """Inspect the structure in view at the standoff ``d_safety``, loop after loop, climbing on revisits.
+
+    Reads: ``/flie/pose``, ``/flie/frame/seq``, ``/flie/cloud``, ``/flie/frame/pose``,
+    ``/flie/visited_scene``, ``/flie/engaged``, ``/flie/inspected/pois`` and the inspection state below.
+
+    Writes: ``/flie/frame/request``, ``/flie/poi``, ``/flie/engaged``, ``/flie/inspection/poses`` (ξ_insp:
+    the start pose and every view pose planned on the base loop), ``/flie/inspection/level``,
+    ``/flie/inspection/pois``, ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
+    starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
+    ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
+    ``/flie/reference``.
+
+    A new structure starts (inspection state reset) when ``/flie/engaged`` is False at initialise;
+    otherwise (re-engaged after E1 found the lost surface again) the inspection continues, same level,
+    same ξ_insp.
+
+    Status:
+        RUNNING while waiting for a frame or flying to the next view pose.
+        SUCCESS when the inspection is finished: no point of P_c at or above the next view pose's
+        altitude (Algorithm 1's end test), or ``max_levels`` loops done. Clears ``engaged`` and hands over
+        to ReturnToBase.
+        FAILURE when P_c is empty (structure lost: explore; ``engaged`` stays set on a re-engaged
+        structure, so E1 runs), when a view pose is not reached within ``timeout``, or on an error.
+    """
+
+    PARAMETERS = (
+        common.D_SAFETY,
+        common.HFOV,
+        common.VFOV,
+        common.GAMMA_H,
+        common.GAMMA_V,
+        common.CLIMB,
+        *common.MOTION,
+        common.EXCLUDE_RADIUS,
+        Parameter("max_levels", int, 0, "loops", 0, 1000, doc="Stop after this many loops; 0 = no limit."),
+        Parameter(
+            "max_loop_steps",
+            int,
+            0,
+            "steps",
+            0,
+            100000,
+            doc="Climb anyway after this many steps in one loop (if scene recognition never fires); 0 = off.",
+        ),
+    )
+    READS = (
+        keys.POSE,
+        keys.FRAME_SEQ,
+        keys.CLOUD,
+        keys.CAPTURE_POSE,
+        keys.VISITED_SCENE,
+    )
+    WRITES = (
+        keys.FRAME_REQUEST,
+        keys.POI,
+        keys.ENGAGED,
+        keys.INSPECTION_POSES,
+        keys.INSPECTION_LEVEL,
+        keys.INSPECTION_POIS,
+        keys.INSPECTED_POIS,
+        keys.STRUCTURES,
+        keys.BASE_POSE,
+        keys.SCENE_NEW_LOOP,
+        keys.VISITED_SCENE,
+        keys.REFERENCE,
+    )
+
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(name=name, remappings=remappings, **parameters)
+        p = self.params
+        self.planner = InspectionParams(
+            hfov_deg=p.hfov_deg,
+            vfov_deg=p.vfov_deg,
+            gamma_h=p.gamma_h,
+            gamma_v=p.gamma_v,
+            d_safety=p.d_safety,
+            climb=p.climb,
+        )
+        self.arrival = Arrival(p.position_tolerance, p.yaw_tolerance, p.settle_time)
+
+    def initialise(self) -> None:
+        """Start (or continue) an inspection: request the first frame."""
+        if not self.read(keys.ENGAGED, False):
+            self.write(keys.INSPECTION_POSES, [])
+            self.write(keys.INSPECTION_LEVEL, 0)
+            self.write(keys.INSPECTION_POIS, [])
+            self.write(keys.BASE_POSE, None)
+            self.write(keys.SCENE_NEW_LOOP, True)
+            self._loop_steps = 0
+        self._steps = 0
+        self.target: ViewPose | None = None
+        self.request_frame()
+
+    def update(self) -> Status:
+        """Wait for the frame, plan a step, or fly."""
+        assert self.backend is not None
+        if self.target is not None:
+            return self._fly()
+        if not self.frame_arrived():
+            self.feedback_message = "waiting for a frame"
+            return Status.RUNNING
+        return self._step()
+
+    def _fly(self) -> Status:
+        assert self.backend is not None and self.target is not None
+        state = self.pose()
+        if state.flight_state == FlightState.FAILED:
+            self.feedback_message = "vehicle failed"
+            return Status.FAILURE
+        if self.arrival.update(state, self.target.position, self.target.yaw):
+            self.target = None
+            self.request_frame()
+            self.feedback_message = f"step {self._steps}: view pose reached; capturing"
+            return Status.RUNNING
+        elapsed = self.backend.time() - self._sent_at
+        if self.params.timeout and elapsed > self.params.timeout:
+            self.feedback_message = (
+                f"view pose {common.fmt_xyz(self.target.position)} not reached in {elapsed:.1f} s"
+            )
+            return Status.FAILURE
+        dp, dy = self.arrival.errors(state, self.target.position, self.target.yaw)
+        self.feedback_message = f"step {self._steps}: flying, {dp:.2f} m and {math.degrees(dy):.0f}° to go"
+        return Status.RUNNING
+
+    def _step(self) -> Status:
+        assert self.backend is not None
+        cloud = common.exclude_near(
+            self.read(keys.CLOUD), self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius
+        )
+        if len(cloud) == 0:
+            self.feedback_message = "structure lost: P_c is empty"
+            return Status.FAILURE
+        capture = self.read(keys.CAPTURE_POSE)
+        position = np.asarray(capture.position, dtype=float)
+        poi = nearest_point(cloud, position)
+        assert poi is not None
+        self.write(keys.POI, np.asarray(poi, dtype=float))
+        poses: list[ViewPose] = list(self.read(keys.INSPECTION_POSES, []))
+        level = int(self.read(keys.INSPECTION_LEVEL, 0))
+        pois: list[np.ndarray] = list(self.read(keys.INSPECTION_POIS, []))
+        if not poses and level == 0:  # the start view: ξ_insp[0], the base pose
+            start = ViewPose(position=position, yaw=capture.yaw)
+            poses.append(start)
+            self.write(keys.BASE_POSE, start)
+            self._loop_steps = 0
+        self.write(keys.ENGAGED, True)
+        pois.append(np.asarray(poi, dtype=float))
+        self.write(keys.INSPECTION_POIS, pois)
+
+        self._loop_steps = getattr(self, "_loop_steps", 0) + 1
+        visited = bool(self.read(keys.VISITED_SCENE, False))
+        forced = bool(self.params.max_loop_steps) and self._loop_steps >= self.params.max_loop_steps
+        climb = visited or forced
+        nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
+        last_level = bool(self.params.max_levels) and climb and level + 1 >= self.params.max_levels
+        if inspection_finished(cloud, float(nxt.position[2])) or last_level:
+            return self._finish(pois, level)
+        if climb:
+            level += 1
+            self._loop_steps = 0
+            self.write(keys.VISITED_SCENE, False)
+            self.write(keys.INSPECTION_LEVEL, level)
+            why = "revisit" if visited else f"{self.params.max_loop_steps} steps in the loop"
+            note = f"climbing to level {level} ({why})"
+        else:
+            note = f"level {level}"
+            if level == 0:
+                poses.append(nxt)
+        self.write(keys.INSPECTION_POSES, poses)
+        self._steps += 1
+        self.target = nxt
+        self.arrival.reset()
+        self._sent_at = self.backend.time()
+        self.send(nxt.position, nxt.yaw)
+        distance = float(np.linalg.norm(np.asarray(poi) - position))
+        self.feedback_message = (
+            f"step {self._steps}, {note}: poi at {distance:.2f} m, next {common.fmt_xyz(nxt.position)} "
+            f"yaw {math.degrees(nxt.yaw):.0f}°"
+        )
+        return Status.RUNNING
+
+    def _finish(self, pois: list[np.ndarray], level: int) -> Status:
+        finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        self.write(keys.INSPECTED_POIS, np.vstack([finished, np.asarray(pois).reshape(-1, 3)]))
+        self.write(keys.STRUCTURES, int(self.read(keys.STRUCTURES, 0)) + 1)
+        self.write(keys.ENGAGED, False)
+        self.write(keys.VISITED_SCENE, False)
+        self.feedback_message = f"inspection finished: {level + 1} level(s), {len(pois)} views"
+        return Status.SUCCESS
