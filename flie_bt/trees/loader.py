@@ -468,10 +468,14 @@ def _load(
         return None, loader.errors, []
     backend = loader.check_backend(data.get("backend"), _vmark(data, "backend", top), base)
     vehicle = loader.check_fields(
-        data.get("vehicle"), schema.VEHICLE_FIELDS, "vehicle", _vmark(data, "vehicle", top)
+        data.get("vehicle"),
+        schema.VEHICLE_FIELDS,
+        "vehicle",
+        _vmark(data, "vehicle", top),
+        fill_defaults=False,
     )
     camera = loader.check_fields(
-        data.get("camera"), schema.CAMERA_FIELDS, "camera", _vmark(data, "camera", top)
+        data.get("camera"), schema.CAMERA_FIELDS, "camera", _vmark(data, "camera", top), fill_defaults=False
     )
 
     mission_params = data.get("parameters")

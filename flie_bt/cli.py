@@ -1,0 +1,559 @@
+"""The ``flie-bt`` command: validate mission files, show their trees, run them on a backend.
+
+::
+
+    flie-bt validate FILE...                      exit 0 when every file is valid, else errors and exit 2
+    flie-bt tree FILE [--format ascii|unicode|dot]
+    flie-bt run FILE [--out DIR] [--display ascii|unicode|none] [--gui] [--realtime] [--seed N]
+    flie-bt behaviours [NAME...]                  what a mission may use, with parameters
+
+``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, or ran out of time),
+2 bad input (invalid file, unavailable backend). Ctrl-C stops the tree, holds the current pose, lands and
+saves what was recorded before exiting.
+
+The run loop (:func:`run_mission`) is importable: it takes a loaded mission, a backend and an optional
+*recorder* (anything with ``start``/``on_tick``/``finish``), the hook through which a run's telemetry,
+clouds and reports are saved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+import py_trees
+from py_trees.common import Status
+
+from flie_bt.trees import MissionErrors, check_mission
+from flie_bt.trees.loader import Mission
+from flie_bt.trees.registry import default_registry, is_required
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+OUTCOME_KEY = "/flie/outcome"
+
+
+# ------------------------------------------------------------------------------------------------ backends
+@dataclass(frozen=True)
+class BackendConfig:
+    """What a backend factory receives: the checked ``backend:``, ``vehicle:`` and ``camera:`` sections.
+
+    ``options`` is the ``backend:`` section without ``type`` (defaults filled, ``world`` made absolute);
+    ``vehicle``/``camera`` hold only the keys the file gives (a backend applies its own defaults);
+    ``seed``, ``gui`` and ``realtime`` are the file's values overridden by the command line.
+    """
+
+    type: str
+    options: dict[str, Any]
+    vehicle: dict[str, Any]
+    camera: dict[str, Any]
+    base_dir: Path
+    seed: int = 0
+    gui: bool = False
+    realtime: bool = False
+
+
+class BackendUnavailableError(RuntimeError):
+    """The named backend cannot be built here (not installed, failed to import, bad options)."""
+
+
+def _scripted_backend(config: BackendConfig) -> Any:
+    from flie_bt.backends.scripted import Box, ScriptedBackend, World
+    from flie_bt.perception.camera import CameraIntrinsics
+
+    opts, cam, veh = config.options, config.camera, config.vehicle
+    world = World(
+        boxes=tuple(Box(**box) for box in opts.get("boxes", [])),
+        ground=bool(opts.get("ground", True)),
+    )
+    intrinsics = CameraIntrinsics.from_fov(
+        int(cam.get("width", 160)),
+        int(cam.get("height", 100)),
+        float(cam.get("hfov_deg", 86.0)),
+        float(cam.get("vfov_deg", 57.0)),
+    )
+    return ScriptedBackend(
+        world,
+        intrinsics=intrinsics,
+        start=tuple(opts.get("start_position", (0.0, 0.0, 0.0))),
+        start_yaw=float(opts.get("start_yaw", 0.0)),
+        flying=bool(opts.get("flying", False)),
+        max_speed=float(veh.get("max_speed", 1.0)),
+        max_yaw_rate=float(veh.get("max_yaw_rate", 1.0)),
+        climb_speed=float(opts.get("climb_speed", 0.5)),
+        step=float(opts.get("step", 0.05)),
+        radius=float(veh.get("radius", 0.15)),
+        max_depth=float(cam.get("far", 10.0)),
+        min_depth=float(cam.get("min_depth", 0.4)),
+        depth_noise=float(cam.get("noise", 0.0)),
+        drift=tuple(opts.get("drift", (0.0, 0.0, 0.0))),
+        seed=config.seed,
+    )
+
+
+def _pybullet_backend(config: BackendConfig) -> Any:
+    module = importlib.import_module("flie_bt.backends.pybullet")
+    for hook in ("from_mission", "from_config", "make_backend"):
+        factory = getattr(module, hook, None)
+        if callable(factory):
+            return factory(config)
+    raise BackendUnavailableError(
+        "flie_bt.backends.pybullet has no from_mission(config) factory (flie_bt.cli.BackendConfig)"
+    )
+
+
+BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
+    "scripted": _scripted_backend,
+    "pybullet": _pybullet_backend,
+}
+
+
+def backend_config(
+    mission: Mission, seed: int | None = None, gui: bool | None = None, realtime: bool | None = None
+) -> BackendConfig:
+    """The factory input for ``mission``, with command-line overrides applied."""
+    options = {k: v for k, v in mission.backend.items() if k != "type"}
+    if isinstance(options.get("world"), str):
+        options["world"] = str((mission.base_dir / options["world"]).resolve())
+    return BackendConfig(
+        type=str(mission.backend.get("type", "")),
+        options=options,
+        vehicle=dict(mission.vehicle),
+        camera=dict(mission.camera),
+        base_dir=mission.base_dir,
+        seed=int(seed if seed is not None else options.get("seed", 0)),
+        gui=bool(gui if gui is not None else options.get("gui", False)),
+        realtime=bool(realtime if realtime is not None else options.get("realtime", False)),
+    )
+
+
+def make_backend(config: BackendConfig) -> Any:
+    """Build the backend ``config.type`` names; imported only now, so validate/tree never need it.
+
+    Raises:
+        BackendUnavailableError: with the reason (``backend 'pybullet' is not available: ...``).
+    """
+    factory = BACKEND_FACTORIES.get(config.type)
+    try:
+        if factory is None:
+            module_name, _, attr = config.type.partition(":")
+            if not attr:
+                raise BackendUnavailableError(f"no backend called '{config.type}'")
+            factory = getattr(importlib.import_module(module_name), attr)
+        return factory(config)  # type: ignore[misc]
+    except BackendUnavailableError as exc:
+        raise BackendUnavailableError(f"backend '{config.type}' is not available: {exc}") from exc
+    except Exception as exc:
+        raise BackendUnavailableError(
+            f"backend '{config.type}' is not available: {type(exc).__name__}: {exc}"
+        ) from exc
+
+
+# -------------------------------------------------------------------------------------------------- runner
+class Recorder(Protocol):
+    """The hook through which a run is recorded (telemetry, clouds, reports: issue 5)."""
+
+    def start(self, mission: Mission, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
+        """Called once, after ``tree.setup``."""
+
+    def on_tick(self, tree: py_trees.trees.BehaviourTree, backend: Any) -> None:
+        """Called after every tick."""
+
+    def finish(self, outcome: str, interrupted: bool) -> None:
+        """Called once at the end (also after Ctrl-C): save what was recorded."""
+
+
+@dataclass
+class RunResult:
+    """How a run ended."""
+
+    status: Status
+    outcome: str
+    exit_code: int
+    ticks: int
+    time: float
+    interrupted: bool = False
+    snapshots: int = 0
+    messages: list[str] = field(default_factory=list)
+
+
+def render_tree(root: py_trees.behaviour.Behaviour, style: str, show_status: bool = False) -> str:
+    """The tree as text (``ascii``/``unicode``) or Graphviz (``dot``)."""
+    if style == "dot":
+        return py_trees.display.dot_tree(root).to_string()
+    if style == "unicode":
+        return py_trees.display.unicode_tree(root, show_status=show_status)
+    return py_trees.display.ascii_tree(root, show_status=show_status)
+
+
+def mission_outcome(root: py_trees.behaviour.Behaviour) -> str:
+    """The mission outcome: the blackboard's ``/flie/outcome`` when set, else from the root status."""
+    outcome = py_trees.blackboard.Blackboard.storage.get(OUTCOME_KEY)
+    if isinstance(outcome, str) and outcome:
+        return outcome
+    if root.status == Status.SUCCESS:
+        return "complete"
+    if root.status == Status.FAILURE:
+        return "failed"
+    return "incomplete"
+
+
+def _signature(root: py_trees.behaviour.Behaviour) -> tuple[tuple[Any, Status], ...]:
+    return tuple((node.id, node.status) for node in root.iterate())
+
+
+def _status_line(tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> str:
+    tip = tree.tip()
+    active = tip.name if tip is not None else "-"
+    feedback = f" ({tip.feedback_message})" if tip is not None and tip.feedback_message else ""
+    where = ""
+    try:
+        state = backend.state()
+        p = state.position
+        where = f" | p=({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) yaw={math.degrees(state.yaw):.0f}deg"
+    except Exception:
+        pass
+    line = f"t={backend.time():7.2f}s tick {ticks} | {tree.root.status.value} | {active}{feedback}{where}"
+    return line[:200]
+
+
+class _Display:
+    """Prints the tree whenever its status changes: redrawn in place on a TTY, appended otherwise."""
+
+    def __init__(self, style: str, stream: IO[str], tty: bool, log: IO[str] | None) -> None:
+        self.style = style
+        self.stream = stream
+        self.tty = tty
+        self.log = log
+        self.snapshots = 0
+        self._last_line = 0.0
+
+    def snapshot(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
+        header = f"--- {_status_line(tree, backend, ticks)}"
+        text = render_tree(tree.root, "unicode" if self.style == "unicode" else "ascii", show_status=True)
+        self.snapshots += 1
+        if self.log is not None:
+            plain = render_tree(tree.root, "ascii", show_status=True)
+            self.log.write(f"{header}\n{plain}\n")
+        if self.style == "none":
+            return
+        if self.tty:
+            self.stream.write("\x1b[H\x1b[J" + text + "\n" + _status_line(tree, backend, ticks))
+        else:
+            self.stream.write(f"{header}\n{text}\n")
+        self.stream.flush()
+
+    def status(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
+        if self.style == "none" or not self.tty:
+            return
+        now = time.monotonic()
+        if now - self._last_line < 0.1:
+            return
+        self._last_line = now
+        self.stream.write("\r\x1b[K" + _status_line(tree, backend, ticks))
+        self.stream.flush()
+
+
+def _safe_stop(backend: Any, tick_period: float, messages: list[str], budget: float = 60.0) -> None:
+    """Hold the current pose, then land; let backend time pass until landed (bounded)."""
+    from flie_bt.backends.base import FlightState, Reference
+
+    try:
+        state = backend.state()
+        if state.flight_state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED):
+            return
+        if state.flight_state != FlightState.LANDING:
+            try:
+                backend.set_reference(Reference(position=state.position.copy(), yaw=float(state.yaw)))
+                messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
+            except Exception as exc:
+                messages.append(f"hold refused ({exc}), landing")
+        backend.land()
+        start = backend.time()
+        while backend.time() - start < budget:
+            backend.advance(tick_period)
+            if backend.state().flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+                messages.append("landed")
+                return
+        messages.append("landing did not finish in time")
+    except Exception as exc:  # the vehicle may be gone; report and go on saving
+        messages.append(f"safe stop failed: {type(exc).__name__}: {exc}")
+
+
+def run_mission(
+    mission: Mission,
+    backend: Any,
+    *,
+    display: str = "ascii",
+    stream: IO[str] | None = None,
+    tty: bool | None = None,
+    tree_log: Path | None = None,
+    recorder: Recorder | None = None,
+    tick_period: float | None = None,
+    max_time: float | None = None,
+    realtime: bool = False,
+) -> RunResult:
+    """Tick the mission's tree on ``backend`` until the root is not RUNNING.
+
+    Loop: ``tree.setup(backend=backend)``; then ``tree.tick()``, ``backend.advance(tick_period)`` until
+    done. The tree is rendered whenever a node's status changes (and written to ``tree_log``). Ctrl-C
+    interrupts the tree (running behaviours terminate), holds, lands, and lets the recorder save.
+    """
+    stream = stream if stream is not None else sys.stdout
+    tty = tty if tty is not None else stream.isatty()
+    tick_period = float(tick_period or mission.backend.get("tick_period", 0.05))
+    max_time = float(max_time if max_time is not None else mission.backend.get("max_time", 3600.0))
+    py_trees.blackboard.Blackboard.storage.clear()
+    tree = mission.behaviour_tree()
+    log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
+    view = _Display(display, stream, tty, log)
+    messages: list[str] = []
+    ticks = 0
+    interrupted = False
+    timed_out = False
+    try:
+        tree.setup(backend=backend)
+        if recorder is not None:
+            recorder.start(mission, backend, tree)
+        start_time = backend.time()
+        last = None
+        try:
+            while True:
+                wall = time.monotonic()
+                tree.tick()
+                ticks += 1
+                if recorder is not None:
+                    recorder.on_tick(tree, backend)
+                signature = _signature(tree.root)
+                if signature != last:
+                    view.snapshot(tree, backend, ticks)
+                    last = signature
+                else:
+                    view.status(tree, backend, ticks)
+                if tree.root.status != Status.RUNNING:
+                    break
+                if backend.time() - start_time >= max_time:
+                    timed_out = True
+                    messages.append(f"mission time limit {max_time:g} s reached")
+                    tree.interrupt()
+                    _safe_stop(backend, tick_period, messages)
+                    break
+                backend.advance(tick_period)
+                if realtime:
+                    time.sleep(max(0.0, tick_period - (time.monotonic() - wall)))
+        except KeyboardInterrupt:
+            interrupted = True
+            messages.append("interrupted")
+            tree.interrupt()
+            _safe_stop(backend, tick_period, messages)
+        status = tree.root.status
+        outcome = "interrupted" if interrupted else ("timeout" if timed_out else mission_outcome(tree.root))
+        if recorder is not None:
+            recorder.finish(outcome, interrupted)
+    finally:
+        if view.tty and display != "none":
+            stream.write("\n")
+        if log is not None:
+            log.close()
+        tree.shutdown()
+    done = outcome == "complete" and not interrupted and not timed_out
+    return RunResult(
+        status=status,
+        outcome=outcome,
+        exit_code=EXIT_OK if done else EXIT_FAILED,
+        ticks=ticks,
+        time=backend.time() - start_time,
+        interrupted=interrupted,
+        snapshots=view.snapshots,
+        messages=messages,
+    )
+
+
+# ---------------------------------------------------------------------------------------------- commands
+def _print_problems(errors: Sequence[Any], warnings: Sequence[Any], stream: IO[str]) -> None:
+    for warning in warnings:
+        stream.write(warning.format().replace(": error: ", ": warning: ", 1) + "\n")
+    for error in errors:
+        stream.write(error.format() + "\n")
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Check each file; print every error; exit 2 if any file has one."""
+    status = EXIT_OK
+    registry = default_registry()
+    for path in args.files:
+        mission, errors, warnings = check_mission(path, registry)
+        _print_problems(errors, warnings, sys.stderr)
+        if errors:
+            n = len(errors)
+            print(f"{path}: {n} error{'s' if n != 1 else ''}", file=sys.stderr)
+            status = EXIT_BAD_INPUT
+        elif not args.quiet:
+            assert mission is not None
+            nodes = sum(1 for _ in mission.root.iterate())
+            print(f"{path}: valid ({nodes} nodes, backend {mission.backend.get('type')})")
+    return status
+
+
+def _load_or_report(path: str) -> Mission | None:
+    mission, errors, warnings = check_mission(path)
+    _print_problems(errors, warnings, sys.stderr)
+    if errors or mission is None:
+        print(f"{path}: {len(errors)} error{'s' if len(errors) != 1 else ''}", file=sys.stderr)
+        return None
+    return mission
+
+
+def cmd_tree(args: argparse.Namespace) -> int:
+    """Print the mission's static tree."""
+    mission = _load_or_report(args.file)
+    if mission is None:
+        return EXIT_BAD_INPUT
+    sys.stdout.write(render_tree(mission.root, args.format).rstrip("\n") + "\n")
+    return EXIT_OK
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run the mission on its backend; the exit code is the outcome."""
+    mission = _load_or_report(args.file)
+    if mission is None:
+        return EXIT_BAD_INPUT
+    config = backend_config(mission, seed=args.seed, gui=args.gui or None, realtime=args.realtime or None)
+    try:
+        backend = make_backend(config)
+    except BackendUnavailableError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    tree_log = None
+    if args.out is not None:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        tree_log = out / "tree.log"
+    try:
+        result = run_mission(
+            mission,
+            backend,
+            display=args.display,
+            tree_log=tree_log,
+            tick_period=args.tick_period,
+            max_time=args.max_time,
+            realtime=config.realtime,
+        )
+    except Exception as exc:  # setup failed (e.g. a behaviour needs something the backend lacks)
+        print(f"error: the mission could not run: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    finally:
+        with contextlib.suppress(Exception):
+            backend.close()
+    for message in result.messages:
+        print(message, file=sys.stderr)
+    print(
+        f"{args.file}: {result.outcome} ({result.status.value}) "
+        f"after {result.time:.2f} s, {result.ticks} ticks" + (f"; tree log {tree_log}" if tree_log else "")
+    )
+    return result.exit_code
+
+
+def cmd_behaviours(args: argparse.Namespace) -> int:
+    """List what a mission may name, with declared parameters."""
+    registry = default_registry()
+    names = args.names or registry.names()
+    status = EXIT_OK
+    for name in names:
+        try:
+            node_type = registry.get(name)
+        except Exception as exc:
+            print(f"{name}: unknown ({exc})", file=sys.stderr)
+            status = EXIT_BAD_INPUT
+            continue
+        print(f"{node_type.name}  [{node_type.origin}]  {node_type.doc}")
+        if args.names:
+            for p in node_type.parameters:
+                default = "required" if is_required(p) else repr(getattr(p, "default", None))
+                expected = getattr(p, "expected", "")
+                doc = getattr(p, "doc", "")
+                print(f"    {p.name}: {expected} (default {default}) {doc}".rstrip())
+    return status
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (one sub-command each; ``--help`` on all of them)."""
+    parser = argparse.ArgumentParser(
+        prog="flie-bt",
+        description="First-Look Inspect-Explore missions as py_trees behaviour trees.",
+        epilog="Mission format: docs/missions.md. Exit codes: 0 ok, 1 mission failed, 2 bad input.",
+    )
+    from flie_bt import __version__
+
+    parser.add_argument("--version", action="version", version=f"flie-bt {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "validate",
+        help="check mission files",
+        description="Check mission files: exit 0 if all "
+        "are valid, otherwise print every error (file:line:col: key path: ...) and exit 2.",
+    )
+    p.add_argument("files", nargs="+", metavar="FILE", help="mission YAML files")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("tree", help="print a mission's tree", description="Print the mission's static tree.")
+    p.add_argument("file", metavar="FILE", help="mission YAML file")
+    p.add_argument("--format", choices=("ascii", "unicode", "dot"), default="ascii", help="default: ascii")
+    p.set_defaults(func=cmd_tree)
+
+    p = sub.add_parser(
+        "run",
+        help="run a mission on its backend",
+        description="Run the mission on the backend its file names, showing the tree whenever its status "
+        "changes. Ctrl-C holds, lands and saves. Exit 0 complete, 1 failed/interrupted, 2 bad input.",
+    )
+    p.add_argument("file", metavar="FILE", help="mission YAML file")
+    p.add_argument("--out", metavar="DIR", help="run directory (tree.log with the status snapshots)")
+    p.add_argument("--display", choices=("ascii", "unicode", "none"), default="ascii", help="default: ascii")
+    p.add_argument("--gui", action="store_true", help="open the simulator's GUI (pybullet)")
+    p.add_argument("--realtime", action="store_true", help="pace the run on the wall clock")
+    p.add_argument("--seed", type=int, default=None, metavar="N", help="random seed (overrides backend.seed)")
+    p.add_argument("--tick-period", type=float, default=None, metavar="S", help="backend seconds per tick")
+    p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "behaviours",
+        help="list the behaviours a mission may use",
+        description="List the behaviours a mission may name; with names, also their parameters.",
+    )
+    p.add_argument("names", nargs="*", metavar="NAME", help="show these behaviours' parameters")
+    p.set_defaults(func=cmd_behaviours)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``flie-bt`` console script."""
+    if os.environ.get("NO_COLOR"):
+        os.environ.setdefault("PY_TREES_DISABLE_COLORS", "1")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except MissionErrors as exc:  # pragma: no cover - commands report errors themselves
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # `flie-bt tree x | head`
+        return EXIT_OK
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
