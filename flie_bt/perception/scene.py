@@ -227,7 +227,7 @@ class SceneRecognizer:
         """ORB descriptors of an RGB/RGBA/grayscale uint8 image, as ±1 rows (empty for a blank image)."""
         gray = _to_gray(image)
         descriptors = None
-        if gray.size:
+        if gray.size:  # OpenCV asserts on an empty image; an empty frame is simply featureless
             _, descriptors = self._orb.detectAndCompute(gray, None)
         if descriptors is None or len(descriptors) == 0:
             return _Features(np.empty((0, 256), np.float32))
@@ -259,6 +259,8 @@ def _to_gray(image: np.ndarray) -> np.ndarray:
     array = np.asarray(image)
     if array.dtype != np.uint8:
         raise TypeError(f"SceneRecognizer expects a uint8 image, got dtype {array.dtype}")
+    if array.ndim in (2, 3) and array.size == 0:
+        return np.zeros((0, 0), np.uint8)
     if array.ndim == 3 and array.shape[2] == 1:
         array = array[:, :, 0]
     if array.ndim == 2:
