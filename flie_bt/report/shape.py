@@ -27,8 +27,10 @@ within ``ground_reach`` of the ground is extended down to ``ground_z`` before th
 structure stands on the ground; without this its volume misses the masked band). Default None: the shape
 of the cloud as recorded, as the paper computes it.
 
-Defaults suit a cloud voxelised at ~0.05 m from a camera at ~1 m standoff: ``alpha = 0.15`` m bridges
-gaps up to 0.3 m in a wall (missed strips between views) and is far smaller than a structure.
+Defaults suit a cloud voxelised at ~0.05 m from a camera at ~1 m standoff: ``alpha = 0.12`` m bridges
+holes up to 0.24 m in a wall (missed strips between views) and keeps a 0.3 m gap between two structures
+open (the paper's mock-up has a pillar 0.3 m off its far face); noise is handled by
+:func:`denoise_cloud`. Measured figures are in ``docs/report.md``.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ _STL_RECORD = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 class ShapeParams:
     """Alpha-shape settings (metres). See the module docstring for what each does and why."""
 
-    alpha: float = 0.15
+    alpha: float = 0.12
     voxel: float = 0.05
     fill: str = "hybrid"
     ground_z: float | None = None

@@ -32,10 +32,41 @@ class StructureTruth:
     surface_normals: np.ndarray
     volume: float
     boxes: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    surface_areas: np.ndarray | None = None  # (N,) m² each sample stands for; None: equal weights
+
+    def weights(self) -> np.ndarray:
+        """Area weight of each sample (ones when the areas are unknown)."""
+        if self.surface_areas is None:
+            return np.ones(len(self.surface_points))
+        return np.asarray(self.surface_areas, dtype=float)
 
     def side_mask(self) -> np.ndarray:
         """Samples on side (near-vertical) surfaces: what a level camera can see."""
         return np.abs(self.surface_normals[:, 2]) < SIDE_NORMAL_MAX_Z
+
+
+def truth_from_world(world: object, spacing: float = 0.05) -> list[StructureTruth]:
+    """Convert a world (``flie_bt.backends.pybullet.world.World`` or anything shaped like it) to truth.
+
+    Duck-typed on purpose: ``report`` does not import a backend. Needs ``world.structures``, each with
+    ``name``, ``volume``, ``boxes`` (``center``, ``size``, ``yaw``) and ``surface_samples(spacing)``
+    returning ``points``, ``normals`` and ``area``.
+    """
+    out = []
+    for s in world.structures:  # type: ignore[attr-defined]
+        samples = s.surface_samples(spacing)
+        boxes = np.array([[*b.center, *b.size, b.yaw] for b in s.boxes], dtype=float).reshape(-1, 7)
+        out.append(
+            StructureTruth(
+                name=str(s.name),
+                surface_points=np.asarray(samples.points, dtype=float),
+                surface_normals=np.asarray(samples.normals, dtype=float),
+                volume=float(s.volume),
+                boxes=boxes,
+                surface_areas=np.asarray(samples.area, dtype=float),
+            )
+        )
+    return out
 
 
 def _grid(length: float, spacing: float) -> np.ndarray:
@@ -146,6 +177,8 @@ def save_truth(path: str | os.PathLike[str], structures: Sequence[StructureTruth
             points=stack([s.surface_points for s in structures], 3),
             normals=stack([s.surface_normals for s in structures], 3),
             boxes=stack([s.boxes for s in structures], 7),
+            areas=np.concatenate([s.weights() for s in structures]) if structures else np.zeros(0),
+            has_areas=np.array([s.surface_areas is not None for s in structures], dtype=bool),
         )
     return path
 
@@ -156,6 +189,7 @@ def load_truth(path: str | os.PathLike[str]) -> list[StructureTruth]:
         names, volumes = z["names"], z["volumes"]
         counts, bcounts = z["counts"], z["box_counts"]
         points, normals, boxes = z["points"], z["normals"], z["boxes"]
+        areas, has_areas = z["areas"], z["has_areas"]
     out, i, j = [], 0, 0
     for k in range(len(names)):
         out.append(
@@ -165,6 +199,7 @@ def load_truth(path: str | os.PathLike[str]) -> list[StructureTruth]:
                 normals[i : i + counts[k]],
                 float(volumes[k]),
                 boxes[j : j + bcounts[k]],
+                areas[i : i + counts[k]] if has_areas[k] else None,
             )
         )
         i += int(counts[k])
