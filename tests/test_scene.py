@@ -193,12 +193,21 @@ def test_departure_ratio_is_a_hysteresis(textures, query_views):
     """Scores just under the threshold do not open the guard unless departure_ratio says so."""
     texture = textures["rectangles"]
     offsets = [START_M + 0.05 * k for k in range(1, 7)] + [START_M] * 2
-    strict = _recognizer_with_query(query_views["rectangles"], departure_ratio=0.1)
-    loose = _recognizer_with_query(query_views["rectangles"], departure_ratio=1.0)
-    strict_results = [strict.update(render_view(texture, x, noise_seed=i)) for i, x in enumerate(offsets)]
-    loose_results = [loose.update(render_view(texture, x, noise_seed=i)) for i, x in enumerate(offsets)]
-    assert not any(r.revisit for r in strict_results)
-    assert any(r.revisit for r in loose_results)  # a plain "once below the threshold" opens at once
+    verdicts = {}
+    for ratio in (0.1, 0.75, 1.0):  # 0.75 is the default
+        recognizer = _recognizer_with_query(query_views["rectangles"], departure_ratio=ratio)
+        verdicts[ratio] = [
+            recognizer.update(render_view(texture, x, noise_seed=i)).revisit for i, x in enumerate(offsets)
+        ]
+    assert not any(verdicts[0.1]) and not any(verdicts[0.75])
+    assert any(verdicts[1.0])  # a plain "once below the threshold": a few cm of drift at the start fires
+
+
+def test_n_features_bounds_the_descriptors(query_views):
+    recognizer = _recognizer_with_query(query_views["rectangles"], n_features=200)
+    similarity, _, n_descriptors = recognizer.score(query_views["rectangles"])
+    assert 150 <= n_descriptors <= 210 and recognizer.n_query_descriptors == n_descriptors
+    assert similarity >= 0.99
 
 
 # ---------------------------------------------------------------------------------------- whole loops
