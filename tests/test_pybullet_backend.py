@@ -1,0 +1,198 @@
+"""The PyBullet backend through the Backend protocol: take-off, references, frames, collisions, landing,
+and building it from a mission's ``backend`` section."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
+from flie_bt.backends.pybullet import (
+    CameraParams,
+    PoseNoiseParams,
+    PybulletBackend,
+    make_backend,
+    world_from_text,
+)
+from flie_bt.trees.errors import MissionErrors
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+SMALL_CAMERA = CameraParams(width=212, height=120)
+
+WORLD = world_from_text(
+    """
+start: {position: [0, 0], yaw_deg: 0}
+ground: {texture: false}
+structures:
+  - name: block
+    blocks:
+      - {center: [2.5, 0, 0.75], size: [1.0, 1.0, 1.5]}
+"""
+)
+
+
+def fly(backend, seconds, until=None):
+    for _ in range(round(seconds / 0.05)):
+        backend.advance(0.05)
+        if until is not None and until(backend):
+            break
+
+
+@pytest.fixture
+def backend():
+    b = PybulletBackend(WORLD, camera=SMALL_CAMERA, seed=1)
+    yield b
+    b.close()
+
+
+def test_it_is_a_backend(backend):
+    assert isinstance(backend, Backend)
+    assert backend.state().flight_state is FlightState.DISARMED
+    assert backend.time() == 0.0
+
+
+def test_takeoff_reaches_flying_at_altitude(backend):
+    backend.arm()
+    assert backend.state().flight_state is FlightState.LANDED
+    backend.takeoff(1.0)
+    assert backend.state().flight_state is FlightState.TAKING_OFF
+    fly(backend, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    s = backend.state()
+    assert s.flight_state is FlightState.FLYING
+    assert s.position[2] == pytest.approx(1.0, abs=0.1)
+    assert np.linalg.norm(s.position[:2]) < 0.02
+    fly(backend, 2.0)
+    assert backend.state().position[2] == pytest.approx(1.0, abs=0.02)
+    assert backend.stats.nmpc_failures == 0
+
+
+def test_set_reference_reaches_the_pose_and_lands(backend):
+    backend.arm()
+    backend.takeoff(1.0)
+    fly(backend, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    goal = Reference(np.array([-1.0, 1.0, 1.3]), math.pi / 2)
+    backend.set_reference(goal)
+    fly(backend, 12.0)
+    s = backend.state()
+    assert np.linalg.norm(s.position - goal.position) < 0.03
+    assert abs(math.remainder(s.yaw - goal.yaw, 2 * math.pi)) < 0.03
+    assert np.linalg.norm(s.velocity) < 0.05
+    backend.land()
+    fly(backend, 8.0, until=lambda b: b.state().flight_state is FlightState.LANDED)
+    assert backend.state().flight_state is FlightState.LANDED
+    assert backend.true_state().position[2] < 0.1
+    assert backend.failure is None
+
+
+def test_flying_into_the_structure_fails_and_says_so(backend):
+    backend.arm()
+    backend.takeoff(0.8)
+    fly(backend, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    backend.set_reference(Reference(np.array([3.0, 0.0, 0.8]), 0.0))
+    fly(backend, 10.0, until=lambda b: b.state().flight_state is FlightState.FAILED)
+    assert backend.state().flight_state is FlightState.FAILED
+    assert "collision with structure 'block'" in backend.failure
+    backend.set_reference(Reference(np.zeros(3), 0.0))  # ignored, never raises mid-mission
+    with pytest.raises(BackendError):
+        backend.arm()
+
+
+def test_misuse_is_refused(backend):
+    with pytest.raises(BackendError, match="arm"):
+        backend.takeoff(1.0)
+    backend.arm()
+    with pytest.raises(BackendError, match="take off first"):
+        backend.set_reference(Reference(np.zeros(3), 0.0))
+    with pytest.raises(BackendError):
+        backend.advance(-1.0)
+
+
+def test_frame_is_rendered_on_demand_at_the_camera_pose(backend):
+    backend.arm()
+    backend.takeoff(0.75)
+    fly(backend, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    fly(backend, 1.0)
+    assert backend.stats.frames == 0  # nothing rendered until asked
+    frame = backend.frame()
+    assert backend.frame() is frame  # cached while time stands still
+    assert frame.depth.shape == (120, 212) and frame.rgb.shape == (120, 212, 3)
+    assert frame.stamp == pytest.approx(backend.time())
+    # The block's face is at x = 2.0; the camera sits 0.12 m ahead of the body centre.
+    centre = float(np.median(frame.depth[50:70, 96:116]))  # a patch: one pixel has σ ≈ 2 cm
+    expected = 2.0 - backend.true_state().position[0] - 0.12
+    assert centre == pytest.approx(expected, abs=0.03)
+    np.testing.assert_allclose(frame.T_world_optical[:3, 2], [1, 0, 0], atol=0.02)  # looks along +x
+    backend.advance(0.05)
+    assert backend.frame() is not frame
+
+
+def test_drift_moves_the_estimate_and_the_frame_pose_but_not_the_vehicle():
+    drift = PoseNoiseParams(drift_velocity=(0.05, 0.0, 0.0))
+    b = PybulletBackend(WORLD, camera=SMALL_CAMERA, pose=drift, seed=1)
+    try:
+        b.arm()
+        b.takeoff(1.0)
+        fly(b, 6.0, until=lambda x: x.state().flight_state is FlightState.FLYING)
+        b.set_reference(Reference(b.state().position.copy(), 0.0))
+        fly(b, 4.0)
+        est, truth = b.state(), b.true_state()
+        offset = est.position - truth.position
+        assert offset[0] == pytest.approx(0.05 * b.time(), abs=0.01)
+        # The controller holds the *estimate* at the reference, so the vehicle itself has slid back.
+        assert truth.position[0] < -0.15
+        frame = b.frame()
+        np.testing.assert_allclose(frame.T_world_optical[0, 3], est.position[0] + 0.12, atol=0.01)
+    finally:
+        b.close()
+
+
+def test_runs_are_repeatable_for_a_seed():
+    noisy = PoseNoiseParams(position_noise=0.01)
+    runs = []
+    for _ in range(2):
+        b = PybulletBackend(WORLD, camera=SMALL_CAMERA, pose=noisy, seed=4)
+        b.arm()
+        b.takeoff(1.0)
+        fly(b, 3.0)
+        runs.append((b.true_state().position, b.frame().depth))
+        b.close()
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_make_backend_from_a_mission_section():
+    config = {
+        "name": "pybullet",
+        "world": "worlds/single_structure.yaml",
+        "max_speed": 0.5,
+        "camera": {"width": 212, "height": 120, "mount_translation": [0.1, 0.0, 0.0]},
+        "vehicle": {"mass": 1.4},
+        "pose": {"drift_velocity": [0.001, 0.0, 0.0]},
+    }
+    b = make_backend(config, MISSIONS, seed=2)
+    try:
+        assert b.sim.max_speed == 0.5
+        assert b.camera.params.mount_translation == (0.1, 0.0, 0.0)
+        assert b.vehicle.params.mass == 1.4
+        assert b.world.name == "single_structure"
+        s = b.state()
+        assert s.yaw == pytest.approx(math.pi) and np.allclose(s.position[:2], 0.0)
+    finally:
+        b.close()
+
+
+def test_make_backend_names_bad_keys():
+    with pytest.raises(MissionErrors) as info:
+        make_backend(
+            {"world": "worlds/single_structure.yaml", "max_sped": 1, "camera": {"widht": 100, "noise": "x"}},
+            MISSIONS,
+        )
+    text = str(info.value)
+    assert "backend.max_sped: unknown key 'max_sped'" in text and "did you mean 'max_speed'?" in text
+    assert "backend.camera.widht" in text and "did you mean 'width'?" in text
+    assert "backend.camera.noise: expected a number" in text
+    with pytest.raises(MissionErrors, match="world file not found"):
+        make_backend({"world": "nowhere.yaml"}, MISSIONS)
+    with pytest.raises(MissionErrors, match="missing world file"):
+        make_backend({}, MISSIONS)
