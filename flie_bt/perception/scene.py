@@ -18,10 +18,11 @@ unrelated textures (a random 256-bit pair differs in ~128 bits) out of the count
 
 *The departure guard.* The frames right after I_q look like I_q and would fire at once. A revisit can only
 fire once the view has *left* the start: at least ``min_departure_frames`` scored candidates since I_q (by
-default the horizon, so the threshold has settled first) and some candidate since I_q scored below
-``departure_ratio`` x threshold. The margin below the threshold is a hysteresis: a vehicle hovering at the
-start, whose scores jitter around the threshold, does not count as having left. After a revisit fires
-the guard closes again until the view leaves once more, so one return to the start fires once.
+default the horizon, so the threshold has settled first) and some candidate since I_q (or since the last
+revisit) scored below ``departure_ratio`` x threshold. The margin below the threshold is a hysteresis:
+a vehicle hovering at the start, whose scores jitter around the threshold, does not count as having left.
+After a revisit fires the guard closes again until the view leaves once more, so one return to the start
+fires once.
 
 *Textureless frames.* A candidate with fewer than ``min_descriptors`` descriptors (a blank wall, a dark
 or blurred frame; ORB finds nothing), or any candidate while the query itself has too few, carries no
@@ -30,8 +31,11 @@ revisit False, and it is *not* recorded, so it neither moves the threshold nor o
 lives in one method, ``SceneRecognizer._featureless``, which is where a fallback (issue 7) plugs in.
 
 The module is pure (numpy and OpenCV only). Hamming distances are computed as one float32 matrix product of
-±1-unpacked descriptors (exact for 256-bit descriptors), which is several times faster than OpenCV's
+±1-unpacked descriptors (exact for 256-bit descriptors), about three times faster than OpenCV's
 brute-force Hamming matcher with cross-check on a single core.
+
+Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
+the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
 """
 
 from __future__ import annotations
