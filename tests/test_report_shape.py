@@ -25,7 +25,7 @@ def _noisy(points: np.ndarray, seed: int) -> np.ndarray:
     return points + np.random.default_rng(seed).normal(0.0, NOISE, points.shape)
 
 
-def _box(seed: int, faces=SIDES + ("+z", "-z"), yaw=0.3) -> np.ndarray:
+def _box(seed: int, faces=(*SIDES, "+z", "-z"), yaw=0.3) -> np.ndarray:
     return _noisy(box_surface((0.0, 0.0, 0.75), (1.0, 0.8, 1.5), yaw, 0.05, faces)[0], seed)
 
 
