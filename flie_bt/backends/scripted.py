@@ -35,6 +35,7 @@ from flie_bt.backends.base import (
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 
 SKY_RGB = (170, 200, 235)
+GROUND_RGB = (110, 110, 100)
 
 
 def _rz(yaw: float) -> np.ndarray:
@@ -148,24 +149,32 @@ class World:
             hit = (dz < 0) & (tg > 1e-9) & (tg < best) & (tg <= max_t)
             if np.any(hit):
                 idx = np.nonzero(hit)[0]
-                p = origin + directions[idx] * tg[idx, None]
-                cells = np.floor(p[:, :2] / 0.5).astype(np.int64)
-                grey = (90 + 40 * ((cells[:, 0] + cells[:, 1]) & 1)).astype(np.uint8)
-                colour[idx] = grey[:, None]
+                colour[idx] = GROUND_RGB  # plain: a repeating pattern would fake scene revisits
                 best[idx] = tg[idx]
         return best, colour
 
 
-def _texture(seed: int, face: np.ndarray, u: np.ndarray, v: np.ndarray, cell: float) -> np.ndarray:
-    """A deterministic random colour per ``cell``-sized square of each face (integer hash)."""
-    iu = np.floor(u / cell).astype(np.int64)
-    iv = np.floor(v / cell).astype(np.int64)
+def _hash(seed: int, face: np.ndarray, iu: np.ndarray, iv: np.ndarray) -> np.ndarray:
     h = (iu * 73856093) ^ (iv * 19349663) ^ (face * 83492791) ^ (seed * 2654435761)
     h = h & 0xFFFFFFFF
     h = (h ^ (h >> 13)) * 0x5BD1E995 & 0xFFFFFFFF
-    h = h ^ (h >> 15)
-    rgb = np.stack([(h >> 0) & 0xFF, (h >> 8) & 0xFF, (h >> 16) & 0xFF], axis=1)
-    return rgb.astype(np.uint8)
+    return h ^ (h >> 15)
+
+
+def _texture(seed: int, face: np.ndarray, u: np.ndarray, v: np.ndarray, cell: float) -> np.ndarray:
+    """A deterministic multi-scale random texture: colour cells of 3, 1 and 1/3 ``cell`` superimposed.
+
+    Several scales make each patch distinctive for ORB (a single-scale checker of random squares makes
+    every corner look alike and fakes revisits).
+    """
+    total = np.zeros((u.shape[0], 3))
+    for level, (size, weight) in enumerate(((cell * 3.0, 0.45), (cell, 0.35), (cell / 3.0, 0.2))):
+        h = _hash(
+            seed + 101 * level, face, np.floor(u / size).astype(np.int64), np.floor(v / size).astype(np.int64)
+        )
+        rgb = np.stack([(h >> 0) & 0xFF, (h >> 8) & 0xFF, (h >> 16) & 0xFF], axis=1)
+        total += weight * rgb
+    return total.astype(np.uint8)
 
 
 @dataclass
@@ -182,7 +191,7 @@ class ScriptedBackend:
 
     Args:
         world: the boxes to see and avoid.
-        intrinsics: camera model (default 160 x 100 px with the D455's 86 x 57 deg FOV: small, fast).
+        intrinsics: camera model (default 320 x 200 px with the D455's 86 x 57 deg FOV: small, fast).
         start: initial position (m); on the ground unless ``flying``.
         start_yaw: initial yaw (rad).
         flying: start hovering at ``start`` (FLYING) instead of DISARMED on the ground.
@@ -218,7 +227,7 @@ class ScriptedBackend:
         seed: int = 0,
     ) -> None:
         self.world = world if isinstance(world, World) else World(boxes=tuple(world))
-        self.intrinsics = intrinsics or CameraIntrinsics.from_fov(160, 100, 86.0, 57.0)
+        self.intrinsics = intrinsics or CameraIntrinsics.from_fov(320, 200, 86.0, 57.0)
         self.max_speed = float(max_speed)
         self.max_yaw_rate = float(max_yaw_rate)
         self.climb_speed = float(climb_speed)

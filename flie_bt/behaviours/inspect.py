@@ -56,6 +56,15 @@ class Inspect(FlieBehaviour):
         common.CLIMB,
         *common.MOTION,
         common.EXCLUDE_RADIUS,
+        Parameter(
+            "top_margin_deg",
+            float,
+            3.0,
+            "deg",
+            0.0,
+            45.0,
+            doc="Keep inspecting while P_c reaches within this angle of the view's top edge; 0 = off.",
+        ),
         Parameter("max_levels", int, 0, "loops", 0, 1000, doc="Stop after this many loops; 0 = no limit."),
         Parameter(
             "max_loop_steps",
@@ -179,7 +188,8 @@ class Inspect(FlieBehaviour):
         climb = visited or forced
         nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
         last_level = bool(self.params.max_levels) and climb and level + 1 >= self.params.max_levels
-        if inspection_finished(cloud, float(nxt.position[2])) or last_level:
+        top = self._reaches_top(cloud, position)
+        if (inspection_finished(cloud, float(nxt.position[2])) and not top) or last_level:
             return self._finish(pois, level)
         if climb:
             level += 1
@@ -204,6 +214,20 @@ class Inspect(FlieBehaviour):
             f"yaw {math.degrees(nxt.yaw):.0f}°"
         )
         return Status.RUNNING
+
+    def _reaches_top(self, cloud: np.ndarray, position: np.ndarray) -> bool:
+        """Does the structure reach the top edge of the view (so it continues above what is seen)?
+
+        Elevation of each point above the (level) camera against β/2: the paper's end test alone
+        ends the inspection on the first climb when a face is seen square-on, because with γ_v = 0.5
+        the next level, O_v = d·tan(β/2) higher, is exactly the top of the view.
+        """
+        if self.params.top_margin_deg <= 0:
+            return False
+        offset = np.asarray(cloud, dtype=float) - position
+        elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+        limit = math.radians(self.params.vfov_deg / 2.0 - self.params.top_margin_deg)
+        return bool(np.any(elevation >= limit))
 
     def _finish(self, pois: list[np.ndarray], level: int) -> Status:
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)

@@ -72,7 +72,7 @@ class SceneRecog(FlieBehaviour):
             min_departure_frames=p.min_departure_frames,
             departure_ratio=p.departure_ratio,
         )
-        self._seen = -1
+        self._seen = 0
         self._new_loop = True
 
     def update(self) -> Status:
