@@ -62,6 +62,7 @@ class BackendConfig:
     seed: int = 0
     gui: bool = False
     realtime: bool = False
+    raw: dict[str, Any] = field(default_factory=dict)  # the sections as written (with marks)
 
 
 class BackendUnavailableError(RuntimeError):
@@ -103,14 +104,28 @@ def _scripted_backend(config: BackendConfig) -> Any:
 
 
 def _pybullet_backend(config: BackendConfig) -> Any:
-    module = importlib.import_module("flie_bt.backends.pybullet")
-    for hook in ("from_mission", "from_config", "make_backend"):
-        factory = getattr(module, hook, None)
-        if callable(factory):
-            return factory(config)
-    raise BackendUnavailableError(
-        "flie_bt.backends.pybullet has no from_mission(config) factory (flie_bt.cli.BackendConfig)"
-    )
+    from flie_bt.backends.pybullet import make_backend as make_pybullet
+    from flie_bt.trees.yaml_loader import MarkedDict
+
+    raw = config.raw.get("backend")
+    section = MarkedDict()
+    if isinstance(raw, MarkedDict):  # keep the marks: the backend's own errors then point at the file
+        section.mark = raw.mark
+        for key, value in raw.items():
+            if key in ("type", "tick_period", "seed", "max_time"):
+                continue
+            section[key] = value
+            section.key_marks[key] = raw.key_marks.get(key, raw.mark)
+            section.value_marks[key] = raw.value_marks.get(key, raw.mark)
+    for name in ("vehicle", "camera"):
+        given = config.raw.get(name)
+        if isinstance(given, dict) and name not in section:
+            section[name] = given
+    if config.gui:
+        section["gui"] = True
+    if config.realtime:
+        section["realtime"] = True
+    return make_pybullet(section, config.base_dir, seed=config.seed)
 
 
 BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
@@ -135,6 +150,7 @@ def backend_config(
         seed=int(seed if seed is not None else options.get("seed", 0)),
         gui=bool(gui if gui is not None else options.get("gui", False)),
         realtime=bool(realtime if realtime is not None else options.get("realtime", False)),
+        raw=dict(mission.raw),
     )
 
 
@@ -154,6 +170,8 @@ def make_backend(config: BackendConfig) -> Any:
         return factory(config)  # type: ignore[misc]
     except BackendUnavailableError as exc:
         raise BackendUnavailableError(f"backend '{config.type}' is not available: {exc}") from exc
+    except MissionErrors:
+        raise
     except Exception as exc:
         raise BackendUnavailableError(
             f"backend '{config.type}' is not available: {type(exc).__name__}: {exc}"
@@ -434,6 +452,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         backend = make_backend(config)
     except BackendUnavailableError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MissionErrors as exc:  # the backend found bad options
+        print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     tree_log = None
     if args.out is not None:

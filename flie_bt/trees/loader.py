@@ -62,6 +62,7 @@ class Mission:
     faults: Any = None
     subtrees: list[str] = field(default_factory=list)
     warnings: list[MissionError] = field(default_factory=list)
+    raw: dict[str, Any] = field(default_factory=dict)  # the sections as written, with marks
 
     @property
     def base_dir(self) -> Path:
@@ -158,28 +159,30 @@ class _Loader:
                     out[spec.name] = spec.default
         return out
 
-    def check_backend(self, raw: Any, mark: Mark, base_dir: Path) -> dict[str, Any]:
+    def check_backend(
+        self, raw: Any, mark: Mark, base_dir: Path
+    ) -> tuple[dict[str, Any], schema.BackendSchema | None]:
+        """The checked ``backend:`` section (defaults filled) and its backend's schema."""
         if raw is None:
             self.error(
                 "missing 'backend' section", mark, "backend", "backend: {type: scripted | pybullet, ...}"
             )
-            return {}
+            return {}, None
         if not isinstance(raw, dict):
             self.error(f"'backend' must be a mapping, got {raw!r}", mark, "backend", "backend: {type: ...}")
-            return {}
+            return {}, None
         kind = raw.get("type")
         tmark = _vmark(raw, "type", mark)
         if not isinstance(kind, str) or not kind:
             self.error(
-                "missing backend 'type'", mark, "backend.type", "one of " + ", ".join(schema.KNOWN_BACKENDS)
+                "missing backend 'type'",
+                mark,
+                "backend.type",
+                "type: " + " | ".join(schema.KNOWN_BACKENDS),
             )
-            return {}
-        if kind in schema.BACKEND_FIELDS:
-            fields = (*schema.BACKEND_COMMON, *schema.BACKEND_FIELDS[kind])
-            out = self.check_fields(raw, fields, "backend", mark)
-        elif ":" in kind:  # a user's own backend factory: it checks its own keys when built
-            out = self.check_fields(raw, schema.BACKEND_COMMON, "backend", mark, open_keys=True)
-        else:
+            return {}, None
+        spec = schema.backend_schema(kind)
+        if spec is None:
             self.error(
                 f"unknown backend type '{kind}'",
                 tmark,
@@ -187,7 +190,35 @@ class _Loader:
                 expected="one of " + ", ".join(schema.KNOWN_BACKENDS) + ", or package.module:factory",
                 suggestion=suggest(kind, schema.KNOWN_BACKENDS),
             )
-            return {}
+            return {}, None
+        if spec.note:
+            self.warnings.append(
+                MissionError(
+                    f"backend '{kind}' cannot be imported here ({spec.note}); its options are checked "
+                    "when it is built",
+                    tmark,
+                    "backend.type",
+                )
+            )
+        if spec.backend is None:
+            out = self.check_fields(raw, schema.BACKEND_COMMON, "backend", mark, open_keys=True)
+        else:
+            top_fields = tuple(f for f in spec.backend if f.name not in spec.nested)
+            nested_names = tuple(spec.nested)
+            known = (*top_fields, *(schema.Field(n, dict, None) for n in nested_names))
+            flat = MarkedDict({k: v for k, v in raw.items() if k not in spec.nested})
+            flat.mark, flat.key_marks, flat.value_marks = raw.mark, raw.key_marks, raw.value_marks
+            out = self.check_fields(flat, known, "backend", mark)
+            for name in nested_names:
+                out.pop(name, None)
+                if name in raw:
+                    out[name] = self.check_fields(
+                        raw[name],
+                        spec.nested[name],
+                        f"backend.{name}",
+                        _vmark(raw, name, mark),
+                        fill_defaults=False,
+                    )
         boxes = raw.get("boxes")
         if isinstance(boxes, list):
             bmark = _vmark(raw, "boxes", mark)
@@ -214,7 +245,7 @@ class _Loader:
                         expected="an existing world file, relative to the mission file",
                     )
                 )
-        return out
+        return out, spec
 
     # ---------------------------------------------------------------------------------------- includes
     def resolve_include(self, item: Any, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
@@ -466,17 +497,30 @@ def _load(
     loader.load_file(key, data, (key,), (), (), False, True)
     if not isinstance(data, dict):
         return None, loader.errors, []
-    backend = loader.check_backend(data.get("backend"), _vmark(data, "backend", top), base)
-    vehicle = loader.check_fields(
-        data.get("vehicle"),
-        schema.VEHICLE_FIELDS,
-        "vehicle",
-        _vmark(data, "vehicle", top),
-        fill_defaults=False,
-    )
-    camera = loader.check_fields(
-        data.get("camera"), schema.CAMERA_FIELDS, "camera", _vmark(data, "camera", top), fill_defaults=False
-    )
+    backend, spec = loader.check_backend(data.get("backend"), _vmark(data, "backend", top), base)
+    sections: dict[str, dict[str, Any]] = {}
+    for section in ("vehicle", "camera"):
+        fields = getattr(spec, section) if spec is not None else None
+        smark = _vmark(data, section, top)
+        if section in data and spec is not None and section in spec.nested and section in backend:
+            loader.error(
+                f"'{section}' is given both at the top level and in the backend section",
+                _kmark(data, section, top),
+                section,
+                expected=f"one '{section}' section",
+            )
+        if fields is None:
+            raw_section = data.get(section)
+            if raw_section is not None and not isinstance(raw_section, dict):
+                loader.error(
+                    f"'{section}' must be a mapping, got {raw_section!r}", smark, section, "a mapping"
+                )
+            sections[section] = plain(raw_section) if isinstance(raw_section, dict) else {}
+        else:
+            sections[section] = loader.check_fields(
+                data.get(section), fields, section, smark, fill_defaults=False
+            )
+    vehicle, camera = sections["vehicle"], sections["camera"]
 
     mission_params = data.get("parameters")
     pmark = _vmark(data, "parameters", top)
@@ -524,6 +568,7 @@ def _load(
         faults=plain(data.get("faults")),
         subtrees=sorted(loader.subtrees),
         warnings=loader.warnings,
+        raw={k: data.get(k) for k in ("backend", "vehicle", "camera") if k in data},
     )
     return mission, [], loader.warnings
 

@@ -76,16 +76,39 @@ class Field:
         return converted
 
 
-# Keys every backend accepts. Backend-specific keys are listed per type below; a backend added later
-# without an entry here accepts any extra key (it validates them itself when it is built).
+# Keys every backend accepts (they drive the run loop, not the vehicle).
 BACKEND_COMMON = (
-    Field("type", str, doc="backend name: scripted, pybullet, or module:factory"),
+    Field("type", str, doc="backend name: scripted, pybullet, or package.module:factory"),
     Field("tick_period", float, 0.05, "s", 1e-4, 10.0, doc="backend time that passes per tree tick"),
     Field("seed", int, 0, minimum=0, doc="random seed (noise, drift); --seed overrides it"),
     Field("max_time", float, 3600.0, "s", 0.0, None, doc="give up (mission failed) after this much time"),
 )
-BACKEND_FIELDS: dict[str, tuple[Field, ...]] = {
-    "scripted": (
+
+BOX_FIELDS = (
+    Field("center", list, unit="m", length=3, doc="box centre, world"),
+    Field("size", list, unit="m", length=3, doc="full extents along the box's axes"),
+    Field("yaw", float, 0.0, "rad", -2 * math.pi, 2 * math.pi),
+    Field("texture", int, 0, minimum=0, doc="seed of the face colours"),
+)
+
+
+@dataclass(frozen=True)
+class BackendSchema:
+    """The keys one backend type accepts: in ``backend:``, in nested sub-sections, in vehicle/camera.
+
+    ``None`` for a part means "not checked here" (the backend checks it when it is built).
+    """
+
+    backend: tuple[Field, ...] | None
+    nested: dict[str, tuple[Field, ...]]
+    vehicle: tuple[Field, ...] | None
+    camera: tuple[Field, ...] | None
+    note: str = ""
+
+
+SCRIPTED = BackendSchema(
+    backend=(
+        *BACKEND_COMMON,
         Field(
             "boxes", list, [], doc="the world: [{center: [x,y,z], size: [sx,sy,sz], yaw: rad, texture: int}]"
         ),
@@ -99,54 +122,73 @@ BACKEND_FIELDS: dict[str, tuple[Field, ...]] = {
         Field("step", float, 0.05, "s", 1e-4, 1.0, doc="integration step of advance()"),
         Field("drift", list, [0.0, 0.0, 0.0], "m/s", length=3, doc="drift of the estimated position"),
     ),
-    "pybullet": (
-        Field("world", str, doc="world file (boxes, textures, ground truth), relative to the mission file"),
-        Field("gui", bool, False, doc="open the PyBullet GUI (--gui overrides it)"),
-        Field("realtime", bool, False, doc="pace the simulation on the wall clock (--realtime)"),
-        Field("physics_hz", float, 240.0, "Hz", 1.0, 10000.0),
-        Field("control_hz", float, 20.0, "Hz", 1.0, 1000.0),
-        Field("start_position", list, [0.0, 0.0, 0.0], "m", length=3),
-        Field("start_yaw", float, 0.0, "rad", -math.pi, math.pi),
-        Field("pose_noise", float, 0.0, "m", 0.0, 1.0, doc="motion-capture position noise (std dev)"),
-        Field("drift", float, 0.0, "m/s", 0.0, 1.0, doc="slow pose-source drift rate"),
-        Field("solver", str, "fatrop", doc="NMPC solver"),
+    nested={},
+    vehicle=(
+        Field("max_speed", float, 1.0, "m/s", 0.01, 50.0),
+        Field("max_yaw_rate", float, 1.0, "rad/s", 0.01, 20.0),
+        Field("radius", float, 0.15, "m", 0.01, 5.0, doc="closer than this to a box is a crash"),
     ),
-}
-KNOWN_BACKENDS = tuple(BACKEND_FIELDS)
-
-BOX_FIELDS = (
-    Field("center", list, unit="m", length=3, doc="box centre, world"),
-    Field("size", list, unit="m", length=3, doc="full extents along the box's axes"),
-    Field("yaw", float, 0.0, "rad", -2 * math.pi, 2 * math.pi),
-    Field("texture", int, 0, minimum=0, doc="seed of the face colours"),
+    camera=(
+        Field("width", int, 160, "px", 1, 4000),
+        Field("height", int, 100, "px", 1, 4000),
+        Field("hfov_deg", float, 86.0, "deg", 1.0, 179.0),
+        Field("vfov_deg", float, 57.0, "deg", 1.0, 179.0),
+        Field("min_depth", float, 0.4, "m", 0.0, 100.0, doc="nearer returns are invalid"),
+        Field("far", float, 10.0, "m", 0.01, 1000.0, doc="farther returns are invalid"),
+        Field("noise", float, 0.0, "1/m", 0.0, 1.0, doc="depth noise sigma = noise * Z^2"),
+    ),
 )
 
-VEHICLE_FIELDS = (
-    Field("name", str, "ltu-mav"),
-    Field("mass", float, 1.0, "kg", 0.01, 100.0),
-    Field("arm_length", float, 0.2, "m", 0.01, 5.0),
-    Field("radius", float, 0.3, "m", 0.01, 5.0, doc="collision radius for clearance metrics"),
-    Field("max_tilt", float, 0.4, "rad", 0.01, 1.5),
-    Field("max_thrust", float, 15.5, "m/s^2", 1.0, 100.0, doc="mass-normalised"),
-    Field("min_thrust", float, 3.0, "m/s^2", 0.0, 100.0, doc="mass-normalised"),
-    Field("max_speed", float, 1.0, "m/s", 0.01, 50.0),
-    Field("max_yaw_rate", float, 1.0, "rad/s", 0.01, 20.0),
-)
+KNOWN_BACKENDS = ("scripted", "pybullet")
 
-CAMERA_FIELDS = (
-    Field("model", str, "d455"),
-    Field("width", int, 848, "px", 1, 10000),
-    Field("height", int, 480, "px", 1, 10000),
-    Field("hfov_deg", float, 86.0, "deg", 1.0, 179.0),
-    Field("vfov_deg", float, 57.0, "deg", 1.0, 179.0),
-    Field("near", float, 0.1, "m", 0.001, 100.0, doc="render near plane"),
-    Field("far", float, 10.0, "m", 0.01, 1000.0, doc="render far plane / max depth"),
-    Field("min_depth", float, 0.4, "m", 0.0, 100.0, doc="dropouts below this depth"),
-    Field("noise", float, 0.0, "1/m", 0.0, 1.0, doc="depth noise std dev coefficient, grows with Z^2"),
-    Field("mount_translation", list, [0.0, 0.0, 0.0], "m", length=3, doc="camera in the body frame"),
-    Field("mount_pitch", float, 0.0, "rad", -math.pi / 2, math.pi / 2),
-    Field("rgb", bool, True, doc="render an RGB image with each depth frame"),
-)
+
+def dataclass_fields(cls: type) -> tuple[Field, ...]:
+    """Fields of a parameter dataclass (numbers, bools, strings, fixed-length tuples of numbers)."""
+    import dataclasses
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        hint = hints.get(f.name, object)
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = _NO_DEFAULT
+        if hint in (float, int, bool, str):
+            out.append(Field(f.name, hint, default))
+        elif origin is tuple and args and Ellipsis not in args:
+            out.append(Field(f.name, list, default, length=len(args)))
+        else:
+            out.append(Field(f.name, object, default))
+    return tuple(out)
+
+
+def backend_schema(kind: str) -> BackendSchema | None:
+    """The schema of backend ``kind``; None for an unknown name.
+
+    The PyBullet backend's keys are read from its parameter dataclasses (``flie_bt.backends.pybullet``:
+    ``SimulationParams`` and ``SECTIONS``), so they cannot drift from the code; when that package cannot
+    be imported the section is accepted as written and checked when the backend is built.
+    """
+    if kind == "scripted":
+        return SCRIPTED
+    if kind == "pybullet":
+        try:
+            import flie_bt.backends.pybullet as pb
+
+            sim = dataclass_fields(pb.SimulationParams)
+            nested = {name: dataclass_fields(cls) for name, cls in pb.SECTIONS.items()}
+        except Exception as exc:  # not installed, or broken: check what we can
+            return BackendSchema(None, {}, None, None, note=f"{type(exc).__name__}: {exc}")
+        top = (*BACKEND_COMMON, Field("world", str, doc="world file, relative to the mission file"), *sim)
+        return BackendSchema(top, nested, nested.get("vehicle"), nested.get("camera"))
+    if ":" in kind:
+        return BackendSchema(None, {}, None, None)
+    return None
 
 
 def _type_name(t: Any) -> str:
