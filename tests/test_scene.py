@@ -287,6 +287,18 @@ def test_textureless_candidate_scores_zero_and_is_not_recorded(textures, query_v
     assert (recognizer.scores, recognizer.threshold) == before
 
 
+def test_a_handful_of_descriptors_counts_as_featureless(query_views):
+    speck = np.full((HEIGHT, WIDTH, 3), 128, np.uint8)
+    speck[200:204, 400:404] = 20  # one tiny dark square: a few keypoints across the pyramid
+    recognizer = _recognizer_with_query(query_views["blobs"])
+    result = recognizer.update(speck)
+    assert 0 < result.n_descriptors < recognizer.min_descriptors
+    assert not result.revisit and recognizer.scores == ()
+    trusting = _recognizer_with_query(query_views["blobs"], min_descriptors=1)
+    assert trusting.update(speck).n_descriptors == result.n_descriptors
+    assert len(trusting.scores) == 1
+
+
 def test_textureless_query_never_fires(textures):
     recognizer = _recognizer_with_query(np.full((HEIGHT, WIDTH, 3), 90, np.uint8))
     assert recognizer.has_query and recognizer.n_query_descriptors == 0
