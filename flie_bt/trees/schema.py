@@ -21,8 +21,11 @@ parameters (anything with ``type``, ``minimum``, ``maximum``, ``choices`` and ``
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping
+import os
+import sys
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -167,6 +170,34 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
     return tuple(out)
 
 
+def _flush_c_stdout() -> None:
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence file descriptor 1 (C-level prints) for the duration; a no-op where that is impossible."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            try:
+                yield
+            finally:
+                _flush_c_stdout()  # C stdio buffers what it printed; drop it while fd 1 is /dev/null
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def backend_schema(kind: str) -> BackendSchema | None:
     """The schema of backend ``kind``; None for an unknown name.
 
@@ -178,8 +209,8 @@ def backend_schema(kind: str) -> BackendSchema | None:
         return SCRIPTED
     if kind == "pybullet":
         try:
-            import flie_bt.backends.pybullet as pb
-
+            with _quiet_stdout():  # pybullet's C module prints its build time on import
+                import flie_bt.backends.pybullet as pb
             sim = dataclass_fields(pb.SimulationParams)
             nested = {name: dataclass_fields(cls) for name, cls in pb.SECTIONS.items()}
         except Exception as exc:  # not installed, or broken: check what we can

@@ -1,0 +1,49 @@
+# Single structure (the paper's indoor mock-up, section 5): take off, find the structure (E2), inspect it
+# loop after loop at d_safety, return to base, look outward (E3), land.
+#
+#   flie-bt validate missions/single_structure.yaml
+#   flie-bt tree missions/single_structure.yaml
+#   flie-bt run missions/single_structure.yaml --out runs/single
+#
+# Format: docs/missions.md. Behaviours and their parameters: docs/behaviours.md, `flie-bt behaviours NAME`.
+version: 1
+
+backend:
+  type: pybullet
+  world: worlds/single_structure.yaml   # relative to this file
+  tick_period: 0.05                     # s of simulated time per tree tick (20 Hz)
+  max_time: 1200.0                      # s: give up after this long (mission failed)
+  seed: 0
+
+camera:                                 # the D455 (86 x 57 deg)
+  width: 848
+  height: 480
+  hfov_deg: 86.0
+  vfov_deg: 57.0
+
+# Mission-wide parameters: every behaviour that declares one of these names inherits it (unless the
+# node or a subtree call sets its own). The paper's table 1.
+parameters:
+  d_safety: 1.0        # m, standoff
+  hfov_deg: 86.0       # alpha
+  vfov_deg: 57.0       # beta
+  gamma_h: 0.8
+  gamma_v: 0.5
+
+include: [flie]        # FLIE, FlieRound, Inspection, Exploration, FlieMission
+
+tree:
+  sequence:
+    name: SingleStructure
+    memory: false              # every tick: gather first, then decide
+    children:
+      - GatherPose
+      - GatherFrame
+      - sequence:
+          name: Mission
+          memory: true
+          children:
+            - TakeOff: {altitude: 1.0}
+            - FLIE
+            - ReturnToBase: {name: ReturnHome}
+            - Land
