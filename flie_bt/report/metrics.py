@@ -1,0 +1,148 @@
+"""Metrics of a run against the world's ground truth: standoff, clearance, path, time, coverage.
+
+Pure functions of arrays (numpy/scipy), so that the same numbers come out of a live run and of a
+rebuild from the run directory's files.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from flie_bt.report.truth import StructureTruth
+
+
+def standoff_errors(
+    distance: np.ndarray, desired: float, mask: np.ndarray | None = None
+) -> tuple[float, float]:
+    """(mean, max) of |distance − desired| over the finite distances selected by ``mask``.
+
+    NaN, NaN when nothing is selected (no inspection happened): "no data" must not read as "perfect".
+    """
+    d = np.asarray(distance, dtype=float)
+    sel = np.isfinite(d) if mask is None else (np.isfinite(d) & np.asarray(mask, dtype=bool))
+    if not sel.any():
+        return float("nan"), float("nan")
+    err = np.abs(d[sel] - desired)
+    return float(err.mean()), float(err.max())
+
+
+def behaviour_mask(behaviours: Sequence[str], names: Sequence[str]) -> np.ndarray:
+    """Rows whose active behaviour contains any of ``names`` (case-insensitive), e.g. ("Inspect",)."""
+    keys = [n.lower() for n in names]
+    return np.array([any(k in b.lower() for k in keys) for b in behaviours], dtype=bool)
+
+
+def path_length(positions: np.ndarray) -> float:
+    """Length (m) of the polyline through ``positions`` (N,3); segments touching a NaN are skipped."""
+    p = np.asarray(positions, dtype=float).reshape(-1, 3)
+    if len(p) < 2:
+        return 0.0
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    return float(seg[np.isfinite(seg)].sum())
+
+
+def mission_time(t: np.ndarray) -> float:
+    """Time span (s) covered by the stamps (0 for fewer than two)."""
+    t = np.asarray(t, dtype=float)
+    t = t[np.isfinite(t)]
+    return float(t.max() - t.min()) if len(t) >= 2 else 0.0
+
+
+def box_signed_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Signed distance (m) of each point (N,3) to the nearest of ``boxes`` (K,7: centre, size, yaw).
+
+    Negative inside a box (the vehicle's centre went into a block).
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    b = np.asarray(boxes, dtype=float).reshape(-1, 7)
+    best = np.full(len(p), np.inf)
+    for cx, cy, cz, sx, sy, sz, yaw in b:
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        local = (p - [cx, cy, cz]) @ rot
+        q = np.abs(local) - np.array([sx, sy, sz]) / 2.0
+        d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        best = np.minimum(best, d)
+    return best
+
+
+def min_clearance(
+    positions: np.ndarray,
+    structures: Sequence[StructureTruth] = (),
+    surface_points: np.ndarray | None = None,
+    boxes: np.ndarray | None = None,
+) -> float:
+    """Smallest distance (m) from the flown path to any structure.
+
+    Exact from boxes when the structures have them (negative when the path enters a block); otherwise
+    the distance to the nearest ground-truth surface sample (an over-estimate by at most half the
+    sample spacing). NaN when there is no path or no structure.
+    """
+    p = np.asarray(positions, dtype=float).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if boxes is None and structures and all(len(s.boxes) for s in structures):
+        boxes = np.vstack([s.boxes for s in structures])
+    if surface_points is None and structures:
+        surface_points = np.vstack([s.surface_points for s in structures])
+    if len(p) == 0:
+        return float("nan")
+    if boxes is not None and len(boxes):
+        return float(box_signed_distance(p, boxes).min())
+    if surface_points is not None and len(surface_points):
+        d, _ = cKDTree(np.asarray(surface_points, dtype=float)).query(p)
+        return float(d.min())
+    return float("nan")
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """Fraction of each structure's (selected) ground-truth surface within tolerance of the cloud."""
+
+    per_structure: dict[str, float]
+    mean: float  # over structures (NaN when there is none)
+
+
+def coverage(
+    cloud: np.ndarray,
+    structures: Sequence[StructureTruth],
+    tolerance: float = 0.1,
+    sides_only: bool = True,
+    min_z: float | None = None,
+) -> Coverage:
+    """Area-weighted fraction of each structure's surface samples that have a cloud point within
+    ``tolerance`` (m), and the mean over structures.
+
+    ``sides_only`` keeps the near-vertical surfaces (what a level camera can see: a drone flying level
+    loops never sees a top); ``min_z`` drops samples below it (the filter's ground mask: nothing under
+    0.2 m is ever in the cloud). A structure with no selected sample is left out of the mean.
+    """
+    c = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    c = c[np.all(np.isfinite(c), axis=1)]
+    tree = cKDTree(c) if len(c) else None
+    out: dict[str, float] = {}
+    for s in structures:
+        sel = s.side_mask() if sides_only else np.ones(len(s.surface_points), dtype=bool)
+        if min_z is not None:
+            sel &= s.surface_points[:, 2] >= min_z
+        w = s.weights()[sel]
+        if not sel.any() or w.sum() <= 0:
+            continue
+        if tree is None:
+            out[s.name] = 0.0
+            continue
+        d, _ = tree.query(s.surface_points[sel], distance_upper_bound=tolerance)
+        out[s.name] = float(w[np.isfinite(d)].sum() / w.sum())
+    mean = float(np.mean(list(out.values()))) if out else float("nan")
+    return Coverage(out, mean)
+
+
+def rising_edges(flags: np.ndarray) -> int:
+    """Number of 0 → non-zero transitions (a collision that lasts ten steps counts once)."""
+    f = np.asarray(flags) > 0
+    if len(f) == 0:
+        return 0
+    return int(f[0]) + int(np.count_nonzero(f[1:] & ~f[:-1]))
