@@ -193,12 +193,11 @@ def test_departure_ratio_is_a_hysteresis(textures, query_views):
     """Scores just under the threshold do not open the guard unless departure_ratio says so."""
     texture = textures["rectangles"]
     offsets = [START_M + 0.05 * k for k in range(1, 7)] + [START_M] * 2
+    frames = [render_view(texture, x, noise_seed=i) for i, x in enumerate(offsets)]
     verdicts = {}
     for ratio in (0.1, 0.75, 1.0):  # 0.75 is the default
         recognizer = _recognizer_with_query(query_views["rectangles"], departure_ratio=ratio)
-        verdicts[ratio] = [
-            recognizer.update(render_view(texture, x, noise_seed=i)).revisit for i, x in enumerate(offsets)
-        ]
+        verdicts[ratio] = [recognizer.update(frame).revisit for frame in frames]
     assert not any(verdicts[0.1]) and not any(verdicts[0.75])
     assert any(verdicts[1.0])  # a plain "once below the threshold": a few cm of drift at the start fires
 
