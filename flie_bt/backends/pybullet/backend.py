@@ -14,10 +14,15 @@ and stamped with the pose the vehicle *believes* it had (so drift misplaces the 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import math
+import os
 import shutil
+import sys
 import tempfile
 import time as _time
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,6 +56,10 @@ class SimulationParams:
     solver: str = "fatrop"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS)
     gui: bool = False
     realtime: bool = False  # pace advance() with the wall clock
+    # "tiny": PyBullet's TinyRenderer (CPU, single thread, no system libraries; the default).
+    # "egl": PyBullet's EGL plugin (with Mesa's llvmpipe on a machine without a GPU: ~2x faster at
+    # 848 x 480 here); falls back to "tiny" when the plugin cannot load. Ignored with gui.
+    renderer: str = "tiny"
 
 
 @dataclass
@@ -108,6 +117,13 @@ class PybulletBackend:
         p.setTimeStep(self._dt, physicsClientId=self.client)
         if sim.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
+        if sim.renderer not in ("tiny", "egl"):
+            raise BackendError(f"renderer must be 'tiny' or 'egl', got {sim.renderer!r}")
+        self.renderer = "tiny"
+        self._egl_plugin: int | None = None
+        if sim.renderer == "egl" and not sim.gui:
+            self._egl_plugin = _load_egl(self.client)
+            self.renderer = "egl" if self._egl_plugin is not None else "tiny"
         self.bodies = build_scene(self.client, world, self._texture_dir)
         self.vehicle = Quadrotor(self.client, vehicle)
         self._ground_z = float(world.start.position[2])
@@ -116,6 +132,8 @@ class PybulletBackend:
         self.vehicle.reset(start, world.start.yaw)
         self.fc = FlightController(vehicle, flight_controller)
         self.camera = D455Camera(self.client, camera, seed=seed)
+        if self.renderer == "egl" or sim.gui:
+            self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
         self.pose_source = PoseSource(pose, seed=seed + 1)
         self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
         self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
@@ -238,7 +256,9 @@ class PybulletBackend:
         if self._closed:
             return
         self._closed = True
-        with contextlib.suppress(p.error):  # already gone (GUI window closed)
+        with contextlib.suppress(p.error), _quiet_stdout():  # p.error: already gone (GUI closed)
+            if self._egl_plugin is not None:
+                p.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
             p.disconnect(physicsClientId=self.client)
         if self._own_textures:
             shutil.rmtree(self._texture_dir, ignore_errors=True)
@@ -363,3 +383,30 @@ class PybulletBackend:
         self._flight_state = FlightState.FAILED
         self.fc.command(0.0, 0.0, 0.0, 0.0)
         self.vehicle.stop_motors()
+
+
+def _load_egl(client: int) -> int | None:
+    """Load PyBullet's EGL renderer plugin into ``client``; None (and a warning) when it cannot."""
+    spec = importlib.util.find_spec("eglRenderer")
+    plugin = -1
+    if spec is not None and spec.origin is not None:
+        with contextlib.suppress(p.error), _quiet_stdout():
+            plugin = p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=client)
+    if plugin < 0:
+        warnings.warn("PyBullet's EGL renderer is not available here; using TinyRenderer", stacklevel=3)
+        return None
+    return plugin
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level prints on stdout (the EGL plugin reports its GL vendor there)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
