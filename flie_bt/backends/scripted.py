@@ -179,10 +179,12 @@ def _texture(seed: int, face: np.ndarray, u: np.ndarray, v: np.ndarray, cell: fl
 
 @dataclass
 class Faults:
-    """Faults a test can switch on: ``no_frames`` makes frame() return None; ``raise_on`` names methods
-    (e.g. ``{"set_reference"}``) that raise :class:`BackendError`."""
+    """Faults a test can switch on: ``no_frames`` makes frame() return None; ``blank_frames`` is a count
+    of coming frames whose depth is all invalid (a sensor dropout: the structure seems lost);
+    ``raise_on`` names methods (e.g. ``{"set_reference"}``) that raise :class:`BackendError`."""
 
     no_frames: bool = False
+    blank_frames: int = 0
     raise_on: set[str] = field(default_factory=set)
 
 
@@ -317,6 +319,9 @@ class ScriptedBackend:
             finite = np.isfinite(depth)
             depth[finite] += self.rng.normal(0.0, 1.0, finite.sum()) * self.depth_noise * depth[finite] ** 2
         depth[~np.isfinite(depth) | (depth < self.min_depth) | (depth > self.max_depth)] = 0.0
+        if self.faults.blank_frames > 0:
+            self.faults.blank_frames -= 1
+            depth[:] = 0.0
         t_est = optical_pose(self._p + self.drift * self._t, r_body)
         return SensorFrame(
             depth=depth.reshape(k.height, k.width).astype(np.float32),

@@ -1,0 +1,200 @@
+"""End-to-end: the FLIE tree (Algorithms 1 and 2) built from the behaviours, driven by the scripted backend.
+
+The composition is the one docs/behaviours.md suggests for the YAML subtree. Each scenario drives one
+branch: inspect (+ climb + end of inspection), E1 (structure lost mid-inspection), E2 (nothing in view
+at the start), E3 (backtracking finds a second structure), and terminate (exploration exhausted: land).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from flie_bt.behaviours import (
+    ExploreE1,
+    ExploreE2,
+    ExploreE3,
+    GatherFrame,
+    GatherPose,
+    GoTo,
+    Inspect,
+    InspectionEngaged,
+    Land,
+    ReturnToBase,
+    SceneRecog,
+    StructureInView,
+    TakeOff,
+)
+from flie_bt.testing import Harness, box, scripted_backend
+
+Sequence = py_trees.composites.Sequence
+Selector = py_trees.composites.Selector
+
+
+def flie_tree(altitude: float = 1.0) -> py_trees.behaviour.Behaviour:
+    """The FLIE mission as a py_trees tree (see docs/behaviours.md, "The FLIE tree")."""
+    gather = Sequence("Gather", memory=False, children=[GatherPose(), GatherFrame()])
+    inspecting = Sequence("Inspecting", memory=False, children=[SceneRecog(), Inspect()])
+    inspect_structure = Sequence(
+        "InspectStructure",
+        memory=True,
+        children=[StructureInView(), inspecting, ReturnToBase(), ExploreE3(name="BacktrackE3")],
+    )
+    re_engage = Sequence("ReEngage", memory=True, children=[InspectionEngaged(), ExploreE1()])
+    survey = Selector(
+        "InspectOrExplore", memory=True, children=[inspect_structure, re_engage, ExploreE2(), ExploreE3()]
+    )
+    one_round = Sequence(
+        "Round", memory=True, children=[survey, GoTo(name="Approach", key="/flie/explore/target")]
+    )
+    rounds = py_trees.decorators.Repeat("Rounds", child=one_round, num_success=-1)
+    terminate = Sequence("Terminate", memory=True, children=[ReturnToBase(name="ReturnHome"), Land()])
+    mission = Sequence(
+        "Mission",
+        memory=True,
+        children=[
+            TakeOff(altitude=altitude),
+            Selector("RoundsThenLand", memory=True, children=[rounds, terminate]),
+        ],
+    )
+    return Sequence("FLIE", memory=False, children=[gather, mission])
+
+
+class Recorder:
+    """Every (node name, terminal status) transition, in order, from a SnapshotVisitor."""
+
+    def __init__(self, tree: py_trees.trees.BehaviourTree) -> None:
+        self.visitor = py_trees.visitors.SnapshotVisitor()
+        tree.visitors.append(self.visitor)
+        self.tree = tree
+        self.events: list[tuple[str, Status]] = []
+        self._last: dict[object, Status] = {}
+
+    def __call__(self, _: Harness) -> bool:
+        for node in self.tree.root.iterate():
+            status = self.visitor.visited.get(node.id)
+            if status is None:
+                continue
+            if status in (Status.SUCCESS, Status.FAILURE) and self._last.get(node.id) != status:
+                self.events.append((node.name, status))
+            self._last[node.id] = status
+        return self.tree.root.status != Status.RUNNING
+
+    def happened(self, name: str, status: Status) -> bool:
+        return (name, status) in self.events
+
+    def order(self, *events: tuple[str, Status]) -> bool:
+        """The events occur in this order (not necessarily adjacent)."""
+        it = iter(self.events)
+        return all(any(e == wanted for e in it) for wanted in events)
+
+
+def run_mission(backend, max_ticks: int = 20000, on_tick=None) -> tuple[Harness, Recorder]:
+    harness = Harness(flie_tree(), backend, gather=False)
+    recorder = Recorder(harness.tree)
+
+    def done(h: Harness) -> bool:
+        if on_tick is not None:
+            on_tick(h)
+        return recorder(h)
+
+    harness.tick_until(done, max_ticks=max_ticks)
+    return harness, recorder
+
+
+BOX_A = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))
+BOX_B = box((-2.0, 0.0, 0.8), (1.0, 1.0, 1.6), texture=1)
+
+
+def test_single_structure_inspects_all_levels_then_lands():
+    backend = scripted_backend([BOX_A], start=(0.5, 0.0, 0.0))
+    harness, rec = run_mission(backend)
+    assert harness.tree.root.status == Status.SUCCESS
+    assert harness.get("outcome") == "complete"
+    assert harness.get("inspected/count") == 1
+    # inspect -> end of inspection -> return to base -> E3 finds nothing -> E2 at base (inspected box
+    # ignored) -> E3 has nothing left -> terminate
+    assert rec.order(
+        ("Inspect", Status.SUCCESS),
+        ("ReturnToBase", Status.SUCCESS),
+        ("BacktrackE3", Status.FAILURE),
+        ("InspectionEngaged", Status.FAILURE),
+        ("ExploreE2", Status.FAILURE),
+        ("ExploreE3", Status.FAILURE),
+        ("ReturnHome", Status.SUCCESS),
+        ("Land", Status.SUCCESS),
+    )
+    assert backend.min_clearance > 0.6  # the standoff held (d_safety 1 m, corners cut a little)
+    assert backend.true_position[2] == 0.0
+    # two levels on a 1.6 m box from 1 m: the base loop and one climb
+    assert rec.happened("Inspect", Status.SUCCESS)
+    pois = harness.get("inspected/pois")
+    assert pois[:, 2].max() > 1.4  # the upper level was seen
+    assert BOX_A.distance(harness.get("base_pose").position) == pytest.approx(1.0, abs=0.05)
+
+
+def test_e3_backtracking_finds_a_second_structure():
+    backend = scripted_backend([BOX_A, BOX_B], start=(0.5, 0.0, 0.0))
+    harness, rec = run_mission(backend, max_ticks=40000)
+    assert harness.tree.root.status == Status.SUCCESS
+    assert harness.get("inspected/count") == 2
+    assert rec.order(
+        ("Inspect", Status.SUCCESS),
+        ("BacktrackE3", Status.SUCCESS),
+        ("Approach", Status.SUCCESS),
+        ("Inspect", Status.SUCCESS),
+        ("Land", Status.SUCCESS),
+    )
+    pois = harness.get("inspected/pois")
+    assert (pois[:, 0] < -1.0).any() and (pois[:, 0] > 1.0).any()  # POIs on both boxes
+    assert backend.min_clearance > 0.6
+
+
+def test_e2_full_turn_finds_a_structure_behind():
+    backend = scripted_backend([BOX_B], start=(0.0, 0.0, 0.0))  # facing +x, the box is behind (-x)
+    harness, rec = run_mission(backend)
+    assert harness.tree.root.status == Status.SUCCESS
+    assert rec.order(
+        ("StructureInView", Status.FAILURE),
+        ("ExploreE2", Status.SUCCESS),
+        ("Approach", Status.SUCCESS),
+        ("StructureInView", Status.SUCCESS),
+        ("Inspect", Status.SUCCESS),
+    )
+    assert harness.get("inspected/count") == 1
+
+
+def test_e1_re_engages_after_the_structure_is_lost():
+    backend = scripted_backend([BOX_A], start=(0.5, 0.0, 0.0))
+    state = {"done": False}
+
+    def dropout(h: Harness) -> None:
+        # after ten inspection frames, the depth drops out for one frame: the structure seems lost
+        if not state["done"] and h.get("inspection/pois", []) and len(h.get("inspection/pois")) == 10:
+            backend.faults.blank_frames = 1
+            state["done"] = True
+
+    harness, rec = run_mission(backend, on_tick=dropout)
+    assert harness.tree.root.status == Status.SUCCESS
+    assert rec.order(
+        ("Inspect", Status.FAILURE),
+        ("InspectionEngaged", Status.SUCCESS),
+        ("ExploreE1", Status.SUCCESS),
+        ("Approach", Status.SUCCESS),
+        ("Inspect", Status.SUCCESS),
+    )
+    # re-engaged: the same structure's inspection continued (one structure, base loop kept growing)
+    assert harness.get("inspected/count") == 1
+    assert len(harness.get("inspected/pois")) > 20
+
+
+def test_nothing_anywhere_terminates_at_home():
+    backend = scripted_backend([], start=(0.0, 0.0, 0.0))
+    harness, rec = run_mission(backend)
+    assert harness.tree.root.status == Status.SUCCESS
+    assert rec.order(("ExploreE2", Status.FAILURE), ("ExploreE3", Status.FAILURE), ("Land", Status.SUCCESS))
+    assert harness.get("explore/gains") == [] or all(g == 0 for _, g in harness.get("explore/gains"))
+    np.testing.assert_allclose(backend.true_position, [0.0, 0.0, 0.0], atol=1e-6)
+    assert harness.get("outcome") == "complete"
