@@ -143,6 +143,7 @@ class SubtreeDef:
     remaps: tuple[Layer, ...] = ()  # include-level remaps
     library: bool = False
     used: bool = False
+    defined_at: Mark | None = None  # where the name is written
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,7 @@ class TreeBuilder:
         self.errors: list[MissionError] = errors if errors is not None else []
         self.include_layers: list[Layer] = []
         self._seen: set[str] = set()
+        self._inherited_errors: set[tuple[Mark, str]] = set()
         self.used_types: set[str] = set()
 
     # ------------------------------------------------------------------------------------------ errors
@@ -799,6 +801,11 @@ class TreeBuilder:
             vmark = _value_mark(container, spec.name, mark)
             converted, problem = _validate(spec, value)
             if problem is not None:
+                ok = False
+                if label:  # an inherited value: report it once, where it is written
+                    if (vmark, vpath) in self._inherited_errors:
+                        continue
+                    self._inherited_errors.add((vmark, vpath))
                 via = f" (inherited by {node_type.name} at {mark})" if label else ""
                 self.error(
                     f"bad value for parameter '{spec.name}' of {node_type.name}: {problem}{via}",

@@ -454,7 +454,7 @@ class _Loader:
                 )
                 continue
             if name in self.subtrees:
-                first = self.subtrees[name].mark
+                first = self.subtrees[name].defined_at or self.subtrees[name].mark
                 self.error(
                     f"subtree '{name}' is defined twice (first at {first})",
                     kmark,
@@ -479,7 +479,9 @@ class _Loader:
                 node = body["tree"]
                 node_mark = _vmark(body, "tree", node_mark)
                 path = f"{path}.tree"
-            self.subtrees[name] = SubtreeDef(name, node, node_mark, path, doc, params, remaps, library)
+            self.subtrees[name] = SubtreeDef(
+                name, node, node_mark, path, doc, params, remaps, library, defined_at=kmark
+            )
 
 
 def _load(

@@ -116,6 +116,12 @@ def load_yaml_text(text: str, file: str = "<string>") -> tuple[Any, list[Mission
         mark = _mark(file, yaml_mark) if yaml_mark is not None else Mark(file, 1, 1)
         problem = exc.problem or "invalid YAML"
         context = f" {exc.context}" if exc.context else ""
+        if (
+            exc.context_mark is not None
+            and exc.problem_mark is not None
+            and exc.context_mark != exc.problem_mark
+        ):
+            context += f" (started at line {exc.context_mark.line + 1}, column {exc.context_mark.column + 1})"
         return None, [MissionError(f"YAML syntax error: {problem}{context}", mark, expected="valid YAML")]
     except yaml.YAMLError as exc:  # pragma: no cover - reader errors (bad encoding) without a mark
         return None, [MissionError(f"YAML error: {exc}", Mark(file, 1, 1), expected="valid YAML")]

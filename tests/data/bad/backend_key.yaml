@@ -1,0 +1,4 @@
+backend:
+  type: scripted
+  tick_perod: 0.1
+tree: Inspect

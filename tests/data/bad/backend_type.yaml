@@ -1,0 +1,3 @@
+backend:
+  type: pybulet
+tree: Inspect

@@ -1,0 +1,3 @@
+backend: {type: scripted}
+tree:
+  no_such_module_xyz:Thing: {}

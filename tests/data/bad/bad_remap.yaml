@@ -1,0 +1,4 @@
+backend: {type: scripted}
+tree:
+  Inspect:
+    remap: {clouds: /uav2/cloud}

@@ -1,0 +1,3 @@
+backend: {type: scripted}
+tree:
+  Inspect: {d_safety: far}

@@ -1,0 +1,3 @@
+version: 2
+backend: {type: scripted}
+tree: Inspect

@@ -1,0 +1,5 @@
+backend: {type: scripted}
+tree:
+  timeout:
+    duration: -1
+    child: Inspect

@@ -1,0 +1,3 @@
+backend: {type: scripted}
+include: [include_cycle_b.yaml]
+tree: Inspect

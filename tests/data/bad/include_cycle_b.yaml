@@ -1,0 +1,3 @@
+include: [include_cycle_c.yaml]
+subtrees:
+  B: Inspect

@@ -1,0 +1,3 @@
+include: [include_cycle_b.yaml]
+subtrees:
+  C: Land

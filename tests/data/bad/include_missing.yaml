@@ -1,0 +1,5 @@
+backend: {type: scripted}
+include:
+  - flie
+  - lib/not_there.yaml
+tree: Inspect

@@ -1,0 +1,5 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    children:
+      - GoTo: {yaw: 0.0}

@@ -1,0 +1,2 @@
+backend: {type: scripted}
+parameters: {d_safety: 1.0}

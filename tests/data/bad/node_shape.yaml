@@ -1,0 +1,6 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    children:
+      - Inspect:
+        d_safety: 1.0

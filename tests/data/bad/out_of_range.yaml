@@ -1,0 +1,4 @@
+backend: {type: scripted}
+tree:
+  Inspect:
+    d_safety: 50.0

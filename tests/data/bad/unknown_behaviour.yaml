@@ -1,0 +1,6 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    children:
+      - Inspect
+      - ExplorE2

@@ -1,0 +1,5 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    memry: true
+    children: [Inspect]

@@ -1,0 +1,3 @@
+backend: {type: scripted}
+include: [fli]
+tree: Inspect

@@ -1,0 +1,5 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    children:
+      - Inspect: {d_safty: 1.0}

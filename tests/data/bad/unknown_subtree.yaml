@@ -1,0 +1,5 @@
+backend: {type: scripted}
+subtrees:
+  Survey: {sequence: [Inspect]}
+tree:
+  subtree: {id: Survy}

@@ -1,0 +1,4 @@
+backend: {type: scripted}
+tree:
+  sequence:
+    children: [Inspect, Land

@@ -1,0 +1,265 @@
+"""Mission files end to end: valid files load, each class of mistake gives a located, helpful error."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import py_trees
+import pytest
+
+DATA = Path(__file__).parent / "data"
+BAD = DATA / "bad"
+ROOT = Path(__file__).parent.parent
+sys.path.insert(0, str(DATA))
+
+from toy_behaviours import TOYS, Descend, Standoff  # noqa: E402
+
+from flie_bt.trees import MissionErrors, check_mission, default_registry, load_mission, load_mission_text  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return default_registry(TOYS)
+
+
+def errors_of(name, registry):
+    mission, errors, _ = check_mission(BAD / name, registry)
+    assert mission is None
+    assert errors, f"{name} should not load"
+    return errors
+
+
+# file, line, column, key path, message fragment, suggestion (None: no suggestion expected)
+BAD_FILES = [
+    ("yaml_syntax.yaml", 5, 1, "", "YAML syntax error", None),
+    ("duplicate_key.yaml", 5, 5, "", "duplicate key 'd_safety' (first written at line 4", None),
+    ("unknown_section.yaml", 2, 1, "paramters", "unknown section", "parameters"),
+    ("unknown_behaviour.yaml", 6, 9, "tree.sequence.children[1].ExplorE2", "unknown node type", "ExploreE2"),
+    (
+        "unknown_parameter.yaml",
+        5,
+        19,
+        "tree.sequence.children[0].Inspect.d_safty",
+        "unknown parameter",
+        "d_safety",
+    ),
+    ("bad_type.yaml", 3, 23, "tree.Inspect.d_safety", "got 'far'", None),
+    ("out_of_range.yaml", 4, 15, "tree.Inspect.d_safety", "above maximum 20", None),
+    (
+        "missing_required.yaml",
+        5,
+        9,
+        "tree.sequence.children[0].GoTo",
+        "missing required parameter 'altitude'",
+        None,
+    ),
+    (
+        "unknown_composite_key.yaml",
+        4,
+        5,
+        "tree.sequence.memry",
+        "unknown key 'memry' in a sequence",
+        "memory",
+    ),
+    ("node_shape.yaml", 5, 9, "tree.sequence.children[0]", "indent d_safety under 'Inspect'", None),
+    ("unknown_subtree.yaml", 5, 17, "tree.subtree.id", "unknown subtree 'Survy'", "Survey"),
+    (
+        "subtree_recursion.yaml",
+        4,
+        22,
+        "subtrees.Inner.selector.children[0].Outer",
+        "Outer -> Inner -> Outer",
+        None,
+    ),
+    ("include_missing.yaml", 4, 5, "include[1]", "'lib/not_there.yaml' not found", None),
+    ("unknown_library.yaml", 2, 11, "include[0]", "unknown subtree library 'fli'", "flie"),
+    ("bad_override.yaml", 5, 12, "tree.Survey.d_safty", "no behaviour in subtree Survey", "d_safety"),
+    ("bad_remap.yaml", 4, 13, "tree.Inspect.remap.clouds", "no blackboard key 'clouds'", "cloud"),
+    ("unknown_mission_parameter.yaml", 4, 3, "parameters.gama_h", "no behaviour in this mission", "gamma_h"),
+    ("bad_mission_parameter.yaml", 3, 13, "parameters.d_safety", "below minimum 0.2", None),
+    ("backend_type.yaml", 2, 9, "backend.type", "unknown backend type 'pybulet'", "pybullet"),
+    ("backend_key.yaml", 3, 3, "backend.tick_perod", "unknown key 'tick_perod'", "tick_period"),
+    ("parallel_policy.yaml", 4, 13, "tree.parallel.policy", "unknown parallel policy", "success_on_all"),
+    ("decorator_argument.yaml", 4, 15, "tree.timeout.duration", "bad duration -1", None),
+    ("missing_tree.yaml", 1, 1, "tree", "missing 'tree' section", None),
+    ("bad_module.yaml", 3, 3, "tree.no_such_module_xyz:Thing", "No module named 'no_such_module_xyz'", None),
+    ("bad_version.yaml", 1, 10, "version", "unsupported format version 2", None),
+]
+
+
+@pytest.mark.parametrize(("name", "line", "column", "path", "fragment", "suggestion"), BAD_FILES)
+def test_each_error_class_is_located_and_explained(registry, name, line, column, path, fragment, suggestion):
+    errors = errors_of(name, registry)
+    assert len(errors) == 1, [e.format() for e in errors]
+    error = errors[0]
+    assert error.file.endswith(name)
+    assert (error.line, error.column) == (line, column)
+    assert error.path == path
+    assert fragment in error.message
+    assert error.expected  # every error says what would have been valid
+    assert error.suggestion == suggestion
+    text = error.format()
+    assert text.startswith(f"{error.file}:{line}:{column}: error: ")
+    if suggestion:
+        assert text.endswith(f"did you mean '{suggestion}'?")
+
+
+def test_an_include_cycle_is_reported_where_the_file_includes_back(registry):
+    (error,) = errors_of("include_cycle.yaml", registry)
+    assert error.file.endswith("include_cycle_c.yaml")
+    assert (error.line, error.path) == (1, "include[0]")
+    assert "include cycle: " in error.message
+    assert error.message.count("include_cycle_b.yaml") == 2  # b -> c -> b
+
+
+def test_several_errors_in_one_file_are_all_reported_in_file_order(registry):
+    errors = errors_of("several_errors.yaml", registry)
+    assert [(e.line, e.suggestion) for e in errors] == [(5, "d_safety"), (6, "ExploreE2"), (7, None)]
+    assert "got 'maybe'" in errors[2].message
+
+
+def test_an_inherited_bad_value_is_reported_once_where_it_is_written(registry):
+    (error,) = errors_of("bad_mission_parameter.yaml", registry)  # used by Inspect and ExploreE2
+    assert "inherited by Inspect at" in error.message
+
+
+def test_load_mission_raises_with_every_error(registry):
+    with pytest.raises(MissionErrors) as info:
+        load_mission(BAD / "several_errors.yaml", registry)
+    assert len(info.value.errors) == 3
+    assert str(info.value).endswith("3 errors")
+
+
+def test_a_missing_mission_file_is_an_error(registry):
+    _, errors, _ = check_mission(BAD / "nope.yaml", registry)
+    assert "not found" in errors[0].message
+
+
+def test_a_missing_world_file_is_a_warning_not_an_error(tmp_path, registry):
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text("backend: {type: pybullet, world: worlds/none.yaml}\ntree: Inspect\n")
+    mission, errors, warnings = check_mission(mission_file, registry)
+    assert not errors and mission is not None
+    assert "world file 'worlds/none.yaml' not found" in warnings[0].message
+    assert warnings[0].line == 1
+
+
+def test_includes_files_and_libraries_with_overrides(tmp_path, registry):
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "survey.yaml").write_text(
+        "include: [more.yaml]\nsubtrees:\n  Survey: {sequence: [Inspect, Deeper]}\n"
+    )
+    (tmp_path / "lib" / "more.yaml").write_text("subtrees:\n  Deeper: {ExploreE2: {name: Deep}}\n")
+    (tmp_path / "m.yaml").write_text(
+        "backend: {type: scripted}\n"
+        "include:\n"
+        "  - flie\n"
+        "  - {file: lib/survey.yaml, parameters: {d_safety: 2.5}, remap: {cloud: /uav2/cloud}}\n"
+        "tree: {sequence: [Survey, {Inspect: {name: Plain}}]}\n"
+    )
+    mission = load_mission(tmp_path / "m.yaml", registry)
+    nodes = {n.name: n for n in mission.root.iterate()}
+    assert nodes["Inspect"].parameters["d_safety"] == 2.5  # include-level override
+    assert nodes["Deep"].parameters["d_safety"] == 2.5  # ... also through a nested include
+    assert nodes["Plain"].parameters["d_safety"] == 1.0  # outside the include: the default
+    assert nodes["Inspect"].remappings == {"/flie/cloud": "/uav2/cloud"}
+    assert nodes["Plain"].remappings == {}
+    assert {"FLIE", "FlieRound", "Inspection", "Exploration", "Survey", "Deeper"} <= set(mission.subtrees)
+
+
+def test_a_diamond_include_loads_each_file_once(tmp_path, registry):
+    (tmp_path / "common.yaml").write_text("subtrees:\n  Common: Inspect\n")
+    (tmp_path / "a.yaml").write_text("include: [common.yaml]\nsubtrees:\n  A: Common\n")
+    (tmp_path / "b.yaml").write_text("include: [common.yaml]\nsubtrees:\n  B: Common\n")
+    (tmp_path / "m.yaml").write_text(
+        "backend: {type: scripted}\ninclude: [a.yaml, b.yaml]\ntree: {sequence: [A, B]}\n"
+    )
+    mission = load_mission(tmp_path / "m.yaml", registry)
+    assert [c.name for c in mission.root.children] == ["A", "B"]
+
+
+def test_an_included_file_only_provides_subtrees(tmp_path, registry):
+    (tmp_path / "lib.yaml").write_text("backend: {type: scripted}\nsubtrees:\n  S: Inspect\n")
+    (tmp_path / "m.yaml").write_text("backend: {type: scripted}\ninclude: [lib.yaml]\ntree: S\n")
+    _, errors, _ = check_mission(tmp_path / "m.yaml", registry)
+    assert errors[0].file.endswith("lib.yaml")
+    assert "an included file only provides subtrees" in errors[0].message
+
+
+def test_a_subtree_defined_twice_names_the_first_definition(tmp_path, registry):
+    (tmp_path / "lib.yaml").write_text("subtrees:\n  S: Inspect\n")
+    (tmp_path / "m.yaml").write_text(
+        "backend: {type: scripted}\ninclude: [lib.yaml]\nsubtrees:\n  S: Land\ntree: S\n"
+    )
+    _, errors, _ = check_mission(tmp_path / "m.yaml", registry)
+    assert "defined twice (first at" in errors[0].message and "lib.yaml:2:3" in errors[0].message
+
+
+def test_unused_subtrees_are_checked_too_but_may_leave_required_parameters_to_a_caller(registry):
+    text = (
+        "backend: {type: scripted}\n"
+        "subtrees:\n"
+        # GoTo needs an altitude: fine, a caller may give it; the misspelt parameter is an error
+        "  Later: {sequence: [GoTo, {Inspect: {d_safty: 1}}]}\n"
+        "tree: Land\n"
+    )
+    with pytest.raises(MissionErrors) as info:
+        load_mission_text(text, "t.yaml", registry)
+    (error,) = info.value.errors
+    assert error.path == "subtrees.Later.sequence.children[1].Inspect.d_safty"
+
+
+def test_sections_are_returned_checked(registry):
+    mission = load_mission_text(
+        "backend: {type: scripted, tick_period: 0.1, boxes: [{center: [1, 2, 3], size: [1, 1, 1]}]}\n"
+        "vehicle: {max_speed: 2}\ncamera: {width: 64, height: 48}\nfaults: {anything: [1, 2]}\n"
+        "tree: Inspect\n",
+        registry=registry,
+    )
+    assert mission.backend["tick_period"] == 0.1 and mission.backend["seed"] == 0
+    assert mission.backend["boxes"] == [{"center": [1, 2, 3], "size": [1, 1, 1]}]
+    assert mission.vehicle == {"max_speed": 2.0}
+    assert mission.camera == {"width": 64, "height": 48}
+    assert mission.faults == {"anything": [1, 2]}  # reserved: kept, not interpreted
+
+
+def test_a_bad_box_is_located(registry):
+    with pytest.raises(MissionErrors) as info:
+        load_mission_text(
+            "backend:\n  type: scripted\n  boxes:\n    - {center: [1, 2], size: [1, 1, 1]}\ntree: Inspect\n",
+            "w.yaml",
+            registry,
+        )
+    (error,) = info.value.errors
+    assert (error.line, error.path) == (4, "backend.boxes[0].center")
+
+
+def test_the_shipped_mission_validates_and_has_the_flie_tree():
+    mission = load_mission(ROOT / "missions" / "single_structure.yaml")
+    names = [n.name for n in mission.root.iterate()]
+    for name in (
+        "GatherPose",
+        "GatherFrame",
+        "TakeOff",
+        "FLIE",
+        "Inspection",
+        "SceneRecog",
+        "Inspect",
+        "ReturnToBase",
+        "ExploreE1",
+        "ExploreE2",
+        "ExploreE3",
+        "Approach",
+        "Land",
+    ):
+        assert name in names
+    assert mission.backend["type"] == "pybullet"
+    assert mission.backend["world"] == "worlds/single_structure.yaml"
+    inspect = next(n for n in mission.root.iterate() if n.name == "Inspect")
+    assert inspect.parameters["d_safety"] == 1.0
+    assert isinstance(mission.behaviour_tree(), py_trees.trees.BehaviourTree)
+
+
+def test_toys_are_what_the_tests_think_they_are():
+    assert TOYS["Inspect"] is Standoff and TOYS["Land"] is Descend
