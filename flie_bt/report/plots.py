@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flie_bt.report.metrics import behaviour_mask
+from flie_bt.report.shape import AlphaShape
 from flie_bt.report.telemetry import Telemetry
 from flie_bt.report.truth import StructureTruth
 
@@ -67,7 +68,7 @@ def plot_similarity(tel: Telemetry, path: str | os.PathLike[str]) -> Path:
         _no_data(ax, "no scene-recognition scores")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("similarity")
-    ax.set_ylim(bottom=0.0)
+    ax.set_ylim(0.0, 1.05)
     ax.set_title("Scene recognition: similarity vs dynamic threshold")
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -88,11 +89,12 @@ def plot_path_3d(
     ok = np.all(np.isfinite(cmd), axis=1)
     if ok.any():
         ax.plot(cmd[ok, 0], cmd[ok, 1], cmd[ok, 2], "--", lw=1.0, color="tab:orange", label="commanded")
-        # Distinct commanded references are the view poses and waypoints.
+        # Distinct commanded references are the view poses and waypoints (marked unless they stream).
         keep = np.ones(ok.sum(), dtype=bool)
         keep[1:] = np.any(np.diff(cmd[ok], axis=0) != 0, axis=1)
         w = cmd[ok][keep]
-        ax.scatter(w[:, 0], w[:, 1], w[:, 2], s=10, color="tab:orange")
+        if len(w) <= 300:
+            ax.scatter(w[:, 0], w[:, 1], w[:, 2], s=10, color="tab:orange")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -120,14 +122,14 @@ def plot_standoff(
     t, d = tel["t"], tel["dist_poi"]
     insp = behaviour_mask(tel["behaviour"], behaviours) & np.isfinite(d)
     other = ~insp & np.isfinite(d)
-    if insp.any() or other.any():
+    ax.axhline(desired, color="tab:green", lw=1.5, label=f"desired {desired:g} m")
+    if other.any():
         ax.plot(t[other], d[other], ".", ms=2, color="0.7", label="distance (other behaviours)")
+    if insp.any():
         ax.plot(t[insp], d[insp], ".", ms=3, color="tab:blue", label="distance during inspection")
-        ax.legend(loc="upper right")
-    else:
+    if not (insp.any() or other.any()):
         _no_data(ax, "no point of interest recorded")
-    ax.axhline(desired, color="tab:green", lw=1.5, label="desired")
-    ax.text(t[0] if len(t) else 0.0, desired, f" desired {desired:g} m", va="bottom", color="tab:green")
+    ax.legend(loc="upper right")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("distance to point of interest (m)")
     ax.set_title("Standoff vs desired")
@@ -194,12 +196,44 @@ def plot_topdown(
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Top-down path over the structures")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
 
 
-PLOT_FILES = ("similarity.png", "path_3d.png", "standoff.png", "yaw.png", "topdown.png")
+def plot_shape(vertices: np.ndarray, faces: np.ndarray, path: str | os.PathLike[str], volume: float) -> Path:
+    """The filled alpha shape's boundary mesh, shaded (the paper's MATLAB figure)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    fig = _figure((7.0, 6.0))
+    ax = fig.add_subplot(projection="3d")
+    v, f = np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(f):
+        tri = v[f]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        light = np.clip(n @ np.array([0.4, -0.5, 0.77]), 0.0, 1.0)
+        colors = np.column_stack(
+            [0.25 + 0.6 * light, 0.45 + 0.45 * light, 0.75 + 0.2 * light, np.ones(len(f))]
+        )
+        ax.add_collection3d(
+            Poly3DCollection(tri, facecolors=colors, edgecolors=(0, 0, 0, 0.15), linewidths=0.2)
+        )
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(np.maximum(hi - lo, 0.1))
+    else:
+        _no_data(ax, "empty shape")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"Alpha shape, interior filled: {volume:.3f} m³")
+    return _save(fig, path)
+
+
+PLOT_FILES = ("similarity.png", "path_3d.png", "standoff.png", "yaw.png", "topdown.png", "shape.png")
 
 
 def make_plots(
@@ -209,13 +243,17 @@ def make_plots(
     cloud: np.ndarray | None = None,
     desired_standoff: float = 1.0,
     standoff_behaviours: Sequence[str] = ("Inspect",),
+    shape: AlphaShape | None = None,
 ) -> list[Path]:
-    """Write every figure of :data:`PLOT_FILES` into ``out_dir``; returns the paths."""
+    """Write the figures of :data:`PLOT_FILES` into ``out_dir`` (shape.png only given a shape)."""
     out = Path(out_dir)
-    return [
+    paths = [
         plot_similarity(tel, out / "similarity.png"),
         plot_path_3d(tel, out / "path_3d.png", cloud),
         plot_standoff(tel, out / "standoff.png", desired_standoff, standoff_behaviours),
         plot_yaw(tel, out / "yaw.png"),
         plot_topdown(tel, out / "topdown.png", structures, cloud),
     ]
+    if shape is not None:
+        paths.append(plot_shape(shape.vertices, shape.faces, out / "shape.png", shape.volume))
+    return paths

@@ -266,7 +266,9 @@ def rebuild_summary(
     if plots:
         from flie_bt.report.plots import make_plots
 
-        make_plots(tel, run / PLOTS, structures, cloud, params.desired_standoff, params.standoff_behaviours)
+        make_plots(
+            tel, run / PLOTS, structures, cloud, params.desired_standoff, params.standoff_behaviours, shape
+        )
     if write:
         write_summary(run / SUMMARY, summary)
     return summary

@@ -1,0 +1,83 @@
+"""Metrics against ground truth: coverage with a known unseen face, clearance, standoff, path, time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flie_bt.report.metrics import (
+    behaviour_mask,
+    box_signed_distance,
+    coverage,
+    min_clearance,
+    mission_time,
+    path_length,
+    rising_edges,
+    standoff_errors,
+)
+from flie_bt.report.truth import StructureTruth, box_surface, box_truth
+
+BOX = box_truth("block", (0.0, 0.0, 0.5), (1.0, 1.0, 1.0))  # faces 1 m², 400 samples each
+
+
+def _scan(faces, seed=0, noise=0.005, spacing=0.05):
+    """A synthetic voxelised depth scan of some of the box's faces (offset grid, noisy)."""
+    p, _ = box_surface((0.0, 0.0, 0.5), (1.0, 1.0, 1.0), 0.0, spacing, faces)
+    return p + np.random.default_rng(seed).normal(0.0, noise, p.shape)
+
+
+def test_coverage_with_a_known_unseen_face():
+    """Three of four side faces seen: side coverage 3/4; with top and bottom, 3/6."""
+    cloud = _scan(("+x", "-x", "+y"), noise=0.002)
+    assert coverage(cloud, [BOX], tolerance=0.02).per_structure["block"] == pytest.approx(0.75)
+    assert coverage(cloud, [BOX], tolerance=0.02, sides_only=False).mean == pytest.approx(0.5)
+    # With the default 0.1 m tolerance the seen faces' edge points also cover the two sample columns
+    # (0.025 and 0.075 m from each edge) of the unseen face nearest to them: 4 of its 20 columns.
+    assert coverage(cloud, [BOX]).mean == pytest.approx((3 + 4 / 20) / 4)
+
+
+def test_coverage_partial_face_min_z_and_weights():
+    cloud = _scan(("+x", "-x", "+y", "-y"))
+    cloud = cloud[cloud[:, 2] > 0.2]  # what the ground mask leaves
+    assert coverage(cloud, [BOX], tolerance=0.03).mean == pytest.approx(0.8, abs=0.02)
+    assert coverage(cloud, [BOX], tolerance=0.03, min_z=0.2).mean == pytest.approx(1.0)
+    # Area weights: a face sampled 4x as densely does not count 4x.
+    dense, dn = box_surface((0, 0, 0.5), (1, 1, 1), 0.0, 0.025, ("+x",))
+    sparse, sn = box_surface((0, 0, 0.5), (1, 1, 1), 0.0, 0.05, ("-x",))
+    pts, nrm = np.vstack([dense, sparse]), np.vstack([dn, sn])
+    areas = np.concatenate([np.full(len(dense), 0.025**2), np.full(len(sparse), 0.05**2)])
+    s = StructureTruth("two", pts, nrm, 1.0, surface_areas=areas)
+    assert coverage(sparse, [s], tolerance=0.01).mean == pytest.approx(0.5)
+
+
+def test_coverage_mean_over_structures_and_empty_cloud():
+    other = box_truth("other", (5.0, 0.0, 0.5), (1.0, 1.0, 1.0))
+    cov = coverage(_scan(("+x", "-x", "+y", "-y")), [BOX, other])
+    assert cov.per_structure == {"block": 1.0, "other": 0.0} and cov.mean == 0.5
+    assert coverage(np.zeros((0, 3)), [BOX]).mean == 0.0
+    assert math.isnan(coverage(np.zeros((0, 3)), []).mean)
+
+
+def test_clearance_from_boxes_and_from_samples():
+    path = np.array([[2.0, 0.0, 0.5], [1.5, 0.0, 0.5], [1.2, 0.3, 0.5], [3.0, 3.0, 3.0]])
+    assert min_clearance(path, [BOX]) == pytest.approx(0.7)  # exact, from the box
+    assert min_clearance(path, surface_points=BOX.surface_points) == pytest.approx(0.7, abs=0.03)
+    assert box_signed_distance([[0.0, 0.0, 0.5]], BOX.boxes)[0] == pytest.approx(-0.5)  # inside
+    yawed = np.array([[0.0, 0.0, 0.5, 2.0, 0.2, 1.0, math.pi / 2]])
+    assert box_signed_distance([[0.0, 1.5, 0.5]], yawed)[0] == pytest.approx(0.5)
+    assert math.isnan(min_clearance(np.zeros((0, 3)), [BOX]))
+
+
+def test_standoff_path_time_and_counts():
+    d = np.array([1.0, 1.1, np.nan, 0.8, 5.0])
+    mask = behaviour_mask(["Inspect", "Inspect", "Inspect", "inspect_level", "ExploreE2"], ["Inspect"])
+    assert mask.tolist() == [True, True, True, True, False]
+    mean, mx = standoff_errors(d, 1.0, mask)
+    assert mean == pytest.approx(0.1) and mx == pytest.approx(0.2)
+    assert all(math.isnan(x) for x in standoff_errors(d, 1.0, np.zeros(5, bool)))
+    p = np.array([[0, 0, 0], [3, 4, 0], [np.nan, 0, 0], [3, 4, 0], [3, 4, 2]], dtype=float)
+    assert path_length(p) == pytest.approx(7.0)
+    assert mission_time(np.array([0.5, 1.0, 10.5])) == 10.0 and mission_time(np.array([1.0])) == 0.0
+    assert rising_edges(np.array([1, 1, 0, 0, 1, 1, 1, 0, 1])) == 3 and rising_edges(np.array([])) == 0
