@@ -12,6 +12,7 @@ from flie_bt.backends.pybullet import (
     CameraParams,
     PoseNoiseParams,
     PybulletBackend,
+    SimulationParams,
     make_backend,
     world_from_text,
 )
@@ -196,3 +197,26 @@ def test_make_backend_names_bad_keys():
         make_backend({"world": "nowhere.yaml"}, MISSIONS)
     with pytest.raises(MissionErrors, match="missing world file"):
         make_backend({}, MISSIONS)
+
+
+def test_egl_renderer_gives_the_same_depth_or_falls_back(recwarn):
+    """The EGL plugin (when the machine has libEGL) renders the same geometry as TinyRenderer."""
+    depths = {}
+    for renderer in ("tiny", "egl"):
+        b = PybulletBackend(
+            WORLD, sim=SimulationParams(renderer=renderer), camera=CameraParams(212, 120, noise=0.0)
+        )
+        try:
+            assert b.renderer in ("tiny", renderer)
+            b.vehicle.reset(np.array([0.5, 0.0, 0.75]), 0.0)
+            b.advance(1 / 240)
+            depths[b.renderer] = b.frame().depth
+        finally:
+            b.close()
+    if "egl" not in depths:
+        assert any("EGL" in str(w.message) for w in recwarn)
+        pytest.skip("no EGL on this machine: fell back to TinyRenderer")
+    valid = (depths["tiny"] > 0) & (depths["egl"] > 0)
+    assert np.mean((depths["tiny"] > 0) == (depths["egl"] > 0)) > 0.98  # same silhouettes
+    assert valid.mean() > 0.5
+    np.testing.assert_allclose(depths["egl"][valid], depths["tiny"][valid], atol=0.01)

@@ -45,6 +45,8 @@ def test_projection_keeps_both_fields_of_view():
     aspect = math.tan(math.radians(43.0)) / math.tan(math.radians(28.5))
     ref = p.computeProjectionMatrixFOV(57.0, aspect, prm.near, prm.far)
     np.testing.assert_allclose(proj.T.ravel(), ref, rtol=1e-6, atol=1e-7)
+    shifted = projection_matrix(prm, half_pixel_shift=True)
+    assert shifted[0, 2] == pytest.approx(1 / 848) and shifted[1, 2] == pytest.approx(1 / 480)
     k = prm.intrinsics
     assert math.degrees(k.hfov) == pytest.approx(86.0) and math.degrees(k.vfov) == pytest.approx(57.0)
 
@@ -95,8 +97,7 @@ def test_pixels_nearer_than_min_range_or_beyond_max_range_are_invalid(client):
 def test_box_edges_land_where_the_intrinsics_say(client):
     """A 1.0 x 0.5 m face at 2 m: its edges fall at cx ± fx·0.5/2 and cy ± fy·0.25/2.
 
-    TinyRenderer's rasteriser puts an edge within about a pixel of the ideal pinhole (it rounds pixel
-    coverage its own way); the FOV itself is exact (see the projection test).
+    Pixel-exact: TinyRenderer samples half a pixel off the centre, which the projection compensates.
     """
     half = (0.05, 0.5, 0.25)
     col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
@@ -107,10 +108,9 @@ def test_box_edges_land_where_the_intrinsics_say(client):
     k = prm.intrinsics
     cols = np.nonzero(depth[k.height // 2] > 0)[0]
     rows = np.nonzero(depth[:, k.width // 2] > 0)[0]
-    assert cols.min() == pytest.approx(k.cx - k.fx * 0.25, abs=1.5)
-    assert cols.max() == pytest.approx(k.cx + k.fx * 0.25, abs=1.5)
-    assert rows.min() == pytest.approx(k.cy - k.fy * 0.125, abs=1.5)
-    assert rows.max() == pytest.approx(k.cy + k.fy * 0.125, abs=1.5)
+    # valid pixels are exactly those whose centre lies inside the projected face
+    assert cols.min() == math.ceil(k.cx - k.fx * 0.25) and cols.max() == math.floor(k.cx + k.fx * 0.25)
+    assert rows.min() == math.ceil(k.cy - k.fy * 0.125) and rows.max() == math.floor(k.cy + k.fy * 0.125)
     assert np.all(depth[rows.min() : rows.max() + 1, cols.min() : cols.max() + 1] > 0)
 
 

@@ -46,15 +46,21 @@ class CameraParams:
         return CameraIntrinsics.from_fov(self.width, self.height, self.hfov_deg, self.vfov_deg)
 
 
-def projection_matrix(params: CameraParams) -> np.ndarray:
-    """The 4 x 4 OpenGL projection with both FOVs (row-major; PyBullet wants it transposed, flattened)."""
+def projection_matrix(params: CameraParams, half_pixel_shift: bool = False) -> np.ndarray:
+    """The 4 x 4 OpenGL projection with both FOVs (row-major; PyBullet wants it transposed, flattened).
+
+    ``half_pixel_shift`` compensates TinyRenderer, which samples each pixel half a pixel off its centre
+    (left and down); with it, a TinyRenderer image matches :attr:`CameraParams.intrinsics` exactly
+    (measured in tests/test_pybullet_camera.py), as an OpenGL (EGL) image does without it.
+    """
     fx = 1.0 / np.tan(np.radians(params.hfov_deg) / 2.0)
     fy = 1.0 / np.tan(np.radians(params.vfov_deg) / 2.0)
     n, f = params.near, params.far
+    ox, oy = (1.0 / params.width, 1.0 / params.height) if half_pixel_shift else (0.0, 0.0)
     return np.array(
         [
-            [fx, 0.0, 0.0, 0.0],
-            [0.0, fy, 0.0, 0.0],
+            [fx, 0.0, ox, 0.0],
+            [0.0, fy, oy, 0.0],
             [0.0, 0.0, -(f + n) / (f - n), -2.0 * f * n / (f - n)],
             [0.0, 0.0, -1.0, 0.0],
         ]
@@ -84,9 +90,19 @@ class D455Camera:
         self.client = client
         self.params = params
         self.intrinsics = params.intrinsics
-        self._projection = projection_matrix(params).T.ravel().tolist()
         self._rng = np.random.default_rng(seed)
         self.renderer = p.ER_TINY_RENDERER
+
+    @property
+    def renderer(self) -> int:
+        """PyBullet renderer flag (``p.ER_TINY_RENDERER`` or ``p.ER_BULLET_HARDWARE_OPENGL``)."""
+        return self._renderer
+
+    @renderer.setter
+    def renderer(self, value: int) -> None:
+        self._renderer = value
+        tiny = value == p.ER_TINY_RENDERER
+        self._projection = projection_matrix(self.params, half_pixel_shift=tiny).T.ravel().tolist()
 
     def render(self, t_world_optical: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(depth float32 H x W in metres, 0 = invalid; rgb uint8 H x W x 3 or None) at the true pose."""
