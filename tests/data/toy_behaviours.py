@@ -90,3 +90,18 @@ TOYS = {
     "Land": Descend,
     "GoTo": NeedsAltitude,
 }
+
+
+class Fragile(FlieBehaviour):
+    """Raises in its constructor when ``explode`` is set (a constructor check the declarations miss)."""
+
+    PARAMETERS = (Parameter("explode", bool, False),)
+    NEEDS_BACKEND = False
+
+    def __init__(self, name: str | None = None, remappings: dict | None = None, **parameters: object) -> None:
+        super().__init__(name, remappings, **parameters)
+        if self.params.explode:
+            raise ValueError("boom")
+
+    def update(self) -> Status:
+        return Status.SUCCESS
