@@ -119,7 +119,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         self.remappings: dict[str, str] = {
             keys.absolute(k): keys.absolute(v) for k, v in (remappings or {}).items()
         }
-        declared = {k.name for k in (*self.READS, *self.WRITES)}
+        declared = {k.name for k in (*self.READS, *self.WRITES)} | set(self.dynamic_keys())
         unknown = set(self.remappings) - declared
         if unknown:
             raise ValueError(
@@ -138,6 +138,11 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
             self.blackboard.register_key(
                 key=key.name, access=Access.WRITE, remap_to=self.remappings.get(key.name)
             )
+
+    def dynamic_keys(self) -> tuple[str, ...]:
+        """Absolute names of keys chosen by parameters (e.g. GoTo's ``key``): remappable, registered by
+        the subclass. Called after ``self.params`` is set."""
+        return ()
 
     # -- lifecycle -------------------------------------------------------------------------------------
     def setup(self, **kwargs: Any) -> None:

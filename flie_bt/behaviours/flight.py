@@ -126,6 +126,10 @@ class GoTo(FlieBehaviour):
             self.params.position_tolerance, self.params.yaw_tolerance, self.params.settle_time
         )
 
+    def dynamic_keys(self) -> tuple[str, ...]:
+        """The target ``key``, so it can be remapped."""
+        return (keys.absolute(self.params.key),) if self.params.key else ()
+
     def _target_key(self) -> str:
         return self.params.key
 

@@ -1,0 +1,100 @@
+"""GatherPose and GatherFrame: the backend's state on the blackboard; frames only on request."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from flie_bt.backends.base import FlightState, Reference
+from flie_bt.behaviours import GatherFrame, GatherPose
+from flie_bt.testing import Harness, box, scripted_backend
+
+WALL = box((2.0, 0.0, 1.0), (0.2, 4.0, 2.0))  # face at x = 1.9
+
+
+def backend(**kw):
+    return scripted_backend([WALL], start=(1.0, 0.0, 1.0), flying=True, resolution=(64, 40), **kw)
+
+
+def test_gather_pose_publishes_the_state_every_tick():
+    b = backend()
+    g = GatherPose()
+    harness = Harness(g, b, gather=False)
+    assert harness.tick() == Status.SUCCESS
+    pose = harness.get("pose")
+    np.testing.assert_allclose(pose.position, [1.0, 0.0, 1.0])
+    assert pose.stamp == 0.0 and "flying" in g.feedback_message
+    harness.tick()
+    assert harness.get("pose").stamp == pytest.approx(0.05)
+
+
+def test_gather_pose_fails_when_the_vehicle_has_crashed():
+    b = backend()
+    b.set_reference(Reference(np.array([2.0, 0.0, 1.0]), 0.0))  # into the wall
+    b.advance(2.0)
+    assert b.state().flight_state == FlightState.FAILED
+    harness = Harness(GatherPose(), b, gather=False)
+    assert harness.tick() == Status.FAILURE
+    assert harness.get("outcome") == "vehicle failed"
+    harness = Harness(GatherPose(fail_on_vehicle_failure=False), b, gather=False)
+    assert harness.tick() == Status.SUCCESS
+
+
+def test_gather_frame_is_idle_until_requested():
+    b = backend()
+    g = GatherFrame()
+    harness = Harness(g, b)
+    harness.tick(3)
+    assert b.frames_rendered == 0 and harness.get("frame/seq") == 0
+    assert harness.get("cloud").shape == (0, 3) and harness.get("rgb") is None
+    assert g.feedback_message == "idle (no frame requested)"
+
+
+def test_a_request_yields_one_filtered_frame():
+    b = backend()
+    harness = Harness(GatherFrame(), b, gather=False)
+    harness.set("frame/request", True)
+    assert harness.tick() == Status.SUCCESS
+    assert b.frames_rendered == 1 and harness.get("frame/seq") == 1
+    assert harness.get("frame/request") is False
+    cloud = harness.get("cloud")
+    assert len(cloud) > 0
+    np.testing.assert_allclose(cloud[:, 0], 1.9, atol=0.03)  # the wall face, 0.9 m ahead
+    assert (np.abs(cloud[:, 1]) <= 0.9 * np.tan(np.radians(43)) + 0.05).all()
+    assert harness.get("rgb").shape == (40, 64, 3)
+    assert harness.get("frame/pose").stamp == harness.get("frame/stamp") == 0.0
+    harness.tick(2)
+    assert b.frames_rendered == 1  # the request was consumed
+
+
+def test_filter_parameters_apply():
+    b = backend()
+    harness = Harness(GatherFrame(max_range=0.8), b, gather=False)
+    harness.set("frame/request", True)
+    harness.tick()
+    assert len(harness.get("cloud")) == 0  # the wall is 0.9 m away
+    assert harness.get("frame/raw").depth.max() == pytest.approx(0.9, abs=1e-3)
+
+
+def test_no_frame_keeps_the_request_pending():
+    b = backend()
+    b.faults.no_frames = True
+    g = GatherFrame()
+    harness = Harness(g, b, gather=False)
+    harness.set("frame/request", True)
+    assert harness.tick() == Status.SUCCESS and "pending" in g.feedback_message
+    assert harness.get("frame/request") is True and harness.get("frame/seq") == 0
+    b.faults.no_frames = False
+    harness.tick()
+    assert harness.get("frame/seq") == 1
+
+
+def test_always_captures_every_tick_and_errors_fail():
+    b = backend()
+    harness = Harness(GatherFrame(always=True), b, gather=False)
+    harness.tick(3)
+    assert harness.get("frame/seq") == 3
+    b.faults.raise_on.add("frame")
+    assert harness.tick() == Status.FAILURE
+    assert "BackendError" in harness.behaviour.feedback_message
