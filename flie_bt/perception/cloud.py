@@ -1,0 +1,375 @@
+"""Depth image -> filtered world-frame cloud P_c -> nearest point of interest.
+
+The paper (section 2, table 1) feeds every D455 frame through a "VoxelGridFilter": drop NaN/Inf, keep
+0.5-1.5 m along the view direction and -1..1 m laterally in the camera frame, mask the ground below
+0.2 m, voxel-downsample, then take the point nearest the MAV (they build a k-d tree for it).
+
+Done literally (deproject all 407k pixels of an 848x480 frame, transform them, voxelise, crop, build a
+k-d tree) that costs tens of milliseconds a frame. :func:`filter_frame` computes the same cloud in a
+few milliseconds because it never materialises the points it will throw away:
+
+* Both camera-frame bounds are per-pixel tests on the depth ``z`` alone: the range bound is
+  ``min_range <= z <= max_range`` and, since optical ``x = (u - cx) z / fx``, the lateral bound is
+  ``z <= lateral_limit / |(u - cx) / fx|``, a per-column ceiling. One ``cv2.inRange`` does both and
+  also rejects NaN, +-Inf and zero depth.
+* The ground mask ``world z > ground_mask`` is linear in ``z`` along each pixel ray; whole image rows
+  are accepted or rejected from the camera pose, and only the rows where the ground plane cuts the
+  range window are tested pixel by pixel (none at all for a level camera 1 m up).
+* Voxels are keyed in the optical frame (the frame the sensor publishes, where the paper's PCL filter
+  ran): ``(floor(x/leaf), floor(y/leaf), floor(z/leaf))`` with ``x = z (u - cx) / fx`` etc., computed
+  per pixel on the depth image itself (one combined bin number, no point array is built). Three
+  scatter-adds give each voxel's count (packed with its sum of z), sum of x and sum of y. Centroids are
+  linear, so they are transformed to the world frame *after* averaging: a few thousand points instead
+  of 407k. (Grouping runs of equal key along rows is faster on clean data but falls apart on real
+  depth noise: a face at the 1 m standoff sits on a voxel face and its keys flicker pixel by pixel.)
+
+The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
+or a bound may land on either side of it. The result equals
+``voxel_downsample(crop(depth_to_points(...)), leaf)`` mapped to the world frame, row for row.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import threading
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from flie_bt.perception.camera import CameraIntrinsics
+
+__all__ = ["FilterParams", "depth_to_points", "filter_frame", "nearest_point", "voxel_downsample"]
+
+# Dense voxel-index tables up to this many bins; beyond it (very long ranges or tiny leaves) the
+# occupied voxels are found by sorting instead.
+_MAX_DENSE_BINS = 1 << 22
+
+
+@dataclass(frozen=True)
+class FilterParams:
+    """Bounds of the paper's filter (table 1 values as defaults).
+
+    Attributes:
+        min_range: nearest kept optical depth z, metres (the D455 is noisy closer than 0.5 m).
+        max_range: farthest kept optical depth z, metres (the paper's small room forced 1.5 m;
+            exploration may use a longer range).
+        lateral_limit: kept optical x in [-lateral_limit, lateral_limit], metres.
+        ground_mask: kept world z strictly above this height, metres (removes the floor).
+        voxel_size: voxel edge, metres; one point (the centroid) per occupied voxel.
+        stride: pixel subsampling, 1 = every pixel, 2 = every other row and column, ...
+    """
+
+    min_range: float = 0.5
+    max_range: float = 1.5
+    lateral_limit: float = 1.0
+    ground_mask: float = 0.2
+    voxel_size: float = 0.05
+    stride: int = 1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.min_range) and self.min_range >= 0.0):
+            raise ValueError(f"min_range must be finite and >= 0, got {self.min_range}")
+        if not (math.isfinite(self.max_range) and self.max_range > self.min_range):
+            raise ValueError(f"max_range must be finite and > min_range, got {self.max_range}")
+        if not (self.lateral_limit > 0.0):
+            raise ValueError(f"lateral_limit must be > 0, got {self.lateral_limit}")
+        if not math.isfinite(self.ground_mask):
+            raise ValueError(f"ground_mask must be finite, got {self.ground_mask}")
+        if not (math.isfinite(self.voxel_size) and self.voxel_size > 0.0):
+            raise ValueError(f"voxel_size must be finite and > 0, got {self.voxel_size}")
+        if int(self.stride) != self.stride or self.stride < 1:
+            raise ValueError(f"stride must be an integer >= 1, got {self.stride}")
+        object.__setattr__(self, "stride", int(self.stride))  # 2.0 from YAML slices like 2
+
+
+def _check_depth(depth: np.ndarray, intrinsics: CameraIntrinsics) -> np.ndarray:
+    depth = np.asarray(depth)
+    if depth.shape != (intrinsics.height, intrinsics.width):
+        raise ValueError(
+            f"depth has shape {depth.shape}, intrinsics expect {(intrinsics.height, intrinsics.width)}"
+        )
+    return depth
+
+
+def _check_stride(stride: int) -> int:
+    if int(stride) != stride or stride < 1:
+        raise ValueError(f"stride must be an integer >= 1, got {stride}")
+    return int(stride)
+
+
+def depth_to_points(depth: np.ndarray, intrinsics: CameraIntrinsics, stride: int = 1) -> np.ndarray:
+    """Optical-frame points ``(x, y, z)`` of the valid pixels, row-major, float64 ``(N, 3)``.
+
+    ``depth`` is z-depth in metres, shape ``(height, width)``. Pixel ``(u, v)`` (column, row) with depth
+    ``z`` deprojects to ``x = (u - cx) z / fx``, ``y = (v - cy) z / fy``. NaN, +-Inf, zero and negative
+    depths (the sensor's "no return") are dropped. ``stride`` keeps every stride-th row and column.
+    """
+    depth = _check_depth(depth, intrinsics)
+    s = _check_stride(stride)
+    z = depth[::s, ::s].astype(np.float64)
+    rows, cols = np.nonzero(np.isfinite(z) & (z > 0.0))
+    zv = z[rows, cols]
+    u = cols * s
+    v = rows * s
+    x = (u - intrinsics.cx) / intrinsics.fx * zv
+    y = (v - intrinsics.cy) / intrinsics.fy * zv
+    return np.column_stack((x, y, zv))
+
+
+def voxel_downsample(points: np.ndarray, leaf: float) -> np.ndarray:
+    """One point per occupied voxel of edge ``leaf`` (metres): the centroid of the points in it.
+
+    The grid is aligned with the frame of ``points`` and has a corner at its origin: point ``p`` lies in
+    voxel ``floor(p / leaf)``. Non-finite rows are dropped. Output rows are ordered by voxel index
+    (lexicographic in x, y, z), float64 ``(K, 3)``.
+    """
+    if not (math.isfinite(leaf) and leaf > 0.0):
+        raise ValueError(f"leaf must be finite and > 0, got {leaf}")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if len(pts) == 0:
+        return np.empty((0, 3))
+    keys = np.floor(pts / leaf).astype(np.int64)
+    kmin = keys.min(axis=0)
+    span = keys.max(axis=0) - kmin + 1
+    if float(span[0]) * float(span[1]) * float(span[2]) < 2.0**62:
+        rel = keys - kmin
+        lin = (rel[:, 0] * span[1] + rel[:, 1]) * span[2] + rel[:, 2]
+        _, inverse, counts = np.unique(lin, return_inverse=True, return_counts=True)
+    else:  # astronomically sparse grid: sort the key rows themselves
+        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    n = len(counts)
+    sums = np.column_stack([np.bincount(inverse, weights=pts[:, i], minlength=n) for i in range(3)])
+    return sums / counts[:, None]
+
+
+def nearest_point(cloud: np.ndarray, position: np.ndarray) -> np.ndarray | None:
+    """The point of ``cloud`` nearest ``position`` (exact, Euclidean), or None for an empty cloud.
+
+    A brute-force squared-distance argmin: P_c holds a few thousand voxels, where this beats building
+    a k-d tree per frame by orders of magnitude and is exact. Ties go to the first row; non-finite
+    rows are ignored (None if no finite row is left).
+    """
+    pts = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0:
+        return None
+    diff = pts - np.asarray(position, dtype=np.float64).reshape(3)
+    d2 = np.einsum("ij,ij->i", diff, diff)
+    i = int(np.argmin(d2))
+    if not math.isfinite(d2[i]):
+        d2 = np.where(np.isfinite(d2), d2, np.inf)
+        i = int(np.argmin(d2))
+        if not math.isfinite(d2[i]):
+            return None
+    return pts[i].copy()
+
+
+class _Workspace:
+    """Reusable per-frame buffers. Fresh 1.6 MB arrays every frame cost more in page faults than the
+    arithmetic; a lock keeps concurrent callers correct (the loser allocates its own)."""
+
+    def __init__(self, h: int, w: int, key_dtype: type) -> None:
+        self.lock = threading.Lock()
+        self.shape = (h, w)
+        self.key_dtype = key_dtype
+
+    def buffers(self) -> dict[str, np.ndarray]:
+        h, w = self.shape
+        kdt = self.key_dtype
+        return {
+            "mask": np.empty((h, w), np.uint8),
+            "zc": np.empty((h, w), kdt),
+            "xs": np.empty((h, w), kdt),
+            "ys": np.empty((h, w), kdt),
+            "kx": np.empty((h, w), kdt),
+            "ky": np.empty((h, w), kdt),
+            "kz": np.empty((h, w), kdt),
+            "bins": np.empty(h * w, np.intp),
+            "w64": np.empty((h, w), np.float64),
+        }
+
+    @functools.cached_property
+    def cached(self) -> dict[str, np.ndarray]:
+        return self.buffers()
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """Per-(camera, params) tables, cached: they only depend on pixel coordinates and bounds."""
+
+    a: np.ndarray  # (w,) float64 (u - cx) / fx of the kept columns
+    b: np.ndarray  # (h,) float64 (v - cy) / fy of the kept rows
+    lo: np.ndarray  # (h, w) float32 lower depth bound (inRange wants arrays of the frame's size)
+    hi: np.ndarray  # (h, w) float32 upper depth bound: min(max_range, lateral_limit / |a|)
+    ax: np.ndarray  # (h, w) a / leaf: z * ax = optical x in voxels
+    by: np.ndarray  # (h, w) b / leaf: z * by = optical y in voxels
+    inv_leaf: float
+    sentinel: float  # depth written into rejected pixels: its z-key is -1, a bin of its own
+    shape: tuple[int, int, int]  # key ranges (x, y, z) after offsetting to >= 0
+    weights: tuple[float, float, float]  # bin = kx * wx + ky * wy + kz + c (exact in key_dtype)
+    key_dtype: type
+    pack: float  # power of two > any voxel's sum of z: one bincount gives count and sum
+    workspace: _Workspace
+
+
+@functools.lru_cache(maxsize=8)
+def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
+    s = params.stride
+    u = np.arange(0, intrinsics.width, s, dtype=np.float64)
+    v = np.arange(0, intrinsics.height, s, dtype=np.float64)
+    a = (u - intrinsics.cx) / intrinsics.fx
+    b = (v - intrinsics.cy) / intrinsics.fy
+    h, w = len(v), len(u)
+    leaf = params.voxel_size
+    with np.errstate(divide="ignore"):
+        z_lateral = params.lateral_limit / np.abs(a)
+    hi_col = np.minimum(params.max_range, z_lateral)
+    lo_val = params.min_range if params.min_range > 0.0 else float(np.nextafter(np.float32(0), 1))
+    # Key ranges, with a margin of 2 for float32 rounding at the bounds.
+    x_max = min(params.lateral_limit, params.max_range * float(np.abs(a).max()))
+    y_max = params.max_range * float(np.abs(b).max())
+    nx_half = math.ceil(x_max / leaf) + 2
+    ny_half = math.ceil(y_max / leaf) + 2
+    nz = math.ceil(params.max_range / leaf) + 4  # z-keys -1 (rejected) .. max_range / leaf (+margin)
+    shape = (2 * nx_half + 1, 2 * ny_half + 1, nz + 1)
+    wy = float(shape[2])
+    wx = float(shape[1] * shape[2])
+    const = nx_half * wx + ny_half * wy + 1.0
+    total = shape[0] * shape[1] * shape[2]
+    key_dtype = np.float32 if total < (1 << 23) else np.float64
+    return _Geometry(
+        a=a,
+        b=b,
+        lo=np.full((h, w), lo_val, dtype=np.float32),
+        hi=np.broadcast_to(hi_col.astype(np.float32), (h, w)).copy(),
+        ax=np.broadcast_to((a / leaf).astype(key_dtype), (h, w)).copy(),
+        by=np.broadcast_to((b / leaf).astype(key_dtype)[:, None], (h, w)).copy(),
+        inv_leaf=1.0 / leaf,
+        sentinel=-0.5 * leaf,
+        shape=shape,
+        weights=(wx, wy, const),
+        key_dtype=key_dtype,
+        pack=2.0 ** math.ceil(math.log2(2.0 * h * w * params.max_range + 2.0)),
+        workspace=_Workspace(h, w, key_dtype),
+    )
+
+
+def _apply_ground_mask(
+    mask: np.ndarray,
+    z: np.ndarray,
+    geo: _Geometry,
+    rotation_z: np.ndarray,
+    height: float,
+    params: FilterParams,
+) -> None:
+    """Clear ``mask`` where world z <= ground_mask: world z = height + z * g(u, v), g linear in a, b."""
+    c = params.ground_mask - height
+    r20, r21, r22 = (float(x) for x in rotation_z)
+    g_row = r21 * geo.b + r22
+    ga = r20 * geo.a
+    g_min = g_row + float(ga.min())
+    g_max = g_row + float(ga.max())
+    z_lo = float(geo.lo[0, 0])
+    z_hi = params.max_range
+    # z * g is increasing in g (z > 0) and linear in z: test the corners of [z_lo, z_hi] x [g_min, g_max].
+    row_pass = (z_lo * g_min > c) & (z_hi * g_min > c)
+    row_fail = (z_lo * g_max <= c) & (z_hi * g_max <= c)
+    mask[row_fail] = 0
+    test = np.flatnonzero(~(row_pass | row_fail))
+    if len(test) == 0:
+        return
+    r0, r1 = int(test[0]), int(test[-1]) + 1  # contiguous: g_row is monotone in the row index
+    g = (g_row[r0:r1, None] + ga[None, :]).astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        keep = z[r0:r1] * g > np.float32(c)
+    mask[r0:r1] *= keep.view(np.uint8)
+
+
+def filter_frame(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    T_world_optical: np.ndarray,  # noqa: N803  (the conventional name of a transform)
+    params: FilterParams = FilterParams(),
+) -> np.ndarray:
+    """The paper's filtered cloud P_c of one depth frame, in the world frame, float64 ``(M, 3)``.
+
+    Keeps the pixels with ``min_range <= z <= max_range`` and ``|x| <= lateral_limit`` (optical frame,
+    metres) and world z > ``ground_mask``; drops NaN, +-Inf and zero depth; returns the centroid of each
+    occupied optical-frame voxel of edge ``voxel_size``, mapped by ``T_world_optical`` (4x4, world from
+    optical). Rows are in voxel-index order. See the module docstring for how it is made fast.
+    """
+    depth = _check_depth(depth, intrinsics)
+    transform = np.asarray(T_world_optical, dtype=np.float64)
+    if transform.shape != (4, 4):
+        raise ValueError(f"T_world_optical must be 4x4, got {transform.shape}")
+    geo = _geometry(intrinsics, params)
+    s = params.stride
+    z = depth[::s, ::s] if s > 1 else depth
+    z = np.ascontiguousarray(z, dtype=np.float32)
+    rotation, translation = transform[:3, :3], transform[:3, 3]
+
+    ws = geo.workspace
+    if ws.lock.acquire(blocking=False):
+        try:
+            return _filter(z, geo, rotation, translation, params, ws.cached)
+        finally:
+            ws.lock.release()
+    return _filter(z, geo, rotation, translation, params, ws.buffers())
+
+
+def _filter(
+    z: np.ndarray,
+    geo: _Geometry,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    params: FilterParams,
+    buf: dict[str, np.ndarray],
+) -> np.ndarray:
+    h, w = z.shape
+    # 1. Range + lateral bounds (and NaN/Inf/0) in one pass, then the ground mask.
+    mask = cv2.inRange(z, geo.lo, geo.hi, dst=buf["mask"])
+    _apply_ground_mask(mask, z, geo, rotation[2], float(translation[2]), params)
+
+    # 2. Rejected pixels get a sentinel depth whose z-key is -1: they all land in bins that are
+    #    dropped below, and no NaN is left to poison the sums.
+    zc = buf["zc"]
+    zc.fill(geo.sentinel)
+    cv2.copyTo(z.astype(geo.key_dtype, copy=False), mask, zc)
+
+    # 3. Voxel index per pixel: (floor(x / leaf), floor(y / leaf), floor(z / leaf)) combined into one
+    #    bin number (integers, exact in key_dtype).
+    xs = cv2.multiply(zc, geo.ax, dst=buf["xs"])  # optical x / leaf
+    ys = cv2.multiply(zc, geo.by, dst=buf["ys"])  # optical y / leaf
+    kz = np.multiply(zc, geo.inv_leaf, out=buf["kz"])
+    np.floor(kz, out=kz)
+    ky = np.floor(ys, out=buf["ky"])
+    kx = np.floor(xs, out=buf["kx"])
+    wx, wy, const = geo.weights
+    key = cv2.addWeighted(ky, wy, kz, 1.0, const, dst=ky)
+    key = cv2.scaleAdd(kx, wx, key, dst=kx)
+    bins = buf["bins"]
+    np.copyto(bins.reshape(h, w), key, casting="unsafe")
+
+    # 4. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
+    #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
+    #    sums of x and y.
+    nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
+    weights = buf["w64"]
+    np.add(zc, geo.pack, out=weights, dtype=np.float64)
+    packed = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)
+    occupied = np.flatnonzero(packed >= 0.5 * geo.pack)
+    occupied = occupied[occupied % geo.shape[2] != 0]  # z-slot 0 holds the rejected pixels
+    if len(occupied) == 0:
+        return np.empty((0, 3))
+    n = np.floor(packed[occupied] / geo.pack + 0.25)
+    sum_z = packed[occupied] - n * geo.pack
+    np.copyto(weights, xs)
+    sum_x = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)[occupied]
+    np.copyto(weights, ys)
+    sum_y = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)[occupied]
+    leaf = params.voxel_size
+    centroids = np.column_stack((sum_x * leaf, sum_y * leaf, sum_z)) / n[:, None]
+    return centroids @ rotation.T + translation
