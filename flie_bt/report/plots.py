@@ -38,7 +38,8 @@ def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
 
 
 def _no_data(ax, text: str = "no data") -> None:
-    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.5")
+    put = getattr(ax, "text2D", ax.text)  # 3-D axes place screen text with text2D
+    put(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.5")
 
 
 def _break_wraps(angle: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import re
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -196,5 +197,12 @@ class RunRecorder:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
-        if self.summary is None:
-            self.finish("error" if exc_type is not None else "unknown")
+        if self.summary is not None:
+            return
+        if exc_type is None:
+            self.finish("unknown")
+            return
+        try:  # the run's own exception matters more than a failure to report it
+            self.finish("error")
+        except Exception as err:  # pragma: no cover - depends on what broke
+            print(f"flie-bt: could not complete the report in {self.run_dir}: {err}", file=sys.stderr)

@@ -263,14 +263,14 @@ def rebuild_summary(
         if params.write_stl:
             write_shape(shape, run / SHAPE_STL)
     summary = compute_summary(tel, cloud, structures, info, params, shape)
+    if write:  # before the plots: a plotting failure must not cost the summary
+        write_summary(run / SUMMARY, summary)
     if plots:
         from flie_bt.report.plots import make_plots
 
         make_plots(
             tel, run / PLOTS, structures, cloud, params.desired_standoff, params.standoff_behaviours, shape
         )
-    if write:
-        write_summary(run / SUMMARY, summary)
     return summary
 
 
