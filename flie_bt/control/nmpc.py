@@ -1,0 +1,461 @@
+"""Position NMPC on the LTU attitude-thrust model, plus the yaw loop (paper section 3).
+
+The NMPC turns a position (and optional velocity) reference into the attitude-thrust command a
+PixHawk-like flight controller takes; a separate :class:`YawController` gives ψ̇, and
+:class:`Controller` joins them into the paper's ``u = [φ, θ, ψ̇, T]``.
+
+Formulation (multiple shooting, RK4, horizon ``N`` steps of ``dt``):
+
+* The predicted state is augmented with the input applied in the previous step,
+  ``z = [p, v, φ, θ, T, φ_ref, θ_ref]`` (11), and the decision at each stage is the input *increment*
+  ``Δu = [ΔT, Δφ_ref, Δθ_ref]`` (3): ``z_{k+1} = [F(x_k, u_k + Δu_k, ψ_k), u_k + Δu_k]``. The rate limits
+  |Δφ_ref|, |Δθ_ref| ≤ 0.1 rad a step then become simple bounds on Δu, the input box becomes simple
+  bounds on z, and every term stays stage-wise — the structure fatrop's Riccati solver exploits.
+* Frame: world ENU. The yaw over the horizon is a parameter, ``ψ_k = ψ_0 + ψ̇ k dt`` (ψ̇ from the yaw
+  loop), so φ and θ are the vehicle's Euler roll and pitch — tilts in the heading frame, which is what
+  the attitude loop takes. No rotation of the output is needed. See :mod:`flie_bt.control.model`.
+* Cost, summed over k = 1..N (terminal stage weighted by ``terminal_weight``)::
+
+      |p_k − p_ref,k|²_Qp + |v_k − v_ref|²_Qv + |[φ_k, θ_k]|²_Qa + |u_k − u_hover|²_R + |Δu_{k−1}|²_Rd
+
+  with ``p_ref,k = p_ref + v_ref k dt`` (a constant-velocity reference when ``reference_velocity`` is
+  given, a set point otherwise). Default weights are tuned on the model for a well-damped 0.4 m step
+  (see tests/test_nmpc.py and benchmarks/nmpc.py).
+* Attitude bounds |φ|, |θ| ≤ 0.4 are imposed on the *references* φ_ref, θ_ref (with K = 1 and a first-
+  order lag the predicted attitude then stays inside too); not on the measured attitude, so a
+  disturbed initial state never makes the problem infeasible. With input-only constraints the problem
+  is always feasible.
+
+Solvers (all on the same NLP, all built once per :class:`Nmpc` and reused):
+
+* ``"rti"`` (default): real-time iteration — one Gauss-Newton SQP step per control step from the
+  shifted previous solution, the QP solved by hpipm (Riccati interior point on the stage structure).
+  The cost is a sum of squares of affine terms, so its Hessian is constant; only the gaps, the gradient
+  and the dynamics Jacobian are evaluated per call. ~1 ms at N = 40 here; closed-loop trajectories
+  match the converged solvers' to < 1 mm (tests/test_nmpc.py).
+* ``"sqp"``: sqpmethod + hpipm iterated to convergence (exact Hessian).
+* ``"fatrop"``: fatrop interior point, stage structure detected (``structure_detection="auto"``).
+* ``"ipopt"``: the baseline (benchmarks/nmpc.py), same warm start.
+
+Failures never raise: a NaN state or reference, a solver error, a non-converged solve, or (when
+``time_budget_s`` is set) a late one gives ``ok=False`` and a safe command — the previous plan's next
+input for up to ``fallback_steps`` consecutive failures, then level attitude at hover thrust.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from flie_bt.control.model import NU, NX, ModelParams, continuous_dynamics
+
+NZ = NX + NU  # augmented stage state: model state + input applied in the previous step
+
+
+@dataclass(frozen=True)
+class NmpcParams:
+    """Horizon, bounds and weights. Model values are the LTU ones of DESIGN.md §4."""
+
+    model: ModelParams = field(default_factory=ModelParams)
+    horizon: int = 40  # N (15 also works)
+    dt: float = 0.05  # s
+    thrust_min: float = 3.0  # m/s² (mass-normalised)
+    thrust_max: float = 15.5
+    tilt_max: float = 0.4  # rad, bound on φ_ref and θ_ref
+    tilt_rate_max: float = 0.1  # rad per step, bound on |Δφ_ref|, |Δθ_ref|
+    thrust_rate_max: float = math.inf  # m/s² per step (the LTU formulation leaves T's rate free)
+    # Weights (diagonals). Position error dominates; attitude and input terms damp the response.
+    q_position: tuple[float, float, float] = (10.0, 10.0, 10.0)
+    q_velocity: tuple[float, float, float] = (2.0, 2.0, 2.0)
+    q_attitude: tuple[float, float] = (1.0, 1.0)
+    r_input: tuple[float, float, float] = (0.3, 8.0, 8.0)  # on [T − g, φ_ref, θ_ref]
+    r_rate: tuple[float, float, float] = (0.3, 30.0, 30.0)  # on [ΔT, Δφ_ref, Δθ_ref]
+    terminal_weight: float = 5.0  # multiplies the state weights at k = N
+    max_iter: int = 50
+    time_budget_s: float | None = None  # wall-clock limit per solve; None = off (deterministic sims)
+    fallback_steps: int = 5  # failed solves served from the previous plan before level hover
+
+
+@dataclass(frozen=True)
+class NmpcResult:
+    """One NMPC solve: the attitude-thrust command for the next ``dt`` and how it was obtained."""
+
+    roll_cmd: float  # rad, φ_ref in the heading frame
+    pitch_cmd: float  # rad, θ_ref in the heading frame
+    thrust: float  # m/s², mass-normalised (hover = g)
+    ok: bool
+    solve_time_s: float  # wall time of the whole call
+    status: str
+    iterations: int = 0
+
+
+class YawController:
+    """P loop on the wrapped yaw error with a rate limit: ψ̇ = clip(k · wrap(ψ_ref − ψ), ±max_rate).
+
+    The wrap makes it turn the short way across ±π; the limit keeps the camera's view change slow
+    enough for the depth and ORB pipelines.
+    """
+
+    def __init__(self, gain: float = 1.5, max_rate: float = 0.8) -> None:
+        self.gain = float(gain)
+        self.max_rate = float(max_rate)
+
+    def rate(self, yaw: float, yaw_ref: float) -> float:
+        """Yaw-rate command (rad/s); 0 for a non-finite input."""
+        err = math.remainder(float(yaw_ref) - float(yaw), 2.0 * math.pi) if math.isfinite(yaw_ref) else 0.0
+        if not math.isfinite(err):
+            return 0.0
+        return float(np.clip(self.gain * err, -self.max_rate, self.max_rate))
+
+
+class Nmpc:
+    """The position NMPC. Build once (slow), then call :meth:`solve` every control step (fast)."""
+
+    SOLVERS = ("fatrop", "sqp", "rti", "ipopt")
+
+    def __init__(
+        self,
+        params: NmpcParams = NmpcParams(),
+        solver: str = "rti",
+        solver_options: dict | None = None,
+    ) -> None:
+        if solver not in self.SOLVERS:
+            raise ValueError(f"unknown NMPC solver {solver!r}; choose one of {self.SOLVERS}")
+        if params.horizon < 1 or params.dt <= 0:
+            raise ValueError("NMPC horizon must be >= 1 and dt > 0")
+        self.params = params
+        self.solver_name = solver
+        self._hover = np.array([params.model.gravity, 0.0, 0.0])
+        self._build(solver_options or {})
+        self.reset()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self, user_options: dict) -> None:
+        p = self.params
+        n = p.horizon
+        z_sym = [ca.SX.sym(f"z{k}", NZ) for k in range(n + 1)]
+        du_sym = [ca.SX.sym(f"du{k}", NU) for k in range(n)]
+        # parameters: z_init (11), p_ref (3), v_ref (3), yaw0, yaw_rate
+        par = ca.SX.sym("par", NZ + 8)
+        z_init, p_ref, v_ref = par[:NZ], par[NZ : NZ + 3], par[NZ + 3 : NZ + 6]
+        yaw0, yaw_rate = par[NZ + 6], par[NZ + 7]
+
+        qp, qv, qa = (np.array(w, dtype=float) for w in (p.q_position, p.q_velocity, p.q_attitude))
+        r_in, r_du = np.array(p.r_input, dtype=float), np.array(p.r_rate, dtype=float)
+        hover = ca.DM(self._hover)
+
+        def rk4(x, u, yaw):
+            k1 = continuous_dynamics(x, u, yaw, p.model)
+            k2 = continuous_dynamics(x + p.dt / 2 * k1, u, yaw, p.model)
+            k3 = continuous_dynamics(x + p.dt / 2 * k2, u, yaw, p.model)
+            k4 = continuous_dynamics(x + p.dt * k3, u, yaw, p.model)
+            return x + p.dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+        w, g, equality, lbw, ubw = [], [], [], [], []
+        cost = 0
+        u_lo = np.array([p.thrust_min, -p.tilt_max, -p.tilt_max])
+        u_hi = np.array([p.thrust_max, p.tilt_max, p.tilt_max])
+        du_hi = np.array([p.thrust_rate_max, p.tilt_rate_max, p.tilt_rate_max])
+        for k in range(n + 1):
+            zk = z_sym[k]
+            w.append(zk)
+            lbw.append(np.concatenate([np.full(NX, -np.inf), u_lo if k > 0 else np.full(NU, -np.inf)]))
+            ubw.append(np.concatenate([np.full(NX, np.inf), u_hi if k > 0 else np.full(NU, np.inf)]))
+            if k > 0:
+                scale = p.terminal_weight if k == n else 1.0
+                e_p = zk[0:3] - (p_ref + v_ref * (k * p.dt))
+                e_v = zk[3:6] - v_ref
+                e_a = zk[6:8]
+                e_u = zk[8:11] - hover
+                cost += scale * (ca.sum1(qp * e_p**2) + ca.sum1(qv * e_v**2) + ca.sum1(qa * e_a**2))
+                cost += ca.sum1(r_in * e_u**2)
+            if k < n:
+                duk = du_sym[k]
+                w.append(duk)
+                lbw.append(-du_hi)
+                ubw.append(du_hi)
+                cost += ca.sum1(r_du * duk**2)
+                u_app = zk[NX:NZ] + duk
+                x_next = rk4(zk[:NX], u_app, yaw0 + yaw_rate * (k * p.dt))
+                g.append(z_sym[k + 1] - ca.vertcat(x_next, u_app))
+                equality += [True] * NZ
+                if k == 0:
+                    g.append(zk - z_init)
+                    equality += [True] * NZ
+
+        self._n_w = sum(int(v.numel()) for v in w)
+        self._n_g = sum(int(v.numel()) for v in g)
+        self._lbw = np.concatenate(lbw)
+        self._ubw = np.concatenate(ubw)
+        self._lbw[~np.isfinite(self._lbw)] = -np.inf
+        self._ubw[~np.isfinite(self._ubw)] = np.inf
+        # index of each stage's z and du inside w
+        stride = NZ + NU
+        self._z_idx = np.array([np.arange(k * stride, k * stride + NZ) for k in range(n + 1)])
+        self._du_idx = np.array([np.arange(k * stride + NZ, (k + 1) * stride) for k in range(n)])
+
+        nlp = {"x": ca.vertcat(*w), "f": cost, "g": ca.vertcat(*g), "p": par}
+        if self.solver_name == "rti":
+            self._build_rti(nlp, user_options)
+            return
+        plugin, opts = self._solver_options(equality)
+        for key, val in user_options.items():
+            if isinstance(val, dict) and isinstance(opts.get(key), dict):
+                opts[key] = {**opts[key], **val}
+            else:
+                opts[key] = val
+        self._solver = ca.nlpsol("nmpc", plugin, nlp, opts)
+
+    def _build_rti(self, nlp: dict, user_options: dict) -> None:
+        """Real-time iteration with a Gauss-Newton Hessian: one structured QP per control step.
+
+        The cost is a sum of squares of affine terms, so its Hessian is constant and *is* the
+        Gauss-Newton Hessian (constraint curvature dropped); only the gradient, the gaps and the
+        dynamics Jacobian are evaluated per call, then hpipm (Riccati-based interior point, stage
+        structure detected from the sparsity) solves the QP for the full step.
+        """
+        w, f, g, par = nlp["x"], nlp["f"], nlp["g"], nlp["p"]
+        hess, grad = ca.hessian(f, w)
+        hess_val = ca.Function("H", [w, par], [hess])(np.zeros(w.numel()), np.zeros(par.numel()))
+        self._rti_hess = ca.DM(hess_val)
+        self._rti_data = ca.Function("rti_data", [w, par], [grad, g, ca.jacobian(g, w)])
+        # hpipm stands in ±"inf" for missing bounds; its default 1e8 wrecks the barrier scaling
+        opts = {
+            "error_on_fail": False,
+            "inf": 1e3,
+            "hpipm": {"mode": "speed", "iter_max": self.params.max_iter},
+        }
+        for key, val in user_options.items():
+            opts[key] = (
+                {**opts[key], **val} if isinstance(val, dict) and isinstance(opts.get(key), dict) else val
+            )
+        jac_sp = self._rti_data.sparsity_out(2)
+        self._solver = ca.conic("nmpc_qp", "hpipm", {"h": self._rti_hess.sparsity(), "a": jac_sp}, opts)
+
+    def _solver_options(self, equality: list[bool]) -> tuple[str, dict]:
+        """casadi plugin name and options for the NLP solvers (all on the same NLP)."""
+        p = self.params
+        base = {"expand": True, "print_time": False}
+        if self.solver_name == "fatrop":
+            fatrop = {"print_level": 0, "max_iter": p.max_iter, "mu_init": 1e-2, "tol": 1e-4}
+            return "fatrop", {**base, "structure_detection": "auto", "equality": equality, "fatrop": fatrop}
+        if self.solver_name == "sqp":
+            return "sqpmethod", {
+                **base,
+                "print_header": False,
+                "print_iteration": False,
+                "print_status": False,
+                "error_on_fail": False,
+                "max_iter": p.max_iter,
+                "tol_pr": 1e-4,
+                "tol_du": 1e-4,
+                "qpsol": "hpipm",  # structure (stages, gaps) detected from the QP's sparsity
+                "qpsol_options": {"error_on_fail": False, "hpipm": {"mode": "speed"}},
+            }
+        ipopt = {"print_level": 0, "sb": "yes", "max_iter": p.max_iter, "tol": 1e-4}
+        return "ipopt", {**base, "ipopt": ipopt}
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the warm start, the last applied input and the fallback plan (e.g. after landing)."""
+        self._w0: np.ndarray | None = None
+        self._lam_g: np.ndarray | None = None
+        self._lam_x: np.ndarray | None = None
+        self._plan: np.ndarray | None = None  # (N, 3) applied inputs of the last good solve
+        self._plan_pos = 0
+        self._failures = 0
+        self._last_input = self._hover.copy()
+
+    @property
+    def last_input(self) -> np.ndarray:
+        """[T, φ_ref, θ_ref] returned by the last call (the rate constraints start from it)."""
+        return self._last_input.copy()
+
+    @property
+    def predicted_states(self) -> np.ndarray | None:
+        """(N+1, 8) predicted model states of the last successful solve (None before one)."""
+        if self._w0 is None:
+            return None
+        return self._w0[self._z_idx[:, :NX]].copy()
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        state: np.ndarray,
+        reference_position: np.ndarray,
+        reference_velocity: np.ndarray | None = None,
+        yaw: float = 0.0,
+        yaw_rate: float = 0.0,
+    ) -> NmpcResult:
+        """Solve once from ``state`` = [p(3), v(3), roll, pitch] (world ENU) towards the reference.
+
+        ``yaw`` is the vehicle's current heading and ``yaw_rate`` the commanded ψ̇ (the horizon
+        assumes it constant); the returned roll and pitch are in that heading frame. Never raises.
+        """
+        t0 = time.perf_counter()
+        try:
+            x = np.asarray(state, dtype=float).reshape(NX)
+            p_ref = np.asarray(reference_position, dtype=float).reshape(3)
+            v_ref = np.zeros(3) if reference_velocity is None else np.asarray(reference_velocity, float)
+            v_ref = v_ref.reshape(3)
+            par = np.concatenate([x, self._last_input, p_ref, v_ref, [float(yaw), float(yaw_rate)]])
+        except (TypeError, ValueError) as exc:
+            return self._fallback(t0, f"bad input: {exc}")
+        if not np.all(np.isfinite(par)):
+            return self._fallback(t0, "non-finite state or reference")
+
+        w0 = self._initial_guess(par)
+        try:
+            w_opt, lam_g, lam_x, converged, status, iterations = self._run(w0, par)
+        except Exception as exc:  # casadi raises RuntimeError on evaluation errors
+            self._forget_warm_start()
+            return self._fallback(t0, f"solver error: {exc}")
+        if not converged or not np.all(np.isfinite(w_opt)):
+            self._forget_warm_start()  # a bad iterate is a bad warm start
+            return self._fallback(t0, f"solve failed: {status}", iterations)
+
+        inputs = w_opt[self._z_idx[1:, NX:NZ]]  # applied inputs u_0..u_{N-1}
+        if self.params.time_budget_s is not None and time.perf_counter() - t0 > self.params.time_budget_s:
+            # the vehicle would already have flown the previous plan's next input: keep doing that
+            self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
+            return self._fallback(t0, "late", iterations)
+        self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
+        self._plan, self._plan_pos, self._failures = inputs, 1, 0
+        u = np.clip(
+            inputs[0],
+            [self.params.thrust_min, -self.params.tilt_max, -self.params.tilt_max],
+            [self.params.thrust_max, self.params.tilt_max, self.params.tilt_max],
+        )
+        self._last_input = u
+        return NmpcResult(
+            float(u[1]), float(u[2]), float(u[0]), True, time.perf_counter() - t0, status, iterations
+        )
+
+    def _run(self, w0: np.ndarray, par: np.ndarray) -> tuple:
+        """One call of the underlying solver: (w, lam_g, lam_x, converged, status, iterations)."""
+        if self.solver_name == "rti":
+            grad, gap, jac = self._rti_data(w0, par)
+            sol = self._solver(
+                h=self._rti_hess, g=grad, a=jac, lba=-gap, uba=-gap, lbx=self._lbw - w0, ubx=self._ubw - w0
+            )
+            stats = self._solver.stats()
+            w_opt = w0 + np.asarray(sol["x"]).ravel()
+            status = str(stats.get("unified_return_status", stats.get("return_status", "unknown")))
+            return (
+                w_opt,
+                None,
+                None,
+                bool(stats.get("success", False)),
+                status,
+                int(stats.get("iter_count", 0)),
+            )
+        args = {"x0": w0, "p": par, "lbx": self._lbw, "ubx": self._ubw, "lbg": 0.0, "ubg": 0.0}
+        if self._lam_g is not None:
+            args["lam_g0"] = self._lam_g
+            args["lam_x0"] = self._lam_x
+        sol = self._solver(**args)
+        stats = self._solver.stats()
+        return (
+            np.asarray(sol["x"]).ravel(),
+            np.asarray(sol["lam_g"]).ravel(),
+            np.asarray(sol["lam_x"]).ravel(),
+            bool(stats.get("success", False)),
+            str(stats.get("return_status", "unknown")),
+            int(stats.get("iter_count", 0)),
+        )
+
+    def _forget_warm_start(self) -> None:
+        self._w0 = None
+        self._lam_g = self._lam_x = None
+
+    def _initial_guess(self, par: np.ndarray) -> np.ndarray:
+        """Shift the previous solution one stage (repeat the last); cold start: hold the initial state."""
+        z_init = par[:NZ]
+        if self._w0 is None:
+            w0 = np.empty(self._n_w)
+            w0[self._z_idx] = z_init
+            w0[self._du_idx] = 0.0
+            self._lam_g = self._lam_x = None
+            return w0
+        w0 = self._w0.copy()
+        w0[self._z_idx[:-1]] = self._w0[self._z_idx[1:]]
+        w0[self._du_idx[:-1]] = self._w0[self._du_idx[1:]]
+        w0[self._du_idx[-1]] = 0.0
+        w0[self._z_idx[0]] = z_init
+        if self._lam_g is not None:
+            lam_g = self._lam_g.copy()
+            # shift dynamics multipliers (stage blocks of NZ; the initial-condition block sits after k=0)
+            dyn = np.concatenate([np.arange(0, NZ), np.arange(2 * NZ, self._n_g)]).reshape(-1, NZ)
+            lam_g[dyn[:-1].ravel()] = self._lam_g[dyn[1:].ravel()]
+            self._lam_g = lam_g
+            lam_x = self._lam_x.copy()
+            lam_x[self._z_idx[:-1]] = self._lam_x[self._z_idx[1:]]
+            lam_x[self._du_idx[:-1]] = self._lam_x[self._du_idx[1:]]
+            self._lam_x = lam_x
+        return w0
+
+    def _fallback(self, t0: float, status: str, iterations: int = 0) -> NmpcResult:
+        """Safe command: the previous plan's next input for a few steps, then level hover."""
+        self._failures += 1
+        p = self.params
+        if self._plan is not None and self._plan_pos < len(self._plan) and self._failures <= p.fallback_steps:
+            u = self._plan[self._plan_pos].copy()
+            self._plan_pos += 1
+            status += " (holding previous plan)"
+        else:
+            u = self._hover.copy()
+            status += " (level hover)"
+        self._last_input = u
+        return NmpcResult(
+            float(u[1]), float(u[2]), float(u[0]), False, time.perf_counter() - t0, status, iterations
+        )
+
+
+@dataclass(frozen=True)
+class AttitudeCommand:
+    """The paper's ``u = [φ, θ, ψ̇, T]`` for a PixHawk-like attitude loop (heading-frame roll/pitch)."""
+
+    roll: float  # rad
+    pitch: float  # rad
+    yaw_rate: float  # rad/s
+    thrust: float  # m/s², mass-normalised (hover = g)
+    ok: bool  # False when the NMPC fell back to a safe command
+    status: str
+    solve_time_s: float
+
+
+class Controller:
+    """NMPC + yaw loop: position and yaw reference in, ``[φ, θ, ψ̇, T]`` out. Build once per vehicle."""
+
+    def __init__(
+        self,
+        params: NmpcParams = NmpcParams(),
+        solver: str = "rti",
+        yaw: YawController | None = None,
+    ) -> None:
+        self.nmpc = Nmpc(params, solver=solver)
+        self.yaw = yaw if yaw is not None else YawController()
+
+    def command(
+        self,
+        state: np.ndarray,
+        yaw: float,
+        reference_position: np.ndarray,
+        reference_yaw: float,
+        reference_velocity: np.ndarray | None = None,
+    ) -> AttitudeCommand:
+        """One control step; ``state`` = [p, v, roll, pitch] (world ENU), ``yaw`` the measured heading."""
+        yaw_rate = self.yaw.rate(yaw, reference_yaw)
+        yaw_in = float(yaw) if math.isfinite(float(yaw)) else float("nan")
+        res = self.nmpc.solve(state, reference_position, reference_velocity, yaw=yaw_in, yaw_rate=yaw_rate)
+        return AttitudeCommand(
+            res.roll_cmd, res.pitch_cmd, yaw_rate, res.thrust, res.ok, res.status, res.solve_time_s
+        )
+
+    def reset(self) -> None:
+        """Forget warm starts (call after landing or a long hold)."""
+        self.nmpc.reset()
