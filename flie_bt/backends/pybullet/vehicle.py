@@ -104,6 +104,12 @@ class Quadrotor:
         self._pos = params.motor_positions
         self._drag = np.asarray(params.drag, dtype=float) * params.mass
         self.motor_speeds = np.zeros(4)
+        # rows: collective thrust, roll torque, pitch torque, yaw torque per squared motor speed
+        self._wrench = np.vstack(
+            [self._kf, self._pos[:, 1] * self._kf, -self._pos[:, 0] * self._kf, self._km]
+        )
+        self._body_buffer = np.zeros((3, 2))
+        self._alpha_dt, self._alpha = -1.0, 0.0
 
     @property
     def half_height(self) -> float:
@@ -126,30 +132,32 @@ class Quadrotor:
 
         Call once before each ``stepSimulation`` (PyBullet clears external forces after a step).
         """
-        cmd = np.clip(np.asarray(motor_speed_commands, dtype=float), 0.0, self.params.max_motor_speed)
-        alpha = 1.0 - math.exp(-dt / self.params.motor_time_constant)
-        self.motor_speeds += alpha * (cmd - self.motor_speeds)
-        w2 = self.motor_speeds * self.motor_speeds
-        f = self._kf * w2
-        torque_body = np.array([self._pos[:, 1] @ f, -(self._pos[:, 0] @ f), self._km @ w2])
+        if dt != self._alpha_dt:
+            self._alpha_dt, self._alpha = dt, 1.0 - math.exp(-dt / self.params.motor_time_constant)
+        cmd = np.minimum(np.maximum(motor_speed_commands, 0.0), self.params.max_motor_speed)
+        w = self.motor_speeds
+        w += self._alpha * (cmd - w)
+        wrench = self._wrench @ (w * w)  # [F, τx, τy, τz] in the body frame
         s = self.read() if state is None else state
         rot = s.rotation
-        force_world = rot @ (np.array([0.0, 0.0, f.sum()]) - self._drag * (s.velocity @ rot))
+        body = self._body_buffer
+        body[:, 0] = -self._drag * (s.velocity @ rot)  # drag in body axes
+        body[2, 0] += wrench[0]
+        body[:, 1] = wrench[1:]
+        world = rot @ body  # columns: force, torque
         p.applyExternalForce(
             self.body,
             -1,
-            force_world.tolist(),
+            world[:, 0].tolist(),
             s.position.tolist(),
             p.WORLD_FRAME,
             physicsClientId=self.client,
         )
-        p.applyExternalTorque(
-            self.body, -1, (rot @ torque_body).tolist(), p.WORLD_FRAME, physicsClientId=self.client
-        )
+        p.applyExternalTorque(self.body, -1, world[:, 1].tolist(), p.WORLD_FRAME, physicsClientId=self.client)
 
     def stop_motors(self) -> None:
         """Cut the motors at once (disarm, crash)."""
-        self.motor_speeds = np.zeros(4)
+        self.motor_speeds[:] = 0.0
 
     def reset(self, position: np.ndarray, yaw: float) -> None:
         """Put the body at rest at a pose."""
