@@ -1,0 +1,125 @@
+"""ExploreE1/E2/E3: headings or backtracking poses, gains, the best view, the approach target."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3
+from flie_bt.planning.exploration import e1_headings, e2_headings
+from flie_bt.planning.inspection import ViewPose
+from flie_bt.testing import Harness, box, scripted_backend
+
+BEHIND = box((-2.5, 0.0, 1.0), (1.0, 1.0, 2.0))  # face at x = -2.0, 2 m behind the start
+
+
+def at_origin(*boxes, yaw=0.0, **kw):
+    return scripted_backend(
+        list(boxes), start=(0.0, 0.0, 1.0), start_yaw=yaw, flying=True, resolution=(96, 60), **kw
+    )
+
+
+def test_e2_turns_a_full_circle_and_targets_the_structure_behind():
+    b = at_origin(BEHIND)
+    e2 = ExploreE2()
+    harness = Harness(e2, b)
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    gains = harness.get("explore/gains")
+    headings = e2_headings(0.0, math.radians(86))
+    np.testing.assert_allclose([y for y, _ in gains], headings)
+    best = max(range(len(gains)), key=lambda i: gains[i][1])
+    assert abs(abs(gains[best][0]) - math.pi) < 1e-6  # facing -x
+    assert sum(g > 0 for _, g in gains) == 1
+    target = harness.get("explore/target")
+    np.testing.assert_allclose(target.position, [-1.0, 0.0, 1.0], atol=0.05)  # 1 m short of the face
+    assert abs(abs(target.yaw) - math.pi) < 0.05
+    assert harness.get("explore/phase") == "E2" and e2.feedback_message.startswith("E2: G = ")
+    assert b.frames_rendered == len(headings)
+
+
+def test_e2_fails_when_nothing_is_in_range():
+    harness = Harness(ExploreE2(), at_origin())
+    harness.tick_until(Status.FAILURE, max_ticks=1000)
+    assert harness.feedback == "E2: G = 0 in all 4 views"
+    assert harness.get("explore/target") is None
+
+
+def test_detection_range_bounds_what_counts():
+    harness = Harness(ExploreE2(detection_range=1.5), at_origin(BEHIND))
+    harness.tick_until(Status.FAILURE, max_ticks=1000)
+
+
+def test_e1_sweeps_the_forward_half_space_and_keeps_engaged_on_success():
+    side = box((0.0, 2.0, 1.0), (2.0, 0.4, 2.0))  # a wall to the left (+y), 1.8 m away
+    b = at_origin(side, BEHIND)
+    harness = Harness(ExploreE1(), b, blackboard={"engaged": True})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    gains = harness.get("explore/gains")
+    np.testing.assert_allclose([y for y, _ in gains], e1_headings(0.0, math.radians(86)))
+    assert all(abs(y) <= math.pi / 2 + 1e-9 for y, _ in gains)  # never looks behind
+    target = harness.get("explore/target")
+    assert target.position[1] == pytest.approx(0.8, abs=0.1) and target.yaw == pytest.approx(
+        math.pi / 2, abs=0.3
+    )
+    assert harness.get("engaged") is True
+
+
+def test_e1_picks_the_largest_gain():
+    near = box((2.0, 0.0, 1.0), (0.2, 1.0, 2.0))  # ahead, wide in view
+    far = box((0.0, 2.8, 1.0), (0.3, 0.3, 2.0))  # left, a thin post
+    harness = Harness(ExploreE1(), at_origin(near, far), blackboard={"engaged": True})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    assert abs(harness.get("explore/target").yaw) < 0.3
+
+
+def test_e1_failure_abandons_the_engaged_structure():
+    harness = Harness(ExploreE1(), at_origin(BEHIND), blackboard={"engaged": True})
+    harness.tick_until(Status.FAILURE, max_ticks=1000)
+    assert harness.get("engaged") is False
+
+
+def loop_poses():
+    """A base loop on the -x side of a structure at +x, facing it (yaw 0)."""
+    return [ViewPose(np.array([0.0, y, 1.0]), 0.0) for y in (-0.4, 0.0, 0.4)]
+
+
+def test_e3_backtracks_looking_away_and_stops_at_the_first_gain():
+    b = at_origin(BEHIND)
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    gains = harness.get("explore/gains")
+    assert len(gains) == 1 and gains[0][1] > 0  # the first backtracking view already sees it
+    assert abs(abs(gains[0][0]) - math.pi) < 1e-9  # turned by pi
+    np.testing.assert_allclose(b.references[0].position, [0.0, 0.4, 1.0])  # reversed order
+    assert harness.get("inspection/poses") == []  # consumed
+    np.testing.assert_allclose(harness.get("explore/target").position, [-1.0, 0.4, 1.0], atol=0.05)
+
+
+def test_e3_ignores_inspected_structures_and_fails_when_done():
+    b = at_origin(BEHIND)
+    pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses(), "inspected/pois": pois})
+    harness.tick_until(Status.FAILURE, max_ticks=2000)
+    assert len(harness.get("explore/gains")) == 3
+    assert harness.get("inspection/poses") == []
+    # the structure whose loop is backtracked is ignored too, even unfinished
+    harness = Harness(
+        ExploreE3(),
+        at_origin(BEHIND),
+        blackboard={"inspection/poses": loop_poses(), "inspection/pois": list(pois)},
+    )
+    harness.tick_until(Status.FAILURE, max_ticks=2000)
+
+
+def test_e3_without_a_base_loop_fails_at_once():
+    harness = Harness(ExploreE3(), at_origin(BEHIND))
+    assert harness.tick() == Status.FAILURE and harness.feedback == "E3: no views to explore"
+
+
+def test_views_that_cannot_be_reached_time_out():
+    harness = Harness(ExploreE2(timeout=0.5), at_origin(BEHIND, max_yaw_rate=0.01))
+    harness.tick_until(Status.FAILURE, max_ticks=100)
+    assert "not reached" in harness.feedback
