@@ -264,6 +264,7 @@ class _Display:
         if self.log is not None:
             plain = render_tree(tree.root, "ascii", show_status=True)
             self.log.write(f"{header}\n{plain}\n")
+            self.log.flush()  # `tail -f tree.log` follows the run
         if self.style == "none":
             return
         if self.tty:

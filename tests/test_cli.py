@@ -1,0 +1,271 @@
+"""The flie-bt command as a user runs it (subprocesses), and its run loop in-process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import py_trees
+import pytest
+
+ROOT = Path(__file__).parent.parent
+DATA = Path(__file__).parent / "data"
+sys.path.insert(0, str(DATA))
+
+from toy_behaviours import TOYS  # noqa: E402
+
+from flie_bt import cli  # noqa: E402
+from flie_bt.backends.base import FlightState  # noqa: E402
+from flie_bt.trees import default_registry, load_mission_text  # noqa: E402
+
+
+def flie_bt(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PY_TREES_DISABLE_COLORS="1", PYTHONPATH=str(DATA))
+    return subprocess.run(
+        [sys.executable, "-m", "flie_bt", *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("command", [[], ["validate"], ["tree"], ["run"], ["behaviours"]])
+def test_help_on_every_command(command):
+    result = flie_bt(*command, "--help")
+    assert result.returncode == 0
+    assert "usage: flie-bt" in result.stdout
+
+
+def test_no_command_is_a_usage_error():
+    assert flie_bt().returncode == 2
+
+
+def test_validate_the_shipped_mission():
+    result = flie_bt("validate", "missions/single_structure.yaml")
+    assert result.returncode == 0, result.stderr
+    assert "missions/single_structure.yaml: valid" in result.stdout
+
+
+def test_validate_reports_located_errors_and_exits_2():
+    result = flie_bt("validate", "missions/single_structure.yaml", "tests/data/bad/several_errors.yaml")
+    assert result.returncode == 2
+    err = result.stderr
+    assert "tests/data/bad/several_errors.yaml:5:19: error: tree.sequence.children[0].Inspect.d_safty:" in err
+    assert "did you mean 'd_safety'?" in err
+    assert "did you mean 'ExploreE2'?" in err
+    assert "tests/data/bad/several_errors.yaml: 3 errors" in err
+    assert "missions/single_structure.yaml: valid" in result.stdout  # the good file is still checked
+
+
+def test_validate_quiet_prints_nothing_for_a_valid_file():
+    result = flie_bt("validate", "-q", "missions/single_structure.yaml")
+    assert (result.returncode, result.stdout) == (0, "")
+
+
+def test_tree_prints_the_flie_tree_in_ascii():
+    result = flie_bt("tree", "missions/single_structure.yaml")
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    for name in (
+        "SingleStructure",
+        "GatherPose",
+        "TakeOff",
+        "FLIE",
+        "Inspection",
+        "SceneRecog",
+        "Inspect",
+        "ExploreE1",
+        "ExploreE2",
+        "ExploreE3",
+        "Approach",
+        "Land",
+    ):
+        assert name in out
+    assert "{-} Mission" in out and "--> Inspect" in out and "{o} Exploration" in out
+    assert out.isascii()
+
+
+@pytest.mark.parametrize(("fmt", "marker"), [("unicode", "-->"), ("dot", "digraph")])
+def test_tree_formats(fmt, marker):
+    result = flie_bt("tree", "missions/single_structure.yaml", "--format", fmt)
+    assert result.returncode == 0 and marker in result.stdout
+
+
+def test_tree_of_a_bad_file_exits_2():
+    result = flie_bt("tree", "tests/data/bad/unknown_behaviour.yaml")
+    assert result.returncode == 2 and "did you mean 'ExploreE2'?" in result.stderr
+
+
+def test_run_a_complete_mission(tmp_path):
+    result = flie_bt("run", "tests/data/run_ok.yaml", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "tests/data/run_ok.yaml: complete (SUCCESS)" in out
+    assert "--> TakeOff [*] -- climbing" in out  # the tree with statuses, on every change
+    assert "--> TakeOff [o] -- at altitude" in out
+    assert "--> Land [o]" in out and "{-} Mission [o]" in out
+    log = (tmp_path / "tree.log").read_text()
+    snapshots = log.count("--- t=")
+    assert 3 <= snapshots < 46  # only when a status changes, not every tick
+    assert "| SUCCESS | Land" in log
+
+
+def test_run_with_display_none_prints_only_the_summary():
+    result = flie_bt("run", "tests/data/run_ok.yaml", "--display", "none")
+    assert result.returncode == 0
+    assert result.stdout.splitlines()[-1].startswith("tests/data/run_ok.yaml: complete")
+    assert "[o]" not in result.stdout
+
+
+def test_run_a_failing_mission_exits_1():
+    result = flie_bt("run", "tests/data/run_fail.yaml")
+    assert result.returncode == 1, result.stderr
+    assert "--> Broken [x]" in result.stdout
+    assert "failed (FAILURE)" in result.stdout
+
+
+def test_run_a_bad_file_exits_2():
+    assert flie_bt("run", "tests/data/bad/unknown_parameter.yaml").returncode == 2
+
+
+def test_run_an_unavailable_backend_says_so_and_exits_2(tmp_path):
+    mission = tmp_path / "m.yaml"
+    mission.write_text("backend: {type: 'no_such_pkg_xyz:make'}\ntree: Success\n")
+    result = flie_bt("run", str(mission))
+    assert result.returncode == 2
+    assert "backend 'no_such_pkg_xyz:make' is not available: ModuleNotFoundError" in result.stderr
+
+
+def test_behaviours_lists_the_registry():
+    result = flie_bt("behaviours", "Inspect")
+    assert result.returncode == 0
+    assert "d_safety: float in [0.2, 20] m (default 1.0)" in result.stdout
+    listing = flie_bt("behaviours").stdout
+    for name in ("ExploreE3", "GatherPose", "TickCounter", "Success"):
+        assert name in listing
+
+
+def test_ctrl_c_on_a_running_mission(tmp_path):
+    import signal
+    import time
+
+    mission = tmp_path / "forever.yaml"
+    mission.write_text(
+        "backend: {type: scripted, tick_period: 0.05}\n"
+        "tree: {sequence: [{toy_behaviours:Climb: {name: TakeOff}}, {Running: {name: Forever}}]}\n"
+    )
+    env = dict(os.environ, PY_TREES_DISABLE_COLORS="1", PYTHONPATH=str(DATA))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "flie_bt", "run", str(mission), "--realtime", "--out", str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    log = tmp_path / "tree.log"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and "Forever [*]" not in (log.read_text() if log.exists() else ""):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert "interrupted" in err and "landed" in err
+    assert "interrupted" in out.splitlines()[-1]
+
+
+# ---------------------------------------------------------------------------------------- in-process
+def test_a_backend_that_fails_to_import_is_named(monkeypatch):
+    def broken(config):
+        raise ImportError("No module named 'pybullet'")
+
+    monkeypatch.setitem(cli.BACKEND_FACTORIES, "pybullet", broken)
+    config = cli.BackendConfig(type="pybullet", options={}, vehicle={}, camera={}, base_dir=ROOT)
+    with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ImportError"):
+        cli.make_backend(config)
+
+
+MISSION = """
+backend: {type: scripted, tick_period: 0.1}
+tree:
+  sequence:
+    name: Mission
+    children:
+      - toy_behaviours:Climb: {name: TakeOff, altitude: 1.0}
+      - Running: {name: Forever}
+"""
+
+
+class Recorder:
+    """Interrupts the run (as Ctrl-C would) at a given tick and records the calls it gets."""
+
+    def __init__(self, interrupt_at: int | None = None) -> None:
+        self.interrupt_at = interrupt_at
+        self.ticks = 0
+        self.started = False
+        self.finished: tuple[str, bool] | None = None
+
+    def start(self, mission, backend, tree):
+        self.started = True
+
+    def on_tick(self, tree, backend):
+        self.ticks += 1
+        if self.ticks == self.interrupt_at:
+            raise KeyboardInterrupt
+
+    def finish(self, outcome, interrupted):
+        self.finished = (outcome, interrupted)
+
+
+def scripted_run(text: str, **kwargs):
+    mission = load_mission_text(text, "m.yaml", default_registry(TOYS))
+    backend = cli.make_backend(cli.backend_config(mission))
+    stream = open(os.devnull, "w")  # noqa: SIM115 - closed below
+    try:
+        return cli.run_mission(mission, backend, stream=stream, **kwargs), backend
+    finally:
+        stream.close()
+
+
+def test_ctrl_c_holds_lands_and_lets_the_recorder_save():
+    recorder = Recorder(interrupt_at=40)  # 4 s in: flying at 1 m
+    result, backend = scripted_run(MISSION, recorder=recorder)
+    assert result.interrupted and result.outcome == "interrupted" and result.exit_code == cli.EXIT_FAILED
+    assert recorder.started and recorder.finished == ("interrupted", True)
+    assert "landed" in result.messages
+    assert backend.state().flight_state == FlightState.LANDED
+    assert backend.references[-1].position[2] == pytest.approx(1.0, abs=0.05)  # held where it was
+
+
+def test_the_mission_time_limit_fails_the_mission_and_lands():
+    result, backend = scripted_run(MISSION, max_time=5.0)
+    assert (result.outcome, result.exit_code) == ("timeout", cli.EXIT_FAILED)
+    assert backend.state().flight_state == FlightState.LANDED
+
+
+def test_the_outcome_key_decides_over_the_root_status():
+    text = MISSION.replace(
+        "- Running: {name: Forever}", "- SetBlackboardVariable: {variable: /flie/outcome, value: crashed}"
+    )
+    result, _ = scripted_run(text)
+    assert result.status == py_trees.common.Status.SUCCESS
+    assert (result.outcome, result.exit_code) == ("crashed", cli.EXIT_FAILED)
+
+
+def test_tree_log_and_tty_display(tmp_path):
+    import io
+
+    mission = load_mission_text(
+        MISSION.replace("Running: {name: Forever}", "Success"), "m.yaml", default_registry(TOYS)
+    )
+    backend = cli.make_backend(cli.backend_config(mission))
+    stream = io.StringIO()
+    result = cli.run_mission(mission, backend, stream=stream, tty=True, tree_log=tmp_path / "tree.log")
+    assert result.exit_code == cli.EXIT_OK
+    text = stream.getvalue()
+    assert "\x1b[H\x1b[J" in text  # redrawn in place on a terminal
+    assert (tmp_path / "tree.log").read_text().count("--- t=") == result.snapshots
