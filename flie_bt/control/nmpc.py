@@ -256,8 +256,8 @@ class Nmpc:
                 "qpsol": "hpipm",  # structure (stages, gaps) detected from the QP's sparsity
                 "qpsol_options": {"error_on_fail": False, "hpipm": {"mode": "speed"}},
             }
-        ipopt = {"print_level": 0, "sb": "yes", "max_iter": p.max_iter, "tol": 1e-4}
-        return "ipopt", {**base, "ipopt": ipopt}
+        # CasADi's IPOPT defaults (the benchmark baseline); only quiet and iteration-capped
+        return "ipopt", {**base, "ipopt": {"print_level": 0, "sb": "yes", "max_iter": p.max_iter}}
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
