@@ -239,6 +239,8 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
     wx = float(shape[1] * shape[2])
     const = nx_half * wx + ny_half * wy + 1.0
     total = shape[0] * shape[1] * shape[2]
+    if total >= 1 << 52:
+        raise ValueError(f"voxel_size {leaf} m is too fine for max_range {params.max_range} m")
     key_dtype = np.float32 if total < (1 << 23) else np.float64
     return _Geometry(
         a=a,
@@ -356,20 +358,27 @@ def _filter(
     # 4. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
     #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
     #    sums of x and y.
-    nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
     weights = buf["w64"]
     np.add(zc, geo.pack, out=weights, dtype=np.float64)
-    packed = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)
-    occupied = np.flatnonzero(packed >= 0.5 * geo.pack)
-    occupied = occupied[occupied % geo.shape[2] != 0]  # z-slot 0 holds the rejected pixels
-    if len(occupied) == 0:
+    nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
+    if nbins <= _MAX_DENSE_BINS:
+        labels, occupied = bins, None
+    else:  # fine leaf over a long range: number the occupied bins by sorting instead
+        occupied, labels = np.unique(bins, return_inverse=True)
+        labels = labels.reshape(-1)
+        nbins = len(occupied)
+    packed = np.bincount(labels, weights=weights.reshape(-1), minlength=nbins)
+    keep = np.flatnonzero(packed >= 0.5 * geo.pack)
+    bin_ids = keep if occupied is None else occupied[keep]
+    keep = keep[bin_ids % geo.shape[2] != 0]  # z-slot 0 holds the rejected pixels
+    if len(keep) == 0:
         return np.empty((0, 3))
-    n = np.floor(packed[occupied] / geo.pack + 0.25)
-    sum_z = packed[occupied] - n * geo.pack
+    n = np.floor(packed[keep] / geo.pack + 0.25)
+    sum_z = packed[keep] - n * geo.pack
     np.copyto(weights, xs)
-    sum_x = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)[occupied]
+    sum_x = np.bincount(labels, weights=weights.reshape(-1), minlength=nbins)[keep]
     np.copyto(weights, ys)
-    sum_y = np.bincount(bins, weights=weights.reshape(-1), minlength=nbins)[occupied]
+    sum_y = np.bincount(labels, weights=weights.reshape(-1), minlength=nbins)[keep]
     leaf = params.voxel_size
     centroids = np.column_stack((sum_x * leaf, sum_y * leaf, sum_z)) / n[:, None]
     return centroids @ rotation.T + translation
