@@ -1,11 +1,14 @@
 """End-to-end: the FLIE tree (Algorithms 1 and 2) built from the behaviours, driven by the scripted backend.
 
-The composition is the one docs/behaviours.md suggests for the YAML subtree. Each scenario drives one
+The composition is the shipped YAML library's FlieMission written in Python (and, where marked, the YAML
+itself built by the mission loader). Each scenario drives one
 branch: inspect (+ climb + end of inspection), E1 (structure lost mid-inspection), E2 (nothing in view
 at the start), E3 (backtracking finds a second structure), and terminate (exploration exhausted: land).
 """
 
 from __future__ import annotations
+
+import operator
 
 import numpy as np
 import py_trees
@@ -34,32 +37,51 @@ Selector = py_trees.composites.Selector
 
 
 def flie_tree(altitude: float = 1.0) -> py_trees.behaviour.Behaviour:
-    """The FLIE mission as a py_trees tree (see docs/behaviours.md, "The FLIE tree")."""
-    gather = Sequence("Gather", memory=False, children=[GatherPose(), GatherFrame()])
-    inspecting = Sequence("Inspecting", memory=False, children=[SceneRecog(), Inspect()])
-    inspect_structure = Sequence(
-        "InspectStructure",
+    """The FLIE mission as a py_trees tree: the shipped YAML library's FlieMission, in Python.
+
+    See docs/behaviours.md ("The FLIE tree") and flie_bt/trees/library/flie.yaml.
+    """
+    inspection = Sequence(
+        "Inspection",
         memory=True,
-        children=[StructureInView(), inspecting, ReturnToBase(), ExploreE3(name="BacktrackE3")],
+        children=[
+            StructureInView(),
+            Sequence("InspectionStep", memory=False, children=[SceneRecog(), Inspect()]),
+            ReturnToBase(),
+            py_trees.decorators.FailureIsSuccess("BacktrackE3", ExploreE3(name="ExploreE3AfterInspection")),
+        ],
     )
-    re_engage = Sequence("ReEngage", memory=True, children=[InspectionEngaged(), ExploreE1()])
-    survey = Selector(
-        "InspectOrExplore", memory=True, children=[inspect_structure, re_engage, ExploreE2(), ExploreE3()]
+    exploration = Selector(
+        "Exploration",
+        memory=True,
+        children=[
+            Sequence("E1", memory=True, children=[InspectionEngaged(), ExploreE1()]),
+            ExploreE2(),
+            ExploreE3(),
+        ],
     )
-    one_round = Sequence(
-        "Round", memory=True, children=[survey, GoTo(name="Approach", key="/flie/explore/target")]
+    target_found = py_trees.behaviours.CheckBlackboardVariableValue(
+        "TargetFound",
+        check=py_trees.common.ComparisonExpression("/flie/explore/target", None, operator.ne),
     )
-    rounds = py_trees.decorators.Repeat("Rounds", child=one_round, num_success=-1)
-    terminate = Sequence("Terminate", memory=True, children=[ReturnToBase(name="ReturnHome"), Land()])
+    flie_round = Sequence(
+        "FlieRound",
+        memory=True,
+        children=[
+            Selector("InspectOrSearch", memory=True, children=[inspection, exploration]),
+            target_found,
+            GoTo(name="Approach", key="/flie/explore/target"),
+        ],
+    )
+    flie = py_trees.decorators.FailureIsSuccess(
+        "FLIE", py_trees.decorators.Repeat("RoundAfterRound", child=flie_round, num_success=-1)
+    )
     mission = Sequence(
         "Mission",
         memory=True,
-        children=[
-            TakeOff(altitude=altitude),
-            Selector("RoundsThenLand", memory=True, children=[rounds, terminate]),
-        ],
+        children=[TakeOff(altitude=altitude), flie, ReturnToBase(name="ReturnHome"), Land()],
     )
-    return Sequence("FLIE", memory=False, children=[gather, mission])
+    return Sequence("FlieMission", memory=False, children=[GatherPose(), GatherFrame(), mission])
 
 
 class Recorder:
@@ -91,8 +113,16 @@ class Recorder:
         return all(any(e == wanted for e in it) for wanted in events)
 
 
-def run_mission(backend, max_ticks: int = 20000, on_tick=None) -> tuple[Harness, Recorder]:
-    harness = Harness(flie_tree(), backend, gather=False)
+def shipped_tree() -> py_trees.behaviour.Behaviour:
+    """The YAML library's FlieMission (flie_bt/trees/library/flie.yaml), built by the mission loader."""
+    from flie_bt.trees.loader import load_mission_text
+
+    text = "version: 1\nbackend: {type: scripted}\ninclude: [flie]\ntree: FlieMission\n"
+    return load_mission_text(text).root
+
+
+def run_mission(backend, max_ticks: int = 20000, on_tick=None, tree=flie_tree) -> tuple[Harness, Recorder]:
+    harness = Harness(tree(), backend, gather=False)
     recorder = Recorder(harness.tree)
 
     def done(h: Harness) -> bool:
@@ -114,18 +144,18 @@ def test_single_structure_inspects_all_levels_then_lands():
     assert harness.tree.root.status == Status.SUCCESS
     assert harness.get("outcome") == "complete"
     assert harness.get("inspected/count") == 1
-    # inspect -> end of inspection -> return to base -> E3 finds nothing -> E2 at base (inspected box
-    # ignored) -> E3 has nothing left -> terminate
+    # inspect -> end of inspection -> return to base -> E3 finds nothing -> terminate
     assert rec.order(
+        ("StructureInView", Status.SUCCESS),
         ("Inspect", Status.SUCCESS),
         ("ReturnToBase", Status.SUCCESS),
-        ("BacktrackE3", Status.FAILURE),
-        ("InspectionEngaged", Status.FAILURE),
-        ("ExploreE2", Status.FAILURE),
-        ("ExploreE3", Status.FAILURE),
+        ("ExploreE3AfterInspection", Status.FAILURE),
+        ("TargetFound", Status.FAILURE),
+        ("FlieRound", Status.FAILURE),
         ("ReturnHome", Status.SUCCESS),
         ("Land", Status.SUCCESS),
     )
+    assert not rec.happened("ExploreE2", Status.FAILURE)  # no spin at the base of a finished structure
     assert backend.min_clearance > 0.6  # the standoff held (d_safety 1 m, corners cut a little)
     assert backend.true_position[2] == 0.0
     # two levels on a 1.6 m box from 1 m: the base loop and one climb
@@ -142,7 +172,7 @@ def test_e3_backtracking_finds_a_second_structure():
     assert harness.get("inspected/count") == 2
     assert rec.order(
         ("Inspect", Status.SUCCESS),
-        ("BacktrackE3", Status.SUCCESS),
+        ("ExploreE3AfterInspection", Status.SUCCESS),
         ("Approach", Status.SUCCESS),
         ("Inspect", Status.SUCCESS),
         ("Land", Status.SUCCESS),
@@ -152,9 +182,10 @@ def test_e3_backtracking_finds_a_second_structure():
     assert backend.min_clearance > 0.6
 
 
-def test_e2_full_turn_finds_a_structure_behind():
+@pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])
+def test_e2_full_turn_finds_a_structure_behind(tree):
     backend = scripted_backend([BOX_B], start=(0.0, 0.0, 0.0))  # facing +x, the box is behind (-x)
-    harness, rec = run_mission(backend)
+    harness, rec = run_mission(backend, tree=tree)
     assert harness.tree.root.status == Status.SUCCESS
     assert rec.order(
         ("StructureInView", Status.FAILURE),
@@ -164,6 +195,7 @@ def test_e2_full_turn_finds_a_structure_behind():
         ("Inspect", Status.SUCCESS),
     )
     assert harness.get("inspected/count") == 1
+    assert rec.order(("ExploreE3AfterInspection", Status.FAILURE), ("Land", Status.SUCCESS))
 
 
 def test_e1_re_engages_after_the_structure_is_lost():
@@ -190,9 +222,10 @@ def test_e1_re_engages_after_the_structure_is_lost():
     assert len(harness.get("inspected/pois")) > 20
 
 
-def test_nothing_anywhere_terminates_at_home():
+@pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])
+def test_nothing_anywhere_terminates_at_home(tree):
     backend = scripted_backend([], start=(0.0, 0.0, 0.0))
-    harness, rec = run_mission(backend)
+    harness, rec = run_mission(backend, tree=tree)
     assert harness.tree.root.status == Status.SUCCESS
     assert rec.order(("ExploreE2", Status.FAILURE), ("ExploreE3", Status.FAILURE), ("Land", Status.SUCCESS))
     assert harness.get("explore/gains") == [] or all(g == 0 for _, g in harness.get("explore/gains"))

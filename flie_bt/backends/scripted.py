@@ -43,6 +43,12 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _times_transpose(v: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``v @ m.T`` for (N, 3) ``v`` and a 3x3 ``m``, without BLAS: a tall-thin matmul through a threaded
+    BLAS is ~10x slower than three broadcast multiply-adds on a busy machine."""
+    return v[:, 0:1] * m[:, 0] + v[:, 1:2] * m[:, 1] + v[:, 2:3] * m[:, 2]
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -114,7 +120,7 @@ class World:
         for index, box in enumerate(self.boxes):
             r = _rz(box.yaw)
             o = r.T @ (origin - np.asarray(box.center))
-            d = directions @ r  # rows: R^T d
+            d = _times_transpose(directions, r.T)  # rows: R^T d
             half = box.half
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv = 1.0 / d
@@ -313,7 +319,7 @@ class ScriptedBackend:
         k = self.intrinsics
         r_body = rotation_rpy(0.0, 0.0, self._yaw)
         t_true = optical_pose(self._p, r_body)
-        dirs = self._rays_optical @ t_true[:3, :3].T
+        dirs = _times_transpose(self._rays_optical, t_true[:3, :3])
         depth, rgb = self.world.raycast(t_true[:3, 3], dirs, max_t=self.max_depth)
         if self.depth_noise > 0:
             finite = np.isfinite(depth)
