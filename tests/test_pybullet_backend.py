@@ -66,6 +66,7 @@ def test_takeoff_reaches_flying_at_altitude(backend):
     fly(backend, 2.0)
     assert backend.state().position[2] == pytest.approx(1.0, abs=0.02)
     assert backend.stats.nmpc_failures == 0
+    assert backend.last_nmpc is not None and backend.last_nmpc.ok
 
 
 def test_set_reference_reaches_the_pose_and_lands(backend):

@@ -36,7 +36,7 @@ from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
 from flie_bt.backends.pybullet.scene import build_scene
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import World
-from flie_bt.control.nmpc import Nmpc, NmpcParams, YawController
+from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.perception.camera import optical_pose, rotation_rpy
 
 GRAVITY = 9.81
@@ -53,7 +53,7 @@ class SimulationParams:
     land_speed: float = 0.4  # m/s descent set-point speed while LANDING
     yaw_gain: float = 1.5  # 1/s, yaw loop P gain
     yaw_max_rate: float = 0.8  # rad/s
-    solver: str = "fatrop"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS)
+    solver: str = "rti"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS; rti is its default)
     gui: bool = False
     realtime: bool = False  # pace advance() with the wall clock
     # "tiny": PyBullet's TinyRenderer (CPU, single thread, no system libraries; the default).
@@ -108,6 +108,8 @@ class PybulletBackend:
         self._dt = 1.0 / sim.physics_rate
         self._steps_per_control = round(steps)
         self.client = p.connect(p.GUI if sim.gui else p.DIRECT)
+        if self.client < 0:
+            raise BackendError("PyBullet could not open its GUI (is there a display?); run without gui")
         self._closed = False
         self._own_textures = texture_dir is None
         self._texture_dir = (
@@ -138,6 +140,7 @@ class PybulletBackend:
         self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
         self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
         self.stats = BackendStats()
+        self.last_nmpc: NmpcResult | None = None  # the last solve (telemetry: ok, solve time, status)
         self.failure: str | None = None
         self._flight_state = FlightState.DISARMED
         self._step_count = 0
@@ -326,6 +329,7 @@ class PybulletBackend:
         yaw_rate = self.yaw_loop.rate(est.yaw, target.yaw)
         x = np.concatenate([est.position, est.velocity, [est.roll, est.pitch]])
         result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
+        self.last_nmpc = result
         self.stats.control_steps += 1
         self.stats.nmpc_solve_times.append(result.solve_time_s)
         self.stats.last_nmpc_status = result.status
