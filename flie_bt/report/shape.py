@@ -205,9 +205,11 @@ def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
     occ = np.zeros(tuple(shape), dtype=bool)
     occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
     # In voxel units (squared distances are integers, so the tests are exact; in metres 3 * 0.05 != 0.15).
+    # Dilation radius alpha - voxel/2: voxelising two surfaces narrows the empty gap between them by
+    # about a voxel, and with the full alpha a 0.3 m pocket (the mock-up's notch) was sealed at 0.12.
     # The erosion radius is one voxel smaller than the dilation's: with equal radii the jagged discrete
     # boundary of the dilated slab leaves one-voxel slits in yawed walls open and the fill leaks.
-    r = alpha / voxel
+    r = alpha / voxel - 0.5
     dil = ndimage.distance_transform_edt(~occ) <= r + 1e-9
     closed = ndimage.distance_transform_edt(dil) > max(r - 1.0, 0.0) + 1e-9
     filled = ndimage.binary_fill_holes(closed)
