@@ -30,3 +30,10 @@ def test_behaviours_use_declared_keys_only():
 def test_markdown_table_lists_every_key():
     table = keys.markdown_table()
     assert all(f"`{k.name}`" in table for k in keys.KEYS)
+
+
+def test_the_reference_page_shows_the_current_keys():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "behaviours.md").read_text()
+    assert keys.markdown_table() in page, "docs/behaviours.md: the keys table is stale"

@@ -101,3 +101,13 @@ def test_every_shipped_behaviour_declares_documented_parameters():
             assert not p.required, f"{name}.{p.name}: shipped behaviours need defaults"
         table = markdown_table(cls.PARAMETERS)
         assert all(f"`{n}`" in table for n in names)
+
+
+def test_the_reference_page_shows_the_current_tables():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "behaviours.md").read_text()
+    for name, cls in BEHAVIOURS.items():
+        assert f"**{name}**" in page or f"### {name}" in page, name
+        if cls.PARAMETERS and name not in ("ExploreE2", "ExploreE3"):  # E2/E3 share E1's table
+            assert markdown_table(cls.PARAMETERS) in page, f"docs/behaviours.md: {name}'s table is stale"

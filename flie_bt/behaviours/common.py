@@ -66,7 +66,9 @@ EXCLUDE_RADIUS = Parameter(
 
 # --- point-cloud filter (exploration's own, longer-range filter) ------------------------------------------
 MIN_RANGE = Parameter("min_range", float, 0.5, "m", 0.0, 50.0, doc="Nearest depth kept (optical z).")
-LATERAL_LIMIT = Parameter("lateral_limit", float, 1.0, "m", 0.01, 50.0, doc="|optical x| kept.")
+LATERAL_LIMIT = Parameter(
+    "lateral_limit", float, 1.0, "m", 0.01, 50.0, doc="Largest absolute optical x (lateral offset) kept."
+)
 GROUND_MASK = Parameter(
     "ground_mask", float, 0.2, "m", -10.0, 10.0, doc="Points at or below this world z are dropped."
 )

@@ -176,5 +176,7 @@ def markdown_table() -> str:
     """All keys as a Markdown table, for docs/behaviours.md."""
     lines = ["| key | type | meaning | written by |", "|---|---|---|---|"]
     for k in KEYS:
-        lines.append(f"| `{k.name}` | {k.type} | {k.doc} | {k.writers} |")
+        cells = (k.type, k.doc, k.writers)
+        typ, doc, writers = (c.replace("|", "\\|") for c in cells)
+        lines.append(f"| `{k.name}` | {typ} | {doc} | {writers} |")
     return "\n".join(lines)

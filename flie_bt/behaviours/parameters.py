@@ -228,5 +228,6 @@ def markdown_table(parameters: Sequence[Parameter]) -> str:
             span = f"[{lo}, {hi}]"
         else:
             span = ""
-        lines.append(f"| `{p.name}` | {p.type_name} | {default} | {p.unit} | {span} | {p.doc} |")
+        doc = p.doc.replace("|", "\\|")
+        lines.append(f"| `{p.name}` | {p.type_name} | {default} | {p.unit} | {span} | {doc} |")
     return "\n".join(lines)
