@@ -221,3 +221,17 @@ def test_egl_renderer_gives_the_same_depth_or_falls_back(recwarn):
     assert np.mean((depths["tiny"] > 0) == (depths["egl"] > 0)) > 0.98  # same silhouettes
     assert valid.mean() > 0.5
     np.testing.assert_allclose(depths["egl"][valid], depths["tiny"][valid], atol=0.01)
+
+
+def test_a_near_miss_is_not_a_collision(backend):
+    """Hovering 1 cm from a face is not a collision; 5 mm into it is."""
+    backend.arm()
+    backend.takeoff(0.75)
+    fly(backend, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    half = backend.vehicle.params.body_size[0] / 2
+    backend.vehicle.reset(np.array([2.0 - half - 0.01, 0.0, 0.75]), 0.0)
+    backend.advance(1 / 240)
+    assert backend.failure is None
+    backend.vehicle.reset(np.array([2.0 - half + 0.005, 0.0, 0.75]), 0.0)
+    backend.advance(1 / 240)
+    assert backend.state().flight_state is FlightState.FAILED

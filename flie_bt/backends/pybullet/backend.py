@@ -364,6 +364,8 @@ class PybulletBackend:
         state = self._flight_state
         ground_contact = False
         for contact in contacts:
+            if contact[8] > 1e-3:  # contactDistance > 0 is a near miss, not a touch
+                continue
             other = contact[2]
             if other in self.bodies.structure_of:
                 if state is not FlightState.FAILED:
