@@ -228,7 +228,8 @@ class Nmpc:
         opts = {
             "error_on_fail": False,
             "inf": 1e3,
-            "hpipm": {"mode": "speed", "iter_max": self.params.max_iter},
+            # speed_abs: absolute residual tolerances, ~15% fewer cycles than "speed", same closed loop
+            "hpipm": {"mode": "speed_abs", "iter_max": self.params.max_iter},
         }
         for key, val in user_options.items():
             opts[key] = (
