@@ -39,7 +39,7 @@ COLUMN_SPEC: tuple[tuple[str, str, str], ...] = (
     ("roll", "float", "roll, rad"),
     ("pitch", "float", "pitch, rad"),
     ("dist_poi", "float", "distance from the MAV to the point of interest, m (empty: no POI)"),
-    ("similarity", "float", "scene-recognition similarity of the last candidate (empty: none scored)"),
+    ("similarity", "float", "similarity of the candidate scored on this step (empty: none scored)"),
     ("threshold", "float", "dynamic similarity threshold"),
     ("revisit", "int", "1 on the step a revisit fired, else 0"),
     ("behaviour", "str", "name of the active (deepest RUNNING) behaviour"),
