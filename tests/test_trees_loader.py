@@ -263,3 +263,22 @@ def test_the_shipped_mission_validates_and_has_the_flie_tree():
 
 def test_toys_are_what_the_tests_think_they_are():
     assert TOYS["Inspect"] is Standoff and TOYS["Land"] is Descend
+
+
+def test_including_a_file_again_with_overrides_is_an_error():
+    text = (
+        "backend: {type: scripted}\n"
+        "include: [flie, {library: flie, parameters: {d_safety: 2.0}}]\n"
+        "tree: FLIE\n"
+    )
+    with pytest.raises(MissionErrors) as info:
+        load_mission_text(text, "twice.yaml")  # the real behaviours: FLIE needs them
+    (error,) = info.value.errors
+    assert (error.line, error.path) == (2, "include[1]") and "already included" in error.message
+
+
+def test_the_documented_examples_validate():
+    """docs/missions.md: the constructs' examples, gathered in one mission (tests/data/doc_examples.yaml)."""
+    mission = load_mission(DATA / "doc_examples.yaml")
+    names = {n.name for n in mission.root.iterate()}
+    assert {"InspectNear", "TargetFound", "Watchdog", "CloseSurvey", "Survey2", "Other"} <= names

@@ -385,6 +385,13 @@ class _Loader:
                 )
                 continue
             if target in self.loaded:
+                if isinstance(item, dict) and ("parameters" in item or "remap" in item):
+                    self.error(
+                        f"{_display(target)} is already included: these overrides would be ignored",
+                        mark,
+                        ipath,
+                        expected="one include of each file, carrying its overrides",
+                    )
                 continue
             self.loaded.add(target)
             sub_params, sub_remaps = params, remaps

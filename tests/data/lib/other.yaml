@@ -1,0 +1,2 @@
+subtrees:
+  Other: Inspect

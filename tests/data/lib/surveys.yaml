@@ -1,0 +1,2 @@
+subtrees:
+  Survey2: {sequence: [StructureInView, Inspect, ExploreE2]}
