@@ -181,7 +181,7 @@ class _Workspace:
         kdt = self.key_dtype
         return {
             "mask": np.empty((h, w), np.uint8),
-            "zc": np.empty((h, w), kdt),
+            "key": np.empty((h, w), kdt),
             "xs": np.empty((h, w), kdt),
             "ys": np.empty((h, w), kdt),
             "kx": np.empty((h, w), kdt),
@@ -207,7 +207,7 @@ class _Geometry:
     ax: np.ndarray  # (h, w) a / leaf: z * ax = optical x in voxels
     by: np.ndarray  # (h, w) b / leaf: z * by = optical y in voxels
     inv_leaf: float
-    sentinel: float  # depth written into rejected pixels: its z-key is -1, a bin of its own
+    trash: np.ndarray  # (h, w) key_dtype: bins of z-slot 0 (no kept voxel) for rejected pixels
     shape: tuple[int, int, int]  # key ranges (x, y, z) after offsetting to >= 0
     weights: tuple[float, float, float]  # bin = kx * wx + ky * wy + kz + c (exact in key_dtype)
     key_dtype: type
@@ -233,7 +233,7 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
     y_max = params.max_range * float(np.abs(b).max())
     nx_half = math.ceil(x_max / leaf) + 2
     ny_half = math.ceil(y_max / leaf) + 2
-    nz = math.ceil(params.max_range / leaf) + 4  # z-keys -1 (rejected) .. max_range / leaf (+margin)
+    nz = math.ceil(params.max_range / leaf) + 4  # z-slot 0 is trash; kept z-keys 0 .. max_range / leaf
     shape = (2 * nx_half + 1, 2 * ny_half + 1, nz + 1)
     wy = float(shape[2])
     wx = float(shape[1] * shape[2])
@@ -250,13 +250,21 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
         ax=np.broadcast_to((a / leaf).astype(key_dtype), (h, w)).copy(),
         by=np.broadcast_to((b / leaf).astype(key_dtype)[:, None], (h, w)).copy(),
         inv_leaf=1.0 / leaf,
-        sentinel=-0.5 * leaf,
+        trash=_trash_bins(h, w, shape, key_dtype),
         shape=shape,
         weights=(wx, wy, const),
         key_dtype=key_dtype,
         pack=2.0 ** math.ceil(math.log2(2.0 * h * w * params.max_range + 2.0)),
         workspace=_Workspace(h, w, key_dtype),
     )
+
+
+def _trash_bins(h: int, w: int, shape: tuple[int, int, int], key_dtype: type) -> np.ndarray:
+    """Bin (u mod nx, v mod ny, 0) for pixel (u, v): z-slot 0 is below every kept voxel's z-key."""
+    ix = np.arange(w) % shape[0]
+    iy = np.arange(h) % shape[1]
+    trash = (ix[None, :] * shape[1] + iy[:, None]) * shape[2]
+    return trash.astype(key_dtype)
 
 
 def _apply_ground_mask(
@@ -335,31 +343,32 @@ def _filter(
     mask = cv2.inRange(z, geo.lo, geo.hi, dst=buf["mask"])
     _apply_ground_mask(mask, z, geo, rotation[2], float(translation[2]), params)
 
-    # 2. Rejected pixels get a sentinel depth whose z-key is -1: they all land in bins that are
-    #    dropped below, and no NaN is left to poison the sums.
-    zc = buf["zc"]
-    zc.fill(geo.sentinel)
-    cv2.copyTo(z.astype(geo.key_dtype, copy=False), mask, zc)
-
-    # 3. Voxel index per pixel: (floor(x / leaf), floor(y / leaf), floor(z / leaf)) combined into one
-    #    bin number (integers, exact in key_dtype).
-    xs = cv2.multiply(zc, geo.ax, dst=buf["xs"])  # optical x / leaf
-    ys = cv2.multiply(zc, geo.by, dst=buf["ys"])  # optical y / leaf
-    kz = np.multiply(zc, geo.inv_leaf, out=buf["kz"])
+    # 2. Voxel index per pixel: (floor(x / leaf), floor(y / leaf), floor(z / leaf)) combined into one
+    #    bin number (integers, exact in key_dtype). Rejected pixels (NaN and Inf included) are then
+    #    sent to "trash" bins of z-slot 0, which no kept voxel uses; their sums are never read.
+    zk = z if geo.key_dtype is np.float32 else z.astype(np.float64)
+    xs = cv2.multiply(zk, geo.ax, dst=buf["xs"])  # optical x / leaf
+    ys = cv2.multiply(zk, geo.by, dst=buf["ys"])  # optical y / leaf
+    kz = np.multiply(zk, geo.inv_leaf, out=buf["kz"])
     np.floor(kz, out=kz)
     ky = np.floor(ys, out=buf["ky"])
     kx = np.floor(xs, out=buf["kx"])
     wx, wy, const = geo.weights
     key = cv2.addWeighted(ky, wy, kz, 1.0, const, dst=ky)
     key = cv2.scaleAdd(kx, wx, key, dst=kx)
+    # The trash bins vary along rows and columns: runs of scatter-adds into one bin are serialised by
+    # the CPU, and a frame can be more than half rejected pixels.
+    final = buf["key"]
+    np.copyto(final, geo.trash)
+    cv2.copyTo(key, mask, final)
     bins = buf["bins"]
-    np.copyto(bins.reshape(h, w), key, casting="unsafe")
+    np.copyto(bins.reshape(h, w), final, casting="unsafe")
 
     # 4. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
     #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
-    #    sums of x and y.
+    #    sums of x and y. Kept voxels are the bins outside z-slot 0 with a count (NaN >= is False).
     weights = buf["w64"]
-    np.add(zc, geo.pack, out=weights, dtype=np.float64)
+    np.add(zk, geo.pack, out=weights, dtype=np.float64)
     nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
     if nbins <= _MAX_DENSE_BINS:
         labels, occupied = bins, None

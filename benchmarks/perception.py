@@ -1,0 +1,349 @@
+"""Per-frame perception cost at the D455's 848x480: the planning step and the ORB score, each against a
+baseline timed in the same run.
+
+Planning step (depth frame -> P_c -> nearest point of interest -> next view pose):
+
+* ``fast``: ``filter_frame`` (crop on the depth image, voxel keys per pixel, centroids moved to the world
+  after averaging), ``nearest_point`` (exact argmin), ``next_view_pose`` (H3's planner).
+* ``literal`` baseline, the paper's pipeline written plainly in vectorised numpy/scipy: deproject every
+  valid pixel, transform the whole cloud to the world, voxelise the whole cloud (world-aligned grid,
+  ``voxel_downsample``), crop the voxels by the camera-frame bounds and the ground mask, build a scipy
+  ``cKDTree`` of P_c and query it for the point nearest the MAV, then ``next_view_pose``.
+  The two P_c differ only where the paper's order (voxelise, then crop) and ours (crop, then voxelise,
+  as PCL's VoxelGrid does with filter limits) differ at the crop boundary, and in the grid's frame; the
+  script prints how far apart their points of interest and next view poses are.
+
+Frames are ray-cast from boxes (analytic z-depth, so no renderer is needed): ``face`` is a block face
+at 1 m with a protrusion at 0.8 m, filling the view (the inspection case: ~all 407k pixels pass the
+crop); ``clutter`` is 30 boxes at 0.3-4 m over a floor, camera pitched down, with D455-like z^2 noise,
+5 % dropouts and NaN holes. Both carry z^2 noise (2 mm at 1 m), so voxel keys flicker across voxel faces
+as on a real sensor.
+
+ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
+against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
+a shifted and slightly rotated view of the query). Baseline: the textbook implementation of the same
+score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the same ratio
+test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's descriptors
+precomputed, as the recogniser stores them). The figure's target is the absolute 15 ms per frame; the
+baseline only shows what the recogniser's matcher saves.
+
+Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
+to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load
+from other processes on a shared machine hits both alike; medians are taken after warm-up.
+
+Usage: python benchmarks/perception.py [--repeats 200] [--baseline-repeats 30]
+The last lines are one JSON object per figure:
+{"name": ..., "median_ms": ..., "baseline_median_ms": ..., "ratio": baseline / median}.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
+from flie_bt.perception.cloud import (  # noqa: E402
+    FilterParams,
+    depth_to_points,
+    filter_frame,
+    nearest_point,
+    voxel_downsample,
+)
+from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
+from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
+
+cv2.setNumThreads(1)
+
+CAMERA = CameraIntrinsics.from_fov(848, 480, 86.0, 57.0)
+
+
+# --------------------------------------------------------------------------------------- scenes
+
+
+@dataclass(frozen=True)
+class Frame:
+    name: str
+    depth: np.ndarray  # (480, 848) float32 z-depth, metres; 0 = no return, NaN = hole
+    transform: np.ndarray  # T_world_optical
+    position: np.ndarray  # MAV position (the camera centre here)
+
+
+def ray_cast(transform: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]], floor: bool) -> np.ndarray:
+    """z-depth of the nearest box face (or the floor z = 0) along every pixel ray; inf for no hit."""
+    u = np.arange(CAMERA.width)
+    v = np.arange(CAMERA.height)
+    a = (u - CAMERA.cx) / CAMERA.fx
+    b = (v - CAMERA.cy) / CAMERA.fy
+    rays = np.stack(np.broadcast_arrays(a[None, :], b[:, None], 1.0), axis=-1)  # optical, z = 1
+    d = rays @ transform[:3, :3].T  # world direction per unit of z-depth
+    o = transform[:3, 3]
+    depth = np.full((CAMERA.height, CAMERA.width), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        for lo, hi in boxes:
+            t1 = (lo - o) * inv
+            t2 = (hi - o) * inv
+            near = np.nanmax(np.minimum(t1, t2), axis=-1)
+            far = np.nanmin(np.maximum(t1, t2), axis=-1)
+            hit = (far >= near) & (near > 0.0)
+            depth = np.where(hit & (near < depth), near, depth)
+        if floor:
+            t = -o[2] * inv[..., 2]
+            depth = np.where((t > 0.0) & (t < depth), t, depth)
+    return depth
+
+
+def d455_noise(depth: np.ndarray, rng: np.random.Generator, dropout: float) -> np.ndarray:
+    """z^2 noise (2 mm at 1 m), random dropouts (NaN), no return (0) below 0.4 m and beyond 6 m."""
+    noisy = depth + rng.normal(0.0, 1.0, depth.shape) * 0.002 * np.minimum(depth, 10.0) ** 2
+    noisy[rng.random(depth.shape) < dropout] = np.nan
+    noisy[(depth < 0.4) | (depth > 6.0)] = 0.0
+    return noisy.astype(np.float32)
+
+
+def box(
+    center: tuple[float, float, float], size: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    c, s = np.asarray(center, float), np.asarray(size, float) / 2.0
+    return c - s, c + s
+
+
+def face_frame(rng: np.random.Generator) -> Frame:
+    position = np.array([0.0, 0.0, 1.0])
+    transform = optical_pose(position, rotation_rpy(0.0, 0.0, 0.0))
+    boxes = [
+        box((1.3, 0.0, 1.25), (0.6, 4.0, 2.5)),  # block face at x = 1.0
+        box((0.9, -0.05, 1.05), (0.2, 0.5, 0.5)),  # protrusion, its face at x = 0.8
+    ]
+    depth = ray_cast(transform, boxes, floor=True)
+    return Frame("face", d455_noise(depth, rng, dropout=0.01), transform, position)
+
+
+def clutter_frame(rng: np.random.Generator) -> Frame:
+    position = np.array([0.0, 0.0, 1.2])
+    transform = optical_pose(position, rotation_rpy(0.05, 0.2, 0.0))  # rolled, pitched down
+    boxes = []
+    for _ in range(30):
+        rng_x = rng.uniform(0.3, 4.0)
+        half_width = rng_x * math.tan(math.radians(43.0))
+        center = (rng_x, rng.uniform(-half_width, half_width), rng.uniform(0.0, 2.0))
+        boxes.append(box(center, tuple(rng.uniform(0.1, 0.7, 3))))
+    depth = ray_cast(transform, boxes, floor=True)
+    noisy = d455_noise(depth, rng, dropout=0.05)
+    for _ in range(12):  # specular holes
+        v0, u0 = rng.integers(0, CAMERA.height - 40), rng.integers(0, CAMERA.width - 60)
+        noisy[v0 : v0 + rng.integers(5, 40), u0 : u0 + rng.integers(5, 60)] = np.nan
+    return Frame("clutter", noisy, transform, position)
+
+
+# --------------------------------------------------------------------------------------- pipelines
+
+
+def fast_step(frame: Frame, params: FilterParams, planner: InspectionParams) -> tuple[ViewPose, np.ndarray]:
+    cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
+    poi = nearest_point(cloud, frame.position)
+    if poi is None:
+        raise RuntimeError(f"{frame.name}: empty P_c")
+    return next_view_pose(frame.position, poi, planner), poi
+
+
+def literal_step(
+    frame: Frame, params: FilterParams, planner: InspectionParams
+) -> tuple[ViewPose, np.ndarray]:
+    rotation, translation = frame.transform[:3, :3], frame.transform[:3, 3]
+    optical = depth_to_points(frame.depth, CAMERA)  # every valid pixel
+    world = optical @ rotation.T + translation  # the whole cloud in the world
+    voxels = voxel_downsample(world, params.voxel_size)  # the whole cloud voxelised
+    in_camera = (voxels - translation) @ rotation  # crop by the camera-frame bounds
+    keep = (
+        (in_camera[:, 2] >= params.min_range)
+        & (in_camera[:, 2] <= params.max_range)
+        & (np.abs(in_camera[:, 0]) <= params.lateral_limit)
+        & (voxels[:, 2] > params.ground_mask)
+    )
+    cloud = voxels[keep]
+    _, index = cKDTree(cloud).query(frame.position)
+    poi = cloud[index]
+    return next_view_pose(frame.position, poi, planner), poi
+
+
+# --------------------------------------------------------------------------------------- ORB pair
+
+
+def texture(rng: np.random.Generator, height: int = 1000, width: int = 1600) -> np.ndarray:
+    """A rendered-like RGB texture: multi-octave noise, block outlines, blobs, a lighting gradient."""
+    gray = np.zeros((height, width), np.float32)
+    for octave, weight in ((8, 0.5), (32, 0.3), (128, 0.2)):
+        small = rng.random((max(2, height * octave // width), octave)).astype(np.float32)
+        gray += weight * cv2.resize(small, (width, height), interpolation=cv2.INTER_CUBIC)
+    img = (np.clip(gray, 0.0, 1.0) * 160 + 40).astype(np.uint8)
+    img = cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
+    for _ in range(120):  # EverBlock-like blocks with printed patterns
+        x, y = int(rng.integers(0, width - 80)), int(rng.integers(0, height - 60))
+        w, h = int(rng.integers(30, 160)), int(rng.integers(20, 120))
+        colour = tuple(int(c) for c in rng.integers(0, 255, 3))
+        cv2.rectangle(img, (x, y), (x + w, y + h), colour, int(rng.integers(1, 4)))
+    for _ in range(300):
+        centre = (int(rng.integers(0, width)), int(rng.integers(0, height)))
+        colour = tuple(int(c) for c in rng.integers(0, 255, 3))
+        cv2.circle(img, centre, int(rng.integers(2, 14)), colour, -1)
+    ramp = np.linspace(0.75, 1.1, width, dtype=np.float32)[None, :, None]
+    return np.clip(img * ramp, 0, 255).astype(np.uint8)
+
+
+def view(tex: np.ndarray, shift_x: float, angle_deg: float, scale: float) -> np.ndarray:
+    """An 848x480 view of the texture: a similarity warp about the texture's centre."""
+    h, w = tex.shape[:2]
+    m = cv2.getRotationMatrix2D((w / 2.0, h / 2.0), angle_deg, scale)
+    m[0, 2] += -(w - CAMERA.width) / 2.0 - shift_x
+    m[1, 2] += -(h - CAMERA.height) / 2.0
+    return cv2.warpAffine(tex, m, (CAMERA.width, CAMERA.height), flags=cv2.INTER_LINEAR)
+
+
+class TextbookScore:
+    """γ = unique matches / candidate descriptors with OpenCV's ORB and brute-force matcher."""
+
+    def __init__(self, query_rgb: np.ndarray, n_features: int, ratio: float, max_distance: int) -> None:
+        self.orb = cv2.ORB_create(nfeatures=n_features)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+        self.ratio, self.max_distance = ratio, max_distance
+        _, self.query = self.orb.detectAndCompute(cv2.cvtColor(query_rgb, cv2.COLOR_RGB2GRAY), None)
+
+    def score(self, image_rgb: np.ndarray) -> float:
+        _, desc = self.orb.detectAndCompute(cv2.cvtColor(image_rgb, cv2.COLOR_RGB2GRAY), None)
+        if desc is None or len(desc) == 0:
+            return 0.0
+        forward = self.matcher.knnMatch(desc, self.query, k=2)
+        backward = {m.queryIdx: m.trainIdx for m in self.matcher.match(self.query, desc)}
+        matched = set()
+        for pair in forward:
+            if not pair:
+                continue
+            best = pair[0]
+            if best.distance > self.max_distance or backward.get(best.trainIdx) != best.queryIdx:
+                continue
+            if len(pair) > 1 and not best.distance < self.ratio * pair[1].distance:
+                continue
+            matched.add(best.trainIdx)
+        return len(matched) / len(desc)
+
+
+# --------------------------------------------------------------------------------------- timing
+
+
+def interleaved(
+    fast: Callable[[], object], baseline: Callable[[], object], repeats: int, baseline_repeats: int
+) -> tuple[float, float]:
+    """Median ms of each, after warm-up, fast calls batched between single baseline calls."""
+    for _ in range(5):
+        fast()
+    baseline()
+    fast_times: list[float] = []
+    base_times: list[float] = []
+    per_batch = max(1, math.ceil(repeats / baseline_repeats))
+    while len(fast_times) < repeats or len(base_times) < baseline_repeats:
+        if len(base_times) < baseline_repeats:
+            t0 = time.perf_counter()
+            baseline()
+            base_times.append(time.perf_counter() - t0)
+        for _ in range(per_batch):
+            if len(fast_times) >= repeats:
+                break
+            t0 = time.perf_counter()
+            fast()
+            fast_times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(fast_times)), 1e3 * float(np.median(base_times))
+
+
+def figure(name: str, median_ms: float, baseline_ms: float) -> dict[str, object]:
+    return {
+        "name": name,
+        "median_ms": round(median_ms, 3),
+        "baseline_median_ms": round(baseline_ms, 3),
+        "ratio": round(baseline_ms / median_ms, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=200, help="timed calls of each fast variant")
+    parser.add_argument("--baseline-repeats", type=int, default=30, help="timed calls of each baseline")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    rng = np.random.default_rng(args.seed)
+    params, planner = FilterParams(), InspectionParams()
+    figures = []
+
+    frames = [face_frame(rng), clutter_frame(rng)]
+    for frame in frames:
+        valid = np.isfinite(frame.depth) & (frame.depth > 0)
+        cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
+        pose_f, poi_f = fast_step(frame, params, planner)
+        pose_l, poi_l = literal_step(frame, params, planner)
+        print(
+            f"{frame.name}: {valid.sum()} valid pixels, P_c {len(cloud)} voxels; "
+            f"POI fast {np.round(poi_f, 3)} literal {np.round(poi_l, 3)} "
+            f"(|diff| {np.linalg.norm(poi_f - poi_l) * 1e3:.1f} mm); next pose |diff| "
+            f"{np.linalg.norm(pose_f.position - pose_l.position) * 1e3:.1f} mm, "
+            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg"
+        )
+        fast_ms, base_ms = interleaved(
+            lambda f=frame: fast_step(f, params, planner),
+            lambda f=frame: literal_step(f, params, planner),
+            args.repeats,
+            args.baseline_repeats,
+        )
+        figures.append(figure(f"planning_step_{frame.name}_848x480", fast_ms, base_ms))
+        print(f"  planning step: fast {fast_ms:.3f} ms, literal {base_ms:.3f} ms")
+
+    # The same step subsampling every other pixel (stride 2): an operating option, not the default.
+    frame = frames[0]
+    strided = FilterParams(stride=2)
+    fast_ms, base_ms = interleaved(
+        lambda: fast_step(frame, strided, planner),
+        lambda: literal_step(frame, params, planner),
+        args.repeats,
+        max(5, args.baseline_repeats // 3),
+    )
+    figures.append(figure("planning_step_face_848x480_stride2", fast_ms, base_ms))
+    print(f"  face, stride 2: fast {fast_ms:.3f} ms, literal (stride 1) {base_ms:.3f} ms")
+
+    tex = texture(np.random.default_rng(args.seed + 1))
+    query = view(tex, 0.0, 0.0, 1.0)
+    candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
+    recognizer = SceneRecognizer()
+    recognizer.set_query(query)
+    textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
+    similarity, n_matches, n_desc = recognizer.score(candidate)
+    print(
+        f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), textbook γ = "
+        f"{textbook.score(candidate):.3f}, self γ = {recognizer.score(query)[0]:.3f}"
+    )
+    fast_ms, base_ms = interleaved(
+        lambda: recognizer.score(candidate),
+        lambda: textbook.score(candidate),
+        max(30, args.repeats // 4),
+        max(10, args.baseline_repeats),
+    )
+    figures.append(figure("orb_score_848x480", fast_ms, base_ms))
+    print(f"  ORB score: recogniser {fast_ms:.3f} ms, textbook OpenCV {base_ms:.3f} ms")
+
+    for fig in figures:
+        print(json.dumps(fig))
+
+
+if __name__ == "__main__":
+    main()
