@@ -9,6 +9,7 @@ def test_measure_reports_render_and_control_costs():
     assert render["median_ms"] > 0 and 0 < render["valid_fraction"] <= 1
     assert control["name"] == "pybullet.control_step" and control["physics_steps"] == 12
     assert control["median_ms"] > 0 and control["nmpc_solve_median_ms"] > 0
+    assert control["cpu_mean_ms"] > 0 and render["cpu_median_ms"] > 0
 
 
 def test_main_prints_json_lines(capsys):

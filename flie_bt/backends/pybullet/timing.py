@@ -1,5 +1,7 @@
 """Wall-time cost of the simulation's two hot paths: one camera frame, and one 0.05 s control step
 (12 physics steps with the flight controller, plus one NMPC solve and the yaw loop).
+Wall times suffer when other processes share the cores; the ``cpu_*`` fields (process CPU time, all
+threads) do not, and for the single-threaded TinyRenderer they are what the wall time would be alone.
 
 ``python -m flie_bt.backends.pybullet.timing [--renderer tiny|egl] [--frames 10] [--steps 200]`` prints
 JSON lines (one per measurement) for the benchmarks; the vehicle hovers 1 m from the single-structure
@@ -35,20 +37,23 @@ def measure(renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: in
         for _ in range(200):
             backend.advance(0.05)
         stats = backend.stats
-        render = []
+        render, render_cpu = [], []
         for _ in range(frames):
             backend.advance(0.05)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             frame = backend.frame()
             render.append(time.perf_counter() - t0)
+            render_cpu.append(time.process_time() - c0)
         physics0, nmpc0, solves0 = stats.physics_time_s, stats.nmpc_time_s, len(stats.nmpc_solve_times)
         wall = []
+        cpu0 = time.process_time()
         for k in range(steps):
             offset = np.array([0.0, 0.3 * math.sin(0.05 * k), 0.0])
             backend.set_reference(Reference(face.position + offset, 0.0))
             t0 = time.perf_counter()
             backend.advance(0.05)
             wall.append(time.perf_counter() - t0)
+        step_cpu = (time.process_time() - cpu0) / steps
         solves = np.array(stats.nmpc_solve_times[solves0:])
         h, w = frame.depth.shape
         return [
@@ -59,6 +64,7 @@ def measure(renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: in
                 "valid_fraction": round(float(np.mean(frame.depth > 0)), 3),
                 "median_ms": round(1e3 * float(np.median(render)), 2),
                 "p90_ms": round(1e3 * float(np.percentile(render, 90)), 2),
+                "cpu_median_ms": round(1e3 * float(np.median(render_cpu)), 2),  # all threads
                 "n": frames,
             },
             {
@@ -67,6 +73,7 @@ def measure(renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: in
                 "physics_steps": backend._steps_per_control,
                 "median_ms": round(1e3 * float(np.median(wall)), 3),
                 "mean_ms": round(1e3 * float(np.mean(wall)), 3),
+                "cpu_mean_ms": round(1e3 * step_cpu, 3),
                 "physics_mean_ms": round(1e3 * (stats.physics_time_s - physics0) / steps, 3),
                 "nmpc_mean_ms": round(1e3 * (stats.nmpc_time_s - nmpc0) / steps, 3),
                 "nmpc_solve_median_ms": round(1e3 * float(np.median(solves)), 3),
