@@ -90,6 +90,15 @@ def test_files_and_values(tmp_path):
         rec.add_cloud(seen)
 
 
+def test_backend_counters_override(tmp_path):
+    """A tick can hold several NMPC solves: the backend's own counter and median win when given."""
+    rec = RunRecorder(tmp_path / "c")
+    for i in range(3):
+        rec.step(0.05 * i, nmpc=Nmpc(True, 0.01, "ok"), nmpc_solve_ms=4.0, nmpc_fail_count=2 * i)
+    s = rec.finish("complete", plots=False)
+    assert s["nmpc_failures"] == 4 and s["nmpc_solve_ms_median"] == 4.0
+
+
 def test_context_manager_marks_errors(tmp_path):
     with pytest.raises(RuntimeError), RunRecorder(tmp_path / "r") as rec:
         _record(rec, 2)

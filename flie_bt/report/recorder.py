@@ -107,6 +107,8 @@ class RunRecorder:
         loop: int | None = None,
         view_pose: int | None = None,
         nmpc: Any = None,
+        nmpc_solve_ms: float | None = None,
+        nmpc_fail_count: int | None = None,
         collision: bool = False,
         fault: str | Sequence[str] = "",
     ) -> None:
@@ -114,7 +116,9 @@ class RunRecorder:
 
         ``state``: a VehicleState (``position``, ``yaw``, optional ``velocity``, ``roll``, ``pitch``);
         ``reference``: the Reference last sent (``position``, ``yaw``) or None; ``nmpc``: the last
-        NmpcResult (``ok``, ``solve_time_s``, ``status``) or None; ``behaviour``: the active behaviour's
+        NmpcResult (``ok``, ``solve_time_s``, ``status``) or None; ``nmpc_solve_ms`` overrides its
+        solve time (e.g. the median of the tick's solves), ``nmpc_fail_count`` is the backend's running
+        count of failed solves (a tick may hold several); ``behaviour``: the active behaviour's
         name (its class name, or a name containing it, so the standoff filter finds "Inspect");
         ``loop``/``view_pose``: running counters; ``fault``: active fault marks.
         """
@@ -136,7 +140,10 @@ class RunRecorder:
                 nmpc_solve_ms=1000.0 * float(nmpc.solve_time_s),
                 nmpc_status=str(nmpc.status),
             )
+        if nmpc_solve_ms is not None:
+            row["nmpc_solve_ms"] = nmpc_solve_ms
         row.update(
+            nmpc_fail_count=nmpc_fail_count,
             dist_poi=dist_poi,
             similarity=similarity,
             threshold=threshold,

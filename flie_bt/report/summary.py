@@ -185,7 +185,10 @@ def compute_summary(
         "path_length_m": metrics.path_length(tel.position()),
         "collisions": metrics.rising_edges(tel["collision"]),
         "nmpc_solve_ms_median": float(np.median(solve)) if len(solve) else math.nan,
-        "nmpc_failures": int(np.count_nonzero(tel["nmpc_ok"] == 0)),
+        # A tick may hold several solves: the backend's running count wins when it was recorded.
+        "nmpc_failures": max(
+            int(np.count_nonzero(tel["nmpc_ok"] == 0)), _count_column(tel, "nmpc_fail_count")
+        ),
         # Bookkeeping: what the numbers above were computed from.
         "telemetry_rows": n,
         "telemetry_torn": tel.torn,

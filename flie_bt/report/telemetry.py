@@ -48,6 +48,7 @@ COLUMN_SPEC: tuple[tuple[str, str, str], ...] = (
     ("nmpc_status", "str", "solver status string of the last NMPC solve"),
     ("nmpc_ok", "int", "1 if the last NMPC solve succeeded, 0 if it failed, empty: no solve"),
     ("nmpc_solve_ms", "float", "wall time of the last NMPC solve, ms"),
+    ("nmpc_fail_count", "int", "running count of failed NMPC solves (backend counter; empty: unknown)"),
     ("collision", "int", "1 while the vehicle touches a structure (simulation contact), else 0"),
     ("fault", "str", "fault marks active on this step, ';'-separated (e.g. 'drift;dropout'), else empty"),
 )
