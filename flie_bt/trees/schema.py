@@ -179,23 +179,27 @@ def _flush_c_stdout() -> None:
 
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
-    """Silence file descriptor 1 (C-level prints) for the duration; a no-op where that is impossible."""
+    """Silence file descriptors 1 and 2 (C-level prints) for the duration; a no-op where impossible."""
     try:
         sys.stdout.flush()
-        saved = os.dup(1)
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
     except (OSError, ValueError, AttributeError):
         yield
         return
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 1)
+            os.dup2(devnull.fileno(), 2)
             try:
                 yield
             finally:
-                _flush_c_stdout()  # C stdio buffers what it printed; drop it while fd 1 is /dev/null
+                _flush_c_stdout()  # C stdio buffers what it printed; drop it while the fds are /dev/null
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        os.close(saved[0])
+        os.close(saved[1])
 
 
 def backend_schema(kind: str) -> BackendSchema | None:
@@ -209,7 +213,7 @@ def backend_schema(kind: str) -> BackendSchema | None:
         return SCRIPTED
     if kind == "pybullet":
         try:
-            with _quiet_stdout():  # pybullet's C module prints its build time on import
+            with _quiet_stdout():  # pybullet's C module prints its build time (to stderr) on import
                 import flie_bt.backends.pybullet as pb
             sim = dataclass_fields(pb.SimulationParams)
             nested = {name: dataclass_fields(cls) for name, cls in pb.SECTIONS.items()}
