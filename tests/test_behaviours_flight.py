@@ -37,8 +37,11 @@ def test_takeoff_arms_climbs_and_records_home():
 
 
 def test_takeoff_when_already_flying_succeeds_at_once():
-    harness = Harness(TakeOff(altitude=1.0), air())
+    harness = Harness(TakeOff(altitude=1.0, settle_time=0.0), air())
     assert harness.tick() == Status.SUCCESS
+    settling = Harness(TakeOff(altitude=1.0), air())
+    assert settling.tick_until(Status.SUCCESS, max_ticks=20) == Status.SUCCESS
+    assert settling.statuses()[:6] == [Status.RUNNING] * 6  # 0.3 s of settling at 20 Hz
 
 
 def test_takeoff_refused_or_too_slow_fails():

@@ -40,13 +40,15 @@ class TakeOff(FlieBehaviour):
 
     Writes: ``/flie/home`` (ViewPose above the take-off point at ``altitude``), ``/flie/outcome`` ('').
 
-    Status: RUNNING while climbing; SUCCESS when flying within ``position_tolerance`` of the altitude (at
-    once if already flying); FAILURE on timeout, vehicle failure, or a backend error (e.g. refused arming).
+    Status: RUNNING while climbing; SUCCESS when flying within ``position_tolerance`` of the altitude for
+    ``settle_time`` (at once if already flying there); FAILURE on timeout, vehicle failure, or a backend
+    error (e.g. refused arming).
     """
 
     PARAMETERS = (
         Parameter("altitude", float, 1.0, "m", 0.1, 500.0, doc="Take-off altitude above the ground."),
         common.POSITION_TOLERANCE,
+        common.SETTLE_TIME,
         common.TIMEOUT,
     )
     READS = (keys.POSE,)
@@ -60,6 +62,7 @@ class TakeOff(FlieBehaviour):
         home = np.array([state.position[0], state.position[1], self.params.altitude])
         self.write(keys.HOME, ViewPose(position=home, yaw=state.yaw))
         self.write(keys.OUTCOME, "")
+        self._within_since: float | None = None
         if state.flight_state in (FlightState.DISARMED, FlightState.LANDED):
             self.backend.arm()
             self.backend.takeoff(self.params.altitude)
@@ -75,8 +78,13 @@ class TakeOff(FlieBehaviour):
             self.feedback_message = "vehicle failed during take-off"
             return Status.FAILURE
         if state.flight_state == FlightState.FLYING and error <= self.params.position_tolerance:
-            self.feedback_message = f"flying at {state.position[2]:.2f} m"
-            return Status.SUCCESS
+            if self._within_since is None:
+                self._within_since = state.stamp
+            if state.stamp - self._within_since >= self.params.settle_time - 1e-9:
+                self.feedback_message = f"flying at {state.position[2]:.2f} m"
+                return Status.SUCCESS
+        else:
+            self._within_since = None
         elapsed = self.backend.time() - self._start
         if self.params.timeout and elapsed > self.params.timeout:
             self.feedback_message = f"altitude {self.params.altitude:.2f} m not reached in {elapsed:.1f} s"
