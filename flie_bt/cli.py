@@ -42,6 +42,7 @@ EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 OUTCOME_KEY = "/flie/outcome"
+PROGRESS_PERIOD = 10.0  # s of backend time between progress lines when the output is not a terminal
 
 
 # ------------------------------------------------------------------------------------------------ backends
@@ -256,9 +257,11 @@ class _Display:
         self.log = log
         self.snapshots = 0
         self._last_line = 0.0
+        self._last_progress = 0.0
 
     def snapshot(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
         header = f"--- {_status_line(tree, backend, ticks)}"
+        self._last_progress = backend.time()
         text = render_tree(tree.root, "unicode" if self.style == "unicode" else "ascii", show_status=True)
         self.snapshots += 1
         if self.log is not None:
@@ -274,7 +277,14 @@ class _Display:
         self.stream.flush()
 
     def status(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
-        if self.style == "none" or not self.tty:
+        if self.style == "none":
+            return
+        if not self.tty:  # in a log: a progress line every PROGRESS_PERIOD s of backend time
+            now = backend.time()
+            if now - self._last_progress >= PROGRESS_PERIOD:
+                self._last_progress = now
+                self.stream.write(f"... {_status_line(tree, backend, ticks)}\n")
+                self.stream.flush()
             return
         now = time.monotonic()
         if now - self._last_line < 0.1:
