@@ -248,6 +248,8 @@ class PybulletBackend:
         for _ in range(n):
             if self._step_count % self._steps_per_control == 0:
                 self._control_step()
+                if self.sim.gui:
+                    self._follow_camera()
             self._physics_step()
         if self.sim.realtime and self._wall_start is not None:
             lag = self._wall_start + self.time() - _time.perf_counter()
@@ -383,6 +385,17 @@ class PybulletBackend:
                 self._flight_state = FlightState.LANDED
                 self._target = None
                 self.fc.command(0.0, 0.0, 0.0, 0.0)
+
+    def _follow_camera(self) -> None:
+        """GUI only: keep the viewer's camera behind the vehicle."""
+        _, _, yaw = self._truth.rpy
+        p.resetDebugVisualizerCamera(
+            cameraDistance=3.0,
+            cameraYaw=math.degrees(yaw) - 90.0,
+            cameraPitch=-25.0,
+            cameraTargetPosition=self._truth.position.tolist(),
+            physicsClientId=self.client,
+        )
 
     def _fail(self, reason: str) -> None:
         self.failure = f"{reason} (t = {self.time():.2f} s)"
