@@ -59,7 +59,8 @@ class Loop:
     def step(self, ref_pos: np.ndarray, ref_yaw: float) -> None:
         dt = self.nmpc.params.dt
         yaw_rate = self.yaw_loop.rate(self.yaw, ref_yaw)
-        res = self.nmpc.solve(self.x, ref_pos, yaw=self.yaw, yaw_rate=yaw_rate)
+        yaws = self.yaw_loop.predict(self.yaw, ref_yaw, self.nmpc.params.horizon, dt)
+        res = self.nmpc.solve(self.x, ref_pos, yaw_trajectory=yaws)
         self.times.append(res.solve_time_s)
         self.failures += not res.ok
         u = np.array([res.thrust, res.roll_cmd, res.pitch_cmd])

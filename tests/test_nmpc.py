@@ -179,6 +179,30 @@ def test_yaw_controller_turns_the_short_way():
     assert yc.rate(0.0, float("nan")) == 0.0
 
 
+def test_yaw_prediction_stops_at_the_reference_and_wraps():
+    yc = YawController(gain=1.5, max_rate=0.8)
+    psi = yc.predict(0.0, 0.3, 40, 0.05)
+    assert psi[0] == 0.0 and np.all(np.diff(psi) >= 0)
+    assert psi[-1] == pytest.approx(0.3, abs=0.02) and psi.max() <= 0.3 + 1e-12  # exp. approach
+    fast = yc.predict(0.0, 3.0, 10, 0.05)
+    np.testing.assert_allclose(np.diff(fast), 0.8 * 0.05)  # rate-limited
+    across = yc.predict(3.1, -3.1, 40, 0.05)  # the short way: up through +π
+    assert across[-1] > 3.1 and across[-1] == pytest.approx(2 * math.pi - 3.1, abs=0.01)
+
+
+def test_yaw_trajectory_matches_constant_rate_form(nmpc):
+    nmpc.reset()
+    a = nmpc.solve(START, target(0.5, 0.2, 0), yaw=0.4, yaw_rate=0.3)
+    nmpc.reset()
+    b = nmpc.solve(START, target(0.5, 0.2, 0), yaw_trajectory=0.4 + 0.3 * P.dt * np.arange(P.horizon))
+    assert (a.roll_cmd, a.pitch_cmd, a.thrust) == pytest.approx(
+        (b.roll_cmd, b.pitch_cmd, b.thrust), abs=1e-12
+    )
+    nmpc.reset()
+    bad = nmpc.solve(START, target(0.5, 0, 0), yaw_trajectory=np.zeros(3))
+    assert not bad.ok
+
+
 def test_controller_gives_paper_command():
     ctrl = Controller(P, yaw=YawController(gain=1.0, max_rate=0.5))
     cmd = ctrl.command(START, 0.0, target(0.5, 0, 0), reference_yaw=0.2)

@@ -11,9 +11,11 @@ Formulation (multiple shooting, RK4, horizon ``N`` steps of ``dt``):
   ``Δu = [ΔT, Δφ_ref, Δθ_ref]`` (3): ``z_{k+1} = [F(x_k, u_k + Δu_k, ψ_k), u_k + Δu_k]``. The rate limits
   |Δφ_ref|, |Δθ_ref| ≤ 0.1 rad a step then become simple bounds on Δu, the input box becomes simple
   bounds on z, and every term stays stage-wise — the structure fatrop's Riccati solver exploits.
-* Frame: world ENU. The yaw over the horizon is a parameter, ``ψ_k = ψ_0 + ψ̇ k dt`` (ψ̇ from the yaw
-  loop), so φ and θ are the vehicle's Euler roll and pitch — tilts in the heading frame, which is what
-  the attitude loop takes. No rotation of the output is needed. See :mod:`flie_bt.control.model`.
+* Frame: world ENU. The yaw over the horizon is a per-stage parameter ψ_0..ψ_{N−1}: the yaw loop's
+  own prediction (:meth:`YawController.predict`, used by :class:`Controller`) or, if only a rate is
+  given, ``ψ_k = ψ_0 + ψ̇ k dt``. So φ and θ are the vehicle's Euler roll and pitch — tilts in the
+  heading frame, which is what the attitude loop takes; no rotation of the output is needed, and a
+  turn while translating is anticipated. See :mod:`flie_bt.control.model`.
 * Cost, summed over k = 1..N (terminal stage weighted by ``terminal_weight``)::
 
       |p_k − p_ref,k|²_Qp + |v_k − v_ref|²_Qv + |[φ_k, θ_k]|²_Qa + |u_k − u_hover|²_R + |Δu_{k−1}|²_Rd
@@ -31,8 +33,8 @@ Solvers (all on the same NLP, all built once per :class:`Nmpc` and reused):
 * ``"rti"`` (default): real-time iteration — one Gauss-Newton SQP step per control step from the
   shifted previous solution, the QP solved by hpipm (Riccati interior point on the stage structure).
   The cost is a sum of squares of affine terms, so its Hessian is constant; only the gaps, the gradient
-  and the dynamics Jacobian are evaluated per call. ~1 ms at N = 40 here; closed-loop trajectories
-  match the converged solvers' to < 1 mm (tests/test_nmpc.py).
+  and the dynamics Jacobian are evaluated per call. ~1.2 ms at N = 40 here; closed-loop trajectories
+  stay within a few mm of the converged solvers' (tests/test_nmpc.py, benchmarks/nmpc.py).
 * ``"sqp"``: sqpmethod + hpipm iterated to convergence (exact Hessian).
 * ``"fatrop"``: fatrop interior point, stage structure detected (``structure_detection="auto"``).
 * ``"ipopt"``: the baseline (benchmarks/nmpc.py), same warm start.
@@ -111,6 +113,16 @@ class YawController:
             return 0.0
         return float(np.clip(self.gain * err, -self.max_rate, self.max_rate))
 
+    def predict(self, yaw: float, yaw_ref: float, steps: int, dt: float) -> np.ndarray:
+        """Headings ψ_0..ψ_{steps−1} this loop will fly (ψ_0 = yaw, Euler steps of ``dt``): the NMPC's
+        per-stage yaw, so a rate-limited turn that stops at ψ_ref is predicted as one."""
+        out = np.empty(steps)
+        psi = float(yaw)
+        for k in range(steps):
+            out[k] = psi
+            psi += dt * self.rate(psi, yaw_ref)
+        return out
+
 
 class Nmpc:
     """The position NMPC. Build once (slow), then call :meth:`solve` every control step (fast)."""
@@ -139,10 +151,10 @@ class Nmpc:
         n = p.horizon
         z_sym = [ca.SX.sym(f"z{k}", NZ) for k in range(n + 1)]
         du_sym = [ca.SX.sym(f"du{k}", NU) for k in range(n)]
-        # parameters: z_init (11), p_ref (3), v_ref (3), yaw0, yaw_rate
-        par = ca.SX.sym("par", NZ + 8)
+        # parameters: z_init (11), p_ref (3), v_ref (3), yaw at stages 0..N-1 (N)
+        par = ca.SX.sym("par", NZ + 6 + n)
         z_init, p_ref, v_ref = par[:NZ], par[NZ : NZ + 3], par[NZ + 3 : NZ + 6]
-        yaw0, yaw_rate = par[NZ + 6], par[NZ + 7]
+        yaws = par[NZ + 6 :]
 
         qp, qv, qa = (np.array(w, dtype=float) for w in (p.q_position, p.q_velocity, p.q_attitude))
         r_in, r_du = np.array(p.r_input, dtype=float), np.array(p.r_rate, dtype=float)
@@ -180,7 +192,7 @@ class Nmpc:
                 ubw.append(du_hi)
                 cost += ca.sum1(r_du * duk**2)
                 u_app = zk[NX:NZ] + duk
-                x_next = rk4(zk[:NX], u_app, yaw0 + yaw_rate * (k * p.dt))
+                x_next = rk4(zk[:NX], u_app, yaws[k])
                 g.append(z_sym[k + 1] - ca.vertcat(x_next, u_app))
                 equality += [True] * NZ
                 if k == 0:
@@ -292,11 +304,13 @@ class Nmpc:
         reference_velocity: np.ndarray | None = None,
         yaw: float = 0.0,
         yaw_rate: float = 0.0,
+        yaw_trajectory: np.ndarray | None = None,
     ) -> NmpcResult:
         """Solve once from ``state`` = [p(3), v(3), roll, pitch] (world ENU) towards the reference.
 
-        ``yaw`` is the vehicle's current heading and ``yaw_rate`` the commanded ψ̇ (the horizon
-        assumes it constant); the returned roll and pitch are in that heading frame. Never raises.
+        ``yaw`` is the vehicle's current heading; the horizon's headings are ``yaw_trajectory`` (N,)
+        when given (e.g. :meth:`YawController.predict`), else ``yaw + yaw_rate · k · dt``. The
+        returned roll and pitch are in the current heading frame. Never raises.
         """
         t0 = time.perf_counter()
         try:
@@ -304,7 +318,11 @@ class Nmpc:
             p_ref = np.asarray(reference_position, dtype=float).reshape(3)
             v_ref = np.zeros(3) if reference_velocity is None else np.asarray(reference_velocity, float)
             v_ref = v_ref.reshape(3)
-            par = np.concatenate([x, self._last_input, p_ref, v_ref, [float(yaw), float(yaw_rate)]])
+            if yaw_trajectory is None:
+                yaws = float(yaw) + float(yaw_rate) * self.params.dt * np.arange(self.params.horizon)
+            else:
+                yaws = np.asarray(yaw_trajectory, dtype=float).reshape(self.params.horizon)
+            par = np.concatenate([x, self._last_input, p_ref, v_ref, yaws])
         except (TypeError, ValueError) as exc:
             return self._fallback(t0, f"bad input: {exc}")
         if not np.all(np.isfinite(par)):
@@ -455,8 +473,9 @@ class Controller:
     ) -> AttitudeCommand:
         """One control step; ``state`` = [p, v, roll, pitch] (world ENU), ``yaw`` the measured heading."""
         yaw_rate = self.yaw.rate(yaw, reference_yaw)
-        yaw_in = float(yaw) if math.isfinite(float(yaw)) else float("nan")
-        res = self.nmpc.solve(state, reference_position, reference_velocity, yaw=yaw_in, yaw_rate=yaw_rate)
+        p = self.nmpc.params
+        yaws = self.yaw.predict(yaw, reference_yaw, p.horizon, p.dt)
+        res = self.nmpc.solve(state, reference_position, reference_velocity, yaw_trajectory=yaws)
         return AttitudeCommand(
             res.roll_cmd, res.pitch_cmd, yaw_rate, res.thrust, res.ok, res.status, res.solve_time_s
         )
