@@ -341,6 +341,8 @@ def main() -> None:
     figures.append(figure("orb_score_848x480", fast_ms, base_ms))
     print(f"  ORB score: recogniser {fast_ms:.3f} ms, textbook OpenCV {base_ms:.3f} ms")
 
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    print(f"load average during the run: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
     for fig in figures:
         print(json.dumps(fig))
 

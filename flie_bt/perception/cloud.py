@@ -181,7 +181,7 @@ class _Workspace:
         kdt = self.key_dtype
         return {
             "mask": np.empty((h, w), np.uint8),
-            "key": np.empty((h, w), kdt),
+            "rejected": np.empty((h, w), np.uint8),
             "xs": np.empty((h, w), kdt),
             "ys": np.empty((h, w), kdt),
             "kx": np.empty((h, w), kdt),
@@ -215,7 +215,7 @@ class _Geometry:
     workspace: _Workspace
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=4)
 def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
     s = params.stride
     u = np.arange(0, intrinsics.width, s, dtype=np.float64)
@@ -358,11 +358,9 @@ def _filter(
     key = cv2.scaleAdd(kx, wx, key, dst=kx)
     # The trash bins vary along rows and columns: runs of scatter-adds into one bin are serialised by
     # the CPU, and a frame can be more than half rejected pixels.
-    final = buf["key"]
-    np.copyto(final, geo.trash)
-    cv2.copyTo(key, mask, final)
+    cv2.copyTo(geo.trash, cv2.bitwise_not(mask, dst=buf["rejected"]), key)
     bins = buf["bins"]
-    np.copyto(bins.reshape(h, w), final, casting="unsafe")
+    np.copyto(bins.reshape(h, w), key, casting="unsafe")
 
     # 4. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
     #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
