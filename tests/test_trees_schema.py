@@ -78,3 +78,19 @@ def test_dataclass_fields_maps_types():
     fields = {f.name: f for f in schema.dataclass_fields(P)}
     assert fields["a"].type is float and fields["b"].length == 3 and fields["c"].type is bool
     assert fields["d"].type is object and fields["d"].default == {}
+
+
+def test_without_the_pybullet_package_its_section_is_accepted_with_a_warning(monkeypatch, tmp_path):
+    import sys
+
+    from flie_bt.trees import check_mission
+
+    monkeypatch.setitem(sys.modules, "flie_bt.backends.pybullet", None)  # import now fails
+    spec = schema.backend_schema("pybullet")
+    assert spec.backend is None and "ModuleNotFoundError" in spec.note
+    (tmp_path / "w.yaml").write_text("name: w\n")
+    mission_file = tmp_path / "m.yaml"
+    mission_file.write_text("backend: {type: pybullet, world: w.yaml, anything: 1}\ntree: Success\n")
+    mission, errors, warnings = check_mission(mission_file)
+    assert mission is not None and not errors
+    assert "cannot be imported here" in warnings[0].message
