@@ -33,6 +33,7 @@ from typing import IO, Any, Protocol
 import py_trees
 from py_trees.common import Status
 
+from flie_bt.behaviours.keys import OUTCOME
 from flie_bt.trees import MissionErrors, check_mission
 from flie_bt.trees.loader import Mission
 from flie_bt.trees.registry import default_registry, is_required
@@ -41,7 +42,7 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
-OUTCOME_KEY = "/flie/outcome"
+OUTCOME_KEY = OUTCOME.name  # "/flie/outcome", written by Land ('complete') and GatherPose (failures)
 PROGRESS_PERIOD = 10.0  # s of backend time between progress lines when the output is not a terminal
 
 
