@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
+from flie_bt.backends.base import Reference
 from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3
 from flie_bt.planning.exploration import e1_headings, e2_headings
 from flie_bt.planning.inspection import ViewPose
@@ -123,3 +124,18 @@ def test_views_that_cannot_be_reached_time_out():
     harness = Harness(ExploreE2(timeout=0.5), at_origin(BEHIND, max_yaw_rate=0.01))
     harness.tick_until(Status.FAILURE, max_ticks=100)
     assert "not reached" in harness.feedback
+
+
+def test_e1_gives_up_a_structure_after_too_many_re_engagements():
+    base = ViewPose(np.array([0.0, 0.0, 1.0]), 0.0)
+    e1 = ExploreE1(max_reengagements=2)
+    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
+    harness = Harness(e1, at_origin(wall), blackboard={"engaged": True, "base_pose": base})
+    assert [harness.run(), harness.run(), harness.run()] == [Status.SUCCESS, Status.SUCCESS, Status.FAILURE]
+    assert "abandoning" in e1.feedback_message and harness.get("engaged") is False
+    # a new structure (another base pose) starts the count again
+    harness.set("engaged", True)
+    harness.set("base_pose", ViewPose(np.ones(3), 0.0))
+    harness.backend.set_reference(Reference(np.array([0.0, 0.0, 1.0]), 0.0))  # face the wall again
+    harness.backend.advance(5.0)
+    assert harness.run() == Status.SUCCESS

@@ -195,14 +195,51 @@ class ExploreE1(_Explore):
     discontinuities (a broken wall): the inspection re-engages with the same structure.
 
     Reads/writes as the module says, plus ``/flie/engaged`` (cleared on FAILURE: the structure is
-    abandoned, the next inspection starts afresh).
+    abandoned, the next inspection starts afresh) and ``/flie/base_pose`` (which structure: after
+    ``max_reengagements`` successes on the same one, E1 fails at once instead of ping-ponging between a
+    lost surface and its re-approach).
 
     Status: RUNNING while turning and capturing; SUCCESS with ``/flie/explore/target`` set when some
     heading has G > 0; FAILURE when G = 0 at every heading, on timeout or on an error.
     """
 
     POLICY = "E1"
+    PARAMETERS = (
+        *_Explore.PARAMETERS,
+        Parameter(
+            "max_reengagements",
+            int,
+            5,
+            "",
+            0,
+            1000,
+            doc="Abandon a structure (FAILURE) after re-engaging it this many times; 0 = no limit.",
+        ),
+    )
+    READS = (*_Explore.READS, keys.BASE_POSE)
     WRITES = (*_Explore.WRITES, keys.ENGAGED)
+
+    def initialise(self) -> None:
+        """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
+        base = self.read(keys.BASE_POSE, None)
+        if not hasattr(self, "_reengaged") or base is not self._structure:
+            self._structure, self._reengaged = base, 0
+        super().initialise()
+        limit = self.params.max_reengagements
+        if limit and self._reengaged >= limit:
+            self.plan = []  # update() fails at once
+
+    def update(self) -> Status:
+        """As _Explore.update, with the re-engagement limit."""
+        limit = self.params.max_reengagements
+        if limit and self._reengaged >= limit:
+            self.finished(False)
+            self.feedback_message = f"E1: re-engaged this structure {self._reengaged} times; abandoning it"
+            return Status.FAILURE
+        status = super().update()
+        if status == Status.SUCCESS:
+            self._reengaged += 1
+        return status
 
     def views(self, state: object) -> list[ViewPose]:
         """Headings about the current yaw, at the current position."""
