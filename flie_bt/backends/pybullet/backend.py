@@ -14,6 +14,7 @@ and stamped with the pose the vehicle *believes* it had (so drift misplaces the 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import importlib.util
 import math
 import os
@@ -212,7 +213,9 @@ class PybulletBackend:
         pitch = math.radians(prm.mount_pitch_deg)
         t_true = optical_pose(truth.position, truth.rotation, mount, pitch)
         t_est = optical_pose(est.position, rotation_rpy(est.roll, est.pitch, est.yaw), mount, pitch)
-        depth, rgb = self.camera.render(t_true)
+        quiet = self.renderer == "egl"  # the EGL plugin prints its GL vendor on some renders
+        with _quiet_stdout() if quiet else contextlib.nullcontext():
+            depth, rgb = self.camera.render(t_true)
         frame = SensorFrame(depth, rgb, self.camera.intrinsics, t_est, self.time())
         self.stats.frames += 1
         self.stats.render_time_s += _time.perf_counter() - t0
@@ -419,13 +422,29 @@ def _load_egl(client: int) -> int | None:
 
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level prints on stdout (the EGL plugin reports its GL vendor there)."""
+    """Silence C-level prints on stdout and stderr (the EGL plugin reports its device and GL vendor)."""
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except (OSError, ValueError):  # no real file descriptors (embedded interpreters)
+        yield
+        return
     try:
         with open(os.devnull, "w") as devnull:
             os.dup2(devnull.fileno(), 1)
-            yield
+            os.dup2(devnull.fileno(), 2)
+            try:
+                yield
+            finally:
+                _flush_c_stdio()  # C stdio buffers what it printed: drop it while the fds are /dev/null
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        os.close(saved[0])
+        os.close(saved[1])
+
+
+def _flush_c_stdio() -> None:
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
