@@ -130,6 +130,9 @@ def plot_standoff(
         ax.plot(t[insp], d[insp], ".", ms=3, color="tab:blue", label="distance during inspection")
     if not (insp.any() or other.any()):
         _no_data(ax, "no point of interest recorded")
+    if insp.any():  # frame the inspection; a stale POI while exploring may lie metres away
+        lo, hi = min(float(d[insp].min()), desired), max(float(d[insp].max()), desired)
+        ax.set_ylim(lo - 0.1 - 0.1 * (hi - lo), hi + 0.1 + 0.1 * (hi - lo))
     ax.legend(loc="upper right")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("distance to point of interest (m)")
