@@ -1,6 +1,7 @@
 """The NMPC in closed loop on its own model: steps settle, bounds hold, yaw rotates the command,
 failures give a safe command without raising; the yaw loop turns the short way."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -162,6 +163,22 @@ def test_late_solve_is_reported_and_holds(nmpc):
     res = late.solve(START, target(1, 0, 0))
     assert not res.ok and res.status.startswith("late")
     assert (res.roll_cmd, res.pitch_cmd, res.thrust) == (0.0, 0.0, GRAVITY)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"horizon": 0},
+        {"dt": 0.0},
+        {"thrust_max": 9.0},
+        {"tilt_rate_max": 0.0},
+        {"q_position": (1.0, -1.0, 1.0)},
+        {"r_rate": (0.0, 1.0, 1.0)},
+    ],
+)
+def test_invalid_params_are_rejected_at_construction(bad):
+    with pytest.raises(ValueError, match="invalid NmpcParams"):
+        Nmpc(dataclasses.replace(P, **bad))
 
 
 def test_unknown_solver_is_rejected_at_construction():

@@ -95,6 +95,26 @@ class NmpcResult:
     iterations: int = 0
 
 
+def _validate(p: NmpcParams) -> None:
+    """Reject parameter sets the solver would silently mis-handle (a YAML typo must not fly)."""
+    problems = []
+    if int(p.horizon) != p.horizon or p.horizon < 1:
+        problems.append(f"horizon must be an integer >= 1 (got {p.horizon!r})")
+    if not p.dt > 0:
+        problems.append(f"dt must be > 0 (got {p.dt!r})")
+    if not 0 < p.thrust_min < p.model.gravity < p.thrust_max:
+        problems.append("need 0 < thrust_min < gravity < thrust_max (hover must be feasible)")
+    if not (p.tilt_max > 0 and p.tilt_rate_max > 0 and p.thrust_rate_max > 0):
+        problems.append("tilt_max, tilt_rate_max and thrust_rate_max must be > 0")
+    weights = (*p.q_position, *p.q_velocity, *p.q_attitude, *p.r_input, *p.r_rate, p.terminal_weight)
+    if len(weights) != 15 or not all(math.isfinite(w) and w >= 0 for w in weights):
+        problems.append("weights must be finite and >= 0 (3 + 3 + 2 + 3 + 3 values and terminal_weight)")
+    if min(p.r_rate) <= 0:
+        problems.append("r_rate must be > 0 (the QP needs a positive-definite input weight)")
+    if problems:
+        raise ValueError("invalid NmpcParams: " + "; ".join(problems))
+
+
 class YawController:
     """P loop on the wrapped yaw error with a rate limit: ψ̇ = clip(k · wrap(ψ_ref − ψ), ±max_rate).
 
@@ -137,8 +157,7 @@ class Nmpc:
     ) -> None:
         if solver not in self.SOLVERS:
             raise ValueError(f"unknown NMPC solver {solver!r}; choose one of {self.SOLVERS}")
-        if params.horizon < 1 or params.dt <= 0:
-            raise ValueError("NMPC horizon must be >= 1 and dt > 0")
+        _validate(params)
         self.params = params
         self.solver_name = solver
         self._hover = np.array([params.model.gravity, 0.0, 0.0])
