@@ -136,13 +136,13 @@ def test_a_missing_mission_file_is_an_error(registry):
     assert "not found" in errors[0].message
 
 
-def test_a_missing_world_file_is_a_warning_not_an_error(tmp_path, registry):
+def test_a_missing_world_file_is_an_error(tmp_path, registry):
     mission_file = tmp_path / "m.yaml"
     mission_file.write_text("backend: {type: pybullet, world: worlds/none.yaml}\ntree: Inspect\n")
-    mission, errors, warnings = check_mission(mission_file, registry)
-    assert not errors and mission is not None
-    assert "world file 'worlds/none.yaml' not found" in warnings[0].message
-    assert warnings[0].line == 1
+    mission, (error,), _ = check_mission(mission_file, registry)
+    assert mission is None
+    assert "world file 'worlds/none.yaml' not found" in error.message
+    assert (error.line, error.column, error.path) == (1, 34, "backend.world")
 
 
 def test_includes_files_and_libraries_with_overrides(tmp_path, registry):

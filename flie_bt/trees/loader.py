@@ -237,13 +237,11 @@ class _Loader:
         if isinstance(world, str):
             world_path = (base_dir / world).resolve()
             if not world_path.is_file():
-                self.warnings.append(
-                    MissionError(
-                        f"world file '{world}' not found (looked for {_display(world_path)})",
-                        _vmark(raw, "world", mark),
-                        "backend.world",
-                        expected="an existing world file, relative to the mission file",
-                    )
+                self.error(
+                    f"world file '{world}' not found (looked for {_display(world_path)})",
+                    _vmark(raw, "world", mark),
+                    "backend.world",
+                    expected="an existing world file, relative to the mission file",
                 )
         return out, spec
 
