@@ -244,36 +244,56 @@ class TextbookScore:
 # --------------------------------------------------------------------------------------- timing
 
 
+@dataclass
+class Timing:
+    """Medians in ms of wall time (the figure) and of this thread's CPU time (time lost to other
+    processes on a loaded machine shows as wall >> CPU)."""
+
+    wall_ms: float
+    cpu_ms: float
+    base_wall_ms: float
+    base_cpu_ms: float
+
+    def text(self) -> str:
+        return (
+            f"{self.wall_ms:.3f} ms (CPU {self.cpu_ms:.3f}), baseline {self.base_wall_ms:.3f} ms "
+            f"(CPU {self.base_cpu_ms:.3f})"
+        )
+
+
 def interleaved(
     fast: Callable[[], object], baseline: Callable[[], object], repeats: int, baseline_repeats: int
-) -> tuple[float, float]:
-    """Median ms of each, after warm-up, fast calls batched between single baseline calls."""
+) -> Timing:
+    """Medians after warm-up, the fast calls batched between single baseline calls."""
     for _ in range(5):
         fast()
     baseline()
-    fast_times: list[float] = []
-    base_times: list[float] = []
+    fast_times: list[tuple[float, float]] = []
+    base_times: list[tuple[float, float]] = []
+
+    def timed(fn: Callable[[], object], into: list[tuple[float, float]]) -> None:
+        c0, t0 = time.thread_time(), time.perf_counter()
+        fn()
+        into.append((time.perf_counter() - t0, time.thread_time() - c0))
+
     per_batch = max(1, math.ceil(repeats / baseline_repeats))
     while len(fast_times) < repeats or len(base_times) < baseline_repeats:
         if len(base_times) < baseline_repeats:
-            t0 = time.perf_counter()
-            baseline()
-            base_times.append(time.perf_counter() - t0)
+            timed(baseline, base_times)
         for _ in range(per_batch):
             if len(fast_times) >= repeats:
                 break
-            t0 = time.perf_counter()
-            fast()
-            fast_times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(fast_times)), 1e3 * float(np.median(base_times))
+            timed(fast, fast_times)
+    f, b = np.array(fast_times) * 1e3, np.array(base_times) * 1e3
+    return Timing(*np.median(f, axis=0), *np.median(b, axis=0))
 
 
-def figure(name: str, median_ms: float, baseline_ms: float) -> dict[str, object]:
+def figure(name: str, timing: Timing) -> dict[str, object]:
     return {
         "name": name,
-        "median_ms": round(median_ms, 3),
-        "baseline_median_ms": round(baseline_ms, 3),
-        "ratio": round(baseline_ms / median_ms, 2),
+        "median_ms": round(timing.wall_ms, 3),
+        "baseline_median_ms": round(timing.base_wall_ms, 3),
+        "ratio": round(timing.base_wall_ms / timing.wall_ms, 2),
     }
 
 
@@ -300,26 +320,26 @@ def main() -> None:
             f"{np.linalg.norm(pose_f.position - pose_l.position) * 1e3:.1f} mm, "
             f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg"
         )
-        fast_ms, base_ms = interleaved(
+        timing = interleaved(
             lambda f=frame: fast_step(f, params, planner),
             lambda f=frame: literal_step(f, params, planner),
             args.repeats,
             args.baseline_repeats,
         )
-        figures.append(figure(f"planning_step_{frame.name}_848x480", fast_ms, base_ms))
-        print(f"  planning step: fast {fast_ms:.3f} ms, literal {base_ms:.3f} ms")
+        figures.append(figure(f"planning_step_{frame.name}_848x480", timing))
+        print(f"  planning step: fast {timing.text()} (literal)")
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]
     strided = FilterParams(stride=2)
-    fast_ms, base_ms = interleaved(
+    timing = interleaved(
         lambda: fast_step(frame, strided, planner),
         lambda: literal_step(frame, params, planner),
         args.repeats,
         max(5, args.baseline_repeats // 3),
     )
-    figures.append(figure("planning_step_face_848x480_stride2", fast_ms, base_ms))
-    print(f"  face, stride 2: fast {fast_ms:.3f} ms, literal (stride 1) {base_ms:.3f} ms")
+    figures.append(figure("planning_step_face_848x480_stride2", timing))
+    print(f"  face, stride 2: fast {timing.text()} (literal at stride 1)")
 
     tex = texture(np.random.default_rng(args.seed + 1))
     query = view(tex, 0.0, 0.0, 1.0)
@@ -332,14 +352,14 @@ def main() -> None:
         f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), textbook γ = "
         f"{textbook.score(candidate):.3f}, self γ = {recognizer.score(query)[0]:.3f}"
     )
-    fast_ms, base_ms = interleaved(
+    timing = interleaved(
         lambda: recognizer.score(candidate),
         lambda: textbook.score(candidate),
         max(30, args.repeats // 4),
         max(10, args.baseline_repeats),
     )
-    figures.append(figure("orb_score_848x480", fast_ms, base_ms))
-    print(f"  ORB score: recogniser {fast_ms:.3f} ms, textbook OpenCV {base_ms:.3f} ms")
+    figures.append(figure("orb_score_848x480", timing))
+    print(f"  ORB score: recogniser {timing.text()} (textbook OpenCV)")
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
     print(f"load average during the run: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")

@@ -17,11 +17,15 @@ few milliseconds because it never materialises the points it will throw away:
   range window are tested pixel by pixel (none at all for a level camera 1 m up).
 * Voxels are keyed in the optical frame (the frame the sensor publishes, where the paper's PCL filter
   ran): ``(floor(x/leaf), floor(y/leaf), floor(z/leaf))`` with ``x = z (u - cx) / fx`` etc., computed
-  per pixel on the depth image itself (one combined bin number, no point array is built). Three
-  scatter-adds give each voxel's count (packed with its sum of z), sum of x and sum of y. Centroids are
-  linear, so they are transformed to the world frame *after* averaging: a few thousand points instead
-  of 407k. (Grouping runs of equal key along rows is faster on clean data but falls apart on real
-  depth noise: a face at the 1 m standoff sits on a voxel face and its keys flicker pixel by pixel.)
+  per pixel on the depth image itself (one combined bin number, no point array is built); rejected
+  pixels go to trash bins that no voxel uses. Three scatter-adds (``np.bincount``) give each voxel's
+  count (packed with its sum of z), sum of x and sum of y. Centroids are linear, so they are moved to
+  the world frame *after* averaging: a few thousand points instead of 407k. (Grouping runs of equal
+  key along rows is faster on clean data but falls apart on real depth noise: a face at the 1 m
+  standoff sits on a voxel face and its keys flicker pixel by pixel.)
+* Per-camera tables and per-frame buffers are cached (fresh 1.6 MB arrays cost more in page faults
+  than the arithmetic). About 4 ms per 848x480 frame on one 2.6 GHz core at stride 1, ~1.2 ms at
+  stride 2 (``python benchmarks/perception.py``).
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
 or a bound may land on either side of it. The result equals
@@ -196,7 +200,7 @@ class _Workspace:
         return self.buffers()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Geometry:
     """Per-(camera, params) tables, cached: they only depend on pixel coordinates and bounds."""
 
@@ -362,7 +366,7 @@ def _filter(
     bins = buf["bins"]
     np.copyto(bins.reshape(h, w), key, casting="unsafe")
 
-    # 4. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
+    # 3. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
     #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
     #    sums of x and y. Kept voxels are the bins outside z-slot 0 with a count (NaN >= is False).
     weights = buf["w64"]
