@@ -103,6 +103,8 @@ class PybulletBackend:
         nmpc_params = nmpc if nmpc is not None else NmpcParams(dt=1.0 / sim.control_rate)
         if abs(nmpc_params.dt - 1.0 / sim.control_rate) > 1e-9:
             raise BackendError(f"the NMPC's dt ({nmpc_params.dt}) must be 1 / control_rate")
+        if sim.renderer not in ("tiny", "egl"):
+            raise BackendError(f"renderer must be 'tiny' or 'egl', got {sim.renderer!r}")
         self.world = world
         self.sim = sim
         self.seed = seed
@@ -112,48 +114,50 @@ class PybulletBackend:
         if self.client < 0:
             raise BackendError("PyBullet could not open its GUI (is there a display?); run without gui")
         self._closed = False
+        self._egl_plugin: int | None = None
         self._own_textures = texture_dir is None
         self._texture_dir = (
             Path(tempfile.mkdtemp(prefix="flie_bt_tex_")) if texture_dir is None else texture_dir
         )
-        p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=self.client)
-        p.setTimeStep(self._dt, physicsClientId=self.client)
-        if sim.gui:
-            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
-        if sim.renderer not in ("tiny", "egl"):
-            raise BackendError(f"renderer must be 'tiny' or 'egl', got {sim.renderer!r}")
-        self.renderer = "tiny"
-        self._egl_plugin: int | None = None
-        if sim.renderer == "egl" and not sim.gui:
-            self._egl_plugin = _load_egl(self.client)
-            self.renderer = "egl" if self._egl_plugin is not None else "tiny"
-        self.bodies = build_scene(self.client, world, self._texture_dir)
-        self.vehicle = Quadrotor(self.client, vehicle)
-        self._ground_z = float(world.start.position[2])
-        start = world.start.position.copy()
-        start[2] = self._ground_z + self.vehicle.half_height + 1e-3
-        self.vehicle.reset(start, world.start.yaw)
-        self.fc = FlightController(vehicle, flight_controller)
-        self.camera = D455Camera(self.client, camera, seed=seed)
-        if self.renderer == "egl" or sim.gui:
-            self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
-        self.pose_source = PoseSource(pose, seed=seed + 1)
-        self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
-        self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
-        self.stats = BackendStats()
-        self.last_nmpc: NmpcResult | None = None  # the last solve (telemetry: ok, solve time, status)
-        self.failure: str | None = None
-        self._flight_state = FlightState.DISARMED
-        self._step_count = 0
-        self._pending = 0.0
-        self._target: Reference | None = None  # the latest reference (set_reference, takeoff, land)
-        self._setpoint = start.copy()  # the governor's set point, moving towards the target
-        self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
-        self._touchdown_time = 0.0
-        self._wall_start: float | None = None
-        self._frame_cache: tuple[int, SensorFrame] | None = None
-        self._truth = self.vehicle.read()
-        self._estimate = self._measure()
+        try:
+            p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=self.client)
+            p.setTimeStep(self._dt, physicsClientId=self.client)
+            if sim.gui:
+                p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
+            self.renderer = "tiny"
+            if sim.renderer == "egl" and not sim.gui:
+                self._egl_plugin = _load_egl(self.client)
+                self.renderer = "egl" if self._egl_plugin is not None else "tiny"
+            self.bodies = build_scene(self.client, world, self._texture_dir)
+            self.vehicle = Quadrotor(self.client, vehicle)
+            self._ground_z = float(world.start.position[2])
+            start = world.start.position.copy()
+            start[2] = self._ground_z + self.vehicle.half_height + 1e-3
+            self.vehicle.reset(start, world.start.yaw)
+            self.fc = FlightController(vehicle, flight_controller)
+            self.camera = D455Camera(self.client, camera, seed=seed)
+            if self.renderer == "egl" or sim.gui:
+                self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
+            self.pose_source = PoseSource(pose, seed=seed + 1)
+            self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
+            self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
+            self.stats = BackendStats()
+            self.last_nmpc: NmpcResult | None = None  # the last solve (telemetry: ok, solve time, status)
+            self.failure: str | None = None
+            self._flight_state = FlightState.DISARMED
+            self._step_count = 0
+            self._pending = 0.0
+            self._target: Reference | None = None  # the latest reference (set_reference, takeoff, land)
+            self._setpoint = start.copy()  # the governor's set point, moving towards the target
+            self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
+            self._touchdown_time = 0.0
+            self._wall_start: float | None = None
+            self._frame_cache: tuple[int, SensorFrame] | None = None
+            self._truth = self.vehicle.read()
+            self._estimate = self._measure()
+        except BaseException:
+            self.close()  # do not leak the physics client or the textures when building fails
+            raise
 
     # ------------------------------------------------------------------ Backend protocol
     def arm(self) -> None:
