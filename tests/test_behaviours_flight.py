@@ -115,7 +115,8 @@ def test_return_to_base_climbs_over_then_descends_onto_the_base_pose():
     )
     base = ViewPose(np.array([0.5, 0.0, 1.0]), 0.0)
     r = ReturnToBase()
-    harness = Harness(r, b, blackboard={"base_pose": base})
+    pois = [np.array([1.5, y, 1.0]) for y in (-0.4, 0.0, 0.4)] + [np.array([2.5, 0.0, 1.5])]
+    harness = Harness(r, b, blackboard={"base_pose": base, "inspection/pois": pois})
     peak = 0.0
 
     def watch(h):
@@ -128,6 +129,20 @@ def test_return_to_base_climbs_over_then_descends_onto_the_base_pose():
     assert peak == pytest.approx(2.55, abs=0.05)  # 1 m above the higher end
     assert b.min_clearance > 0.9  # never cut through the box
     assert "at base" in r.feedback_message
+
+
+def test_return_to_base_flies_straight_when_the_path_is_clear():
+    b = air()
+    pois = np.array([[3.0, 3.0, 1.0]])  # far from the path
+    base = ViewPose(np.array([1.0, 0.0, 1.0]), 0.0)
+    harness = Harness(ReturnToBase(), b, blackboard={"base_pose": base, "inspected/pois": pois})
+    harness.tick_until(Status.SUCCESS, max_ticks=200)
+    assert len(b.references) == 1
+    blocked = air()
+    pois = np.array([[0.5, 0.3, 1.0]])  # 0.3 m beside the path
+    harness = Harness(ReturnToBase(), blocked, blackboard={"base_pose": base, "inspected/pois": pois})
+    harness.tick_until(Status.SUCCESS, max_ticks=400)
+    assert len(blocked.references) == 3
 
 
 def test_return_to_base_falls_back_to_home_and_straight_line():

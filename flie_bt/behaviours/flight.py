@@ -192,12 +192,14 @@ class GoTo(FlieBehaviour):
 class ReturnToBase(FlieBehaviour):
     """Fly back to the first pose of the base inspection loop (or home if nothing was inspected).
 
-    With ``transit_climb`` > 0 the vehicle first climbs that far above the higher of its current and
-    the base altitude, crosses over at that height and then descends onto the base pose, so that the
-    way back does not cut through the structure it just inspected (the inspection ends at its top level,
-    possibly on the far side). ``transit_climb`` 0 flies straight.
+    The inspection ends at the top level, possibly on the far side of the structure, so a straight line
+    back could cut through it. When the straight path passes (horizontally) closer than ``clearance`` to
+    a POI of an inspected structure, or when no POIs are known, the vehicle climbs ``transit_climb``
+    above the higher of its current and the base altitude, crosses at that height and descends onto the
+    base pose. A clear path, or ``transit_climb`` 0, is flown straight.
 
-    Reads: ``/flie/pose``, ``/flie/base_pose``, ``/flie/home``. Writes: ``/flie/reference``.
+    Reads: ``/flie/pose``, ``/flie/base_pose``, ``/flie/home``, ``/flie/inspection/pois``,
+    ``/flie/inspected/pois``. Writes: ``/flie/reference``.
 
     Status: RUNNING while flying the (up to three) legs; SUCCESS at the base pose; FAILURE when neither a
     base pose nor a home is known, on timeout (per leg), or on a backend error.
@@ -207,9 +209,18 @@ class ReturnToBase(FlieBehaviour):
         Parameter(
             "transit_climb", float, 1.0, "m", 0.0, 100.0, doc="Height of the crossing above the higher end."
         ),
+        Parameter(
+            "clearance",
+            float,
+            0.7,
+            "m",
+            0.0,
+            100.0,
+            doc="Fly straight only if the path stays this far (horizontally) from every known POI.",
+        ),
         *common.MOTION,
     )
-    READS = (keys.POSE, keys.BASE_POSE, keys.HOME)
+    READS = (keys.POSE, keys.BASE_POSE, keys.HOME, keys.INSPECTION_POIS, keys.INSPECTED_POIS)
     WRITES = (keys.REFERENCE,)
 
     def __init__(
@@ -231,13 +242,26 @@ class ReturnToBase(FlieBehaviour):
         here = np.asarray(state.position, dtype=float)
         goal = np.asarray(base.position, dtype=float)
         far = float(np.linalg.norm(goal[:2] - here[:2])) > self.params.position_tolerance
-        if self.params.transit_climb > 0 and far:
+        if self.params.transit_climb > 0 and far and not self._path_clear(here, goal):
             z = max(here[2], goal[2]) + self.params.transit_climb
             self.legs.append(ViewPose(np.array([here[0], here[1], z]), state.yaw))
             self.legs.append(ViewPose(np.array([goal[0], goal[1], z]), base.yaw))
         self.legs.append(ViewPose(goal, base.yaw))
         self._leg = 0
         self._fly_leg()
+
+    def _path_clear(self, here: np.ndarray, goal: np.ndarray) -> bool:
+        """Does the straight path stay ``clearance`` away (horizontally) from every known POI?"""
+        current = list(self.read(keys.INSPECTION_POIS, []) or [])
+        finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        pois = np.vstack([np.asarray(current, dtype=float).reshape(-1, 3), finished])
+        if len(pois) == 0:
+            return False  # nothing known about what is in the way: go over
+        a, b = here[:2], goal[:2]
+        ab = b - a
+        t = np.clip(((pois[:, :2] - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        nearest = a + t[:, None] * ab
+        return bool(np.min(np.linalg.norm(pois[:, :2] - nearest, axis=1)) >= self.params.clearance)
 
     def _fly_leg(self) -> None:
         assert self.backend is not None
