@@ -420,3 +420,11 @@ def test_nearest_point_is_exact_against_brute_force(cloud, position):
     assert any(np.array_equal(p, row) for row in cloud)
     best = min(math.dist(row, position) for row in cloud)
     assert math.dist(p, position) <= best * (1 + 1e-12)
+
+
+def test_filter_frame_zero_min_range_still_drops_zero_depth():
+    depth = nan_image()
+    depth[2, 4] = 0.0
+    depth[2, 3] = 0.01  # optical (-0.00125, -0.00125, 0.01): kept with min_range 0
+    cloud = filter_frame(depth, SMALL, level_pose(), FilterParams(min_range=0.0))
+    np.testing.assert_allclose(cloud, [[0.01, 0.00125, 1.00125]], atol=1e-7)

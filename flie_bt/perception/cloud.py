@@ -231,7 +231,7 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
     with np.errstate(divide="ignore"):
         z_lateral = params.lateral_limit / np.abs(a)
     hi_col = np.minimum(params.max_range, z_lateral)
-    lo_val = params.min_range if params.min_range > 0.0 else float(np.nextafter(np.float32(0), 1))
+    lo_val = params.min_range if params.min_range > 0.0 else float(np.finfo(np.float32).tiny)  # > 0
     # Key ranges, with a margin of 2 for float32 rounding at the bounds.
     x_max = min(params.lateral_limit, params.max_range * float(np.abs(a).max()))
     y_max = params.max_range * float(np.abs(b).max())
