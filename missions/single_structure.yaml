@@ -15,18 +15,16 @@ backend:
   max_time: 1200.0                      # s: give up after this long (mission failed)
   seed: 0
 
-camera:                                 # the D455 (86 x 57 deg)
+camera:                                 # the D455; its FOV is also the planner's alpha and beta
   width: 848
   height: 480
-  hfov_deg: 86.0
-  vfov_deg: 57.0
+  hfov_deg: 86.0                        # alpha
+  vfov_deg: 57.0                        # beta
 
 # Mission-wide parameters: every behaviour that declares one of these names inherits it (unless the
 # node or a subtree call sets its own). The paper's table 1.
 parameters:
   d_safety: 1.0        # m, standoff
-  hfov_deg: 86.0       # alpha
-  vfov_deg: 57.0       # beta
   gamma_h: 0.8
   gamma_v: 0.5
 

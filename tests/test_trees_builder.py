@@ -348,3 +348,21 @@ def test_a_constructor_error_is_reported_at_the_node(registry):
 def test_subtree_names_cannot_shadow_behaviours_or_composites(registry):
     errs = errors("Land", registry, extra="subtrees:\n  Inspect: Land\n  sequence: Land\n")
     assert {e.path for e in errs} == {"subtrees.Inspect", "subtrees.sequence"}
+
+
+def test_the_camera_field_of_view_is_inherited_below_the_mission_parameters(registry):
+    mission = load_mission_text(
+        "backend: {type: scripted}\ncamera: {hfov_deg: 70}\nparameters: {d_safety: 1.5}\n"
+        "tree: {sequence: [Inspect, {Inspect: {name: Own, hfov_deg: 60}}]}\n",
+        "c.yaml",
+        registry,
+    )
+    first, own = mission.root.children
+    assert (first.parameters["hfov_deg"], first.parameters["d_safety"]) == (70.0, 1.5)
+    assert own.parameters["hfov_deg"] == 60.0
+    with_mission = load_mission_text(
+        "backend: {type: scripted}\ncamera: {hfov_deg: 70}\nparameters: {hfov_deg: 80}\ntree: Inspect\n",
+        "c.yaml",
+        registry,
+    )
+    assert with_mission.root.parameters["hfov_deg"] == 80.0

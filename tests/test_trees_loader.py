@@ -258,6 +258,7 @@ def test_the_shipped_mission_validates_and_has_the_flie_tree():
     assert mission.backend["world"] == "worlds/single_structure.yaml"
     inspect = next(n for n in mission.root.iterate() if n.name == "Inspect")
     assert inspect.parameters["d_safety"] == 1.0
+    assert inspect.parameters["hfov_deg"] == 86.0  # from the camera section
     assert isinstance(mission.behaviour_tree(), py_trees.trees.BehaviourTree)
 
 

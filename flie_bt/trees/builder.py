@@ -181,11 +181,13 @@ class TreeBuilder:
         registry: Registry,
         subtrees: Mapping[str, SubtreeDef],
         mission_parameters: Layer | None = None,
+        fallback_parameters: Layer | None = None,
         errors: list[MissionError] | None = None,
     ) -> None:
         self.registry = registry
         self.subtrees = dict(subtrees)
         self.mission_parameters = mission_parameters
+        self.fallback_parameters = fallback_parameters  # below the mission's: the camera's FOV
         self.errors: list[MissionError] = errors if errors is not None else []
         self.include_layers: list[Layer] = []
         self._seen: set[str] = set()
@@ -771,7 +773,11 @@ class TreeBuilder:
         name = self._name(body, node_path, default_name or node_type.name.rpartition(":")[2])
         values: dict[str, Any] = {}
         ok = True
-        layers = [*scope.params, *([self.mission_parameters] if self.mission_parameters else [])]
+        layers = [
+            *scope.params,
+            *([self.mission_parameters] if self.mission_parameters else []),
+            *([self.fallback_parameters] if self.fallback_parameters else []),
+        ]
         for layer in layers:
             layer.reached = True
             layer.declared.update(declared)

@@ -489,6 +489,24 @@ class _Loader:
             )
 
 
+CAMERA_PARAMETERS = ("hfov_deg", "vfov_deg")
+
+
+def _camera_layer(data: Any) -> Layer | None:
+    """The camera section's field of view as parameters (below the mission's): the planner's α and β
+    should be the camera's, so a mission that sets the camera need not repeat them."""
+    camera = data.get("camera") if isinstance(data, dict) else None
+    if not isinstance(camera, MarkedDict):
+        return None
+    values = MarkedDict({k: camera[k] for k in CAMERA_PARAMETERS if k in camera})
+    if not values:
+        return None
+    values.mark = camera.mark
+    values.key_marks = {k: camera.key_marks[k] for k in values}
+    values.value_marks = {k: camera.value_marks[k] for k in values}
+    return Layer(values, "camera", "the camera section")
+
+
 def _load(
     data: Any, problems: list[MissionError], file: Path | None, display: str, registry: Registry | None
 ) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
@@ -539,7 +557,7 @@ def _load(
             loader.error(
                 f"'parameters' must be a mapping, got {mission_params!r}", pmark, "parameters", "name: value"
             )
-    builder = TreeBuilder(registry, loader.subtrees, layer, errors=loader.errors)
+    builder = TreeBuilder(registry, loader.subtrees, layer, _camera_layer(data), errors=loader.errors)
     root = None
     if "tree" not in data:
         loader.error("missing 'tree' section", top, "tree", "tree: <the root node>")
