@@ -104,6 +104,7 @@ class Harness:
         blackboard: initial blackboard values (``{"engaged": True}``; short or absolute keys), written
             after setup.
         clean: clear the global blackboard first (recommended: py_trees' blackboard outlives tests).
+        record: keep :attr:`events`, every node's transitions to SUCCESS/FAILURE (for branch tests).
     """
 
     def __init__(
@@ -116,6 +117,7 @@ class Harness:
         tick_period: float = 0.05,
         blackboard: Mapping[str, Any] | None = None,
         clean: bool = True,
+        record: bool = True,
     ) -> None:
         if clean:
             py_trees.blackboard.Blackboard.storage.clear()
@@ -137,6 +139,14 @@ class Harness:
         for key, value in (blackboard or {}).items():
             self.set(key, value)
         self.history: list[TickRecord] = []
+        self.events: list[tuple[str, Status]] = []
+        """(node name, SUCCESS or FAILURE) each time a ticked node ends with a status it did not have on
+        its previous tick, in tree order within a tick."""
+        self._snapshot: py_trees.visitors.SnapshotVisitor | None = None
+        self._last: dict[Any, Status] = {}
+        if record:
+            self._snapshot = py_trees.visitors.SnapshotVisitor()
+            self.tree.visitors.append(self._snapshot)
 
     # -- ticking ---------------------------------------------------------------------------------------
     @property
@@ -153,6 +163,7 @@ class Harness:
         """Tick ``n`` times (each followed by ``backend.advance(tick_period)``); the last status."""
         for _ in range(n):
             self.tree.tick()
+            self._record()
             self.history.append(
                 TickRecord(len(self.history) + 1, self.backend.time(), self.status, self.feedback)
             )
@@ -189,6 +200,27 @@ class Harness:
     def run(self, max_ticks: int = 5000) -> Status:
         """Tick until the behaviour is no longer RUNNING and return that status (AssertionError if never)."""
         return self.tick_until(lambda h: h.status not in (Status.RUNNING, Status.INVALID), max_ticks)
+
+    def _record(self) -> None:
+        if self._snapshot is None:
+            return
+        visited = self._snapshot.visited
+        for node in self.root.iterate():
+            status = visited.get(node.id)
+            if status is None:
+                continue
+            if status in (Status.SUCCESS, Status.FAILURE) and self._last.get(node.id) != status:
+                self.events.append((node.name, status))
+            self._last[node.id] = status
+
+    def happened(self, name: str, status: Status) -> bool:
+        """Did node ``name`` end with ``status`` at some tick?"""
+        return (name, status) in self.events
+
+    def happened_in_order(self, *events: tuple[str, Status]) -> bool:
+        """Did these (name, status) events happen in this order (others may come between)?"""
+        remaining = iter(self.events)
+        return all(any(event == wanted for event in remaining) for wanted in events)
 
     # -- inspecting ------------------------------------------------------------------------------------
     def get(self, key: str, default: Any = ...) -> Any:

@@ -84,35 +84,6 @@ def flie_tree(altitude: float = 1.0) -> py_trees.behaviour.Behaviour:
     return Sequence("FlieMission", memory=False, children=[GatherPose(), GatherFrame(), mission])
 
 
-class Recorder:
-    """Every (node name, terminal status) transition, in order, from a SnapshotVisitor."""
-
-    def __init__(self, tree: py_trees.trees.BehaviourTree) -> None:
-        self.visitor = py_trees.visitors.SnapshotVisitor()
-        tree.visitors.append(self.visitor)
-        self.tree = tree
-        self.events: list[tuple[str, Status]] = []
-        self._last: dict[object, Status] = {}
-
-    def __call__(self, _: Harness) -> bool:
-        for node in self.tree.root.iterate():
-            status = self.visitor.visited.get(node.id)
-            if status is None:
-                continue
-            if status in (Status.SUCCESS, Status.FAILURE) and self._last.get(node.id) != status:
-                self.events.append((node.name, status))
-            self._last[node.id] = status
-        return self.tree.root.status != Status.RUNNING
-
-    def happened(self, name: str, status: Status) -> bool:
-        return (name, status) in self.events
-
-    def order(self, *events: tuple[str, Status]) -> bool:
-        """The events occur in this order (not necessarily adjacent)."""
-        it = iter(self.events)
-        return all(any(e == wanted for e in it) for wanted in events)
-
-
 def shipped_tree() -> py_trees.behaviour.Behaviour:
     """The YAML library's FlieMission (flie_bt/trees/library/flie.yaml), built by the mission loader."""
     from flie_bt.trees.loader import load_mission_text
@@ -121,17 +92,17 @@ def shipped_tree() -> py_trees.behaviour.Behaviour:
     return load_mission_text(text).root
 
 
-def run_mission(backend, max_ticks: int = 20000, on_tick=None, tree=flie_tree) -> tuple[Harness, Recorder]:
+def run_mission(backend, max_ticks: int = 20000, on_tick=None, tree=flie_tree) -> Harness:
+    """Tick the mission until its root ends; the harness has recorded every node's events."""
     harness = Harness(tree(), backend, gather=False)
-    recorder = Recorder(harness.tree)
 
     def done(h: Harness) -> bool:
         if on_tick is not None:
             on_tick(h)
-        return recorder(h)
+        return h.tree.root.status != Status.RUNNING
 
     harness.tick_until(done, max_ticks=max_ticks)
-    return harness, recorder
+    return harness
 
 
 BOX_A = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))
@@ -140,12 +111,12 @@ BOX_B = box((-2.0, 0.0, 0.8), (1.0, 1.0, 1.6), texture=1)
 
 def test_single_structure_inspects_all_levels_then_lands():
     backend = scripted_backend([BOX_A], start=(0.5, 0.0, 0.0))
-    harness, rec = run_mission(backend)
+    harness = run_mission(backend)
     assert harness.tree.root.status == Status.SUCCESS
     assert harness.get("outcome") == "complete"
     assert harness.get("inspected/count") == 1
     # inspect -> end of inspection -> return to base -> E3 finds nothing -> terminate
-    assert rec.order(
+    assert harness.happened_in_order(
         ("StructureInView", Status.SUCCESS),
         ("Inspect", Status.SUCCESS),
         ("ReturnToBase", Status.SUCCESS),
@@ -155,11 +126,11 @@ def test_single_structure_inspects_all_levels_then_lands():
         ("ReturnHome", Status.SUCCESS),
         ("Land", Status.SUCCESS),
     )
-    assert not rec.happened("ExploreE2", Status.FAILURE)  # no spin at the base of a finished structure
+    assert not harness.happened("ExploreE2", Status.FAILURE)  # no spin at the base of a finished structure
     assert backend.min_clearance > 0.6  # the standoff held (d_safety 1 m, corners cut a little)
     assert backend.true_position[2] == 0.0
     # two levels on a 1.6 m box from 1 m: the base loop and one climb
-    assert rec.happened("Inspect", Status.SUCCESS)
+    assert harness.happened("Inspect", Status.SUCCESS)
     pois = harness.get("inspected/pois")
     assert pois[:, 2].max() > 1.4  # the upper level was seen
     assert BOX_A.distance(harness.get("base_pose").position) == pytest.approx(1.0, abs=0.05)
@@ -167,10 +138,10 @@ def test_single_structure_inspects_all_levels_then_lands():
 
 def test_e3_backtracking_finds_a_second_structure():
     backend = scripted_backend([BOX_A, BOX_B], start=(0.5, 0.0, 0.0))
-    harness, rec = run_mission(backend, max_ticks=40000)
+    harness = run_mission(backend, max_ticks=40000)
     assert harness.tree.root.status == Status.SUCCESS
     assert harness.get("inspected/count") == 2
-    assert rec.order(
+    assert harness.happened_in_order(
         ("Inspect", Status.SUCCESS),
         ("ExploreE3AfterInspection", Status.SUCCESS),
         ("Approach", Status.SUCCESS),
@@ -185,9 +156,9 @@ def test_e3_backtracking_finds_a_second_structure():
 @pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])
 def test_e2_full_turn_finds_a_structure_behind(tree):
     backend = scripted_backend([BOX_B], start=(0.0, 0.0, 0.0))  # facing +x, the box is behind (-x)
-    harness, rec = run_mission(backend, tree=tree)
+    harness = run_mission(backend, tree=tree)
     assert harness.tree.root.status == Status.SUCCESS
-    assert rec.order(
+    assert harness.happened_in_order(
         ("StructureInView", Status.FAILURE),
         ("ExploreE2", Status.SUCCESS),
         ("Approach", Status.SUCCESS),
@@ -195,7 +166,7 @@ def test_e2_full_turn_finds_a_structure_behind(tree):
         ("Inspect", Status.SUCCESS),
     )
     assert harness.get("inspected/count") == 1
-    assert rec.order(("ExploreE3AfterInspection", Status.FAILURE), ("Land", Status.SUCCESS))
+    assert harness.happened_in_order(("ExploreE3AfterInspection", Status.FAILURE), ("Land", Status.SUCCESS))
 
 
 def test_e1_re_engages_after_the_structure_is_lost():
@@ -208,9 +179,9 @@ def test_e1_re_engages_after_the_structure_is_lost():
             backend.faults.blank_frames = 1
             state["done"] = True
 
-    harness, rec = run_mission(backend, on_tick=dropout)
+    harness = run_mission(backend, on_tick=dropout)
     assert harness.tree.root.status == Status.SUCCESS
-    assert rec.order(
+    assert harness.happened_in_order(
         ("Inspect", Status.FAILURE),
         ("InspectionEngaged", Status.SUCCESS),
         ("ExploreE1", Status.SUCCESS),
@@ -225,9 +196,16 @@ def test_e1_re_engages_after_the_structure_is_lost():
 @pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])
 def test_nothing_anywhere_terminates_at_home(tree):
     backend = scripted_backend([], start=(0.0, 0.0, 0.0))
-    harness, rec = run_mission(backend, tree=tree)
+    harness = run_mission(backend, tree=tree)
     assert harness.tree.root.status == Status.SUCCESS
-    assert rec.order(("ExploreE2", Status.FAILURE), ("ExploreE3", Status.FAILURE), ("Land", Status.SUCCESS))
+    assert harness.happened_in_order(
+        ("StructureInView", Status.FAILURE),
+        ("InspectionEngaged", Status.FAILURE),
+        ("ExploreE2", Status.FAILURE),
+        ("ExploreE3", Status.FAILURE),
+        ("ReturnHome", Status.SUCCESS),
+        ("Land", Status.SUCCESS),
+    )
     assert harness.get("explore/gains") == [] or all(g == 0 for _, g in harness.get("explore/gains"))
     np.testing.assert_allclose(backend.true_position, [0.0, 0.0, 0.0], atol=1e-6)
     assert harness.get("outcome") == "complete"

@@ -88,3 +88,20 @@ def test_a_subtree_with_its_own_gatherers():
     harness = Harness(root, gather=False)
     assert harness.run() == Status.SUCCESS
     assert harness.root is root
+
+
+def test_events_record_each_node_ending_for_branch_tests():
+    root = py_trees.composites.Selector(
+        "Pick",
+        memory=False,
+        children=[py_trees.behaviours.Failure(name="No"), GoTo(name="Hop", position=(0.2, 0.0, 1.0))],
+    )
+    harness = Harness(root)
+    assert harness.run() == Status.SUCCESS
+    assert harness.happened("No", Status.FAILURE) and harness.happened("Hop", Status.SUCCESS)
+    assert harness.happened_in_order(
+        ("No", Status.FAILURE), ("Hop", Status.SUCCESS), ("Pick", Status.SUCCESS)
+    )
+    assert not harness.happened_in_order(("Hop", Status.SUCCESS), ("No", Status.FAILURE))
+    assert harness.events.count(("No", Status.FAILURE)) == 1  # the same ending on consecutive ticks: once
+    assert Harness(GoTo(position=(0.2, 0.0, 1.0)), record=False).events == []
