@@ -385,8 +385,11 @@ def run_mission(
         except KeyboardInterrupt:
             interrupted = True
             messages.append("interrupted")
-            tree.interrupt()
-            _safe_stop(backend, tick_period, messages)
+            try:
+                tree.interrupt()
+                _safe_stop(backend, tick_period, messages)
+            except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
+                messages.append("interrupted again: landing not awaited")
         status = tree.root.status
         outcome = "interrupted" if interrupted else ("timeout" if timed_out else mission_outcome(tree.root))
         if recorder is not None:
