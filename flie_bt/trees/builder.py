@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import inspect
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -189,7 +188,6 @@ class TreeBuilder:
         self.mission_parameters = mission_parameters
         self.fallback_parameters = fallback_parameters  # below the mission's: the camera's FOV
         self.errors: list[MissionError] = errors if errors is not None else []
-        self.include_layers: list[Layer] = []
         self._seen: set[str] = set()
         self._inherited_errors: set[tuple[Mark, str]] = set()
         self.used_types: set[str] = set()
@@ -889,8 +887,3 @@ def _validate(spec: Any, value: Any) -> tuple[Any, str | None]:
         marker = f"got {value!r}"
         why = text[text.index(marker) :] if marker in text else text
         return value, why
-
-
-def signature_of(fn: Callable[..., Any]) -> inspect.Signature:  # pragma: no cover - debugging aid
-    """The signature of a factory (for ``flie-bt`` help output)."""
-    return inspect.signature(fn)
