@@ -235,3 +235,10 @@ def test_a_near_miss_is_not_a_collision(backend):
     backend.vehicle.reset(np.array([2.0 - half + 0.005, 0.0, 0.75]), 0.0)
     backend.advance(1 / 240)
     assert backend.state().flight_state is FlightState.FAILED
+
+
+def test_gui_without_a_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    with pytest.raises(BackendError, match="display"):
+        PybulletBackend(WORLD, sim=SimulationParams(gui=True))

@@ -110,6 +110,9 @@ class PybulletBackend:
         self.seed = seed
         self._dt = 1.0 / sim.physics_rate
         self._steps_per_control = round(steps)
+        if sim.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI would print "cannot connect to X server" and end the whole process.
+            raise BackendError("the PyBullet GUI needs a display (DISPLAY is not set); run without --gui")
         self.client = p.connect(p.GUI if sim.gui else p.DIRECT)
         if self.client < 0:
             raise BackendError("PyBullet could not open its GUI (is there a display?); run without gui")
