@@ -5,7 +5,8 @@ set points: a ring of poses 1 m from a structure's face, each held for 2 s, then
 inspection loop does. Every solver variant flies its own copy of the loop; the variants are stepped
 *interleaved* (each control step, every variant solves once) so that load from other processes on a
 shared machine hits all of them alike. Every solve is timed with ``time.perf_counter`` around
-``Nmpc.solve`` (the whole call: warm-start shift, solver, unpacking).
+``Nmpc.solve`` (the whole call: warm-start shift, solver, unpacking); the thread's CPU time is
+recorded too (``cpu_*`` fields), which a loaded machine distorts less than wall time.
 
 Baselines: ``ipopt`` is IPOPT with CasADi's default options (print_level 0), warm-started from the same
 shifted previous solution; ``ipopt_tuned`` additionally warm-starts the multipliers, starts the barrier
@@ -25,6 +26,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -52,6 +54,7 @@ class Loop:
         self.name, self.nmpc = name, nmpc
         self.x, self.yaw = start.copy(), yaw
         self.times: list[float] = []
+        self.cpu_times: list[float] = []
         self.failures = 0
         self.yaw_loop = YawController()
         self.model = discrete_model(nmpc.params.dt, nmpc.params.model)
@@ -60,7 +63,9 @@ class Loop:
         dt = self.nmpc.params.dt
         yaw_rate = self.yaw_loop.rate(self.yaw, ref_yaw)
         yaws = self.yaw_loop.predict(self.yaw, ref_yaw, self.nmpc.params.horizon, dt)
+        c0 = time.thread_time()
         res = self.nmpc.solve(self.x, ref_pos, yaw_trajectory=yaws)
+        self.cpu_times.append(time.thread_time() - c0)
         self.times.append(res.solve_time_s)
         self.failures += not res.ok
         u = np.array([res.thrust, res.roll_cmd, res.pitch_cmd])
@@ -85,53 +90,49 @@ def main() -> None:
         Loop(name, Nmpc(params, solver=s, solver_options=o), start, start_yaw) for name, s, o in variants
     ]
 
+    load_before = os.getloadavg()[0]
     hold = 40  # 2 s per view pose
     for k in range(args.steps):
         ref_pos, ref_yaw = poses[(k // hold) % len(poses)]
         for loop in loops:
             loop.step(ref_pos, ref_yaw)
 
+    load_after = os.getloadavg()[0]
+    print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {os.cpu_count()} cores")
     by_name = {loop.name: loop for loop in loops}
     ref_states = np.array(by_name["ipopt"].x)
     stats = {}
     for loop in loops:
         t = np.array(loop.times[5:]) * 1e3  # skip the first cold-start solves
-        stats[loop.name] = (float(np.median(t)), float(np.percentile(t, 99)))
+        cpu = np.array(loop.cpu_times[5:]) * 1e3
+        stats[loop.name] = (float(np.median(t)), float(np.percentile(t, 99)), float(np.median(cpu)))
         drift = float(np.abs(loop.x[:3] - ref_states[:3]).max())
         print(
             f"{loop.name:12s} median {stats[loop.name][0]:7.3f} ms  p99 {stats[loop.name][1]:7.3f} ms  "
-            f"max {t.max():7.2f} ms  failures {loop.failures}  |final p - ipopt's| {drift:.1e} m"
+            f"max {t.max():7.2f} ms  cpu median {stats[loop.name][2]:7.3f} ms  failures {loop.failures}  "
+            f"|final p - ipopt's| {drift:.1e} m"
         )
-    base, tuned = stats["ipopt"][0], stats["ipopt_tuned"][0]
     for name, _, _ in variants:
         if name.startswith("ipopt"):
             continue
-        med, p99 = stats[name]
+        med, p99, cpu = stats[name]
         tag = f"nmpc_{name}_N{args.horizon}_dt0.05"
-        print(
-            json.dumps(
-                {
-                    "name": tag,
-                    "median_ms": round(med, 4),
-                    "baseline_median_ms": round(base, 4),
-                    "ratio": round(base / med, 2),
-                    "p99_ms": round(p99, 4),
-                    "baseline": "ipopt",
-                }
-            )
-        )
-        print(
-            json.dumps(
-                {
-                    "name": tag + "_vs_tuned_ipopt",
-                    "median_ms": round(med, 4),
-                    "baseline_median_ms": round(tuned, 4),
-                    "ratio": round(tuned / med, 2),
-                    "p99_ms": round(p99, 4),
-                    "baseline": "ipopt_tuned",
-                }
-            )
-        )
+        for base_name, suffix in (("ipopt", ""), ("ipopt_tuned", "_vs_tuned_ipopt")):
+            base_med, _, base_cpu = stats[base_name]
+            figure = {
+                "name": tag + suffix,
+                "median_ms": round(med, 4),
+                "baseline_median_ms": round(base_med, 4),
+                "ratio": round(base_med / med, 2),
+                "p99_ms": round(p99, 4),
+                "baseline": base_name,
+                "cpu_median_ms": round(cpu, 4),
+                "baseline_cpu_median_ms": round(base_cpu, 4),
+                "cpu_ratio": round(base_cpu / cpu, 2),
+                "failures": by_name[name].failures,
+                "loadavg": round(max(load_before, load_after), 2),
+            }
+            print(json.dumps(figure))
 
 
 if __name__ == "__main__":
