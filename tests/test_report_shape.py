@@ -9,6 +9,7 @@ from flie_bt.report.ply import read_ply
 from flie_bt.report.shape import (
     ShapeParams,
     alpha_shape,
+    clusters,
     mesh_volume,
     read_stl,
     voxel_downsample,
@@ -111,3 +112,14 @@ def test_params_and_downsample():
     assert ShapeParams().alpha == 0.12 and ShapeParams().fill == "hybrid"
     pts = np.array([[0.01, 0.01, 0.01], [0.02, 0.02, 0.02], [0.3, 0.3, 0.3]])
     np.testing.assert_allclose(voxel_downsample(pts, 0.05), [[0.015, 0.015, 0.015], [0.3, 0.3, 0.3]])
+
+
+def test_separate_structures_are_shaped_one_by_one():
+    a = _noisy(box_surface((0.0, 0.0, 0.5), (0.6, 0.6, 1.0), 0.0, 0.05, SIDES)[0], 5)
+    b = _noisy(box_surface((3.0, 1.0, 0.5), (0.6, 0.6, 1.0), 0.4, 0.05, SIDES)[0], 6)
+    both = alpha_shape(np.vstack([a, b]))
+    assert both.volume == pytest.approx(alpha_shape(a).volume + alpha_shape(b).volume, rel=1e-12)
+    assert mesh_volume(both.vertices, both.faces) == pytest.approx(both.volume, rel=1e-9)
+    assert len(clusters(np.vstack([a, b]), 0.5)) == 2
+    shifted = a + np.array([0.8, 0.0, 0.0])  # 0.2 m apart: one group
+    assert len(clusters(np.vstack([a, shifted]), 0.5)) == 1

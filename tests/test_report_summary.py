@@ -110,5 +110,6 @@ def test_counter_fallbacks_and_empty_inputs(tmp_path):
     s = compute_summary(tel, np.zeros((0, 3)), [])
     assert s["loops"] == 2 and s["view_poses"] == 3  # revisits + 1; distinct references
     assert s["standoff_error_max_m"] == pytest.approx(0.1)
+    assert s["standoff_error_settled_max_m"] == pytest.approx(0.1)  # rows 0 and 1 sit on their reference
     assert s["volume_m3"] == 0.0 and s["volume_truth_m3"] is None and s["coverage"] is None
     assert s["outcome"] == "incomplete" and s["min_clearance_m"] is None

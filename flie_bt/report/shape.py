@@ -281,11 +281,30 @@ def _empty(params: ShapeParams, n_points: int) -> AlphaShape:
     return AlphaShape(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), 0.0, 0.0, n_points, 0, 0, 0, params)
 
 
+def clusters(points: np.ndarray, gap: float) -> list[np.ndarray]:
+    """Split ``points`` into groups separated by at least ``gap`` (index arrays, deterministic order).
+
+    Points are binned in cubes of edge ``gap``; groups are the 26-connected components of occupied cubes,
+    so two groups are at least ``gap`` apart.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(pts) == 0:
+        return []
+    cell = np.floor((pts - pts.min(axis=0)) / gap).astype(np.int64)
+    grid = np.zeros(tuple(cell.max(axis=0) + 1), dtype=bool)
+    grid[cell[:, 0], cell[:, 1], cell[:, 2]] = True
+    labels, n = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    of_point = labels[cell[:, 0], cell[:, 1], cell[:, 2]]
+    return [np.flatnonzero(of_point == k) for k in range(1, n + 1)]
+
+
 def alpha_shape(points: np.ndarray, params: ShapeParams | None = None, **overrides: object) -> AlphaShape:
     """Build the filled alpha shape of ``points`` (N,3); ``overrides`` replace fields of ``params``.
 
-    Never raises on degenerate input (fewer than 4 points, all coplanar): returns an empty shape with
-    volume 0.
+    Groups of points farther apart than 2·alpha + 2 voxels (at least 0.5 m) — separate structures — are
+    shaped one by one: the result is the same (nothing can bridge such a gap) and the voxel grids stay
+    the size of one structure instead of the whole world. Never raises on degenerate input (fewer than 4
+    points, all coplanar): returns an empty shape with volume 0.
     """
     p = params or ShapeParams()
     if overrides:
@@ -300,6 +319,26 @@ def alpha_shape(points: np.ndarray, params: ShapeParams | None = None, **overrid
         pts = voxel_downsample(pts, p.voxel)
     if p.ground_z is not None:
         pts = extend_to_ground(pts, p.ground_z, p.voxel, p.ground_reach)
+    groups = clusters(pts, max(0.5, 2.0 * p.alpha + 2.0 * p.voxel))
+    if len(groups) <= 1:
+        return _alpha_shape_one(pts, p)
+    parts = [_alpha_shape_one(pts[g], p) for g in groups]
+    offsets = np.cumsum([0] + [len(s.vertices) for s in parts])
+    return AlphaShape(
+        vertices=np.vstack([s.vertices for s in parts]),
+        faces=np.vstack([s.faces + off for s, off in zip(parts, offsets, strict=False)]).astype(np.int64),
+        volume=float(sum(s.volume for s in parts)),
+        volume_tetra=float(sum(s.volume_tetra for s in parts)),
+        n_points=len(pts),
+        n_tetra=sum(s.n_tetra for s in parts),
+        n_complex=sum(s.n_complex for s in parts),
+        n_enclosed=sum(s.n_enclosed for s in parts),
+        params=p,
+    )
+
+
+def _alpha_shape_one(pts: np.ndarray, p: ShapeParams) -> AlphaShape:
+    """:func:`alpha_shape` of one group of prepared (downsampled, ground-extended) points."""
     if len(pts) < 4:
         return _empty(p, len(pts))
     if p.denoise:

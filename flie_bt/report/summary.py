@@ -75,6 +75,8 @@ class ReportParams:
     - ``coverage_sides_only`` / ``coverage_min_z``: judge the side surfaces above the filter's ground
       mask, i.e. what a level camera can see.
     - ``inspected_coverage``: a structure counts as inspected when its coverage reaches this.
+    - ``settled_tolerance``: rows with the vehicle this close (m) to its reference are "at a view pose"
+      for ``standoff_error_settled_*``.
     - ``merge_voxel``: leaf (m) of the merged cloud written to cloud.ply (None: every point kept).
     - ``shape``: the alpha-shape settings; structures stand on the ground, so ``ground_z=0``.
     """
@@ -85,6 +87,7 @@ class ReportParams:
     coverage_sides_only: bool = True
     coverage_min_z: float | None = 0.2
     inspected_coverage: float = 0.5
+    settled_tolerance: float = 0.1
     merge_voxel: float | None = 0.02
     shape: ShapeParams = field(default_factory=_default_shape)
     write_stl: bool = True
@@ -152,6 +155,9 @@ def compute_summary(
         wall = float(np.nanmax(tel["wall_t"])) if np.isfinite(tel["wall_t"]).any() else None
     insp = metrics.behaviour_mask(tel["behaviour"], params.standoff_behaviours)
     s_mean, s_max = metrics.standoff_errors(tel["dist_poi"], params.desired_standoff, insp)
+    lag = np.linalg.norm(tel.position() - tel.commanded(), axis=1)
+    settled = insp & (lag <= params.settled_tolerance)  # NaN lag (no reference) compares False
+    st_mean, st_max = metrics.standoff_errors(tel["dist_poi"], params.desired_standoff, settled)
     cov = metrics.coverage(
         cloud, structures, params.coverage_tolerance, params.coverage_sides_only, params.coverage_min_z
     )
@@ -189,6 +195,10 @@ def compute_summary(
         "nmpc_failures": max(
             int(np.count_nonzero(tel["nmpc_ok"] == 0)), _count_column(tel, "nmpc_fail_count")
         ),
+        # At the view poses only (vehicle within settled_tolerance of its reference): the planner's
+        # standoff, without the transients between poses.
+        "standoff_error_settled_mean_m": st_mean,
+        "standoff_error_settled_max_m": st_max,
         # Bookkeeping: what the numbers above were computed from.
         "telemetry_rows": n,
         "telemetry_torn": tel.torn,
