@@ -78,10 +78,14 @@ def test_truncated_mid_row_parses_up_to_last_full_row(tmp_path):
         assert tel["t"][-1] == pytest.approx(0.05 * (len(tel) - 1))
 
 
-def test_header_only_and_corruption(tmp_path):
+def test_header_only_empty_and_corruption(tmp_path):
     path = tmp_path / "t.csv"
     path.write_text(HEADER + "\n")
-    assert len(read_telemetry(path)) == 0
+    assert len(read_telemetry(path)) == 0 and not read_telemetry(path).torn
+    for text in ("", HEADER[:20]):  # killed before (or while) the header was written
+        path.write_text(text)
+        tel = read_telemetry(path)
+        assert len(tel) == 0 and tel.torn
     path.write_text(HEADER + "\n1,2\n" + format_row({"t": 1.0}))
     with pytest.raises(ValueError, match=":2:"):
         read_telemetry(path)

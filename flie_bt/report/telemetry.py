@@ -170,8 +170,9 @@ def read_telemetry(path: str | os.PathLike[str]) -> Telemetry:
     """Read a telemetry CSV, tolerating a torn last line.
 
     A line is complete when it ends with a newline and has the header's number of fields; an incomplete
-    *last* line is dropped (``torn=True``). A malformed line elsewhere raises ``ValueError`` naming the
-    line, since that is corruption, not a kill. Columns absent from an older header read as missing.
+    *last* line is dropped (``torn=True``); an empty file or a torn header reads as no rows, torn.
+    A malformed line elsewhere raises ``ValueError`` naming the line, since that is corruption, not a
+    kill. Columns absent from an older header read as missing.
     """
     data = Path(path).read_bytes()
     text = data.decode("utf-8", errors="replace")
@@ -179,8 +180,9 @@ def read_telemetry(path: str | os.PathLike[str]) -> Telemetry:
     # After the final newline, split leaves "" (complete file) or a torn fragment.
     tail = lines.pop()
     torn = tail != ""
-    if not lines:
-        raise ValueError(f"{path}: no header line")
+    if not lines:  # killed before the header reached the disk: no rows, not an error
+        lines = [HEADER]
+        torn = torn or not data
     header = lines[0].split(",")
     rows: list[list[str]] = []
     for lineno, line in enumerate(lines[1:], start=2):
