@@ -139,3 +139,27 @@ def test_e1_gives_up_a_structure_after_too_many_re_engagements():
     harness.backend.set_reference(Reference(np.array([0.0, 0.0, 1.0]), 0.0))  # face the wall again
     harness.backend.advance(5.0)
     assert harness.run() == Status.SUCCESS
+
+
+def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
+    ahead = box((2.0, 0.0, 1.0), (1.0, 3.0, 2.0))  # face at x = 1.5
+    # the stored loop says 1 m from the face, but the estimate has drifted: the poses are 0.6 m away
+    drifted = [ViewPose(np.array([0.9, y, 1.0]), 0.0) for y in (-0.4, 0.0, 0.4)]
+    b = at_origin(ahead)
+    e3 = ExploreE3(reanchor=True)
+    harness = Harness(e3, b, blackboard={"inspection/poses": drifted})
+    harness.tick_until(Status.FAILURE, max_ticks=3000)
+    refs = b.references
+    assert len(refs) == 6  # anchor + outward view per pose
+    np.testing.assert_allclose(refs[0].position, [0.9, 0.4, 1.0])  # anchor at the stored pose, facing
+    assert refs[0].yaw == pytest.approx(0.0)
+    np.testing.assert_allclose(refs[1].position, [0.5, 0.4, 1.0], atol=0.03)  # corrected, looking away
+    assert abs(abs(refs[1].yaw) - math.pi) < 1e-9
+    np.testing.assert_allclose(refs[2].position, [0.5, 0.0, 1.0], atol=0.03)  # the correction carries on
+    assert len(harness.get("explore/gains")) == 3
+    assert b.min_clearance > 0.55
+    plain = at_origin(ahead)
+    Harness(ExploreE3(), plain, blackboard={"inspection/poses": drifted}).tick_until(
+        Status.FAILURE, max_ticks=3000
+    )
+    np.testing.assert_allclose(plain.references[0].position, [0.9, 0.4, 1.0])  # no correction

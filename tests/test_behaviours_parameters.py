@@ -109,5 +109,5 @@ def test_the_reference_page_shows_the_current_tables():
     page = (Path(__file__).resolve().parents[1] / "docs" / "behaviours.md").read_text()
     for name, cls in BEHAVIOURS.items():
         assert f"**{name}**" in page or f"### {name}" in page, name
-        if cls.PARAMETERS and name != "ExploreE3":  # E3 shares E2's table
+        if cls.PARAMETERS:
             assert markdown_table(cls.PARAMETERS) in page, f"docs/behaviours.md: {name}'s table is stale"

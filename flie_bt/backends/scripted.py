@@ -252,7 +252,8 @@ class ScriptedBackend:
         self._yaw = _wrap(float(start_yaw))
         self._v = np.zeros(3)
         self._state = FlightState.FLYING if flying else FlightState.DISARMED
-        self._ref_p = self._p.copy()
+        self._ref_p = self._p.copy()  # true-frame target (take-off, landing, hold)
+        self._ref_est: np.ndarray | None = None  # estimated-frame target of set_reference
         self._ref_yaw = self._yaw
         self.references: list[Reference] = []
         self.frames_rendered = 0
@@ -290,6 +291,7 @@ class ScriptedBackend:
             raise BackendError("vehicle failed")
         self._state = FlightState.TAKING_OFF
         self._ref_p = np.array([self._p[0], self._p[1], float(altitude)])
+        self._ref_est = None
         self._ref_yaw = self._yaw
 
     def land(self) -> None:
@@ -298,6 +300,7 @@ class ScriptedBackend:
         if self._state in (FlightState.FLYING, FlightState.TAKING_OFF):
             self._state = FlightState.LANDING
             self._ref_p = np.array([self._p[0], self._p[1], 0.0])
+            self._ref_est = None
 
     def state(self) -> VehicleState:
         """The estimated state (true state plus ``drift`` · t)."""
@@ -338,13 +341,13 @@ class ScriptedBackend:
         )
 
     def set_reference(self, reference: Reference) -> None:
-        """Fly to ``reference`` (in the estimated frame); only while flying or taking off."""
+        """Fly to ``reference``, tracked in the estimated (drifting) frame; only while flying."""
         self._check("set_reference")
         if self._state not in (FlightState.FLYING, FlightState.TAKING_OFF):
             raise BackendError(f"cannot fly to a reference while {self._state.value}")
         self._state = FlightState.FLYING
         self.references.append(reference)
-        self._ref_p = np.asarray(reference.position, dtype=float) - self.drift * self._t
+        self._ref_est = np.asarray(reference.position, dtype=float).copy()
         self._ref_yaw = _wrap(float(reference.yaw))
 
     def time(self) -> float:
@@ -372,6 +375,8 @@ class ScriptedBackend:
             self._v = np.zeros(3)
             return
         speed = self.climb_speed if state in (FlightState.TAKING_OFF, FlightState.LANDING) else self.max_speed
+        if self._ref_est is not None:  # the controller tracks the reference in the (drifting) estimate
+            self._ref_p = self._ref_est - self.drift * self._t
         offset = self._ref_p - self._p
         dist = float(np.linalg.norm(offset))
         move = min(dist, speed * dt)

@@ -80,6 +80,14 @@ class _Explore(FlieBehaviour):
             stride=p.stride,
         )
         self.arrival = Arrival(p.position_tolerance, p.yaw_tolerance, p.settle_time)
+        self.anchor_params = FilterParams(
+            min_range=p.min_range,
+            max_range=p.detection_range,
+            lateral_limit=1.0,
+            ground_mask=p.ground_mask,
+            voxel_size=p.voxel_size,
+            stride=p.stride,
+        )
 
     # -- to override ----------------------------------------------------------------------------------
     def views(self, state: object) -> list[ViewPose]:
@@ -98,19 +106,45 @@ class _Explore(FlieBehaviour):
         self.clouds: list[tuple[np.ndarray, np.ndarray]] = []
         self.index = 0
         self.capturing = False
+        self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
         self.write(keys.PHASE, self.POLICY)
         self.write(keys.GAINS, [])
         self.write(keys.TARGET, None)
         if self.plan:
             self._fly_view()
 
+    anchors: frozenset[int] = frozenset()  # indices of views that re-anchor instead of scoring (E3)
+
+    def _view(self, index: int) -> ViewPose:
+        view = self.plan[index]
+        return ViewPose(view.position + self.offset, view.yaw)
+
     def _fly_view(self) -> None:
         assert self.backend is not None
         self.arrival.reset()
         self.capturing = False
         self._sent_at = self.backend.time()
-        view = self.plan[self.index]
+        view = self._view(self.index)
         self.send(view.position, view.yaw)
+
+    def _anchor(self) -> str:
+        """Face-the-structure view: correct the standoff to d_safety and keep the correction."""
+        frame = self.read(keys.FRAME)
+        capture = self.read(keys.CAPTURE_POSE)
+        position = np.asarray(capture.position, dtype=float)
+        if frame is None:
+            return "no frame to re-anchor on"
+        cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.anchor_params)
+        poi = nearest_point(cloud, position)
+        if poi is None:
+            return "nothing to re-anchor on"
+        offset = np.asarray(poi, dtype=float)[:2] - position[:2]
+        distance = float(np.linalg.norm(offset))
+        if distance < 1e-6:
+            return "nothing to re-anchor on"
+        correction = offset / distance * (distance - self.params.d_safety)
+        self.offset[:2] += correction
+        return f"re-anchored: standoff {distance:.2f} m, correction {float(np.linalg.norm(correction)):.2f} m"
 
     def update(self) -> Status:
         """Turn/fly, capture, score; choose when done."""
@@ -119,7 +153,7 @@ class _Explore(FlieBehaviour):
             self.finished(False)
             self.feedback_message = f"{self.POLICY}: no views to explore"
             return Status.FAILURE
-        view = self.plan[self.index]
+        view = self._view(self.index)
         label = f"{self.POLICY} view {self.index + 1}/{len(self.plan)} (yaw {math.degrees(view.yaw):.0f}°)"
         if not self.capturing:
             state = self.pose()
@@ -140,6 +174,12 @@ class _Explore(FlieBehaviour):
             return Status.RUNNING
         if not self.frame_arrived():
             self.feedback_message = f"{label}: waiting for a frame"
+            return Status.RUNNING
+        if self.index in self.anchors:
+            note = self._anchor()
+            self.index += 1
+            self._fly_view()
+            self.feedback_message = f"{label}: {note}"
             return Status.RUNNING
         cloud, position = self._score()
         g = gain(cloud)
@@ -275,12 +315,26 @@ class ExploreE3(_Explore):
     loop is backtracked in ``/flie/inspection/pois``), has G > 0. Empties ``/flie/inspection/poses``
     when done, so a second E3 in the same round has nothing left to backtrack.
 
+    With ``reanchor``, each stored pose is first visited facing the structure: the standoff to the nearest
+    point is measured and corrected to ``d_safety`` (the correction carries over to the later poses),
+    then the view turns outward. This bounds the effect of pose drift accumulated since the base loop
+    on the only stored poses the method flies back to, at one extra frame and half turn per view.
+
     Status: RUNNING while flying and capturing; SUCCESS with ``/flie/explore/target`` set at the first view
     with G > 0; FAILURE when ξ_insp is empty, when G = 0 at every view, on timeout or on an error.
     """
 
     POLICY = "E3"
     FIRST_HIT = True
+    PARAMETERS = (
+        *_Explore.PARAMETERS,
+        Parameter(
+            "reanchor",
+            bool,
+            False,
+            doc="Before each outward view, face the structure and correct the standoff (against pose drift).",
+        ),
+    )
     READS = (*_Explore.READS, keys.INSPECTION_POIS)
     WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES)
 
@@ -293,8 +347,17 @@ class ExploreE3(_Explore):
         return np.vstack([finished, current])
 
     def views(self, state: object) -> list[ViewPose]:
-        """The backtracking poses."""
-        return e3_poses(list(self.read(keys.INSPECTION_POSES, []) or []))
+        """The backtracking poses (each preceded by a re-anchoring view facing the structure if asked)."""
+        stored = list(self.read(keys.INSPECTION_POSES, []) or [])
+        outward = e3_poses(stored)
+        if not self.params.reanchor:
+            self.anchors = frozenset()
+            return outward
+        views: list[ViewPose] = []
+        for facing, away in zip(reversed(stored), outward, strict=True):
+            views += [ViewPose(facing.position, facing.yaw), away]
+        self.anchors = frozenset(range(0, len(views), 2))
+        return views
 
     def finished(self, found: bool) -> None:
         """The base loop has been backtracked: forget it."""
