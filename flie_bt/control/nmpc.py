@@ -161,6 +161,8 @@ class Nmpc:
         self.params = params
         self.solver_name = solver
         self._hover = np.array([params.model.gravity, 0.0, 0.0])
+        self._u_lo = np.array([params.thrust_min, -params.tilt_max, -params.tilt_max])
+        self._u_hi = np.array([params.thrust_max, params.tilt_max, params.tilt_max])
         self._build(solver_options or {})
         self.reset()
 
@@ -274,6 +276,39 @@ class Nmpc:
             )
         jac_sp = self._rti_data.sparsity_out(2)
         self._solver = ca.conic("nmpc_qp", "hpipm", {"h": self._rti_hess.sparsity(), "a": jac_sp}, opts)
+        # Everything around the QP stays in casadi: a numpy <-> DM conversion of a 571-vector costs
+        # ~30-55 µs from Python, several of which per step were ~15% of the solve.
+        w_prev = ca.SX.sym("w_prev", w.numel())
+        w0 = ca.vertcat(
+            *[ca.SX(0) if j is None else (par[-1 - j] if j < 0 else w_prev[j]) for j in self._shift_sources()]
+        )
+        grad0, gap0, jac0 = self._rti_data(w0, par)
+        self._rti_prep = ca.Function(
+            "rti_prep",
+            [w_prev, par],
+            [w0, grad0, jac0, -gap0, ca.DM(self._lbw) - w0, ca.DM(self._ubw) - w0],
+            {"cse": True},
+        )
+        dx = ca.SX.sym("dx", w.numel())
+        w0_sym = ca.SX.sym("w0", w.numel())
+        w_new = w0_sym + dx
+        u1 = w_new[[int(i) for i in self._z_idx[1, NX:NZ]]]
+        self._rti_post = ca.Function("rti_post", [w0_sym, dx], [w_new, u1])
+
+    def _shift_sources(self) -> list[int | None]:
+        """For each warm-start entry: its index in the previous solution, shifted one stage (the last
+        stage repeated), ``-(1 + i)`` for parameter entry ``i`` (the initial stage is the measured
+        state and the last applied input), or None for zero (the last increment)."""
+        src: list[int | None] = list(range(self._n_w))
+        for dst, org in zip(self._z_idx[:-1].ravel(), self._z_idx[1:].ravel(), strict=True):
+            src[int(dst)] = int(org)
+        for dst, org in zip(self._du_idx[:-1].ravel(), self._du_idx[1:].ravel(), strict=True):
+            src[int(dst)] = int(org)
+        for i in self._du_idx[-1]:
+            src[int(i)] = None
+        for j, i in enumerate(self._z_idx[0]):
+            src[int(i)] = -(1 + j)
+        return src
 
     def _solver_options(self, equality: list[bool]) -> tuple[str, dict]:
         """casadi plugin name and options for the NLP solvers (all on the same NLP)."""
@@ -304,7 +339,8 @@ class Nmpc:
         self._w0: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
         self._lam_x: np.ndarray | None = None
-        self._plan: np.ndarray | None = None  # (N, 3) applied inputs of the last good solve
+        self._plan_w = None  # the last good solution (numpy or DM); its inputs are the fallback plan
+        self._plan: np.ndarray | None = None  # (N, 3) those inputs, unpacked on the first fallback
         self._plan_pos = 0
         self._failures = 0
         self._last_input = self._hover.copy()
@@ -319,7 +355,7 @@ class Nmpc:
         """(N+1, 8) predicted model states of the last successful solve (None before one)."""
         if self._w0 is None:
             return None
-        return self._w0[self._z_idx[:, :NX]].copy()
+        return np.asarray(self._w0).ravel()[self._z_idx[:, :NX]]
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -353,51 +389,41 @@ class Nmpc:
         if not np.all(np.isfinite(par)):
             return self._fallback(t0, "non-finite state or reference")
 
-        w0 = self._initial_guess(par)
         try:
-            w_opt, lam_g, lam_x, converged, status, iterations = self._run(w0, par)
+            w_opt, lam_g, lam_x, converged, status, iterations, u = self._run(par)
         except Exception as exc:  # casadi raises RuntimeError on evaluation errors
             self._forget_warm_start()
             return self._fallback(t0, f"solver error: {exc}")
-        if not converged or not np.all(np.isfinite(w_opt)):
+        finite = w_opt.is_regular() if isinstance(w_opt, ca.DM) else bool(np.all(np.isfinite(w_opt)))
+        if not converged or not finite:
             self._forget_warm_start()  # a bad iterate is a bad warm start
             return self._fallback(t0, f"solve failed: {status}", iterations)
 
-        inputs = w_opt[self._z_idx[1:, NX:NZ]]  # applied inputs u_0..u_{N-1}
         if self.params.time_budget_s is not None and time.perf_counter() - t0 > self.params.time_budget_s:
             # the vehicle would already have flown the previous plan's next input: keep doing that
             self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
             return self._fallback(t0, "late", iterations)
         self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
-        self._plan, self._plan_pos, self._failures = inputs, 1, 0
-        u = np.clip(
-            inputs[0],
-            [self.params.thrust_min, -self.params.tilt_max, -self.params.tilt_max],
-            [self.params.thrust_max, self.params.tilt_max, self.params.tilt_max],
-        )
+        self._plan_w, self._plan, self._plan_pos, self._failures = w_opt, None, 1, 0
+        u = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
         self._last_input = u
         return NmpcResult(
             float(u[1]), float(u[2]), float(u[0]), True, time.perf_counter() - t0, status, iterations
         )
 
-    def _run(self, w0: np.ndarray, par: np.ndarray) -> tuple:
-        """One call of the underlying solver: (w, lam_g, lam_x, converged, status, iterations)."""
+    def _run(self, par: np.ndarray) -> tuple:
+        """One call of the underlying solver: (w, lam_g, lam_x, converged, status, iterations, u_0)."""
         if self.solver_name == "rti":
-            grad, gap, jac = self._rti_data(w0, par)
-            sol = self._solver(
-                h=self._rti_hess, g=grad, a=jac, lba=-gap, uba=-gap, lbx=self._lbw - w0, ubx=self._ubw - w0
-            )
+            # previous solution (a DM, shifted inside rti_prep) or, cold, the shift-invariant hold guess
+            w_prev = self._w0 if self._w0 is not None else self._initial_guess(par)
+            w0, grad, jac, mgap, lb_rel, ub_rel = self._rti_prep(w_prev, par)
+            sol = self._solver(h=self._rti_hess, g=grad, a=jac, lba=mgap, uba=mgap, lbx=lb_rel, ubx=ub_rel)
             stats = self._solver.stats()
-            w_opt = w0 + np.asarray(sol["x"]).ravel()
+            w_new, u1 = self._rti_post(w0, sol["x"])
             status = str(stats.get("unified_return_status", stats.get("return_status", "unknown")))
-            return (
-                w_opt,
-                None,
-                None,
-                bool(stats.get("success", False)),
-                status,
-                int(stats.get("iter_count", 0)),
-            )
+            ok = bool(stats.get("success", False))
+            return w_new, None, None, ok, status, int(stats.get("iter_count", 0)), u1.full().ravel()
+        w0 = self._initial_guess(par)
         args = {"x0": w0, "p": par, "lbx": self._lbw, "ubx": self._ubw, "lbg": 0.0, "ubg": 0.0}
         if self._lam_g is not None:
             args["lam_g0"] = self._lam_g
@@ -407,13 +433,15 @@ class Nmpc:
         status = str(stats.get("return_status", "unknown"))
         # sqpmethod stops on a negligible step before its tolerances read "converged": accept it
         converged = bool(stats.get("success", False)) or status == "Search_Direction_Becomes_Too_Small"
+        w_opt = np.asarray(sol["x"]).ravel()
         return (
-            np.asarray(sol["x"]).ravel(),
+            w_opt,
             np.asarray(sol["lam_g"]).ravel(),
             np.asarray(sol["lam_x"]).ravel(),
             converged,
             status,
             int(stats.get("iter_count", 0)),
+            w_opt[self._z_idx[1, NX:NZ]],
         )
 
     def _forget_warm_start(self) -> None:
@@ -450,6 +478,8 @@ class Nmpc:
         """Safe command: the previous plan's next input for a few steps, then level hover."""
         self._failures += 1
         p = self.params
+        if self._plan is None and self._plan_w is not None:  # unpack the last good plan only when needed
+            self._plan = np.asarray(self._plan_w).ravel()[self._z_idx[1:, NX:NZ]]
         if self._plan is not None and self._plan_pos < len(self._plan) and self._failures <= p.fallback_steps:
             u = self._plan[self._plan_pos].copy()
             self._plan_pos += 1
