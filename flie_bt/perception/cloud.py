@@ -24,7 +24,7 @@ few milliseconds because it never materialises the points it will throw away:
   key along rows is faster on clean data but falls apart on real depth noise: a face at the 1 m
   standoff sits on a voxel face and its keys flicker pixel by pixel.)
 * Per-camera tables and per-frame buffers are cached (fresh 1.6 MB arrays cost more in page faults
-  than the arithmetic). About 4 ms per 848x480 frame on one 2.6 GHz core at stride 1, ~1.2 ms at
+  than the arithmetic). About 4.5 ms per 848x480 frame on one 2.6 GHz core at stride 1, 1.4 ms at
   stride 2 (``python benchmarks/perception.py``).
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
