@@ -1,0 +1,1 @@
+"""The MAVLink real-vehicle backend (PX4 / ArduPilot flight controllers)."""
