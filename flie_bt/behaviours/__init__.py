@@ -6,6 +6,7 @@ from it. See docs/behaviours.md for parameters, blackboard keys and statuses.
 
 from __future__ import annotations
 
+from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.conditions import InspectionEngaged, StructureInView
 from flie_bt.behaviours.explore import ExploreE1, ExploreE2, ExploreE3
@@ -54,4 +55,5 @@ __all__ = [
     "SceneRecog",
     "StructureInView",
     "TakeOff",
+    "keys",
 ]
