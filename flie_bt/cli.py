@@ -5,11 +5,17 @@
     flie-bt validate FILE...                      exit 0 when every file is valid, else errors and exit 2
     flie-bt tree FILE [--format ascii|unicode|dot]
     flie-bt run FILE [--out DIR] [--display ascii|unicode|none] [--gui] [--realtime] [--seed N]
+    flie-bt report RUN_DIR [--no-plots]           rebuild a run directory's report, print its summary
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
 
 ``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, or ran out of time),
-2 bad input (invalid file, unavailable backend). Ctrl-C stops the tree, holds the current pose, lands and
-saves what was recorded before exiting.
+2 bad input (invalid file, unavailable backend, a non-empty ``--out``). Ctrl-C (or SIGTERM) stops the
+tree, holds the current pose, lands and saves what was recorded before exiting.
+
+Every run records into a run directory (``--out DIR``, else ``runs/<UTC yyyymmdd-hhmmss>-<mission>``
+with ``-2``, ``-3``... when that exists): telemetry.csv, tree.log, cloud.ply, shape.ply/.stl,
+summary.json, plots/ (docs/report.md). A run never overwrites another: an ``--out`` that exists and is
+not empty is refused.
 
 The run loop (:func:`run_mission`) is importable: it takes a loaded mission, a backend and an optional
 *recorder* (anything with ``start``/``on_tick``/``finish``), the hook through which a run's telemetry,
@@ -346,16 +352,20 @@ def run_mission(
     max_time = float(max_time if max_time is not None else mission.backend.get("max_time", 3600.0))
     py_trees.blackboard.Blackboard.storage.clear()
     tree = mission.behaviour_tree()
+    status = Status.INVALID
+    start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
     view = _Display(display, stream, tty, log)
     messages: list[str] = []
     ticks = 0
     interrupted = False
     timed_out = False
+    started = False
     try:
         tree.setup(backend=backend)
         if recorder is not None:
             recorder.start(mission, backend, tree)
+        started = True
         start_time = backend.time()
         last = None
         try:
@@ -390,10 +400,19 @@ def run_mission(
                 _safe_stop(backend, tick_period, messages)
             except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
                 messages.append("interrupted again: landing not awaited")
+        except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
+            messages.append(f"error: {type(exc).__name__}: {exc}")
+            with contextlib.suppress(Exception):
+                tree.interrupt()
+            with contextlib.suppress(Exception, KeyboardInterrupt):
+                _safe_stop(backend, tick_period, messages)
+            if recorder is not None and started:
+                _finish_recorder(recorder, "error", False, messages)
+            raise
         status = tree.root.status
         outcome = "interrupted" if interrupted else ("timeout" if timed_out else mission_outcome(tree.root))
         if recorder is not None:
-            recorder.finish(outcome, interrupted)
+            _finish_recorder(recorder, outcome, interrupted, messages)
     finally:
         if view.tty and display != "none":
             stream.write("\n")
@@ -411,6 +430,14 @@ def run_mission(
         snapshots=view.snapshots,
         messages=messages,
     )
+
+
+def _finish_recorder(recorder: Recorder, outcome: str, interrupted: bool, messages: list[str]) -> None:
+    """Let the recorder save; a second Ctrl-C while it derives the report leaves the recorded files."""
+    try:
+        recorder.finish(outcome, interrupted)
+    except KeyboardInterrupt:
+        messages.append("interrupted while saving the report: run `flie-bt report RUN_DIR` to finish it")
 
 
 # ---------------------------------------------------------------------------------------------- commands
@@ -457,10 +484,81 @@ def cmd_tree(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def run_directory(out: str | None, mission_name: str, base: str | os.PathLike[str] = "runs") -> Path:
+    """Where a run records: ``out`` when it is new or empty, else a fresh timestamped directory.
+
+    The default is ``<base>/<UTC yyyymmdd-hhmmss>-<mission>``, with ``-2``, ``-3``... appended when that
+    name is taken (two runs in one second), so a rerun never writes into an earlier run's directory.
+
+    Raises:
+        FileExistsError: ``out`` exists and is not an empty directory.
+    """
+    from flie_bt.report.recorder import default_run_dir
+
+    if out is not None:
+        path = Path(out)
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            what = "is not a directory" if not path.is_dir() else "exists and is not empty"
+            raise FileExistsError(
+                f"run directory {path} {what}; a run never overwrites another: pick a new --out"
+            )
+        return path
+    first = default_run_dir(mission_name, base)
+    path, n = first, 1
+    while path.exists():
+        n += 1
+        path = first.with_name(f"{first.name}-{n}")
+    return path
+
+
+def _run_info(args: argparse.Namespace, mission: Mission, config: BackendConfig) -> dict[str, Any]:
+    from flie_bt import __version__
+
+    world = config.options.get("world")
+    return {
+        "mission": str(args.file),
+        "mission_name": mission.root.name,
+        "world": str(world) if world is not None else None,
+        "backend": config.type,
+        "seed": config.seed,
+        "tick_period": float(args.tick_period or mission.backend.get("tick_period", 0.05)),
+        "flie_bt_version": __version__,
+        "argv": list(sys.argv),
+    }
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Any:
+    """SIGTERM (``kill``, a CI timeout) stops the run like Ctrl-C: hold, land, save."""
+    import signal
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not in the main thread (tests calling main() from a thread)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run the mission on its backend; the exit code is the outcome."""
+    """Run the mission on its backend, recording into the run directory; the exit code is the outcome."""
+    from flie_bt.report.summary import format_summary
+    from flie_bt.run_record import BlackboardRecorder
+
     mission = _load_or_report(args.file)
     if mission is None:
+        return EXIT_BAD_INPUT
+    name = mission.root.name or Path(args.file).stem
+    try:
+        out = run_directory(args.out, name)
+    except FileExistsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     config = backend_config(mission, seed=args.seed, gui=args.gui or None, realtime=args.realtime or None)
     try:
@@ -471,34 +569,61 @@ def cmd_run(args: argparse.Namespace) -> int:
     except MissionErrors as exc:  # the backend found bad options
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    tree_log = None
-    if args.out is not None:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        tree_log = out / "tree.log"
+    out.mkdir(parents=True, exist_ok=True)
+    tree_log = out / "tree.log"
+    recorder = BlackboardRecorder(out, _run_info(args, mission, config), plots=not args.no_plots)
     try:
-        result = run_mission(
-            mission,
-            backend,
-            display=args.display,
-            tree_log=tree_log,
-            tick_period=args.tick_period,
-            max_time=args.max_time,
-            realtime=config.realtime,
-        )
-    except Exception as exc:  # setup failed (e.g. a behaviour needs something the backend lacks)
+        with _sigterm_as_interrupt():
+            result = run_mission(
+                mission,
+                backend,
+                display=args.display,
+                tree_log=tree_log,
+                recorder=recorder,
+                tick_period=args.tick_period,
+                max_time=args.max_time,
+                realtime=config.realtime,
+            )
+    except Exception as exc:  # setup failed, or a behaviour broke mid-run (the recorder saved what it had)
         print(f"error: the mission could not run: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        if recorder.summary is not None:
+            print(f"run directory {out} (outcome 'error')", file=sys.stderr)
+        return EXIT_BAD_INPUT if recorder.rec is None else EXIT_FAILED
     finally:
         with contextlib.suppress(Exception):
             backend.close()
     for message in result.messages:
         print(message, file=sys.stderr)
+    if recorder.summary is not None and args.display != "none":
+        print(format_summary(recorder.summary))
     print(
         f"{args.file}: {result.outcome} ({result.status.value}) "
-        f"after {result.time:.2f} s, {result.ticks} ticks" + (f"; tree log {tree_log}" if tree_log else "")
+        f"after {result.time:.2f} s, {result.ticks} ticks; run directory {out}"
     )
     return result.exit_code
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Rebuild a run directory's derived files from its recorded ones and print the summary."""
+    from flie_bt.report.summary import TELEMETRY, format_summary, rebuild_summary
+
+    run = Path(args.run_dir)
+    if not run.is_dir():
+        print(
+            f"error: {run} is not a directory (expected a run directory from `flie-bt run`)", file=sys.stderr
+        )
+        return EXIT_BAD_INPUT
+    if not (run / TELEMETRY).is_file():
+        print(f"error: {run} is not a run directory: it has no {TELEMETRY}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        summary = rebuild_summary(run, write=True, plots=not args.no_plots)
+    except (ValueError, KeyError, OSError) as exc:  # a malformed telemetry line, run.json, truth.npz...
+        print(f"error: cannot rebuild the report of {run}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(format_summary(summary))
+    print(f"{run}: summary.json, shape.ply" + ("" if args.no_plots else ", plots/") + " rewritten")
+    return EXIT_OK
 
 
 def cmd_behaviours(args: argparse.Namespace) -> int:
@@ -557,14 +682,30 @@ def build_parser() -> argparse.ArgumentParser:
         "changes. Ctrl-C holds, lands and saves. Exit 0 complete, 1 failed/interrupted, 2 bad input.",
     )
     p.add_argument("file", metavar="FILE", help="mission YAML file")
-    p.add_argument("--out", metavar="DIR", help="run directory (tree.log with the status snapshots)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="run directory, new or empty (default: runs/<UTC time>-<mission>); see docs/report.md",
+    )
     p.add_argument("--display", choices=("ascii", "unicode", "none"), default="ascii", help="default: ascii")
     p.add_argument("--gui", action="store_true", help="open the simulator's GUI (pybullet)")
     p.add_argument("--realtime", action="store_true", help="pace the run on the wall clock")
     p.add_argument("--seed", type=int, default=None, metavar="N", help="random seed (overrides backend.seed)")
     p.add_argument("--tick-period", type=float, default=None, metavar="S", help="backend seconds per tick")
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
+    p.add_argument("--no-plots", action="store_true", help="do not draw plots/*.png at the end")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "report",
+        help="rebuild a run directory's report",
+        description="Rebuild the cloud, alpha shape, plots and summary.json of a run directory from its "
+        "recorded files (also for a run that was killed) and print the summary. Exit 2 if RUN_DIR is not "
+        "a run directory.",
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by `flie-bt run`")
+    p.add_argument("--no-plots", action="store_true", help="do not redraw plots/*.png")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser(
         "behaviours",

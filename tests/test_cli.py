@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -33,7 +34,7 @@ def flie_bt(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.parametrize("command", [[], ["validate"], ["tree"], ["run"], ["behaviours"]])
+@pytest.mark.parametrize("command", [[], ["validate"], ["tree"], ["run"], ["report"], ["behaviours"]])
 def test_help_on_every_command(command):
     result = flie_bt(*command, "--help")
     assert result.returncode == 0
@@ -114,18 +115,21 @@ def test_run_a_complete_mission(tmp_path):
     assert "| SUCCESS | Land" in log
 
 
-def test_run_with_display_none_prints_only_the_summary():
-    result = flie_bt("run", "tests/data/run_ok.yaml", "--display", "none")
+def test_run_with_display_none_prints_only_the_summary(tmp_path):
+    result = flie_bt(
+        "run", "tests/data/run_ok.yaml", "--display", "none", "--out", str(tmp_path), "--no-plots"
+    )
     assert result.returncode == 0
     assert result.stdout.splitlines()[-1].startswith("tests/data/run_ok.yaml: complete")
     assert "[o]" not in result.stdout
 
 
-def test_run_a_failing_mission_exits_1():
-    result = flie_bt("run", "tests/data/run_fail.yaml")
+def test_run_a_failing_mission_exits_1(tmp_path):
+    result = flie_bt("run", "tests/data/run_fail.yaml", "--out", str(tmp_path / "run"), "--no-plots")
     assert result.returncode == 1, result.stderr
     assert "--> Broken [x]" in result.stdout
     assert "failed (FAILURE)" in result.stdout
+    assert '"outcome": "failed"' in (tmp_path / "run" / "summary.json").read_text()
 
 
 def test_run_a_bad_file_exits_2():
@@ -135,9 +139,10 @@ def test_run_a_bad_file_exits_2():
 def test_run_an_unavailable_backend_says_so_and_exits_2(tmp_path):
     mission = tmp_path / "m.yaml"
     mission.write_text("backend: {type: 'no_such_pkg_xyz:make'}\ntree: Success\n")
-    result = flie_bt("run", str(mission))
+    result = flie_bt("run", str(mission), "--out", str(tmp_path / "run"))
     assert result.returncode == 2
     assert "backend 'no_such_pkg_xyz:make' is not available: ModuleNotFoundError" in result.stderr
+    assert not (tmp_path / "run").exists()  # nothing recorded for a run that never started
 
 
 def test_behaviours_lists_the_registry():
@@ -160,14 +165,14 @@ def test_ctrl_c_on_a_running_mission(tmp_path):
     )
     env = dict(os.environ, PY_TREES_DISABLE_COLORS="1", PYTHONPATH=str(DATA))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "flie_bt", "run", str(mission), "--realtime", "--out", str(tmp_path)],
+        [sys.executable, "-m", "flie_bt", "run", str(mission), "--realtime", "--out", str(tmp_path / "run")],
         cwd=ROOT,
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    log = tmp_path / "tree.log"
+    log = tmp_path / "run" / "tree.log"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and "Forever [*]" not in (log.read_text() if log.exists() else ""):
         time.sleep(0.1)
@@ -176,6 +181,8 @@ def test_ctrl_c_on_a_running_mission(tmp_path):
     assert proc.returncode == 1, err
     assert "interrupted" in err and "landed" in err
     assert "interrupted" in out.splitlines()[-1]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "interrupted" and summary["telemetry_rows"] > 0
 
 
 # ---------------------------------------------------------------------------------------- in-process

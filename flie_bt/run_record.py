@@ -1,0 +1,261 @@
+"""The run recorder behind ``flie-bt run``: reads the tree and the backend, feeds :mod:`flie_bt.report`.
+
+Why an adapter of its own: :mod:`flie_bt.report` is pure (no py_trees, no backend) so that a run directory
+can be judged anywhere, and :mod:`flie_bt.cli` only drives the tick loop. This module is the one place that
+knows both sides: it implements the CLI's ``Recorder`` hook (``start`` / ``on_tick`` / ``finish``) and turns
+each tick into one :meth:`~flie_bt.report.recorder.RunRecorder.step` row plus, when a new frame was
+gathered, one :meth:`~flie_bt.report.recorder.RunRecorder.add_cloud` call.
+
+It reads the blackboard through its own py_trees :class:`~py_trees.blackboard.Client` with READ access
+to the documented keys (:mod:`flie_bt.behaviours.keys`), never writing. The behaviours publish no loop or
+view-pose counters, so they are derived here (see :class:`BlackboardRecorder`). From the backend it uses
+the :class:`~flie_bt.backends.base.Backend` protocol plus three optional, structural extras declared
+below (:class:`NmpcTelemetry`, :class:`FailureReport`, :class:`WorldTruthSource`): a backend that has
+the attributes gets the richer telemetry, one that has not gets empty columns. ``PybulletBackend`` has all
+three as it stands; ``ScriptedBackend`` has a world of boxes only.
+
+Timing: the CLI calls :meth:`on_tick` after ``tree.tick()`` and before ``backend.advance()``, so a row at
+backend time t holds the state the tree saw at t, the reference the tick just sent, and the NMPC solves
+of the control steps that led to t (those of the previous ``advance``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import py_trees
+from py_trees.common import Access
+
+from flie_bt.backends.base import FlightState
+from flie_bt.behaviours import keys
+from flie_bt.report.recorder import RunRecorder
+from flie_bt.report.summary import ReportParams
+from flie_bt.report.truth import StructureTruth, box_truth, truth_from_world
+
+#: The keys the recorder reads (READ access, never written).
+READ_KEYS: tuple[keys.Key, ...] = (
+    keys.REFERENCE,
+    keys.POI,
+    keys.SCENE,
+    keys.SCENE_SEQ,
+    keys.FRAME_SEQ,
+    keys.CLOUD,
+    keys.INSPECTION_LEVEL,
+    keys.STRUCTURES,
+)
+
+_MISSING = object()
+
+
+# ---------------------------------------------------------------------------------- optional extras
+class NmpcStats(Protocol):
+    """The controller counters a backend keeps (``PybulletBackend.stats``)."""
+
+    nmpc_solve_times: list[float]  # s, one per solve, appended
+    nmpc_failures: int  # solves that returned ok=False
+
+
+@runtime_checkable
+class NmpcTelemetry(Protocol):
+    """A backend that runs the NMPC itself and shows it: the last result and the running counters."""
+
+    last_nmpc: Any  # NmpcResult | None: ok, solve_time_s, status
+    stats: NmpcStats
+
+
+@runtime_checkable
+class FailureReport(Protocol):
+    """A backend that says why the flight failed (``'collision with structure ...'``)."""
+
+    failure: str | None
+
+
+@runtime_checkable
+class WorldTruthSource(Protocol):
+    """A simulator that knows its world, so the run can be judged against the ground truth."""
+
+    world: Any
+
+
+@runtime_checkable
+class _StructuresWorld(Protocol):  # flie_bt.backends.pybullet.world.World
+    structures: Sequence[Any]
+
+
+@runtime_checkable
+class _BoxWorld(Protocol):  # flie_bt.backends.scripted.World
+    boxes: Sequence[Any]
+
+
+def world_truth(backend: object) -> list[StructureTruth]:
+    """The ground truth of the backend's world; ``[]`` when it has none (a real vehicle)."""
+    if not isinstance(backend, WorldTruthSource):
+        return []
+    world = backend.world
+    if isinstance(world, _StructuresWorld):
+        return truth_from_world(world)
+    if isinstance(world, _BoxWorld):  # each box is a structure standing where it stands
+        return [
+            box_truth(f"box{i}", box.center, box.size, float(box.yaw)) for i, box in enumerate(world.boxes)
+        ]
+    return []
+
+
+def desired_standoff(root: py_trees.behaviour.Behaviour, parameters: Mapping[str, Any]) -> float:
+    """d_safety the standoff is judged against: the first ``Inspect`` node's, else the mission's, else 1 m."""
+    from flie_bt.behaviours.inspect import Inspect
+
+    for node in root.iterate():
+        if isinstance(node, Inspect):
+            return float(node.params.d_safety)
+    return float(parameters.get("d_safety", 1.0))
+
+
+# -------------------------------------------------------------------------------------- the recorder
+class BlackboardRecorder:
+    """Records a run into ``run_dir`` (the CLI's ``Recorder``): telemetry rows, clouds, the final report.
+
+    Derived counters (the behaviours publish none): a *loop* starts whenever ``Inspect`` is active with a
+    (structures finished, inspection level) pair not seen before — a level climb or a new structure,
+    not a re-engagement of the same loop after E1; a *view pose* is every new reference object written
+    while ``Inspect`` is active (Inspect sends one reference per planned pose).
+
+    ``remappings`` maps documented key names to the names the mission remapped them to (as behaviours
+    take them). ``info`` goes to run.json. ``plots=False`` skips the PNGs at the end (faster tests).
+    """
+
+    def __init__(
+        self,
+        run_dir: str | os.PathLike[str],
+        info: Mapping[str, Any] | None = None,
+        *,
+        remappings: Mapping[str, str] | None = None,
+        params: ReportParams | None = None,
+        plots: bool = True,
+        fsync: bool = False,
+    ) -> None:
+        self.run_dir = Path(run_dir)
+        self.info = dict(info or {})
+        self.remappings = {keys.absolute(k): v for k, v in (remappings or {}).items()}
+        self.params = params
+        self.plots = plots
+        self.fsync = fsync
+        self.rec: RunRecorder | None = None
+        self.summary: dict[str, Any] | None = None
+        self._client: py_trees.blackboard.Client | None = None
+        self._backend: Any = None
+
+    # -- Recorder hook ----------------------------------------------------------------------------
+    def start(self, mission: Any, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
+        """Open the run directory (run.json, truth.npz, telemetry.csv, cloud_frames.f32)."""
+        params = self.params or ReportParams(desired_standoff=desired_standoff(tree.root, mission.parameters))
+        self.rec = RunRecorder(
+            self.run_dir, truth=world_truth(backend), params=params, info=self.info, fsync=self.fsync
+        )
+        client = py_trees.blackboard.Client(name="RunRecorder")
+        for key in READ_KEYS:
+            remap = self.remappings.get(key.name)
+            if remap is not None:
+                client.register_key(key=key.name, access=Access.READ, remap_to=keys.absolute(remap))
+            else:
+                client.register_key(key=key.name, access=Access.READ)
+        self._client = client
+        self._backend = backend
+        self._frame_seq = int(self._read(keys.FRAME_SEQ, 0) or 0)
+        self._scene_seq = self._read(keys.SCENE_SEQ, None)
+        self._loops_seen: set[tuple[int, int]] = set()
+        self._view_poses = 0
+        self._last_ref: Any = self._read(keys.REFERENCE, None)
+        self._solves = len(backend.stats.nmpc_solve_times) if isinstance(backend, NmpcTelemetry) else 0
+
+    def on_tick(self, tree: py_trees.trees.BehaviourTree, backend: Any) -> None:
+        """One telemetry row for this control step; the new frame's cloud when one was gathered."""
+        assert self.rec is not None, "start() was not called"
+        state = backend.state()
+        tip = tree.tip()
+        behaviour = type(tip).__name__ if tip is not None else ""
+        inspecting = behaviour == "Inspect"
+
+        ref = self._read(keys.REFERENCE, None)
+        if inspecting and ref is not None and ref is not self._last_ref:
+            self._view_poses += 1
+        self._last_ref = ref
+        if inspecting:
+            level = int(self._read(keys.INSPECTION_LEVEL, 0) or 0)
+            done = int(self._read(keys.STRUCTURES, 0) or 0)
+            self._loops_seen.add((done, level))
+
+        poi = self._read(keys.POI, None)
+        dist_poi = None
+        if poi is not None:
+            dist_poi = float(np.linalg.norm(np.asarray(poi, dtype=float) - np.asarray(state.position)))
+        scene = self._read(keys.SCENE, None)
+        seq = self._read(keys.SCENE_SEQ, None)
+        scored = scene is not None and seq is not None and seq != self._scene_seq
+        self._scene_seq = seq
+
+        nmpc = solve_ms = fails = None
+        if isinstance(backend, NmpcTelemetry):
+            times = backend.stats.nmpc_solve_times
+            new = times[self._solves :]
+            self._solves = len(times)
+            fails = int(backend.stats.nmpc_failures)
+            if new:  # no solve since the last row (on the ground): leave the columns empty
+                nmpc = backend.last_nmpc
+                solve_ms = 1000.0 * float(np.median(new))
+
+        self.rec.step(
+            backend.time(),
+            state=state,
+            reference=ref,
+            dist_poi=dist_poi,
+            similarity=float(scene.similarity) if scored else None,
+            threshold=float(scene.threshold) if scene is not None else None,
+            revisit=bool(scored and scene.revisit),
+            behaviour=behaviour,
+            loop=len(self._loops_seen),
+            view_pose=self._view_poses,
+            nmpc=nmpc,
+            nmpc_solve_ms=solve_ms,
+            nmpc_fail_count=fails,
+            collision=self._collision(backend, state),
+        )
+
+        frame_seq = int(self._read(keys.FRAME_SEQ, 0) or 0)
+        if frame_seq != self._frame_seq:
+            self._frame_seq = frame_seq
+            cloud = self._read(keys.CLOUD, None)
+            if cloud is not None and len(cloud):
+                self.rec.add_cloud(np.asarray(cloud, dtype=float))
+
+    def finish(self, outcome: str, interrupted: bool, **info: Any) -> dict[str, Any] | None:
+        """Close the files and derive cloud.ply, the shape, plots and summary.json; returns the summary."""
+        if self._client is not None:
+            self._client.unregister(clear=False)
+            self._client = None
+        if self.rec is None:
+            return None
+        if isinstance(self._backend, FailureReport) and self._backend.failure:
+            info.setdefault("failure", self._backend.failure)
+        self.summary = self.rec.finish(outcome, plots=self.plots, interrupted=interrupted, **info)
+        return self.summary
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _read(self, key: keys.Key, default: Any) -> Any:
+        assert self._client is not None
+        try:
+            return self._client.get(key.name)
+        except KeyError:
+            return default
+
+    @staticmethod
+    def _collision(backend: Any, state: Any) -> bool:
+        """In contact with a structure: the backend's failure reason says so; a backend that gives no
+        reason (the scripted one) fails only on contact, so FAILED is the contact there."""
+        if isinstance(backend, FailureReport):
+            return "collision" in (backend.failure or "")
+        return state.flight_state == FlightState.FAILED
