@@ -41,7 +41,7 @@ import numpy as np
 from flie_bt.backends.base import FlightState, Reference
 from flie_bt.backends.mavlink import frames, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
-from flie_bt.backends.pybullet import CameraParams, SimulationParams, load_world
+from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
 from flie_bt.vehicle_sim import channel
 from flie_bt.vehicle_sim.airframe import Airframe
@@ -83,6 +83,7 @@ class Setpoint:
     position: np.ndarray | None = None
     yaw: float | None = None
     attitude: tuple[float, float, float, float] | None = None  # roll, pitch, yaw, thrust m/s²
+    thrust: float | None = None  # SET_ATTITUDE_TARGET.thrust as sent (0..1)
 
 
 @dataclass
@@ -110,6 +111,7 @@ class VehicleSim:
         fc: FcParams = FcParams(),
         sim: SimulationParams = SimulationParams(),  # noqa: B008
         camera: CameraParams = CameraParams(),  # noqa: B008
+        pose: PoseNoiseParams = PoseNoiseParams(),  # noqa: B008
         seed: int = 0,
         log: Callable[[str], None] | None = None,
     ) -> None:
@@ -119,7 +121,8 @@ class VehicleSim:
         self.lockstep = lockstep
         self.time_scale = time_scale
         self.log = log or (lambda text: None)
-        self.airframe = Airframe(world, sim=sim, camera=camera, seed=seed)
+        self.airframe = Airframe(world, sim=sim, camera=camera, pose=pose, seed=seed)
+        self._glitch = np.zeros(3)
         self.period = 1.0 / sim.control_rate
         self.mode = "POSCTL"
         self.setpoint: Setpoint | None = None
@@ -206,6 +209,10 @@ class VehicleSim:
     def pilot_takeover(self, mode: str = "POSCTL") -> None:
         """The pilot flips the mode switch: leave OFFBOARD for ``mode`` and hold."""
         self._actions.put(lambda: self._set_mode(mode, "pilot"))
+
+    def glitch_position(self, offset: tuple[float, float, float]) -> None:
+        """Add ``offset`` (ENU, m) to the reported LOCAL_POSITION_NED from now on (an estimator jump)."""
+        self._actions.put(lambda: setattr(self, "_glitch", np.asarray(offset, dtype=float)))
 
     def call(self, fn: Callable[[], Any], timeout: float = 5.0) -> Any:
         """Run ``fn`` in the simulator's thread between two periods and return its result (tests)."""
@@ -378,7 +385,7 @@ class VehicleSim:
             return self._reject(f"{name}: thrust {msg.thrust:.3f} outside [0, 1]")
         roll, pitch, yaw = frames.attitude_from_quaternion_ned(q)
         thrust = msg.thrust / self.params.hover_thrust * GRAVITY
-        self._accept_setpoint(Setpoint("attitude", attitude=(roll, pitch, yaw, thrust)))
+        self._accept_setpoint(Setpoint("attitude", attitude=(roll, pitch, yaw, thrust), thrust=msg.thrust))
         return None
 
     # ------------------------------------------------------------------ MAVLink out
@@ -415,7 +422,7 @@ class VehicleSim:
             est = self.airframe.state()
             roll, pitch, yaw = frames.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
             rates = frames.flu_to_frd(self.airframe.body_rates)
-            pos, vel = frames.enu_to_ned(est.position), frames.enu_to_ned(est.velocity)
+            pos, vel = frames.enu_to_ned(est.position + self._glitch), frames.enu_to_ned(est.velocity)
             self._send(lambda m: m.attitude_send(ms, roll, pitch, yaw, *rates))
             self._send(lambda m: m.local_position_ned_send(ms, *pos, *vel))
         if now >= self._next_extended - 1e-9:
