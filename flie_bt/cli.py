@@ -605,7 +605,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """Rebuild a run directory's derived files from its recorded ones and print the summary."""
-    from flie_bt.report.summary import TELEMETRY, format_summary, rebuild_summary
+    from flie_bt.report.summary import RUN_INFO, TELEMETRY, format_summary, rebuild_summary
 
     run = Path(args.run_dir)
     if not run.is_dir():
@@ -613,8 +613,9 @@ def cmd_report(args: argparse.Namespace) -> int:
             f"error: {run} is not a directory (expected a run directory from `flie-bt run`)", file=sys.stderr
         )
         return EXIT_BAD_INPUT
-    if not (run / TELEMETRY).is_file():
-        print(f"error: {run} is not a run directory: it has no {TELEMETRY}", file=sys.stderr)
+    missing = [name for name in (RUN_INFO, TELEMETRY) if not (run / name).is_file()]
+    if missing:  # both are written when a run starts, so even a killed run has them
+        print(f"error: {run} is not a run directory: it has no {' or '.join(missing)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         summary = rebuild_summary(run, write=True, plots=not args.no_plots)
