@@ -301,9 +301,37 @@ class _Display:
         self.stream.flush()
 
 
-def _safe_stop(backend: Any, tick_period: float, messages: list[str], budget: float = 60.0) -> None:
-    """Hold the current pose, then land; let backend time pass until landed (bounded)."""
+def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
+    """Stop the tree from outside: running behaviours terminate (``tree.interrupt()`` alone only ends
+    a ``tick_tock``). Returns the root's status before the stop."""
+    status = tree.root.status
+    tree.interrupt()
+    tree.root.stop(Status.INVALID)
+    return status
+
+
+def _safe_stop(
+    backend: Any,
+    tick_period: float,
+    messages: list[str],
+    budget: float = 60.0,
+    on_step: Callable[[], None] | None = None,
+) -> None:
+    """Hold the current pose, then land; let backend time pass until landed (bounded).
+
+    ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
+    """
     from flie_bt.backends.base import FlightState, Reference
+
+    def record() -> None:
+        nonlocal on_step
+        if on_step is None:
+            return
+        try:
+            on_step()
+        except Exception as exc:
+            messages.append(f"recording stopped during the landing: {type(exc).__name__}: {exc}")
+            on_step = None
 
     try:
         state = backend.state()
@@ -319,6 +347,7 @@ def _safe_stop(backend: Any, tick_period: float, messages: list[str], budget: fl
         start = backend.time()
         while backend.time() - start < budget:
             backend.advance(tick_period)
+            record()
             if backend.state().flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
                 messages.append("landed")
                 return
@@ -357,10 +386,16 @@ def run_mission(
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
     view = _Display(display, stream, tty, log)
     messages: list[str] = []
+
+    def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
+        if recorder is not None and started:
+            recorder.on_tick(tree, backend)
+
     ticks = 0
     interrupted = False
     timed_out = False
     started = False
+    stopped: Status | None = None  # the root's status when the run was stopped from outside
     try:
         tree.setup(backend=backend)
         if recorder is not None:
@@ -386,8 +421,8 @@ def run_mission(
                 if backend.time() - start_time >= max_time:
                     timed_out = True
                     messages.append(f"mission time limit {max_time:g} s reached")
-                    tree.interrupt()
-                    _safe_stop(backend, tick_period, messages)
+                    stopped = _stop_tree(tree)
+                    _safe_stop(backend, tick_period, messages, on_step=record)
                     break
                 backend.advance(tick_period)
                 if realtime:
@@ -396,20 +431,20 @@ def run_mission(
             interrupted = True
             messages.append("interrupted")
             try:
-                tree.interrupt()
-                _safe_stop(backend, tick_period, messages)
+                stopped = _stop_tree(tree)
+                _safe_stop(backend, tick_period, messages, on_step=record)
             except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
                 messages.append("interrupted again: landing not awaited")
         except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
             messages.append(f"error: {type(exc).__name__}: {exc}")
             with contextlib.suppress(Exception):
-                tree.interrupt()
+                _stop_tree(tree)
             with contextlib.suppress(Exception, KeyboardInterrupt):
-                _safe_stop(backend, tick_period, messages)
+                _safe_stop(backend, tick_period, messages, on_step=record)
             if recorder is not None and started:
                 _finish_recorder(recorder, "error", False, messages)
             raise
-        status = tree.root.status
+        status = stopped if stopped is not None else tree.root.status
         outcome = "interrupted" if interrupted else ("timeout" if timed_out else mission_outcome(tree.root))
         if recorder is not None:
             _finish_recorder(recorder, outcome, interrupted, messages)
@@ -433,11 +468,17 @@ def run_mission(
 
 
 def _finish_recorder(recorder: Recorder, outcome: str, interrupted: bool, messages: list[str]) -> None:
-    """Let the recorder save; a second Ctrl-C while it derives the report leaves the recorded files."""
+    """Let the recorder save. What it recorded stays on disk whatever happens here, so a failure (or a
+    second Ctrl-C) while it derives the report is a message, not the end of the run's result."""
     try:
         recorder.finish(outcome, interrupted)
     except KeyboardInterrupt:
         messages.append("interrupted while saving the report: run `flie-bt report RUN_DIR` to finish it")
+    except Exception as exc:
+        messages.append(
+            f"the report could not be completed ({type(exc).__name__}: {exc}); "
+            "run `flie-bt report RUN_DIR` to retry"
+        )
 
 
 # ---------------------------------------------------------------------------------------------- commands
@@ -584,6 +625,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                 max_time=args.max_time,
                 realtime=config.realtime,
             )
+    except KeyboardInterrupt:  # during setup, before the tick loop could handle it
+        print("interrupted before the mission started", file=sys.stderr)
+        return EXIT_FAILED
     except Exception as exc:  # setup failed, or a behaviour broke mid-run (the recorder saved what it had)
         print(f"error: the mission could not run: {type(exc).__name__}: {exc}", file=sys.stderr)
         if recorder.summary is not None:

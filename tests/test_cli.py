@@ -276,3 +276,15 @@ def test_tree_log_and_tty_display(tmp_path):
     text = stream.getvalue()
     assert "\x1b[H\x1b[J" in text  # redrawn in place on a terminal
     assert (tmp_path / "tree.log").read_text().count("--- t=") == result.snapshots
+
+
+def test_ctrl_c_terminates_the_running_behaviours():
+    class Keep(Recorder):
+        def start(self, mission, backend, tree):
+            super().start(mission, backend, tree)
+            self.tree = tree
+
+    recorder = Keep(interrupt_at=40)
+    result, _ = scripted_run(MISSION, recorder=recorder)
+    assert result.status == py_trees.common.Status.RUNNING  # as it was when stopped
+    assert {node.status for node in recorder.tree.root.iterate()} == {py_trees.common.Status.INVALID}

@@ -205,7 +205,10 @@ def test_an_exception_mid_run_still_saves_with_outcome_error(tmp_path):
     recorder = Broken(tmp_path / "run", plots=False)
     with open(os.devnull, "w") as stream, pytest.raises(RuntimeError, match="boom"):
         cli.run_mission(mission, backend, stream=stream, recorder=recorder)
-    assert recorder.summary["outcome"] == "error" and recorder.summary["telemetry_rows"] == 60
+    assert recorder.summary["outcome"] == "error"
+    tel = read_telemetry(recorder.run_dir / "telemetry.csv")
+    assert len(tel) > 60 and set(tel["behaviour"][60:]) == {""}  # the safe stop's steps: no behaviour
+    assert tel["z"][-1] == pytest.approx(0.0, abs=0.01)
     assert backend.state().flight_state.value == "landed"  # held and landed before saving
 
 
