@@ -283,3 +283,54 @@ def test_the_documented_examples_validate():
     mission = load_mission(DATA / "doc_examples.yaml")
     names = {n.name for n in mission.root.iterate()}
     assert {"InspectNear", "TargetFound", "Watchdog", "CloseSurvey", "Survey2", "Other"} <= names
+
+
+# Found by tests/test_fuzz_missions.py: each of these used to end in a raw exception.
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+FUZZ_FOUND = {
+    "empty file": ("# only a comment\n", "missing 'backend'"),
+    "guard operator list": (
+        "backend: {type: scripted}\ntree:\n  eternal_guard:\n"
+        "    condition: {variable: a, operator: [1], value: 1}\n    child: Success\n",
+        "unknown operator",
+    ),
+    "parallel selected list": (
+        "backend: {type: scripted}\ntree:\n  parallel:\n    policy: success_on_selected\n"
+        "    selected: [[1]]\n    children: [Success]\n",
+        "no child named",
+    ),
+    "timeout nan": (
+        "backend: {type: scripted}\ntree: {timeout: {duration: .nan, child: Success}}\n",
+        "bad duration",
+    ),
+    "huge integer parameter": (
+        "backend: {type: scripted}\ntree: {TakeOff: {altitude: 1" + "0" * 400 + "}}\n",
+        "altitude",
+    ),
+    "nul in an include": ('backend: {type: scripted}\ninclude: ["a\\0b.yaml"]\ntree: Success\n', "usable"),
+    "long include name": (
+        "backend: {type: scripted}\ninclude: [" + "a" * 5000 + ".yaml]\ntree: Success\n",
+        "usable",
+    ),
+    "infinite max_time": ("backend: {type: scripted, max_time: .inf}\ntree: Success\n", "not finite"),
+    "empty dotted backend": ('backend: {type: ":"}\ntree: Success\n', "unknown backend type"),
+}
+
+
+@pytest.mark.parametrize("name", list(FUZZ_FOUND))
+def test_inputs_the_fuzzer_found_are_located_errors(name):
+    text, expected = FUZZ_FOUND[name]
+    with pytest.raises(MissionErrors) as info:
+        load_mission_text(text, "f.yaml", base_dir=MISSIONS)
+    assert any(expected in e.message for e in info.value.errors), info.value
+    assert all(e.file and e.line for e in info.value.errors)
+
+
+def test_a_broken_world_file_is_reported_by_the_mission_check(tmp_path):
+    (tmp_path / "w.yaml").write_text(
+        "start: {position: [0, 0]}\nstructures: [{name: s, blocks: [{center: [1]}]}]\n"
+    )
+    mission = tmp_path / "m.yaml"
+    mission.write_text("backend: {type: pybullet, world: w.yaml}\ntree: Success\n")
+    _, errors, _ = check_mission(mission)
+    assert [e.line for e in errors] == [2] and errors[0].file.endswith("w.yaml")

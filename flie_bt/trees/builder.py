@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -301,7 +302,7 @@ class TreeBuilder:
                 suggestion=suggest(type_name, self.node_type_names()),
             )
             return None
-        except Exception as exc:  # a module:Class that does not import
+        except (Exception, SystemExit) as exc:  # a module:Class that does not import (or exits)
             self.error(
                 f"cannot load behaviour '{type_name}': {type(exc).__name__}: {exc}",
                 mark,
@@ -448,7 +449,7 @@ class TreeBuilder:
             by_name = {c.name: c for c in children}
             picked = []
             for i, sel in enumerate(selected_raw):
-                if sel not in by_name:
+                if not isinstance(sel, str) or sel not in by_name:
                     self.error(
                         f"no child named {sel!r}",
                         _item_mark(selected_raw, i, smark),
@@ -527,10 +528,16 @@ class TreeBuilder:
                     "missing 'duration' of timeout", mark, node_path, "duration: seconds (backend clock)"
                 )
                 return {}, False
-            if isinstance(value, bool) or not isinstance(value, int | float) or value <= 0:
-                self.error(f"bad duration {value!r}", vmark, kpath, "a number > 0 s")
+            seconds = math.nan
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                try:
+                    seconds = float(value)
+                except OverflowError:  # 10**400
+                    seconds = math.inf
+            if not (seconds > 0 and math.isfinite(seconds)):
+                self.error(f"bad duration {value!r}", vmark, kpath, "a finite number > 0 s")
                 return {}, False
-            return {key: float(value)}, True
+            return {key: seconds}, True
         if key == "policy":
             value = body.get(key, "on_completion")
             name = {_norm(p): p for p in ONESHOT_POLICIES}.get(_norm(str(value)))
@@ -577,7 +584,7 @@ class TreeBuilder:
                 fn = getattr(importlib.import_module(module_name), attr)
                 if not callable(fn):
                     raise TypeError("not callable")
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:
                 self.error(
                     f"cannot load condition {cond!r}: {exc}",
                     cmark,
@@ -598,7 +605,7 @@ class TreeBuilder:
                 "the condition needs a 'variable'", cmark, f"{kpath}.variable", "a blackboard variable name"
             )
             ok = False
-        if op not in OPERATORS:
+        if not isinstance(op, str) or op not in OPERATORS:
             self.error(
                 f"unknown operator {op!r}",
                 _value_mark(cond, "operator", cmark),
@@ -882,7 +889,7 @@ def _validate(spec: Any, value: Any) -> tuple[Any, str | None]:
             value = float(value)
     try:
         return spec.validate(value), None
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ArithmeticError) as exc:  # float(10**400): OverflowError
         text = str(exc)
         marker = f"got {value!r}"
         why = text[text.index(marker) :] if marker in text else text

@@ -39,6 +39,16 @@ def suggest(word: str, candidates: Iterable[str]) -> str | None:
     return lowered[matches[0]] if matches else None
 
 
+MAX_MESSAGE = 400  # characters: a message quoting a huge value keeps its start and its end
+
+
+def _shorten(text: str) -> str:
+    if len(text) <= MAX_MESSAGE:
+        return text
+    half = MAX_MESSAGE // 2
+    return f"{text[:half]} ... ({len(text) - 2 * half} characters) ... {text[-half:]}"
+
+
 class MissionError(Exception):
     """One problem in a mission file, located to the character.
 
@@ -54,7 +64,7 @@ class MissionError(Exception):
         expected: str | None = None,
         suggestion: str | None = None,
     ) -> None:
-        self.message = message
+        self.message = _shorten(message)
         self.mark = mark
         self.path = path
         self.expected = expected

@@ -82,6 +82,21 @@ def _display(path: Path) -> str:
     return rel if not rel.startswith(".." + os.sep + "..") else str(path)
 
 
+def _existing_file(base: Path, name: str) -> tuple[Path | None, str]:
+    """(resolved path, "") of an existing file ``name`` relative to ``base``, or (None or the path, why
+    not). A name with a NUL byte, or too long for the file system, is "not found", not an exception."""
+    try:
+        target = (base / name).resolve()
+    except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, symlink loop
+        return None, f"not a usable path ({exc})"
+    try:
+        if target.is_file():
+            return target, ""
+    except (OSError, ValueError) as exc:  # ENAMETOOLONG, EACCES
+        return None, f"not a usable path ({exc.strerror if isinstance(exc, OSError) else exc})"
+    return target, f"not found (looked for {_display(target)})"
+
+
 def _vmark(d: Any, key: Any, fallback: Mark) -> Mark:
     return getattr(d, "value_marks", {}).get(key, getattr(d, "mark", fallback))
 
@@ -235,15 +250,28 @@ class _Loader:
                     )
         world = out.get("world")
         if isinstance(world, str):
-            world_path = (base_dir / world).resolve()
-            if not world_path.is_file():
+            world_path, why = _existing_file(base_dir, world)
+            if why:
                 self.error(
-                    f"world file '{world}' not found (looked for {_display(world_path)})",
+                    f"world file {world!r:.200} {why}",
                     _vmark(raw, "world", mark),
                     "backend.world",
                     expected="an existing world file, relative to the mission file",
                 )
+            elif kind == "pybullet" and spec.backend is not None and world_path is not None:
+                self.check_world(world_path)
         return out, spec
+
+    def check_world(self, path: Path) -> None:
+        """The world file's own errors (located in it): ``validate`` then catches a broken world too."""
+        try:
+            from flie_bt.backends.pybullet.world import load_world
+        except Exception:  # pragma: no cover - the backend schema import already warned
+            return
+        try:
+            load_world(path, display_name=_display(path))
+        except MissionErrors as exc:
+            self.errors.extend(exc.errors)
 
     # ---------------------------------------------------------------------------------------- includes
     def resolve_include(self, item: Any, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
@@ -297,10 +325,10 @@ class _Loader:
         return LIBRARY_DIR / f"{name}.yaml", True
 
     def _file(self, name: str, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
-        target = (base_dir / name).resolve()
-        if not target.is_file():
+        target, why = _existing_file(base_dir, name)
+        if why or target is None:
             self.error(
-                f"included file '{name}' not found (looked for {_display(target)})",
+                f"included file {name!r:.200} {why}",
                 mark,
                 path,
                 expected="an existing file, relative to the including file",
@@ -510,12 +538,31 @@ def _camera_layer(data: Any) -> Layer | None:
 def _load(
     data: Any, problems: list[MissionError], file: Path | None, display: str, registry: Registry | None
 ) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
+    """Check a parsed document; a bug in the checks is still reported as a located error, not a
+    traceback (tests/test_fuzz_missions.py makes sure it never has to)."""
+    try:
+        return _check(data, problems, file, display, registry)
+    except Exception as exc:
+        bug = MissionError(
+            f"internal error while checking this file ({type(exc).__name__}: {exc}); please report it "
+            "with the file",
+            Mark(display, 1, 1),
+        )
+        return None, [*problems, bug], []
+
+
+def _check(
+    data: Any, problems: list[MissionError], file: Path | None, display: str, registry: Registry | None
+) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
     registry = registry if registry is not None else default_registry()
     loader = _Loader(registry)
     loader.errors.extend(problems)
     if data is None and problems:
         return None, loader.errors, []
     top = Mark(display, 1, 1)
+    if data is None:  # an empty file (or only comments): report the missing sections
+        data = MarkedDict()
+        data.mark = top
     base = file.parent if file is not None else Path.cwd()
     key = file if file is not None else Path(display)
     loader.loaded.add(key)
@@ -603,8 +650,15 @@ def check_mission(
 ) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
     """(mission or None, errors, warnings) for a mission file; never raises for a bad file."""
     file = Path(path)
-    display = _display(file.resolve()) if file.exists() else str(path)
-    if not file.is_file():
+    try:
+        exists = file.is_file()
+        display = _display(file.resolve()) if exists else str(path)
+    except (OSError, ValueError) as exc:
+        display = str(path)
+        reason = exc.strerror if isinstance(exc, OSError) else str(exc)
+        message = f"mission file '{path!s:.200}' cannot be used: {reason}"
+        return None, [MissionError(message, Mark(f"{display:.200}", 1, 1), "", "an existing file")], []
+    if not exists:
         return (
             None,
             [MissionError(f"mission file '{path}' not found", Mark(str(path), 1, 1), "", "an existing file")],

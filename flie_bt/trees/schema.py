@@ -221,7 +221,8 @@ def backend_schema(kind: str) -> BackendSchema | None:
             return BackendSchema(None, {}, None, None, note=f"{type(exc).__name__}: {exc}")
         top = (*BACKEND_COMMON, Field("world", str, doc="world file, relative to the mission file"), *sim)
         return BackendSchema(top, nested, nested.get("vehicle"), nested.get("camera"))
-    if ":" in kind:
+    module, _, factory = kind.partition(":")
+    if module.strip() and factory.strip():  # package.module:factory, checked when it is built
         return BackendSchema(None, {}, None, None)
     return None
 
@@ -275,15 +276,32 @@ def _as_number(value: Any) -> float | None:
     return None
 
 
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None."""
+    num = _as_number(value)
+    if num is None:
+        return None
+    try:
+        num = float(num)
+    except OverflowError:
+        return None
+    return num if math.isfinite(num) else None
+
+
 def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
     """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem)."""
     t = getattr(spec, "type", object)
     problem = f"got {value!r}"
     if t is float:
         num = _as_number(value)
-        if num is None or (isinstance(num, float) and math.isnan(num)):
+        if num is None:
             return value, problem
-        value = float(num)
+        try:
+            value = float(num)
+        except OverflowError:
+            return value, f"{problem} (too large)"
+        if not math.isfinite(value):
+            return value, f"got {value!r} (not finite)"
     elif t is int:
         if isinstance(value, bool) or not isinstance(value, int):
             return value, problem
@@ -298,10 +316,10 @@ def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
             return value, problem
         length = getattr(spec, "length", None)
         if length is not None:
-            nums = [_as_number(v) for v in value]
+            nums = [_finite(v) for v in value]
             if len(value) != length or any(n is None for n in nums):
-                return value, problem
-            value = [float(n) for n in nums]  # type: ignore[arg-type]
+                return value, f"{problem} (needs {length} finite numbers)"
+            value = nums
         value = tuple(value) if t is tuple else list(value)
     elif t is dict:
         if not isinstance(value, Mapping):

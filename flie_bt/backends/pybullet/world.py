@@ -23,6 +23,14 @@ from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml, load_ya
 
 #: The default block: a 0.6 x 0.3 x 0.3 m brick (EverBlock's 2-ft block, rounded to metric).
 DEFAULT_BLOCK = (0.6, 0.3, 0.3)
+#: Limits that keep a typo (``length: 1e9``, ``block_height: 1e-9``) from becoming millions of bodies or
+#: coordinates PyBullet cannot represent: blocks in a world, |coordinate| (m), block size (m), ground (m).
+MAX_BLOCKS = 2000
+MAX_COORDINATE = 1000.0
+MIN_SIZE, MAX_SIZE = 1e-3, 100.0
+MAX_GROUND = 10_000.0
+MAX_SEED = 2**31 - 1
+MAX_OVERLAP_ERRORS = 20  # listed one by one; the rest are counted
 _TOUCH = 1e-6  # m: boxes closer than this to overlapping are "touching", not overlapping
 
 
@@ -201,6 +209,10 @@ def _box_face_samples(box: Box, spacing: float) -> tuple[np.ndarray, np.ndarray,
 def boxes_overlap(a: Box, b: Box, tol: float = _TOUCH) -> bool:
     """True when two boxes share volume (separating-axis test); boxes that only touch do not overlap."""
     ra, rb = a.rotation, b.rotation
+    if abs(math.remainder(a.yaw - b.yaw, math.pi / 2)) < 1e-9:  # aligned axes: a's three suffice
+        d = np.abs(ra.T @ (b.center - a.center))
+        half_b = np.abs(ra.T @ rb) @ (b.size / 2)
+        return bool(np.all(d < a.size / 2 + half_b - tol))
     axes = [ra[:, i] for i in range(3)] + [rb[:, i] for i in range(3)]
     for i in range(3):
         for j in range(3):
@@ -226,6 +238,22 @@ class _Checker:
     def __init__(self, file: str) -> None:
         self.file = file
         self.errors: list[MissionError] = []
+        self.blocks = 0  # blocks so far, against MAX_BLOCKS
+
+    def room_for(self, n: int, mark: Mark | None, path: str) -> bool:
+        """Whether ``n`` more blocks fit under MAX_BLOCKS (an error once they do not)."""
+        if self.blocks + n > MAX_BLOCKS:
+            if self.blocks <= MAX_BLOCKS:
+                self.error(
+                    f"this adds {n} blocks to {self.blocks}: a world has at most {MAX_BLOCKS}",
+                    mark,
+                    path,
+                    f"at most {MAX_BLOCKS} blocks (a typo in a length or a block size?)",
+                )
+            self.blocks = MAX_BLOCKS + 1
+            return False
+        self.blocks += n
+        return True
 
     def error(self, message: str, mark: Mark | None, path: str, expected: str | None = None, **kw: Any):
         self.errors.append(MissionError(message, mark or Mark(self.file, 1, 1), path, expected, **kw))
@@ -261,33 +289,90 @@ class _Checker:
                 self.error(f"missing required key '{key}'", getattr(node, "mark", mark), path)
         return True
 
-    def number(self, node: Any, key: str, path: str, default: float | None = None, positive=False):
+    def number(
+        self,
+        node: Any,
+        key: str,
+        path: str,
+        default: float | None = None,
+        positive: bool = False,
+        limits: tuple[float, float] | None = None,
+    ) -> float | None:
+        """``node[key]`` as a finite float (``default`` when absent, or after recording an error)."""
+        if key not in node:
+            return default
+        value = _finite(node[key])
+        mark = self.value_mark(node, key)
+        if value is None:
+            self.error(
+                f"expected a finite number, got {_kind(node[key])}", mark, _join(path, key), "a number"
+            )
+            return default
+        if positive and value <= 0:
+            self.error(f"must be > 0, got {value:g}", mark, _join(path, key), "> 0")
+            return default
+        if limits is not None and not limits[0] <= value <= limits[1]:
+            want = f"a number in [{limits[0]:g}, {limits[1]:g}]"
+            self.error(f"{value:g} is out of range", mark, _join(path, key), want)
+            return default
+        return value
+
+    def seed(self, node: Any, key: str, path: str, default: int) -> int:
+        """A texture seed: a whole number in [0, MAX_SEED]."""
         if key not in node:
             return default
         value = node[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.error(f"expected a number, got {_kind(value)}", self.value_mark(node, key), _join(path, key))
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+            self.error(
+                f"expected a seed, got {_kind(value)}",
+                self.value_mark(node, key),
+                _join(path, key),
+                f"a whole number in [0, {MAX_SEED}]",
+            )
             return default
-        if positive and value <= 0:
-            self.error(f"must be > 0, got {value}", self.value_mark(node, key), _join(path, key), "> 0")
-            return default
-        return float(value)
+        return value
 
-    def vector(self, node: Any, key: str, path: str, n: int | Sequence[int], default=None, positive=False):
+    def vector(
+        self,
+        node: Any,
+        key: str,
+        path: str,
+        n: int | Sequence[int],
+        default: Sequence[float] | None = None,
+        positive: bool = False,
+        limits: tuple[float, float] = (-MAX_COORDINATE, MAX_COORDINATE),
+    ) -> np.ndarray | None:
+        """``node[key]`` as a vector of ``n`` finite numbers within ``limits`` (None after an error)."""
         if key not in node:
             return None if default is None else np.asarray(default, dtype=float)
         value = node[key]
         sizes = (n,) if isinstance(n, int) else tuple(n)
         mark = self.value_mark(node, key)
-        ok = isinstance(value, list) and len(value) in sizes
-        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-        if not ok:
-            want = " or ".join(f"a list of {s} numbers" for s in sizes)
+        want = " or ".join(f"a list of {s} numbers" for s in sizes)
+        if not isinstance(value, list) or len(value) not in sizes:
             self.error(f"expected {want}, got {_kind(value)}", mark, _join(path, key), want)
             return None
-        arr = np.asarray(value, dtype=float)
+        numbers = [_finite(v) for v in value]
+        for i, (v, num) in enumerate(zip(value, numbers, strict=True)):
+            if num is None:
+                self.error(
+                    f"entry {i} is not a finite number: {_kind(v)}",
+                    self.value_mark(value, i) or mark,
+                    f"{_join(path, key)}[{i}]",
+                    want,
+                )
+                return None
+        arr = np.asarray(numbers, dtype=float)
         if positive and np.any(arr <= 0):
             self.error(f"every entry must be > 0, got {value}", mark, _join(path, key), "positive sizes")
+            return None
+        if np.any(arr < limits[0]) or np.any(arr > limits[1]):
+            self.error(
+                f"{arr.tolist()} is out of range",
+                mark,
+                _join(path, key),
+                f"numbers in [{limits[0]:g}, {limits[1]:g}] m",
+            )
             return None
         return arr
 
@@ -320,6 +405,17 @@ class _Checker:
         return [
             (i, item, f"{_join(path, key)}[{i}]", self.value_mark(value, i)) for i, item in enumerate(value)
         ]
+
+
+def _finite(value: Any) -> float | None:
+    """A finite float from an int or float (not a bool), or None (10**400 overflows: None)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
 
 
 def _join(path: str, key: str) -> str:
@@ -373,14 +469,14 @@ _TOWER_KEYS = {
     **_LOOK,
 }
 _TEXTURES = ("pattern", "plain")
+_SIZES = (MIN_SIZE, MAX_SIZE)
+_LENGTHS = (MIN_SIZE, 2 * MAX_COORDINATE)
+_YAWS = (-3600.0, 3600.0)  # degrees
 
 
 def _look(c: _Checker, node: Any, path: str, default_texture: str) -> tuple[str, tuple | None]:
     texture = c.string(node, "texture", path, default_texture, _TEXTURES)
-    color = c.vector(node, "color", path, 3)
-    if color is not None and (np.any(color < 0) or np.any(color > 1)):
-        c.error("colour channels must be in [0, 1]", c.value_mark(node, "color"), _join(path, "color"))
-        color = None
+    color = c.vector(node, "color", path, 3, limits=(0.0, 1.0))
     return texture, (None if color is None else tuple(float(x) for x in color))
 
 
@@ -404,10 +500,10 @@ def _parse_blocks(c: _Checker, node: Any, path: str, texture: str) -> list[tuple
         if not c.mapping(item, p, _BLOCK_KEYS, mark):
             continue
         center = c.vector(item, "center", p, 3)
-        size = c.vector(item, "size", p, 3, default=DEFAULT_BLOCK, positive=True)
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0))
+        size = c.vector(item, "size", p, 3, default=DEFAULT_BLOCK, positive=True, limits=_SIZES)
+        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
         tex, color = _look(c, item, p, texture)
-        if center is not None and size is not None:
+        if center is not None and size is not None and c.room_for(1, mark, p):
             boxes.append((Box(center, size, yaw, tex, color), p, mark))
     return boxes
 
@@ -418,16 +514,16 @@ def _parse_walls(c: _Checker, node: Any, path: str, texture: str) -> list[tuple[
         if not c.mapping(item, p, _WALL_KEYS, mark):
             continue
         origin = c.vector(item, "origin", p, (2, 3))
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0))
-        block = c.vector(item, "block", p, 3, default=DEFAULT_BLOCK, positive=True)
-        length = c.number(item, "length", p, positive=True)
-        height = c.number(item, "height", p, positive=True)
+        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
+        block = c.vector(item, "block", p, 3, default=DEFAULT_BLOCK, positive=True, limits=_SIZES)
+        length = c.number(item, "length", p, positive=True, limits=_LENGTHS)
+        height = c.number(item, "height", p, positive=True, limits=_LENGTHS)
         tex, color = _look(c, item, p, texture)
         if origin is None or block is None or length is None or height is None:
             continue
         cols = _count(c, item, "length", p, length, block[0])
         rows = _count(c, item, "height", p, height, block[2])
-        if cols is None or rows is None:
+        if cols is None or rows is None or not c.room_for(cols * rows, mark, p):
             continue
         missing = set()
         for _j, cell, mp, mmark in c.list_of(item, "missing", p):
@@ -459,15 +555,15 @@ def _parse_towers(c: _Checker, node: Any, path: str, texture: str) -> list[tuple
         if not c.mapping(item, p, _TOWER_KEYS, mark):
             continue
         center = c.vector(item, "center", p, (2, 3))
-        footprint = c.vector(item, "footprint", p, 2, default=(0.6, 0.6), positive=True)
-        height = c.number(item, "height", p, positive=True)
-        block_h = c.number(item, "block_height", p, DEFAULT_BLOCK[2], positive=True)
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0))
+        footprint = c.vector(item, "footprint", p, 2, default=(0.6, 0.6), positive=True, limits=_SIZES)
+        height = c.number(item, "height", p, positive=True, limits=_LENGTHS)
+        block_h = c.number(item, "block_height", p, DEFAULT_BLOCK[2], positive=True, limits=_SIZES)
+        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
         tex, color = _look(c, item, p, texture)
         if center is None or footprint is None or height is None or block_h is None:
             continue
         rows = _count(c, item, "height", p, height, block_h)
-        if rows is None:
+        if rows is None or not c.room_for(rows, mark, p):
             continue
         z0 = center[2] if len(center) == 3 else 0.0
         for row in range(rows):
@@ -485,19 +581,20 @@ def parse_world(data: Any, file: str = "<string>") -> World:
     if not c.mapping(data, "", _TOP_KEYS, root_mark):
         raise MissionErrors(c.errors)
     name = c.string(data, "name", "", Path(file).stem)
-    seed_value = c.number(data, "seed", "", 0.0)
-    seed = int(seed_value) if seed_value is not None else 0
+    seed = c.seed(data, "seed", "", 0)
 
     start = StartPose(np.zeros(3), 0.0)
     if "start" in data and c.mapping(data["start"], "start", _START_KEYS, c.value_mark(data, "start")):
         pos = c.vector(data["start"], "position", "start", (2, 3))
-        yaw = math.radians(c.number(data["start"], "yaw_deg", "start", 0.0))
+        yaw = math.radians(c.number(data["start"], "yaw_deg", "start", 0.0, limits=_YAWS))
         if pos is not None:
             start = StartPose(np.array([pos[0], pos[1], pos[2] if len(pos) == 3 else 0.0]), yaw)
 
     ground_size, ground_texture = (30.0, 30.0), True
     if "ground" in data and c.mapping(data["ground"], "ground", _GROUND_KEYS, c.value_mark(data, "ground")):
-        size = c.vector(data["ground"], "size", "ground", 2, default=ground_size, positive=True)
+        size = c.vector(
+            data["ground"], "size", "ground", 2, default=ground_size, positive=True, limits=(1.0, MAX_GROUND)
+        )
         ground_size = tuple(size) if size is not None else ground_size
         tex = data["ground"].get("texture", True)
         if not isinstance(tex, bool):
@@ -525,7 +622,7 @@ def parse_world(data: Any, file: str = "<string>") -> World:
                     f"duplicate structure name '{sname}' (also {names[sname]})", c.value_mark(item, "name"), p
                 )
             names[sname] = p
-            sseed = c.number(item, "seed", p, float(seed * 1000 + i))
+            sseed = c.seed(item, "seed", p, (seed * 1000 + i) % (MAX_SEED + 1))
             texture = c.string(item, "texture", p, "pattern", _TEXTURES)
             found = _parse_blocks(c, item, p, texture) + _parse_walls(c, item, p, texture)
             found += _parse_towers(c, item, p, texture)
@@ -533,25 +630,38 @@ def parse_world(data: Any, file: str = "<string>") -> World:
                 c.error("a structure needs blocks, walls or towers", mark, p)
             located += [(sname, b, bp, bm) for b, bp, bm in found]
             if found:
-                structures.append(Structure(sname, tuple(b for b, _, _ in found), int(sseed or 0)))
+                structures.append(Structure(sname, tuple(b for b, _, _ in found), sseed))
 
     # Blocks may touch but not overlap: overlapping blocks would make the ground-truth volume wrong.
-    for a in range(len(located)):
-        for b in range(a + 1, len(located)):
-            _sa, ba, pa, _ = located[a]
-            _sb, bb, pb, mb = located[b]
-            near = (
-                np.linalg.norm(ba.center - bb.center)
-                < (np.linalg.norm(ba.size) + np.linalg.norm(bb.size)) / 2
+    # A vectorised distance test leaves the exact (separating-axis) test to the pairs that are near.
+    if located:
+        centers = np.array([box.center for _, box, _, _ in located])
+        radii = np.array([np.linalg.norm(box.size) / 2 for _, box, _, _ in located])
+        overlaps = 0
+        for a in range(len(located) - 1):
+            gap = np.linalg.norm(centers[a + 1 :] - centers[a], axis=1) - radii[a + 1 :] - radii[a]
+            for b in np.flatnonzero(gap < 0) + a + 1:
+                _sa, ba, pa, _ = located[a]
+                _sb, bb, pb, mb = located[b]
+                if not boxes_overlap(ba, bb):
+                    continue
+                overlaps += 1
+                if overlaps <= MAX_OVERLAP_ERRORS:
+                    c.error(
+                        f"a block at {np.round(bb.center, 3).tolist()} overlaps a block of {pa} "
+                        f"at {np.round(ba.center, 3).tolist()}",
+                        mb,
+                        pb,
+                        "blocks that touch at most",
+                    )
+        if overlaps > MAX_OVERLAP_ERRORS:
+            _, _, p0, m0 = located[0]
+            c.error(
+                f"{overlaps - MAX_OVERLAP_ERRORS} more overlapping pairs of blocks not listed",
+                m0,
+                p0,
+                "blocks that touch at most",
             )
-            if near and boxes_overlap(ba, bb):
-                c.error(
-                    f"a block at {np.round(bb.center, 3).tolist()} overlaps a block of {pa} "
-                    f"at {np.round(ba.center, 3).tolist()}",
-                    mb,
-                    pb,
-                    "blocks that touch at most",
-                )
     for _, box, p, mark in located:
         if box.corners()[:, 2].min() < -1e-6:
             c.error("a block reaches below the ground (z < 0)", mark, p, "blocks at z >= 0")
@@ -560,12 +670,15 @@ def parse_world(data: Any, file: str = "<string>") -> World:
     return World(name, tuple(structures), start, ground_size, ground_texture, seed, file)
 
 
-def load_world(path: str | Path) -> World:
-    """Read a world YAML file; raises :class:`MissionErrors` naming file, line and key of every problem."""
-    data, problems = load_yaml(path)
+def load_world(path: str | Path, display_name: str | None = None) -> World:
+    """Read a world YAML file; raises :class:`MissionErrors` naming file, line and key of every problem.
+
+    ``display_name`` is how errors name the file (defaults to ``path``)."""
+    name = display_name if display_name is not None else str(path)
+    data, problems = load_yaml(path, name)
     if problems:
         raise MissionErrors(problems)
-    return parse_world(data, str(path))
+    return parse_world(data, name)
 
 
 def world_from_text(text: str, file: str = "<string>") -> World:
