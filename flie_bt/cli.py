@@ -8,14 +8,15 @@
     flie-bt report RUN_DIR [--no-plots]           rebuild a run directory's report, print its summary
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
 
-``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, or ran out of time),
-2 bad input (invalid file, unavailable backend, a non-empty ``--out``). Ctrl-C (or SIGTERM) stops the
-tree, holds the current pose, lands and saves what was recorded before exiting.
+``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, ran out of time, or a
+behaviour raised mid-run), 2 bad input (invalid file, unavailable backend, a non-empty ``--out``).
+Ctrl-C (or SIGTERM) stops the tree, holds the current pose, lands and saves what was recorded.
 
 Every run records into a run directory (``--out DIR``, else ``runs/<UTC yyyymmdd-hhmmss>-<mission>``
 with ``-2``, ``-3``... when that exists): telemetry.csv, tree.log, cloud.ply, shape.ply/.stl,
 summary.json, plots/ (docs/report.md). A run never overwrites another: an ``--out`` that exists and is
-not empty is refused.
+not empty is refused. ``flie-bt report RUN_DIR`` rebuilds the derived files (also of a killed run).
+See docs/runs.md.
 
 The run loop (:func:`run_mission`) is importable: it takes a loaded mission, a backend and an optional
 *recorder* (anything with ``start``/``on_tick``/``finish``), the hook through which a run's telemetry,
@@ -194,7 +195,8 @@ class Recorder(Protocol):
         """Called once, after ``tree.setup``."""
 
     def on_tick(self, tree: py_trees.trees.BehaviourTree, backend: Any) -> None:
-        """Called after every tick."""
+        """Called after every tick (before ``backend.advance``), and after every control step of the
+        hold-and-land that follows a stop from outside (the tree then has no active behaviour)."""
 
     def finish(self, outcome: str, interrupted: bool) -> None:
         """Called once at the end (also after Ctrl-C): save what was recorded."""
