@@ -57,6 +57,7 @@ BAD_FILES = {
     "syntax.yaml": BASE.replace("camera:", "camera: [", 1),
     "nan.yaml": BASE.replace("altitude: 1.0", "altitude: .nan"),
     "bomb.yaml": BOMB + BASE,
+    "fault.yaml": BASE + "\nfaults:\n  depth_noize: {scale: 2.0}\n",
     "huge.yaml": BASE.replace("altitude: 1.0", "altitude: 1" + "0" * 400),
 }
 

@@ -213,7 +213,7 @@ def test_unused_subtrees_are_checked_too_but_may_leave_required_parameters_to_a_
 def test_sections_are_returned_checked(registry):
     mission = load_mission_text(
         "backend: {type: scripted, tick_period: 0.1, boxes: [{center: [1, 2, 3], size: [1, 1, 1]}]}\n"
-        "vehicle: {max_speed: 2}\ncamera: {width: 64, height: 48}\nfaults: {anything: [1, 2]}\n"
+        "vehicle: {max_speed: 2}\ncamera: {width: 64, height: 48}\nfaults: {depth_dropout: {fraction: 0.1}}\n"
         "tree: Inspect\n",
         registry=registry,
     )
@@ -221,7 +221,7 @@ def test_sections_are_returned_checked(registry):
     assert mission.backend["boxes"] == [{"center": [1, 2, 3], "size": [1, 1, 1]}]
     assert mission.vehicle == {"max_speed": 2.0}
     assert mission.camera == {"width": 64, "height": 48}
-    assert mission.faults == {"anything": [1, 2]}  # reserved: kept, not interpreted
+    assert mission.faults == {"depth_dropout": {"fraction": 0.1}}  # checked (tests/test_faults.py)
 
 
 def test_a_bad_box_is_located(registry):

@@ -17,6 +17,7 @@ from typing import Any
 
 import py_trees
 
+from flie_bt.faults import FAULT_TYPES
 from flie_bt.trees import schema
 from flie_bt.trees.builder import (
     COMPOSITE_ALIASES,
@@ -59,7 +60,7 @@ class Mission:
     vehicle: dict[str, Any] = field(default_factory=dict)
     camera: dict[str, Any] = field(default_factory=dict)
     parameters: dict[str, Any] = field(default_factory=dict)
-    faults: Any = None
+    faults: dict[str, Any] = field(default_factory=dict)  # checked; flie_bt.faults.faults_from_config
     subtrees: list[str] = field(default_factory=list)
     warnings: list[MissionError] = field(default_factory=list)
     raw: dict[str, Any] = field(default_factory=dict)  # the sections as written, with marks
@@ -272,6 +273,43 @@ class _Loader:
             load_world(path, display_name=_display(path))
         except MissionErrors as exc:
             self.errors.extend(exc.errors)
+
+    def check_faults(self, raw: Any, mark: Mark) -> dict[str, Any]:
+        """The checked ``faults:`` section: ``{name: {field: value}}`` (defaults not filled), plus an
+        optional base ``seed``. Each fault is off unless listed; an unknown name gets a did-you-mean."""
+        if raw is None:
+            return {}
+        if not isinstance(raw, dict):
+            self.error(
+                f"'faults' must be a mapping of fault names, got {raw!r}",
+                mark,
+                "faults",
+                "faults: {depth_dropout: {fraction: 0.05}, ...}",
+            )
+            return {}
+        names = list(FAULT_TYPES)
+        out: dict[str, Any] = {}
+        for name, values in raw.items():
+            kmark, vmark = _kmark(raw, name, mark), _vmark(raw, name, mark)
+            if name == "seed":
+                if isinstance(values, bool) or not isinstance(values, int) or values < 0:
+                    self.error(f"bad fault seed {values!r}", vmark, "faults.seed", "an integer >= 0")
+                else:
+                    out["seed"] = values
+                continue
+            cls = FAULT_TYPES.get(name) if isinstance(name, str) else None
+            if cls is None:
+                self.error(
+                    f"unknown fault '{name}'",
+                    kmark,
+                    f"faults.{name}",
+                    expected="one of " + ", ".join(names) + " (or seed)",
+                    suggestion=suggest(str(name), [*names, "seed"]),
+                )
+                continue
+            fields = schema.dataclass_fields(cls)
+            out[name] = self.check_fields(values, fields, f"faults.{name}", vmark, fill_defaults=False)
+        return out
 
     # ---------------------------------------------------------------------------------------- includes
     def resolve_include(self, item: Any, mark: Mark, path: str, base_dir: Path) -> tuple[Path, bool] | None:
@@ -593,6 +631,7 @@ def _check(
                 data.get(section), fields, section, smark, fill_defaults=False
             )
     vehicle, camera = sections["vehicle"], sections["camera"]
+    faults = loader.check_faults(data.get("faults"), _vmark(data, "faults", top))
 
     mission_params = data.get("parameters")
     pmark = _vmark(data, "parameters", top)
@@ -637,7 +676,7 @@ def _check(
         vehicle=vehicle,
         camera=camera,
         parameters=plain(mission_params) if isinstance(mission_params, dict) else {},
-        faults=plain(data.get("faults")),
+        faults=faults,
         subtrees=sorted(loader.subtrees),
         warnings=loader.warnings,
         raw={k: data.get(k) for k in ("backend", "vehicle", "camera") if k in data},

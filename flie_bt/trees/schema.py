@@ -8,7 +8,7 @@ holds only ``version``, ``include`` and ``subtrees``):
 ``vehicle``     the airframe the backend simulates or drives
 ``camera``      the depth+RGB camera (D455 defaults)
 ``parameters``  mission-wide behaviour parameters, inherited by every behaviour that declares them
-``faults``      reserved for fault injection (accepted, not interpreted yet)
+``faults``      fault injection (flie_bt.faults): each listed fault's parameters, checked here
 ``include``     library subtrees (``flie``) or other files providing subtrees
 ``subtrees``    named subtrees this file defines
 ``tree``        the root node
@@ -146,7 +146,11 @@ KNOWN_BACKENDS = ("scripted", "pybullet")
 
 
 def dataclass_fields(cls: type) -> tuple[Field, ...]:
-    """Fields of a parameter dataclass (numbers, bools, strings, fixed-length tuples of numbers)."""
+    """Fields of a parameter dataclass (numbers, bools, strings, fixed-length tuples of numbers).
+
+    A field's ``metadata`` may declare ``unit``, ``minimum``, ``maximum``, ``doc`` and ``choices``;
+    they are checked like a behaviour parameter's (flie_bt.faults declares them).
+    """
     import dataclasses
     import typing
 
@@ -161,12 +165,14 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
             default = f.default_factory()
         else:
             default = _NO_DEFAULT
+        meta = {k: f.metadata[k] for k in ("unit", "minimum", "maximum", "doc", "choices") if k in f.metadata}
+        meta = {k: v for k, v in meta.items() if v is not None}  # declared bounds, units, choices
         if hint in (float, int, bool, str):
-            out.append(Field(f.name, hint, default))
+            out.append(Field(f.name, hint, default, **meta))
         elif origin is tuple and args and Ellipsis not in args:
-            out.append(Field(f.name, list, default, length=len(args)))
+            out.append(Field(f.name, list, default, length=len(args), **meta))
         else:
-            out.append(Field(f.name, object, default))
+            out.append(Field(f.name, object, default, **meta))
     return tuple(out)
 
 
