@@ -51,6 +51,32 @@ def test_a_damaged_mission_is_accepted_or_rejected_with_located_errors(text):
     _load(text)
 
 
+WITH_FAULTS = (MISSIONS / "single_structure.yaml").read_text(encoding="utf-8") + (
+    "\nfaults:\n  seed: 3\n  depth_dropout: {fraction: 0.05, start: 10.0}\n"
+    "  bad_frames: {probability: 0.1, kind: mixed}\n  mocap_drift: {rate: 0.1, direction: [1, 0, 0]}\n"
+    "  mocap_jump: {start: 60, offset: [0.2, 0, 0], yaw_deg: 5}\n"
+    "  wind_gust: {force: [2, 0, 0], start: 30, duration: 3}\n  nmpc_failure: {fraction: 0.05}\n"
+)
+
+
+@FUZZ
+@given(damaged(WITH_FAULTS))
+def test_a_damaged_faults_section_is_accepted_or_rejected_with_located_errors(text):
+    _load(text)
+
+
+DOC_EXAMPLES = Path(__file__).resolve().parent / "data" / "doc_examples.yaml"
+
+
+@FUZZ
+@given(damaged(DOC_EXAMPLES.read_text(encoding="utf-8")))
+def test_a_damaged_mission_using_every_construct_is_accepted_or_rejected_with_located_errors(text):
+    try:  # composites, decorators, guards, includes with overrides, remaps, subtrees
+        load_mission_text(text, "fuzz.yaml", base_dir=DOC_EXAMPLES.parent)
+    except MissionErrors as exc:
+        assert_located(exc.errors)
+
+
 BASE = (MISSIONS / "single_structure.yaml").read_text(encoding="utf-8")
 BAD_FILES = {
     "typo.yaml": BASE.replace("d_safety: 1.0", "d_safty: 1.0"),

@@ -314,6 +314,10 @@ FUZZ_FOUND = {
     ),
     "infinite max_time": ("backend: {type: scripted, max_time: .inf}\ntree: Success\n", "not finite"),
     "empty dotted backend": ('backend: {type: ":"}\ntree: Success\n', "unknown backend type"),
+    "unknown subtree, short form": (
+        "backend: {type: scripted}\ntree: {subtree: Survey}\n",
+        "unknown subtree 'Survey'",
+    ),
 }
 
 

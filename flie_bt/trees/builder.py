@@ -657,15 +657,15 @@ class TreeBuilder:
                     None,
                 )
                 return None
-            if subtree_id not in self.subtrees:
-                self.error(
-                    f"unknown subtree '{subtree_id}'",
-                    _value_mark(body, "id", mark),
-                    f"{node_path}.id",
-                    expected="a subtree defined in 'subtrees:' or an included file",
-                    suggestion=suggest(subtree_id, self.subtrees),
-                )
-                return None
+        if subtree_id not in self.subtrees:  # `- subtree: Name` and `- subtree: {id: Name}` alike
+            self.error(
+                f"unknown subtree '{subtree_id}'",
+                _value_mark(body, "id", body_mark) if "id" in body else body_mark,
+                f"{node_path}.id",
+                expected="a subtree defined in 'subtrees:' or an included file",
+                suggestion=suggest(subtree_id, self.subtrees),
+            )
+            return None
         definition = self.subtrees[subtree_id]
         if subtree_id in scope.stack:
             chain = " -> ".join([*scope.stack[scope.stack.index(subtree_id) :], subtree_id])
