@@ -360,6 +360,26 @@ _INJECTORS: dict[type[FaultParams], type[Injector]] = {
 }
 
 
+DISCRETE = ("bad_frames", "nmpc_failure")
+"""Faults that fire now and then inside their window (marked only when they fire)."""
+
+
+def _acts(params: FaultParams) -> bool:
+    """False for a listed fault whose amounts are all zero (it changes nothing, so marks nothing)."""
+    amounts = {
+        DepthNoise: lambda f: f.scale > 0,
+        DepthDropout: lambda f: f.fraction > 0,
+        RgbDegrade: lambda f: f.blur > 0 or f.darkness > 0,
+        CameraStall: lambda f: f.duration > 0,
+        MocapNoise: lambda f: f.position > 0 or f.yaw_deg > 0,
+        MocapDrift: lambda f: f.rate > 0 or f.yaw_rate != 0,
+        MocapJump: lambda f: any(f.offset) or f.yaw_deg != 0,
+        WindGust: lambda f: any(f.force) or f.turbulence > 0,
+    }
+    test = amounts.get(type(params))
+    return bool(test(params)) if test is not None else True
+
+
 @dataclass(frozen=True)
 class Faults:
     """The faults of one run (the checked ``faults:`` section): YAML name -> parameters."""
@@ -390,6 +410,7 @@ class FaultInjector:
         self._wind = [i for i in self.injectors if isinstance(i, WindInjector)]
         self._nmpc = [i for i in self.injectors if isinstance(i, NmpcInjector)]
         self._read = 0
+        self._marked: dict[str, int] = {}
 
     def corrupt_frame(
         self, depth: np.ndarray, rgb: np.ndarray | None, t: float
@@ -438,6 +459,20 @@ class FaultInjector:
     def active(self, t: float) -> list[str]:
         """Names of the faults whose window contains ``t`` (does not log)."""
         return [i.name for i in self.injectors if i.params.active(t)]
+
+    def marks(self, t: float) -> list[str]:
+        """What a telemetry row at ``t`` marks (the ``fault`` column): every continuous fault while its
+        window is open, and a discrete one (a bad frame, a failed solve) only on the rows where it fired
+        since the previous call."""
+        fired = {
+            i.name for i in self.injectors if i.name in DISCRETE and i.fired > self._marked.get(i.name, 0)
+        }
+        self._marked = {i.name: i.fired for i in self.injectors if i.name in DISCRETE}
+        return [
+            i.name
+            for i in self.injectors
+            if (i.name in fired) or (i.name not in DISCRETE and i.params.active(t) and _acts(i.params))
+        ]
 
 
 # ------------------------------------------------------------------------------------------ config

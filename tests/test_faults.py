@@ -206,3 +206,19 @@ def test_the_faults_section_is_checked_and_builds_the_faults():
     (error,) = info.value.errors
     assert error.suggestion == "mocap_drift" and error.line == base.count("\n") + 3
     assert faults_from_config(None) == Faults() and not Faults().enabled
+
+
+def test_telemetry_marks_continuous_faults_while_active_and_discrete_ones_when_they_fire():
+    inj = injector(
+        MocapDrift(rate=0.1, start=10.0),
+        BadFrames(probability=1.0, start=20.0, duration=1.0),
+        WindGust(force=(1.0, 0.0, 0.0), start=30.0, duration=2.0),
+        DepthDropout(fraction=0.0),  # listed, but changes nothing
+    )
+    depth, rgb = frame(4, 4)
+    assert inj.marks(5.0) == []
+    assert inj.marks(15.0) == ["mocap_drift"]
+    inj.corrupt_frame(depth, rgb, 20.5)
+    assert inj.marks(20.5) == ["mocap_drift", "bad_frames"]
+    assert inj.marks(20.6) == ["mocap_drift"]  # no new bad frame since
+    assert inj.marks(31.0) == ["mocap_drift", "wind_gust"]
