@@ -126,21 +126,25 @@ class MocapNoise(FaultParams):
 
 @dataclass(frozen=True)
 class MocapDrift(FaultParams):
-    """A bias of the pose estimate growing linearly from ``start`` (what a map-free planner must survive)."""
+    """A bias of the pose estimate growing linearly inside the window and kept after it (what a
+    map-free planner must survive)."""
 
     name: ClassVar[str] = "mocap_drift"
     rate: float = _p(0.0, "m/min", 0.0, 60.0, "drift speed of the position estimate")
-    direction: tuple[float, float, float] = _p((1.0, 0.0, 0.0), doc="world direction of the drift")
+    direction: tuple[float, float, float] = _p(
+        (1.0, 0.0, 0.0), doc="world direction of the drift (normalised)"
+    )
     yaw_rate: float = _p(0.0, "deg/min", -3600.0, 3600.0, "drift of the yaw estimate")
 
 
 @dataclass(frozen=True)
 class MocapJump(FaultParams):
-    """At ``start`` the pose estimate jumps by ``offset`` (and ``yaw_deg``), and stays jumped."""
+    """At ``start`` the pose estimate jumps by ``offset`` (and ``yaw_deg``); it jumps back at the end of
+    the window (a relocalisation; the default window never ends)."""
 
     name: ClassVar[str] = "mocap_jump"
-    offset: tuple[float, float, float] = _p((0.0, 0.0, 0.0), doc="m, world")
-    yaw_deg: float = _p(0.0, "deg", -180.0, 180.0)
+    offset: tuple[float, float, float] = _p((0.0, 0.0, 0.0), "m", doc="position jump, world frame")
+    yaw_deg: float = _p(0.0, "deg", -180.0, 180.0, "yaw jump")
 
 
 @dataclass(frozen=True)
@@ -148,7 +152,7 @@ class WindGust(FaultParams):
     """A force on the vehicle's centre of mass, world frame, during ``[start, start + duration)``."""
 
     name: ClassVar[str] = "wind_gust"
-    force: tuple[float, float, float] = _p((0.0, 0.0, 0.0), doc="N, world frame")
+    force: tuple[float, float, float] = _p((0.0, 0.0, 0.0), "N", doc="force on the vehicle, world frame")
     duration: float = _p(0.0, "s", 0.0, doc="how long the gust blows")
     turbulence: float = _p(0.0, "N", 0.0, 100.0, "σ of a white force added per call while it blows")
 
@@ -302,6 +306,15 @@ class PoseInjector(Injector):
             if self.fired == 0:
                 self.fire(t, f"offset {list(prm.offset)} m, yaw {prm.yaw_deg} deg")
             return np.asarray(prm.offset, dtype=float), math.radians(prm.yaw_deg)
+        if isinstance(prm, MocapDrift):  # grows inside the window, then the bias stays
+            if not prm.enabled or t < prm.start:
+                return np.zeros(3), 0.0
+            minutes = (min(t, prm.start + prm.duration) - prm.start) / 60.0
+            direction = np.asarray(prm.direction, dtype=float)
+            norm = float(np.linalg.norm(direction))
+            unit = direction / norm if norm > 0 else np.zeros(3)
+            self.fired += int(active)
+            return unit * prm.rate * minutes, math.radians(prm.yaw_rate * minutes)
         if not active:
             return np.zeros(3), 0.0
         if isinstance(prm, MocapNoise):
@@ -310,13 +323,6 @@ class PoseInjector(Injector):
                 self.rng.normal(0.0, prm.position, 3) if prm.position > 0 else np.zeros(3),
                 float(self.rng.normal(0.0, math.radians(prm.yaw_deg))) if prm.yaw_deg > 0 else 0.0,
             )
-        if isinstance(prm, MocapDrift):
-            minutes = (t - prm.start) / 60.0
-            direction = np.asarray(prm.direction, dtype=float)
-            norm = float(np.linalg.norm(direction))
-            unit = direction / norm if norm > 0 else np.zeros(3)
-            self.fired += 1
-            return unit * prm.rate * minutes, math.radians(prm.yaw_rate * minutes)
         raise TypeError(f"{prm.name} is not a pose fault")  # pragma: no cover
 
 
@@ -503,3 +509,37 @@ def faults_from_config(config: Mapping[str, Any] | None, run_seed: int = 0) -> F
             kwargs["seed"] = derived_seed(config["seed"], name)
         entries.append(cls(**kwargs))
     return Faults(tuple(entries))
+
+
+def reference_table() -> str:
+    """docs/faults.md's table of every fault's keys (tests/test_faults.py keeps the page current)."""
+    lines = ["| fault | key | type | default | unit | range | meaning |", "|---|---|---|---|---|---|---|"]
+    common = {f.name: f.default for f in fault_fields(FaultParams)}
+    rows = [("every fault", f) for f in fault_fields(FaultParams)]
+    for name, cls in FAULT_TYPES.items():
+        rows += [(f"`{name}`", f) for f in fault_fields(cls) if common.get(f.name, object()) != f.default]
+    for label, f in rows:
+        meta = f.metadata
+        kind = {float: "number", int: "integer", bool: "bool", str: "string"}.get(f.type, "3 numbers")
+        if isinstance(f.type, str):  # postponed annotations
+            kind = {"float": "number", "int": "integer", "bool": "bool", "str": "string"}.get(
+                f.type, "3 numbers"
+            )
+        lo, hi, choices = meta.get("minimum"), meta.get("maximum"), meta.get("choices")
+        if choices:
+            span = ", ".join(choices)
+        elif lo is not None and hi is not None:
+            span = f"[{lo:g}, {hi:g}]"
+        elif lo is not None or hi is not None:
+            span = f">= {lo:g}" if lo is not None else f"<= {hi:g}"
+        else:
+            span = ""
+        default = f.default
+        shown = "∞" if default == INF else (list(default) if isinstance(default, tuple) else default)
+        if isinstance(shown, bool):
+            shown = str(shown).lower()
+        lines.append(
+            f"| {label} | `{f.name}` | {kind} | `{shown}` | {meta.get('unit', '')} | {span} | "
+            f"{meta.get('doc', '')} |"
+        )
+    return "\n".join(lines)

@@ -23,6 +23,7 @@ from flie_bt.faults import (
     RgbDegrade,
     WindGust,
     faults_from_config,
+    reference_table,
 )
 from flie_bt.trees import MissionErrors, load_mission_text
 
@@ -136,6 +137,13 @@ def test_mocap_drift_grows_at_its_rate_from_its_start():
     dp, dyaw = inj.pose_offset(90.0)
     assert np.allclose(dp, [0.0, 0.1, 0.0]) and dyaw == pytest.approx(math.radians(6.0))
     assert np.allclose(inj.pose_offset(150.0)[0], [0.0, 0.2, 0.0])
+    held = injector(MocapDrift(rate=0.6, start=0.0, duration=30.0))
+    assert np.allclose(held.pose_offset(100.0)[0], [0.3, 0.0, 0.0])  # grew for 30 s, then stays
+
+
+def test_docs_faults_md_shows_the_current_table():
+    page = (Path(__file__).resolve().parents[1] / "docs" / "faults.md").read_text(encoding="utf-8")
+    assert reference_table() in page, "docs/faults.md is stale: paste flie_bt.faults.reference_table()"
 
 
 def test_a_mocap_jump_happens_once_at_its_time_and_stays():
