@@ -177,6 +177,8 @@ class VehicleSim:
                 self._do_actions()
                 self._drain_mavlink()
                 self._serve_channel()
+                # a step request arrives after the setpoints the client sent before it: read them now
+                self._drain_mavlink()
                 target = self._granted if self.lockstep else (_time.monotonic() - wall0) * self.time_scale
                 stepped = False
                 while self.time + self.period <= target + 1e-9 and not self._stop.is_set():

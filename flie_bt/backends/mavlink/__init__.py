@@ -1,1 +1,218 @@
-"""The MAVLink real-vehicle backend (PX4 / ArduPilot flight controllers)."""
+"""The MAVLink real-vehicle backend: a PX4 or ArduPilot flight controller over MAVLink, a RealSense (or
+the loopback simulator's camera), the project's NMPC on the companion. See docs/vehicle.md.
+
+Parts: :mod:`.frames` (every ENU/FLU ↔ NED/FRD conversion), :mod:`.link` (connection, heartbeat,
+commands and ACKs), :mod:`.px4` / :mod:`.ardupilot` (modes), :mod:`.clock` (wall clock or lock-step),
+:mod:`.camera` (camera sources), :mod:`.safety` (link loss, camera stall, geofence, takeover),
+:mod:`.backend` (the Backend protocol).
+
+:func:`make_backend` builds one from a mission's ``backend`` section::
+
+    backend:
+      type: mavlink                         # (until registered: flie_bt.backends.mavlink:backend_factory)
+      connection: udpout:127.0.0.1:14540    # pymavlink connection string
+      autopilot: px4                        # or ardupilot
+      control: position                     # or attitude (NMPC on the companion)
+      sim_channel: tcp:127.0.0.1:14600      # only against the loopback simulator
+      safety: {heartbeat_timeout: 1.5, camera_timeout: 1.0, geofence_min: [-5, -5, -0.5],
+               geofence_max: [5, 5, 3]}
+      realsense: {width: 848, height: 480, fps: 30, mount_translation: [0.12, 0, 0]}
+      nmpc: {horizon: 40}
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
+from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyParams
+from flie_bt.backends.realsense.source import RealSenseParams
+from flie_bt.control.nmpc import NmpcParams
+
+__all__ = [
+    "SECTIONS",
+    "MavlinkBackend",
+    "MavlinkParams",
+    "Phase",
+    "RealSenseParams",
+    "SafetyEvent",
+    "SafetyParams",
+    "backend_factory",
+    "make_backend",
+]
+
+#: Nested sections of the backend config and the parameter class each one fills (top level: MavlinkParams).
+SECTIONS: dict[str, type] = {"safety": SafetyParams, "realsense": RealSenseParams, "nmpc": NmpcParams}
+_RUN_LOOP_KEYS = ("type", "name", "tick_period", "seed", "max_time")
+
+
+def _errors() -> tuple[type, type, Any]:
+    from flie_bt.trees.errors import MissionError, MissionErrors, suggest
+
+    return MissionError, MissionErrors, suggest
+
+
+def _mark(config: Any, key: str, value: bool = True) -> Any:
+    marks = getattr(config, "value_marks" if value else "key_marks", None)
+    return marks.get(key) if isinstance(marks, dict) else None
+
+
+def _value(value: Any, hint: Any, path: str) -> Any:
+    """``value`` checked against a dataclass field's type (numbers, bools, strings, tuples, None)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
+        if value is None and type(None) in args:
+            return None
+        return _value(value, next(a for a in args if a is not type(None)), path)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            raise ValueError(f"expected a list of {len(args)} numbers, got {value!r}")
+        return tuple(_value(v, a, path) for v, a in zip(value, args, strict=True))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true or false, got {value!r}")
+        return value
+    if hint in (int, float):
+        if isinstance(value, str):
+            with contextlib.suppress(ValueError):
+                value = float(value)  # PyYAML reads 1e-3 as a string
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number, got {value!r}")
+        if hint is int and int(value) != value:
+            raise ValueError(f"expected a whole number, got {value!r}")
+        return int(value) if hint is int else float(value)
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        built, errors = _build(hint, value, path)
+        if errors:
+            raise ValueError("; ".join(e.message for e in errors))
+        return built
+    if hint is str:
+        if not isinstance(value, str):
+            raise ValueError(f"expected a string, got {value!r}")
+        return value
+    return value
+
+
+def _build(cls: type, config: Any, path: str, skip: tuple[str, ...] = ()) -> tuple[Any, list[Any]]:
+    """(instance of ``cls``, errors) from a mapping of its field names; unknown keys are errors."""
+    mission_error, _, suggest = _errors()
+    if config is None:
+        return cls(), []
+    if not isinstance(config, Mapping):
+        return None, [
+            mission_error(f"expected a mapping, got {config!r}", getattr(config, "mark", None), path)
+        ]
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    values, errors = {}, []
+    for key, value in config.items():
+        if key in skip:
+            continue
+        kpath = f"{path}.{key}"
+        if key not in names:
+            known = [*names, *skip]
+            errors.append(
+                mission_error(
+                    f"unknown key '{key}'",
+                    _mark(config, key, value=False),
+                    kpath,
+                    "one of " + ", ".join(sorted(known)),
+                    suggest(str(key), known),
+                )
+            )
+            continue
+        try:
+            values[key] = _value(value, hints[key], kpath)
+        except ValueError as exc:
+            errors.append(mission_error(str(exc), _mark(config, key), kpath))
+    if errors:
+        return None, errors
+    try:
+        return cls(**values), []
+    except (TypeError, ValueError) as exc:
+        return None, [mission_error(str(exc), getattr(config, "mark", None), path)]
+
+
+def parse_config(
+    config: Mapping[str, Any],
+) -> tuple[MavlinkParams, SafetyParams, RealSenseParams, NmpcParams | None]:
+    """The backend's parameter objects from a ``backend`` section; MissionErrors naming every bad key."""
+    mission_error, mission_errors, _ = _errors()
+    errors: list[Any] = []
+    params, errs = _build(MavlinkParams, config, "backend", skip=(*_RUN_LOOP_KEYS, *SECTIONS))
+    errors += errs
+    parts: dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        parts[name], errs = _build(cls, config.get(name), f"backend.{name}")
+        errors += errs
+    if params is not None:
+        for key, allowed in (("control", ("position", "attitude")), ("autopilot", ("px4", "ardupilot"))):
+            if getattr(params, key) not in allowed:
+                errors.append(
+                    mission_error(
+                        f"'{getattr(params, key)}' is not a {key}",
+                        _mark(config, key),
+                        f"backend.{key}",
+                        " or ".join(allowed),
+                    )
+                )
+        sources = ("auto", "sim", "realsense", "none")
+        if params.camera_source not in sources:
+            errors.append(
+                mission_error(
+                    f"unknown camera_source '{params.camera_source}'",
+                    _mark(config, "camera_source"),
+                    "backend.camera_source",
+                    ", ".join(sources),
+                )
+            )
+    if errors:
+        raise mission_errors(errors)
+    nmpc = parts["nmpc"] if config.get("nmpc") is not None else None
+    if nmpc is not None and "dt" not in config["nmpc"]:
+        nmpc = dataclasses.replace(nmpc, dt=1.0 / params.control_rate)
+    return params, parts["safety"], parts["realsense"], nmpc
+
+
+def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: int = 0) -> MavlinkBackend:
+    """Build a :class:`MavlinkBackend` from a mission's ``backend`` section (connects at once).
+
+    ``base_dir`` resolves a relative ``realsense.playback`` path; ``seed`` is unused (a vehicle is not
+    random) but accepted for symmetry with the simulation. Raises MissionErrors for bad keys and
+    BackendError when the flight controller (or the simulator) does not answer.
+    """
+    params, safety, realsense, nmpc = parse_config(config)
+    source = params.camera_source
+    if source == "auto":
+        source = "sim" if params.sim_channel else "realsense"
+    backend = MavlinkBackend(
+        dataclasses.replace(params, camera_source=source if source != "realsense" else "none"),
+        safety=safety,
+        nmpc=nmpc,
+    )
+    if source == "realsense":
+        try:
+            from flie_bt.backends.realsense import RealSenseCamera
+
+            if realsense.playback and base_dir is not None and not Path(realsense.playback).is_absolute():
+                realsense = dataclasses.replace(realsense, playback=str(Path(base_dir) / realsense.playback))
+            backend.camera = RealSenseCamera(realsense, pose=backend.state, clock=backend.time)
+        except BaseException:
+            backend.close()
+            raise
+    return backend
+
+
+def backend_factory(config: Any) -> MavlinkBackend:
+    """The ``flie-bt run`` factory (``backend: {type: flie_bt.backends.mavlink:backend_factory}``).
+
+    Takes the CLI's BackendConfig: the ``backend:`` section as written (marks kept for errors).
+    """
+    raw = config.raw.get("backend") if hasattr(config, "raw") else None
+    section = raw if isinstance(raw, Mapping) else getattr(config, "options", config)
+    return make_backend(section, getattr(config, "base_dir", None), getattr(config, "seed", 0))

@@ -1,0 +1,122 @@
+"""End to end over MAVLink: `python -m flie_bt.vehicle_sim` in its own process on 127.0.0.1, the
+single-structure mission flown by the MAVLink backend (attitude control: the NMPC here, SET_ATTITUDE_TARGET
+there) to the same outcome as the PyBullet run; Ctrl-C holds and lands. ~40 s and ~10 s of wall time."""
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from flie_bt.backends.base import FlightState
+from flie_bt.cli import backend_config, make_backend, run_mission
+from flie_bt.trees import check_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSION = ROOT / "missions" / "single_structure_mavlink.yaml"
+WORLD = ROOT / "missions" / "worlds" / "single_structure.yaml"
+
+
+@pytest.fixture
+def vehicle_sim():
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "flie_bt.vehicle_sim",
+            "--world",
+            str(WORLD),
+            "--mavlink",
+            "udpin:127.0.0.1:0",
+            "--channel",
+            "127.0.0.1:0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    deadline = time.monotonic() + 60.0
+    line = ""
+    while time.monotonic() < deadline and proc.poll() is None:
+        line = proc.stdout.readline()
+        if line.startswith("vehicle-sim ready"):
+            break
+    assert line.startswith("vehicle-sim ready"), (
+        f"the simulator did not start: {proc.stderr.read() if proc.poll() is not None else line}"
+    )
+    fields = dict(item.split("=", 1) for item in line.split()[2:])
+    yield fields["mavlink"], fields["channel"], proc
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)
+
+
+def mission_for(tmp_path, mavlink, channel):
+    text = MISSION.read_text(encoding="utf-8")
+    text = text.replace("udpout:127.0.0.1:14540", mavlink).replace("tcp:127.0.0.1:14600", channel)
+    path = tmp_path / "mission.yaml"
+    path.write_text(text, encoding="utf-8")
+    mission, errors, _ = check_mission(str(path))
+    assert not errors, errors
+    return mission
+
+
+def sim_log(proc):
+    proc.terminate()
+    _, err = proc.communicate(timeout=10)
+    return err
+
+
+def test_the_single_structure_mission_completes_over_mavlink(tmp_path, vehicle_sim):
+    mavlink, channel, proc = vehicle_sim
+    mission = mission_for(tmp_path, mavlink, channel)
+    backend = make_backend(backend_config(mission))
+    try:
+        result = run_mission(mission, backend, display="none")
+        assert result.outcome == "complete", (result.messages, backend.log[-10:])  # as the PyBullet run
+        assert backend.flight_state in (FlightState.LANDED, FlightState.DISARMED)
+        assert backend.events == [] and backend.failure is None
+        assert backend.camera.frames > 10
+        assert backend.link.sent["SET_ATTITUDE_TARGET"] > 0.9 * result.time * 20  # 20 Hz
+        print(f"mission time {result.time:.1f} s, {result.ticks} ticks, {backend.camera.frames} frames")
+    finally:
+        backend.close()
+    log = sim_log(proc)
+    assert "rejected" not in log
+    assert "mode OFFBOARD (commanded)" in log and "mode AUTO.LAND (commanded)" in log
+
+
+class _CtrlC:
+    """A recorder that presses Ctrl-C once the vehicle has flown for a few seconds."""
+
+    def __init__(self, after):
+        self.after = after
+
+    def start(self, mission, backend, tree):
+        self.backend = backend
+
+    def on_tick(self, tree, backend):
+        if backend.flight_state is FlightState.FLYING and backend.time() > self.after:
+            raise KeyboardInterrupt
+
+    def finish(self, outcome, interrupted):
+        self.outcome = outcome
+
+
+def test_ctrl_c_holds_and_lands_over_mavlink(tmp_path, vehicle_sim):
+    mavlink, channel, proc = vehicle_sim
+    mission = mission_for(tmp_path, mavlink, channel)
+    backend = make_backend(backend_config(mission))
+    try:
+        result = run_mission(mission, backend, display="none", recorder=_CtrlC(after=8.0))
+        assert result.interrupted and result.outcome == "interrupted"
+        assert "landed" in result.messages
+        assert backend.flight_state in (FlightState.LANDED, FlightState.DISARMED)
+    finally:
+        backend.close()
+    assert "mode AUTO.LAND (commanded)" in sim_log(proc)
