@@ -157,3 +157,19 @@ def test_close_while_airborne_commands_a_landing(sim):
     client.step(0.1)
     assert sim.mode == "AUTO.LAND"
     client.close()
+
+
+def test_free_running_simulator_on_the_wall_clock():
+    """The real-vehicle code path: no lock-step, time is the wall clock, the simulator paces itself."""
+    vehicle = VehicleSim(WORLD, camera=CameraParams(width=64, height=40), lockstep=False).start()
+    try:
+        with connect(vehicle, lockstep=False) as backend:
+            assert not backend.clock.lockstep
+            start = backend.time()
+            backend.advance(0.5)
+            assert 0.5 <= backend.time() - start < 1.5  # wall seconds (generous: a shared machine)
+            take_off(backend, altitude=0.6)
+            assert abs(backend.state().position[2] - 0.6) < 0.15
+            assert vehicle.rejected == [] and vehicle.mode == "OFFBOARD"
+    finally:
+        vehicle.stop()
