@@ -109,3 +109,21 @@ def test_validate_exits_2_with_a_located_message_on_generated_bad_files(tmp_path
         assert "Traceback" not in proc.stderr, proc.stderr
         located = re.compile(rf"^{re.escape(str(path))}:\d+:\d+: error: ", re.MULTILINE)
         assert located.search(proc.stderr), (path.name, proc.stderr)
+
+
+def test_validate_reports_a_broken_world_file_in_the_world_file(tmp_path):
+    world = (MISSIONS / "worlds" / "single_structure.yaml").read_text(encoding="utf-8")
+    (tmp_path / "world.yaml").write_text(world.replace("length: 1.2", "length: 1.2e9", 1), encoding="utf-8")
+    mission = tmp_path / "mission.yaml"
+    mission.write_text(BASE.replace("worlds/single_structure.yaml", "world.yaml"), encoding="utf-8")
+    proc = subprocess.run(
+        [sys.executable, "-m", "flie_bt", "validate", str(mission)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert re.search(
+        r"^world\.yaml:\d+:\d+: error: structures\[0\]\.walls\[0\]\.length: ", proc.stderr, re.M
+    ), proc.stderr
