@@ -116,6 +116,30 @@ def approach_pose(position: np.ndarray, poi: np.ndarray, d_safety: float, fallba
     return ViewPose(position=goal, yaw=math.atan2(direction[1], direction[0]))
 
 
+def back_off(target: ViewPose, start: np.ndarray, points: np.ndarray, clearance: float) -> ViewPose:
+    """``target`` moved back along the line towards ``start`` until it is ``clearance`` from ``points``.
+
+    Why: an approach pose is d_safety short of *one* point (the nearest of the scored cloud); with parts
+    of the view left out of the score (finished structures, the face just inspected), another surface
+    may sit closer to it. Steps of 5 cm; never beyond ``start`` (where the vehicle already is).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    goal = np.asarray(target.position, dtype=float)
+    back = np.asarray(start, dtype=float) - goal
+    length = float(np.linalg.norm(back))
+    if len(pts) == 0 or length < 1e-6:
+        return target
+    best, best_gap = goal, -1.0
+    for s in np.append(np.arange(0.0, length, 0.05), length):
+        candidate = goal + back * (s / length)
+        gap = float(np.min(np.linalg.norm(pts - candidate, axis=1)))
+        if gap >= clearance:
+            return ViewPose(position=candidate, yaw=target.yaw)
+        if gap > best_gap:
+            best, best_gap = candidate, gap
+    return ViewPose(position=best, yaw=target.yaw)  # nowhere clear: the clearest point of the line
+
+
 def fmt_xyz(p: np.ndarray) -> str:
     """``(1.00, 2.00, 3.00)`` for feedback messages."""
     x, y, z = (float(v) for v in np.asarray(p, dtype=float).reshape(3))

@@ -103,7 +103,7 @@ class _Explore(FlieBehaviour):
         state = self.pose()
         self.plan = self.views(state)
         self.gains: list[tuple[float, int]] = []
-        self.clouds: list[tuple[np.ndarray, np.ndarray]] = []
+        self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
         self.index = 0
         self.capturing = False
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
@@ -185,7 +185,7 @@ class _Explore(FlieBehaviour):
         g = gain(cloud)
         g = g if g >= self.params.min_gain else 0
         self.gains.append((float(view.yaw), g))
-        self.clouds.append((cloud, position))
+        self.clouds.append((cloud, position, self._view_cloud))
         self.write(keys.GAINS, list(self.gains))
         if self.FIRST_HIT and g > 0:
             return self._choose(len(self.gains) - 1)
@@ -210,17 +210,20 @@ class _Explore(FlieBehaviour):
         capture = self.read(keys.CAPTURE_POSE)
         position = np.asarray(capture.position, dtype=float)
         if frame is None:
+            self._view_cloud = np.zeros((0, 3))
             return np.zeros((0, 3)), position
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
+        self._view_cloud = cloud  # everything seen, excluded or not: the approach must clear it all
         cloud = common.exclude_near(cloud, self.excluded(), self.params.exclude_radius)
         return cloud, position
 
     def _choose(self, index: int) -> Status:
-        cloud, position = self.clouds[index]
+        cloud, position, seen = self.clouds[index]
         yaw, g = self.gains[index]
         poi = nearest_point(cloud, position)
         assert poi is not None
         target = common.approach_pose(position, poi, self.params.d_safety, yaw)
+        target = common.back_off(target, position, seen, self.params.d_safety)
         self.write(keys.TARGET, target)
         self.finished(True)
         where = common.fmt_xyz(target.position)
@@ -239,8 +242,13 @@ class ExploreE1(_Explore):
     ``max_reengagements`` successes on the same one, E1 fails at once instead of ping-ponging between a
     lost surface and its re-approach).
 
+    After Inspect stopped at a convex edge (``edge_check``: ``/flie/inspection/edge`` is set), a sweep
+    that finds nothing is not a lost structure but the end of a face: E1 then succeeds with the target
+    set to that edge pose, and the next round's inspection wraps around the edge. E1 clears the key.
+
     Status: RUNNING while turning and capturing; SUCCESS with ``/flie/explore/target`` set when some
-    heading has G > 0; FAILURE when G = 0 at every heading, on timeout or on an error.
+    heading has G > 0 (or, after an edge check, always: the target is then the edge pose); FAILURE
+    when G = 0 at every heading, on timeout or on an error.
     """
 
     POLICY = "E1"
@@ -255,31 +263,76 @@ class ExploreE1(_Explore):
             1000,
             doc="Abandon a structure (FAILURE) after re-engaging it this many times; 0 = no limit.",
         ),
+        Parameter(
+            "exclude_level",
+            bool,
+            False,
+            doc="Also ignore the surface around this loop's POIs, so the sweep finds a continuation "
+            "(the far side of a gap) rather than the face just inspected.",
+        ),
+        Parameter(
+            "level_exclude_radius",
+            float,
+            0.25,
+            "m",
+            0.0,
+            20.0,
+            doc="With exclude_level: horizontal radius around this loop's POIs; below a wall's "
+            "thickness, so the wall's other face still counts.",
+        ),
+        Parameter(
+            "max_gap",
+            float,
+            0.0,
+            "m",
+            0.0,
+            50.0,
+            doc="Count only points within this horizontal distance of the loop's last POI (where the "
+            "surface broke off): the widest gap E1 bridges, so it does not jump to another structure; "
+            "0 = no limit.",
+        ),
     )
-    READS = (*_Explore.READS, keys.BASE_POSE)
-    WRITES = (*_Explore.WRITES, keys.ENGAGED)
+    READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS)
+    WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE)
 
     def initialise(self) -> None:
         """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
         base = self.read(keys.BASE_POSE, None)
         if not hasattr(self, "_reengaged") or base is not self._structure:
             self._structure, self._reengaged = base, 0
+        self._edge = self.read(keys.INSPECTION_EDGE, None)  # Inspect stopped at a convex edge
+        self._resumed = False
         super().initialise()
         limit = self.params.max_reengagements
         if limit and self._reengaged >= limit:
             self.plan = []  # update() fails at once
 
     def update(self) -> Status:
-        """As _Explore.update, with the re-engagement limit."""
+        """As _Explore.update, with the re-engagement limit and the return to a checked edge."""
         limit = self.params.max_reengagements
         if limit and self._reengaged >= limit:
+            self._edge = None
             self.finished(False)
             self.feedback_message = f"E1: re-engaged this structure {self._reengaged} times; abandoning it"
             return Status.FAILURE
         status = super().update()
         if status == Status.SUCCESS:
             self._reengaged += 1
+        elif status == Status.FAILURE and self._resumed:
+            self.feedback_message += "; no continuation: back to the edge to wrap around it"
+            return Status.SUCCESS
         return status
+
+    def _score(self) -> tuple[np.ndarray, np.ndarray]:
+        """As _Explore._score, less the surface of the loop in progress with ``exclude_level``."""
+        cloud, position = super()._score()
+        level = np.asarray(self.read(keys.INSPECTION_LEVEL_POIS, []) or [], dtype=float).reshape(-1, 3)
+        if self.params.exclude_level:
+            cloud = common.exclude_near(cloud, level, self.params.level_exclude_radius)
+        if self.params.max_gap > 0 and len(level) and len(cloud):
+            reach = np.linalg.norm(cloud[:, :2] - level[-1, :2], axis=1)
+            cloud = cloud[reach <= self.params.max_gap]
+        return cloud, position
 
     def views(self, state: object) -> list[ViewPose]:
         """Headings about the current yaw, at the current position."""
@@ -287,7 +340,17 @@ class ExploreE1(_Explore):
         return [ViewPose(p, float(y)) for y in e1_headings(state.yaw, math.radians(self.params.hfov_deg))]  # type: ignore[attr-defined]
 
     def finished(self, found: bool) -> None:
-        """Abandon the engaged structure when nothing was found."""
+        """Abandon the engaged structure when nothing was found, unless Inspect stopped at an edge.
+
+        After an edge check (``/flie/inspection/edge``) nothing beyond the edge means the surface
+        simply turns there (a wall's end): the target becomes the pose Inspect stopped at, so the
+        next round resumes the inspection and wraps around the edge.
+        """
+        self.write(keys.INSPECTION_EDGE, None)
+        if not found and self._edge is not None:
+            self.write(keys.TARGET, self._edge)
+            self._resumed = True
+            return
         if not found:
             self.write(keys.ENGAGED, False)
 

@@ -18,7 +18,13 @@ from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
-from flie_bt.planning.inspection import InspectionParams, ViewPose, inspection_finished, next_view_pose
+from flie_bt.planning.inspection import (
+    InspectionParams,
+    ViewPose,
+    inspection_finished,
+    next_view_pose,
+    overlaps,
+)
 
 
 class Inspect(FlieBehaviour):
@@ -29,7 +35,8 @@ class Inspect(FlieBehaviour):
 
     Writes: ``/flie/frame/request``, ``/flie/poi``, ``/flie/engaged``, ``/flie/inspection/poses`` (ξ_insp:
     the start pose and every view pose planned on the base loop), ``/flie/inspection/level``,
-    ``/flie/inspection/pois``, ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
+    ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's), ``/flie/inspection/edge``,
+    ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
     ``/flie/reference``.
@@ -45,6 +52,9 @@ class Inspect(FlieBehaviour):
         to ReturnToBase.
         FAILURE when P_c is empty (structure lost: explore; ``engaged`` stays set on a re-engaged
         structure, so E1 runs), when a view pose is not reached within ``timeout``, or on an error.
+        With ``edge_check``, also FAILURE at a convex edge (``/flie/inspection/edge`` set to the
+        capture pose, ``engaged`` kept): E1 looks beyond it for a continuation (a broken wall's next
+        section) and, finding none, sends the vehicle back to that pose to wrap around the edge.
     """
 
     PARAMETERS = (
@@ -75,6 +85,31 @@ class Inspect(FlieBehaviour):
             100000,
             doc="Climb anyway after this many steps in one loop (if scene recognition never fires); 0 = off.",
         ),
+        Parameter(
+            "hold_standoff",
+            bool,
+            False,
+            doc="Correct the next view pose to d_safety from the nearest point of P_c to *it* (the "
+            "paper's step holds d_safety only to the current POI: wrapping around an edge it leaves "
+            "the vehicle sqrt(d² + O_h²) away, too far; facing a protrusion, too close).",
+        ),
+        Parameter(
+            "edge_check",
+            bool,
+            False,
+            doc="Stop at a convex edge (the POI stops moving along the surface) so E1 looks for a "
+            "continuation beyond it (a gap in a broken wall) before the planner wraps around the edge.",
+        ),
+        Parameter(
+            "edge_spacing",
+            float,
+            1.2,
+            "m",
+            0.0,
+            100.0,
+            doc="With edge_check: an edge within this horizontal distance of the last one checked on "
+            "the same level is wrapped without stopping (the second corner of a wall's end).",
+        ),
     )
     READS = (
         keys.POSE,
@@ -90,6 +125,8 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_POSES,
         keys.INSPECTION_LEVEL,
         keys.INSPECTION_POIS,
+        keys.INSPECTION_LEVEL_POIS,
+        keys.INSPECTION_EDGE,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
         keys.BASE_POSE,
@@ -121,7 +158,12 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_POIS, [])
             self.write(keys.BASE_POSE, None)
             self.write(keys.SCENE_NEW_LOOP, True)
+            self.write(keys.INSPECTION_LEVEL_POIS, [])
             self._loop_steps = 0
+            self._last_edge: np.ndarray | None = None
+        self.write(keys.INSPECTION_EDGE, None)
+        self._prev_poi: np.ndarray | None = None  # horizontal POI of the previous step (edge check)
+        self._moving = False  # the POI moved along the surface at the previous step
         self._steps = 0
         self.target: ViewPose | None = None
         self.request_frame()
@@ -181,19 +223,31 @@ class Inspect(FlieBehaviour):
         self.write(keys.ENGAGED, True)
         pois.append(np.asarray(poi, dtype=float))
         self.write(keys.INSPECTION_POIS, pois)
+        level_pois = [*self.read(keys.INSPECTION_LEVEL_POIS, []), np.asarray(poi, dtype=float)]
+        self.write(keys.INSPECTION_LEVEL_POIS, level_pois)
 
         self._loop_steps = getattr(self, "_loop_steps", 0) + 1
         visited = bool(self.read(keys.VISITED_SCENE, False))
         forced = bool(self.params.max_loop_steps) and self._loop_steps >= self.params.max_loop_steps
         climb = visited or forced
         nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
+        if self.params.hold_standoff:
+            nxt = self._hold_standoff(nxt, cloud)
         last_level = bool(self.params.max_levels) and climb and level + 1 >= self.params.max_levels
         top = self._reaches_top(cloud, position)
         if (inspection_finished(cloud, float(nxt.position[2])) and not top) or last_level:
             return self._finish(pois, level)
+        if not climb and self._at_new_edge(np.asarray(poi, dtype=float), position):
+            self.write(keys.INSPECTION_EDGE, ViewPose(position=position.copy(), yaw=float(capture.yaw)))
+            self.feedback_message = (
+                f"step {self._steps}: convex edge at {common.fmt_xyz(poi)}; looking for a continuation (E1)"
+            )
+            return Status.FAILURE
         if climb:
             level += 1
             self._loop_steps = 0
+            self._last_edge = None
+            self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
             why = "revisit" if visited else f"{self.params.max_loop_steps} steps in the loop"
@@ -214,6 +268,51 @@ class Inspect(FlieBehaviour):
             f"yaw {math.degrees(nxt.yaw):.0f}°"
         )
         return Status.RUNNING
+
+    def _hold_standoff(self, pose: ViewPose, cloud: np.ndarray) -> ViewPose:
+        """``pose`` moved horizontally so that the point of ``cloud`` nearest to it is d_safety away.
+
+        On a flat face the planned pose already is (nothing changes); around an edge it is pulled in
+        onto the d_safety circle about the edge; near a protrusion it is pushed out. The vertical
+        offset to that point is kept (the 3-D standoff is what is held), the yaw is the planner's.
+        """
+        target = np.asarray(pose.position, dtype=float)
+        q = nearest_point(cloud, target)
+        if q is None:
+            return pose
+        offset = target - np.asarray(q, dtype=float)
+        horizontal = float(np.hypot(offset[0], offset[1]))
+        d = self.params.d_safety
+        if horizontal < 1e-6 or abs(offset[2]) >= d:
+            return pose
+        wanted = math.sqrt(d * d - offset[2] * offset[2])
+        moved = target.copy()
+        moved[:2] = np.asarray(q, dtype=float)[:2] + offset[:2] * (wanted / horizontal)
+        return ViewPose(position=moved, yaw=pose.yaw)
+
+    def _at_new_edge(self, poi: np.ndarray, position: np.ndarray) -> bool:
+        """Has the POI just stopped moving along the surface (a convex edge) away from the last edge?
+
+        On a face the nearest point advances about O_h a step; around a convex edge (a wall's end, the
+        side of a gap) it stays on the edge while the planner wraps around it. Only the step where it
+        *stops* counts, and not within ``edge_spacing`` of the last edge stopped at on this level.
+        """
+        if not self.params.edge_check:
+            return False
+        here = poi[:2].copy()
+        prev, self._prev_poi = self._prev_poi, here
+        if prev is None:
+            return False
+        o_h, _ = overlaps(float(np.linalg.norm(poi - position)), self.planner)
+        stuck = float(np.linalg.norm(here - prev)) < 0.5 * o_h
+        was_moving, self._moving = self._moving, not stuck
+        last = getattr(self, "_last_edge", None)
+        if not (stuck and was_moving):
+            return False
+        if last is not None and float(np.linalg.norm(here - last)) <= self.params.edge_spacing:
+            return False
+        self._last_edge = here
+        return True
 
     def _reaches_top(self, cloud: np.ndarray, position: np.ndarray) -> bool:
         """Does the structure reach the top edge of the view (so it continues above what is seen)?

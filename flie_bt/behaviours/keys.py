@@ -120,6 +120,20 @@ INSPECTION_POIS = _k(
     "Points of interest of the current structure (all levels).",
     "Inspect",
 )
+INSPECTION_LEVEL_POIS = _k(
+    "inspection/level_pois",
+    "list[np.ndarray (3,)]",
+    "Points of interest of the current loop (level) only; ExploreE1 with `exclude_level` ignores the "
+    "surface around them, so its sweep finds the continuation rather than the face just inspected.",
+    "Inspect",
+)
+INSPECTION_EDGE = _k(
+    "inspection/edge",
+    "ViewPose | None",
+    "Set when Inspect stopped at a convex edge (`edge_check`) to let E1 look for a continuation: the "
+    "capture pose to resume the inspection from (wrapping around the edge) if E1 finds none.",
+    "Inspect (set), ExploreE1 (clear)",
+)
 INSPECTED_POIS = _k(
     "inspected/pois",
     "np.ndarray (K,3)",
