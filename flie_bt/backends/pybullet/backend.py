@@ -54,6 +54,12 @@ class SimulationParams:
     land_speed: float = 0.4  # m/s descent set-point speed while LANDING
     yaw_gain: float = 1.5  # 1/s, yaw loop P gain
     yaw_max_rate: float = 0.8  # rad/s
+    # Hover-thrust estimation (as PX4's): the NMPC has no integral action, so a hover thrust that
+    # differs from the model's g (motor spread, lag, the mixer's nominal coefficients) leaves a steady
+    # altitude offset (4 cm here). The altitude error (set point − estimate) is integrated into a
+    # thrust offset added to the NMPC's T, at this gain (m/s² per m·s), bounded by hover_bias_max.
+    hover_gain: float = 1.5
+    hover_bias_max: float = 2.0  # m/s²
     solver: str = "rti"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS; rti is its default)
     gui: bool = False
     realtime: bool = False  # pace advance() with the wall clock
@@ -153,6 +159,7 @@ class PybulletBackend:
             self._target: Reference | None = None  # the latest reference (set_reference, takeoff, land)
             self._setpoint = start.copy()  # the governor's set point, moving towards the target
             self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
+            self._hover_bias = 0.0  # m/s², the hover-thrust estimator's offset on T
             self._touchdown_time = 0.0
             self._wall_start: float | None = None
             self._frame_cache: tuple[int, SensorFrame] | None = None
@@ -347,7 +354,12 @@ class PybulletBackend:
         self.stats.last_nmpc_status = result.status
         if not result.ok:
             self.stats.nmpc_failures += 1
-        self._command = (result.roll_cmd, result.pitch_cmd, yaw_rate, result.thrust)
+        if state is FlightState.FLYING and self.sim.hover_gain > 0:
+            dt = 1.0 / self.sim.control_rate
+            bound = self.sim.hover_bias_max
+            error = float(self._setpoint[2] - est.position[2])
+            self._hover_bias = min(bound, max(-bound, self._hover_bias + self.sim.hover_gain * error * dt))
+        self._command = (result.roll_cmd, result.pitch_cmd, yaw_rate, result.thrust + self._hover_bias)
         self.fc.command(*self._command)
         reached = float(np.linalg.norm(est.position - target.position)) < self.sim.takeoff_tolerance
         if state is FlightState.TAKING_OFF and reached:
