@@ -27,6 +27,7 @@ parameters:
   d_safety: 1.0        # m, standoff
   gamma_h: 0.8
   gamma_v: 0.5
+  hold_standoff: true  # next view pose at d_safety from the nearest point to it (edges, protrusions)
 
 include: [flie]        # FLIE, FlieRound, Inspection, Exploration, FlieMission
 

@@ -1,0 +1,89 @@
+"""End-to-end: ``missions/multi_structure.yaml`` (a broken wall and a tower) flown in PyBullet, headless.
+
+The wall's 2.4 m breach is wider than twice the standoff: the inspection stops at each side of it
+(Inspect's ``edge_check``), E1 finds the continuation across and the *same* inspection re-engages there;
+after the wall, E3 finds the tower. One flight per module (about 1-2 min wall on a 2-core machine),
+judged by the run directory's ``summary.json`` and by the simulation's ground truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_e2e_single_structure import fly
+
+MISSION = Path(__file__).resolve().parents[1] / "missions" / "multi_structure.yaml"
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    return fly(MISSION, tmp_path_factory.mktemp("multi") / "run")
+
+
+def bridges(trace) -> list[tuple[float, int, float]]:
+    """(time, level, distance flown) of every E1 success after which the inspection resumed elsewhere."""
+    out = []
+    t = np.asarray(trace.t)
+    inspecting = trace.inspecting()
+    for t_e1 in trace.ended("ExploreE1"):
+        i = int(np.searchsorted(t, t_e1))
+        later = np.flatnonzero(inspecting[i:])
+        if len(later) == 0:
+            continue
+        j = i + int(later[0])
+        moved = float(np.linalg.norm(trace.true_position[j][:2] - trace.true_position[i][:2]))
+        out.append((float(t[i]), trace.level[i], moved))
+    return out
+
+
+def test_the_mission_completes(flight: dict) -> None:
+    assert flight["result"].outcome == "complete"
+    assert flight["summary"]["outcome"] == "complete"
+
+
+def test_no_collision_and_clearance_of_half_a_metre(flight: dict) -> None:
+    assert flight["failure"] is None
+    assert flight["summary"]["collisions"] == 0
+    assert flight["trace"].min_clearance() >= 0.5
+    assert flight["summary"]["min_clearance_m"] >= 0.5
+
+
+def test_standoff_error_while_inspecting(flight: dict) -> None:
+    assert flight["summary"]["standoff_error_mean_m"] <= 0.05
+    assert flight["trace"].true_standoff_error(1.0) <= 0.05
+
+
+def test_e1_reengages_the_inspection_across_the_breach_on_every_level(flight: dict) -> None:
+    """Both sides of the breach (front and back), on both levels: E1 succeeded and Inspect resumed > 1.5 m
+    away, on the other side of the gap, at the same level (the same inspection, not a new structure)."""
+    trace = flight["trace"]
+    across = [(t, level) for t, level, moved in bridges(trace) if moved > 1.5]
+    assert {level for _, level in across} == {0, 1}, bridges(trace)
+    assert len(across) >= 4, bridges(trace)
+    wall_done = [t for t, c, _, s in trace.events if c == "Inspect" and s == "SUCCESS"]
+    assert wall_done and all(t < wall_done[0] for t, _ in across), (across, wall_done)  # one inspection
+
+
+def test_e3_finds_the_tower_after_the_wall(flight: dict) -> None:
+    trace = flight["trace"]
+    first_tower = next(
+        i
+        for i, (b, n, c) in enumerate(zip(trace.behaviour, trace.nearest, trace.clearance, strict=True))
+        if b == "Inspect" and n == "tower" and abs(c - 1.0) < 0.25
+    )
+    before = [b for b in trace.behaviour[:first_tower] if b.startswith("Explore")]
+    assert before[-1] == "ExploreE3"
+
+
+def test_scene_recognition_climbs_on_both_structures(flight: dict) -> None:
+    """Two loops (levels) on the wall, two on the tower; each climb was a scene-recognition revisit."""
+    assert flight["summary"]["loops"] == 4
+    assert flight["trace"].revisits >= 2
+
+
+def test_every_structure_is_inspected(flight: dict) -> None:
+    summary = flight["summary"]
+    assert summary["structures_inspected"] == summary["structures_total"] == 2
+    assert set(flight["trace"].inspected_structures(1.0)) == {"wall", "tower"}
