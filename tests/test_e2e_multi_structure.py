@@ -23,18 +23,27 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 
 def bridges(trace) -> list[tuple[float, int, float]]:
-    """(time, level, distance flown) of every E1 success after which the inspection resumed elsewhere."""
+    """(time, level, POI jump) of every E1 success: how far (horizontally) the first POI of the resumed
+    inspection lies from the edge POI where it stopped. Across the 2.4 m breach it is about 2.4 m; a
+    resume at a wall's end (nothing beyond it) gives about 0."""
     out = []
     t = np.asarray(trace.t)
     inspecting = trace.inspecting()
     for t_e1 in trace.ended("ExploreE1"):
         i = int(np.searchsorted(t, t_e1))
-        later = np.flatnonzero(inspecting[i:])
-        if len(later) == 0:
+        edge = trace.poi[i]
+        later = [
+            j
+            for j in range(i + 1, len(t))
+            if inspecting[j]
+            and trace.poi[j] is not None
+            and trace.poi[j] is not edge
+            and not np.array_equal(trace.poi[j], edge)
+        ]
+        if edge is None or not later:
             continue
-        j = i + int(later[0])
-        moved = float(np.linalg.norm(trace.true_position[j][:2] - trace.true_position[i][:2]))
-        out.append((float(t[i]), trace.level[i], moved))
+        jump = float(np.linalg.norm(trace.poi[later[0]][:2] - edge[:2]))
+        out.append((float(t[i]), trace.level[i], jump))
     return out
 
 
@@ -56,10 +65,10 @@ def test_standoff_error_while_inspecting(flight: dict) -> None:
 
 
 def test_e1_reengages_the_inspection_across_the_breach_on_every_level(flight: dict) -> None:
-    """Both sides of the breach (front and back), on both levels: E1 succeeded and Inspect resumed > 1.5 m
-    away, on the other side of the gap, at the same level (the same inspection, not a new structure)."""
+    """Both sides of the breach (front and back), on both levels: E1 succeeded and the inspection resumed
+    on the other side of the gap (its first POI 2 m or more from the edge), within the same inspection."""
     trace = flight["trace"]
-    across = [(t, level) for t, level, moved in bridges(trace) if moved > 1.5]
+    across = [(t, level) for t, level, jump in bridges(trace) if jump > 2.0]
     assert {level for _, level in across} == {0, 1}, bridges(trace)
     assert len(across) >= 4, bridges(trace)
     wall_done = [t for t, c, _, s in trace.events if c == "Inspect" and s == "SUCCESS"]
