@@ -57,13 +57,29 @@ def vehicle_sim():
 
 
 def mission_for(tmp_path, mavlink, channel):
-    text = MISSION.read_text(encoding="utf-8")
-    text = text.replace("udpout:127.0.0.1:14540", mavlink).replace("tcp:127.0.0.1:14600", channel)
+    """single_structure.yaml with its backend section swapped for single_structure_mavlink.yaml's: the same
+    mission, only the backend changed (so the two cannot drift apart)."""
+    import yaml
+
+    base = yaml.safe_load((ROOT / "missions" / "single_structure.yaml").read_text(encoding="utf-8"))
+    ours = yaml.safe_load(MISSION.read_text(encoding="utf-8"))
+    backend = dict(ours["backend"], connection=mavlink, sim_channel=channel)
+    base["backend"] = backend
     path = tmp_path / "mission.yaml"
-    path.write_text(text, encoding="utf-8")
+    path.write_text(yaml.safe_dump(base, sort_keys=False), encoding="utf-8")
     mission, errors, _ = check_mission(str(path))
     assert not errors, errors
     return mission
+
+
+def test_the_mission_file_validates_and_differs_only_in_the_backend():
+    import yaml
+
+    mission, errors, _ = check_mission(str(MISSION))
+    assert not errors and mission is not None
+    base = yaml.safe_load((ROOT / "missions" / "single_structure.yaml").read_text(encoding="utf-8"))
+    ours = yaml.safe_load(MISSION.read_text(encoding="utf-8"))
+    assert ours["tree"] == base["tree"] and ours["include"] == base["include"]
 
 
 def sim_log(proc):

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from flie_bt.backends.base import FlightState, Reference
+from flie_bt.backends.base import FlightState, Reference, VehicleState
 from flie_bt.backends.pybullet import PybulletBackend
 
 CLIMB_OUT = 0.3  # m above the ground: an attitude-mode take-off is airborne (ground contact is a crash)
@@ -24,8 +24,8 @@ class Airframe(PybulletBackend):
     """PyBullet vehicle with an optional external attitude command (roll, pitch, yaw, thrust m/s²)."""
 
     attitude_command: tuple[float, float, float, float] | None = None
-    attitude_yaw_gain: float = 2.0  # 1/s: yaw set point -> yaw rate, as PX4's attitude loop
-    attitude_yaw_max_rate: float = 0.8  # rad/s
+    attitude_yaw_gain: float = 2.8  # 1/s: yaw set point -> yaw rate (PX4 MC_YAW_P default)
+    attitude_yaw_max_rate: float = 1.5  # rad/s (the emulated rate loop's yaw limit)
 
     @property
     def ground_z(self) -> float:
@@ -36,6 +36,11 @@ class Airframe(PybulletBackend):
     def body_rates(self) -> np.ndarray:
         """True body rates (FLU, rad/s), what the flight controller's gyro measures."""
         return self._truth.body_rates.copy()
+
+    def measure(self) -> VehicleState:
+        """The estimate of the vehicle's state *now* (PybulletBackend.state() is the one measured at the
+        last control step, up to a period old): what the flight controller's estimator streams."""
+        return self._measure()
 
     def fly_to(self, reference: Reference) -> None:
         """Track ``reference`` with the airframe's position loop; take off first when on the ground."""

@@ -18,8 +18,9 @@ What it emulates (and tests hold it to):
   EXTENDED_SYS_STATE 5 Hz. Auto-disarm ``disarm_after_land`` s after landing.
 * **Time**: in lock-step (default) the simulation advances only when the client asks on the side channel
   (:mod:`.channel`), in control periods (0.05 s); in free-run it follows the wall clock x ``time_scale``.
-* **Faults** for tests: :meth:`VehicleSim.cut_link`, :meth:`VehicleSim.stall_camera`,
-  :meth:`VehicleSim.pilot_takeover`.
+* **Faults** for tests: :meth:`VehicleSim.cut_link` (radio loss both ways), :meth:`VehicleSim.stall_camera`,
+  :meth:`VehicleSim.pilot_takeover` (the mode switch), :meth:`VehicleSim.glitch_position` (an estimator
+  jump in the reported LOCAL_POSITION_NED).
 """
 
 from __future__ import annotations
@@ -421,7 +422,7 @@ class VehicleSim:
             )
         if now >= self._next_telemetry - 1e-9:
             self._next_telemetry += self.params.telemetry_period
-            est = self.airframe.state()
+            est = self.airframe.measure()  # fresh, as an estimator streams it (not the last control step's)
             roll, pitch, yaw = frames.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
             rates = frames.flu_to_frd(self.airframe.body_rates)
             pos, vel = frames.enu_to_ned(est.position + self._glitch), frames.enu_to_ned(est.velocity)

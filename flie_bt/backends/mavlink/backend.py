@@ -64,6 +64,9 @@ class MavlinkParams:
     takeoff_tolerance: float = 0.1  # m: TAKING_OFF -> FLYING
     yaw_gain: float = 1.5  # 1/s
     yaw_max_rate: float = 0.8  # rad/s
+    hover_gain: float = 1.5  # attitude: hover-thrust estimator, m/s² of T per m·s of altitude error
+    hover_bias_max: float = 2.0  # m/s², its bound (the NMPC has no integral action)
+    yaw_lead: float = 0.36  # s: attitude mode, ψ_sp = ψ + ψ̇ · yaw_lead (1 / PX4 MC_YAW_P, default 2.8)
     solver: str = "rti"  # NMPC solver (attitude mode)
     camera_source: str = "auto"  # auto (sim with sim_channel, else realsense) | sim | realsense | none
     sim_channel: str = ""  # tcp:HOST:PORT of the loopback simulator's side channel ("" on a vehicle)
@@ -155,6 +158,7 @@ class MavlinkBackend:
             self._hold: Reference | None = None
             self._setpoint = np.zeros(3)
             self._yaw_sp = 0.0
+            self._hover_bias = 0.0  # m/s² on T, the hover-thrust estimator (as the PyBullet backend's)
             self._sent_at: float | None = None
             self._tries = 0
             self._expected_mode: str | None = None
@@ -253,12 +257,13 @@ class MavlinkBackend:
         if self._closed:
             raise BackendError("the backend is closed")
         self._requested = max(self._requested, self.time()) + duration
-        while self._next_control <= self._requested + 1e-9:
+        # a control step at the start of each period (as the simulation does): the reference a tick
+        # has just set is flown at once
+        while self._next_control < self._requested - 1e-9:
             self.clock.wait_until(self._next_control, self._pump)
             self._control_step()
             self._next_control += self.period
-        if not self.clock.lockstep:
-            self.clock.wait_until(self._requested, self._pump)
+        self.clock.wait_until(self._requested, self._pump)
 
     def close(self) -> None:
         """Stop; a vehicle still in the air is told to land first. Safe to call twice."""
@@ -465,6 +470,7 @@ class MavlinkBackend:
             if self._flight_state is FlightState.LANDED and self._takeoff_target is not None:
                 self._flight_state = FlightState.TAKING_OFF
                 self.nmpc.reset()
+                self._hover_bias = 0.0
                 self._setpoint = state.position.copy()
             if (
                 self._flight_state is FlightState.TAKING_OFF
@@ -558,16 +564,22 @@ class MavlinkBackend:
             self._setpoint = (
                 target.position.copy() if dist <= max_step else self._setpoint + step * (max_step / dist)
             )
+            # ψ_sp: the measured yaw plus ψ̇ integrated over the FC's yaw time constant (yaw_lead = 1 /
+            # MC_YAW_P), so that the FC's P loop on ψ_sp turns at the commanded ψ̇ — the same yaw dynamics
+            # as the simulation's rate command. Kept within 0.5 rad of the measured yaw.
             rate = self.yaw_loop.rate(state.yaw, target.yaw)
             x = np.concatenate([state.position, state.velocity, [state.roll, state.pitch]])
             result = self.nmpc.solve(x, self._setpoint, None, yaw=state.yaw, yaw_rate=rate)
             self.last_nmpc = result
             roll, pitch = result.roll_cmd, result.pitch_cmd
-            thrust = result.thrust / GRAVITY * self.params.hover_thrust
-            # ψ_sp integrated from ψ̇, kept within 0.5 rad of the measured yaw (no wind-up)
-            self._yaw_sp = state.yaw + max(
-                -0.5, min(0.5, frames.wrap(self._yaw_sp + rate * self.period - state.yaw))
-            )
+            if self._flight_state is FlightState.FLYING and self.params.hover_gain > 0:
+                bound, error = self.params.hover_bias_max, float(self._setpoint[2] - state.position[2])
+                self._hover_bias = min(
+                    bound, max(-bound, self._hover_bias + self.params.hover_gain * error * self.period)
+                )
+            thrust = (result.thrust + self._hover_bias) / GRAVITY * self.params.hover_thrust
+            ahead = max(-0.5, min(0.5, rate * self.params.yaw_lead))
+            self._yaw_sp = frames.wrap(state.yaw + ahead)
         q = frames.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
         self.link.mav.set_attitude_target_send(
             ms,
