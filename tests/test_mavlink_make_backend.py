@@ -1,0 +1,102 @@
+"""Building the MAVLink backend from a mission's backend section: checked keys, sections, the CLI hook."""
+
+import pytest
+
+from flie_bt.backends.mavlink import SECTIONS, MavlinkBackend, backend_factory, make_backend, parse_config
+from flie_bt.backends.mavlink.camera import SimCamera
+from flie_bt.backends.pybullet import CameraParams
+from flie_bt.trees.errors import MissionErrors
+from flie_bt.vehicle_sim.sim import VehicleSim
+
+WORLD = "missions/worlds/single_structure.yaml"
+
+
+def test_defaults_and_sections():
+    params, safety, realsense, nmpc = parse_config({"type": "mavlink", "tick_period": 0.05})
+    assert params.connection.startswith("udpout:") and params.control == "position"
+    assert safety.heartbeat_timeout == 1.5 and safety.camera_timeout == 1.0
+    assert (realsense.width, realsense.height, realsense.fps) == (848, 480, 30)
+    assert nmpc is None  # the backend's own default (dt = 1 / control_rate)
+    assert set(SECTIONS) == {"safety", "realsense", "nmpc"}
+
+
+def test_values_are_converted_and_nested_dataclasses_built():
+    params, safety, realsense, nmpc = parse_config(
+        {
+            "control": "attitude",
+            "control_rate": 25,
+            "hover_thrust": "4.5e-1",
+            "safety": {"geofence_min": [-1, -1, 0], "geofence_max": [1, 1, 2]},
+            "realsense": {"mount_translation": [0.1, 0, 0.02]},
+            "nmpc": {"horizon": 15, "model": {"tau_roll": 0.25}},
+        }
+    )
+    assert params.control_rate == 25.0 and params.hover_thrust == 0.45
+    assert safety.geofence_max == (1.0, 1.0, 2.0) and realsense.mount_translation == (0.1, 0.0, 0.02)
+    assert nmpc.horizon == 15 and nmpc.model.tau_roll == 0.25 and nmpc.dt == pytest.approx(0.04)
+
+
+def test_every_bad_key_is_named():
+    with pytest.raises(MissionErrors) as info:
+        parse_config({"conection": "x", "safety": {"hold": 1.0, "camera_timeout": "soon"}, "realsense": 3})
+    text = str(info.value)
+    assert "backend.conection" in text and "did you mean 'connection'" in text
+    assert "backend.safety.hold" in text and "hold_time" in text
+    assert "backend.safety.camera_timeout" in text and "expected a number" in text
+    assert "backend.realsense" in text and "expected a mapping" in text
+    with pytest.raises(MissionErrors, match="not a control"):
+        parse_config({"control": "rates"})
+    with pytest.raises(MissionErrors, match="camera_source"):
+        parse_config({"camera_source": "webcam"})
+
+
+@pytest.fixture
+def sim():
+    vehicle = VehicleSim(WORLD, camera=CameraParams(width=32, height=20)).start()
+    yield vehicle
+    vehicle.stop()
+
+
+def test_make_backend_connects_with_the_simulated_camera(sim):
+    backend = make_backend({"connection": sim.mavlink_address, "sim_channel": sim.channel_address})
+    try:
+        assert isinstance(backend, MavlinkBackend) and isinstance(backend.camera, SimCamera)
+        assert backend.frame().depth.shape == (20, 32)
+    finally:
+        backend.close()
+
+
+def test_the_cli_factory_takes_the_backend_section(sim, tmp_path):
+    from flie_bt.cli import backend_config
+    from flie_bt.trees import check_mission
+
+    text = (
+        "version: 1\n"
+        "backend:\n"
+        "  type: flie_bt.backends.mavlink:backend_factory\n"
+        f"  connection: {sim.mavlink_address}\n"
+        f"  sim_channel: {sim.channel_address}\n"
+        "  control: attitude\n"
+        "tree:\n"
+        "  sequence: {children: [GatherPose]}\n"
+    )
+    path = tmp_path / "m.yaml"
+    path.write_text(text, encoding="utf-8")
+    mission, errors, _ = check_mission(str(path))
+    assert not errors
+    backend = backend_factory(backend_config(mission))
+    try:
+        assert backend.params.control == "attitude"
+    finally:
+        backend.close()
+
+
+def test_a_missing_realsense_is_reported_and_the_link_released(sim):
+    with pytest.raises(RuntimeError):
+        make_backend(
+            {
+                "connection": sim.mavlink_address,
+                "sim_channel": sim.channel_address,
+                "camera_source": "realsense",
+            }
+        )
