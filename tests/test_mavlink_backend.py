@@ -173,3 +173,25 @@ def test_free_running_simulator_on_the_wall_clock():
             assert vehicle.rejected == [] and vehicle.mode == "OFFBOARD"
     finally:
         vehicle.stop()
+
+
+def test_pose_from_odometry_alone():
+    """A flight controller that streams ODOMETRY (LOCAL_NED pose, BODY_FRD velocity) and no
+    LOCAL_POSITION_NED/ATTITUDE."""
+    fc = FcParams(local_position=False, odometry=True)
+    vehicle = VehicleSim(WORLD, camera=CameraParams(width=32, height=20), fc=fc).start()
+    try:
+        with connect(vehicle, control="attitude") as backend:
+            take_off(backend)
+            backend.set_reference(Reference(np.array([0.4, -0.3, 1.1]), -0.5))
+            backend.advance(1.0)  # moving: the body-frame velocity has to be rotated
+            state, truth = backend.state(), vehicle.airframe.measure()
+            assert np.linalg.norm(truth.velocity) > 0.05
+            assert np.allclose(state.velocity, truth.velocity, atol=0.02)
+            backend.advance(5.0)
+            state = backend.state()
+            assert backend.link.fc.position is None and backend.link.fc.odometry is not None
+            assert np.allclose(state.position, [0.4, -0.3, 1.1], atol=0.05)
+            assert abs(math.remainder(state.yaw + 0.5, 2 * math.pi)) < 0.05
+    finally:
+        vehicle.stop()

@@ -44,6 +44,7 @@ from flie_bt.backends.mavlink import frames, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
+from flie_bt.perception.camera import rotation_rpy
 from flie_bt.vehicle_sim import channel
 from flie_bt.vehicle_sim.airframe import Airframe
 
@@ -74,6 +75,8 @@ class FcParams:
     telemetry_period: float = 0.05  # s: ATTITUDE + LOCAL_POSITION_NED
     disarm_after_land: float = 1.0  # s on the ground in AUTO.LAND before auto-disarm (COM_DISARM_LAND)
     quaternion_tolerance: float = 1e-3
+    local_position: bool = True  # stream ATTITUDE + LOCAL_POSITION_NED
+    odometry: bool = False  # stream ODOMETRY (LOCAL_NED pose, BODY_FRD velocity, as PX4 does)
 
 
 @dataclass
@@ -426,8 +429,27 @@ class VehicleSim:
             roll, pitch, yaw = frames.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
             rates = frames.flu_to_frd(self.airframe.body_rates)
             pos, vel = frames.enu_to_ned(est.position + self._glitch), frames.enu_to_ned(est.velocity)
-            self._send(lambda m: m.attitude_send(ms, roll, pitch, yaw, *rates))
-            self._send(lambda m: m.local_position_ned_send(ms, *pos, *vel))
+            if self.params.local_position:
+                self._send(lambda m: m.attitude_send(ms, roll, pitch, yaw, *rates))
+                self._send(lambda m: m.local_position_ned_send(ms, *pos, *vel))
+            if self.params.odometry:
+                r_ned = frames.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
+                q = [float(v) for v in frames.quaternion_from_rotation(r_ned)]
+                v_body = r_ned.T @ vel
+                nan = [math.nan] * 21
+                self._send(
+                    lambda m: m.odometry_send(
+                        ms * 1000,
+                        mavlink.MAV_FRAME_LOCAL_NED,
+                        mavlink.MAV_FRAME_BODY_FRD,
+                        *pos,
+                        q,
+                        *v_body,
+                        *rates,
+                        nan,
+                        nan,
+                    )
+                )
         if now >= self._next_extended - 1e-9:
             self._next_extended += 0.2
             landed = {

@@ -207,16 +207,30 @@ class MavlinkBackend:
             self._enter(Phase.IDLE)
 
     def state(self) -> VehicleState:
-        """The latest pose and velocity from LOCAL_POSITION_NED + ATTITUDE, in world ENU."""
+        """The latest pose and velocity in world ENU: from ODOMETRY (MAV_FRAME_LOCAL_NED, body-frame or
+        local velocity) when that is the newest, else from LOCAL_POSITION_NED + ATTITUDE."""
         fc = self.link.fc if self.link is not None else None
         now = self.time()
         position, velocity = np.zeros(3), np.zeros(3)
         roll = pitch = yaw = 0.0
-        if fc is not None and fc.position is not None:
+        odometry_first = (
+            fc is not None
+            and fc.odometry is not None
+            and (fc.position_time is None or fc.odometry_time >= fc.position_time)
+        )
+        if odometry_first:
+            o = fc.odometry
+            position = frames.ned_to_enu([o.x, o.y, o.z])
+            roll, pitch, yaw = frames.attitude_from_quaternion_ned(o.q)
+            v = np.array([o.vx, o.vy, o.vz], dtype=float)
+            if o.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:  # PX4: velocity in the body frame
+                v = frames.rotation_from_quaternion(o.q) @ v
+            velocity = frames.ned_to_enu(v)
+        elif fc is not None and fc.position is not None:
             m = fc.position
             position = frames.ned_to_enu([m.x, m.y, m.z])
             velocity = frames.ned_to_enu([m.vx, m.vy, m.vz])
-        if fc is not None and fc.attitude is not None:
+        if not odometry_first and fc is not None and fc.attitude is not None:
             a = fc.attitude
             roll, pitch, yaw = frames.euler_ned_to_enu(a.roll, a.pitch, a.yaw)
         return VehicleState(position, yaw, now, velocity, roll, pitch, self._flight_state)
@@ -356,7 +370,8 @@ class MavlinkBackend:
             self.clock.wait_until(t, self._pump)
             self._requested = self._next_control = self.time()
             fc = self.link.fc
-            if fc.last_heartbeat is not None and fc.position is not None and fc.attitude is not None:
+            pose = fc.odometry is not None or (fc.position is not None and fc.attitude is not None)
+            if fc.last_heartbeat is not None and pose:
                 self._note(
                     f"connected: {self.autopilot.name}, mode {self.autopilot.mode_name(fc.custom_mode)}"
                 )

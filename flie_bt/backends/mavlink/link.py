@@ -39,6 +39,8 @@ class FcStatus:
     attitude_time: float | None = None
     position: Any = None  # the latest LOCAL_POSITION_NED message
     position_time: float | None = None
+    odometry: Any = None  # the latest ODOMETRY message (MAV_FRAME_LOCAL_NED)
+    odometry_time: float | None = None
     acks: dict[int, tuple[int, float]] = field(default_factory=dict)  # command -> (result, time)
     texts: list[str] = field(default_factory=list)  # STATUSTEXT received
 
@@ -110,6 +112,9 @@ class MavlinkLink:
             fc.attitude, fc.attitude_time = msg, now
         elif kind == "LOCAL_POSITION_NED":
             fc.position, fc.position_time = msg, now
+        elif kind == "ODOMETRY":
+            if msg.frame_id == mavlink.MAV_FRAME_LOCAL_NED:
+                fc.odometry, fc.odometry_time = msg, now
         elif kind == "EXTENDED_SYS_STATE":
             fc.landed_state = msg.landed_state
         elif kind == "COMMAND_ACK":
