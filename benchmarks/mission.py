@@ -1,0 +1,205 @@
+"""A whole mission in PyBullet: real-time factor (simulated s per wall s) and where the wall time goes.
+
+Runs ``missions/single_structure.yaml`` headless, as ``flie-bt run --display none`` does (same tree,
+same backend, same seed), once per renderer asked for, and splits the wall time with timers wrapped
+around the existing calls (no print or timer inside a hot path):
+
+- ``physics``: PyBullet steps, the emulated flight controller and the contact check (the backend's
+  own ``stats.physics_time_s``);
+- ``nmpc``: the 20 Hz control step: pose source, set-point governor, NMPC solve, yaw loop
+  (``stats.nmpc_time_s``);
+- ``rendering``: ``PybulletBackend.frame`` (the D455 render plus depth conversion and noise,
+  ``stats.render_time_s``);
+- ``perception``: the cloud filter and nearest-point search called by GatherFrame, Inspect and the
+  exploration policies;
+- ``scene``: ORB scene recognition (SceneRecognizer.set_query / update);
+- ``tree``: the rest of ``tree.tick()`` (py_trees, blackboard, the behaviours' own logic);
+- ``other``: everything else: ``advance``'s own loop and the runner loop.
+
+No run directory is recorded (``flie-bt run`` also writes telemetry every tick and, at the end, the
+cloud, shape and summary: the recorder's cost is not the simulation's).
+
+Baseline: the same mission with TinyRenderer (the portable default) in the same run; the figure's
+ratio is the real-time factor against it, and ``target_ratio`` against the issue's 10x real time.
+
+Usage: python benchmarks/mission.py [--renderers tiny,egl] [--mission missions/single_structure.yaml]
+The last lines are one JSON object per figure.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import flie_bt.behaviours.conditions as conditions_mod  # noqa: E402
+import flie_bt.behaviours.explore as explore_mod  # noqa: E402
+import flie_bt.behaviours.inspect as inspect_mod  # noqa: E402
+import flie_bt.behaviours.sensing as sensing_mod  # noqa: E402
+from flie_bt.cli import backend_config, make_backend, run_mission  # noqa: E402
+from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
+from flie_bt.trees import load_mission  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_RTF = 10.0
+
+
+class Timers:
+    """Accumulated wall time per part, from wrappers around existing functions."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
+        self._depth: dict[str, int] = {}
+
+    def wrap(self, part: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """``fn`` timed into ``part`` (a call nested in a call of the same part is counted once)."""
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            if self._depth.get(part):
+                return fn(*args, **kwargs)
+            self._depth[part] = 1
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.total[part] = self.total.get(part, 0.0) + time.perf_counter() - t0
+                self.calls[part] = self.calls.get(part, 0) + 1
+                self._depth[part] = 0
+
+        return timed
+
+
+@contextlib.contextmanager
+def patched(timers: Timers) -> Iterator[None]:
+    """Time perception and scene recognition where the behaviours call them; restore afterwards."""
+    saved: list[tuple[Any, str, Any]] = []
+
+    def patch(owner: Any, name: str, part: str) -> None:
+        original = getattr(owner, name)
+        saved.append((owner, name, original))
+        setattr(owner, name, timers.wrap(part, original))
+
+    for module in (sensing_mod, explore_mod, inspect_mod, conditions_mod):
+        for name in ("filter_frame", "nearest_point", "exclude_near"):
+            if hasattr(module, name):
+                patch(module, name, "perception")
+    patch(inspect_mod.common, "exclude_near", "perception")
+    patch(SceneRecognizer, "set_query", "scene")
+    patch(SceneRecognizer, "update", "scene")
+    try:
+        yield
+    finally:
+        for owner, name, original in reversed(saved):
+            setattr(owner, name, original)
+
+
+class TickTimer:
+    """A recorder that only times ``tree.tick`` (no telemetry: the figure is the flight's own cost)."""
+
+    def __init__(self, timers: Timers) -> None:
+        self.timers = timers
+
+    def start(self, mission: Any, backend: Any, tree: Any) -> None:
+        """Wrap the tree's tick (an instance attribute: nothing global)."""
+        tree.tick = self.timers.wrap("tick", tree.tick)
+
+    def on_tick(self, tree: Any, backend: Any) -> None:
+        """Nothing per tick."""
+
+    def finish(self, outcome: str, interrupted: bool) -> None:
+        """Nothing to save."""
+
+
+def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
+    """Fly the mission once; the real-time factor and the wall-time breakdown."""
+    mission = load_mission(mission_path)
+    config = backend_config(mission, seed=seed)
+    config.raw["backend"]["renderer"] = renderer  # what the pybullet factory reads (the mission's section)
+    backend = make_backend(config)
+    timers = Timers()
+    try:
+        with patched(timers):
+            wall0 = time.perf_counter()
+            result = run_mission(mission, backend, display="none", recorder=TickTimer(timers))
+            wall = time.perf_counter() - wall0
+        stats = backend.stats
+        used = backend.renderer
+        sim = backend.time()
+    finally:
+        backend.close()
+    t = timers.total
+    parts = {
+        "physics": stats.physics_time_s,
+        "nmpc": stats.nmpc_time_s,
+        "rendering": stats.render_time_s,
+        "perception": t.get("perception", 0.0),
+        "scene": t.get("scene", 0.0),
+    }
+    tick = t.get("tick", 0.0)
+    parts["tree"] = tick - parts["rendering"] - parts["perception"] - parts["scene"]
+    # advance()'s own loop and the runner
+    parts["other"] = wall - tick - stats.physics_time_s - stats.nmpc_time_s
+    return {
+        "renderer": used,
+        "outcome": result.outcome,
+        "sim_s": sim,
+        "wall_s": wall,
+        "rtf": sim / wall,
+        "frames": stats.frames,
+        "ms_per_frame": 1e3 * stats.render_time_s / max(stats.frames, 1),
+        "parts": parts,
+    }
+
+
+def main() -> None:
+    """Run the mission per renderer; print a table, then one JSON line per figure."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mission", default=str(ROOT / "missions" / "single_structure.yaml"))
+    parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
+    parser.add_argument("--seed", type=int, default=None)
+    args = parser.parse_args()
+    load_before = os.getloadavg()[0]
+    runs = {r: run(Path(args.mission), r, args.seed) for r in args.renderers.split(",")}
+    load_after = os.getloadavg()[0]
+    print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {os.cpu_count()} cores")
+    for name, r in runs.items():
+        shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
+        print(
+            f"{name:5s} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
+            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames at "
+            f"{r['ms_per_frame']:.0f} ms\n      {shares}"
+        )
+    base = runs.get("tiny", next(iter(runs.values())))
+    mission_name = Path(args.mission).stem
+    for name, r in runs.items():
+        figure = {
+            "name": f"mission_{mission_name}_rtf_{name}",
+            "value": round(r["rtf"], 3),
+            "baseline_value": round(base["rtf"], 3),
+            "baseline": "tiny",
+            "ratio": round(r["rtf"] / base["rtf"], 3),
+            "target_ratio": round(r["rtf"] / TARGET_RTF, 3),
+            "renderer": r["renderer"],
+            "outcome": r["outcome"],
+            "sim_s": round(r["sim_s"], 2),
+            "wall_s": round(r["wall_s"], 2),
+            "ms_per_frame": round(r["ms_per_frame"], 1),
+            "frames": r["frames"],
+            "breakdown_s": {k: round(v, 3) for k, v in r["parts"].items()},
+            "loadavg": round(max(load_before, load_after), 2),
+        }
+        print(json.dumps(figure))
+
+
+if __name__ == "__main__":
+    main()
