@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 
+pytest.importorskip("pymavlink")  # the `vehicle` extra
+
 from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
 from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
 from flie_bt.backends.mavlink.safety import SafetyParams

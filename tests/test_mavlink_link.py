@@ -4,6 +4,8 @@ import math
 
 import pytest
 
+pytest.importorskip("pymavlink")  # the `vehicle` extra
+
 from flie_bt.backends.mavlink.link import MAV_COMP_ID_ONBOARD_COMPUTER, MavlinkLink, mavlink, mavutil
 
 

@@ -2,6 +2,8 @@
 
 import pytest
 
+pytest.importorskip("pymavlink")  # the `vehicle` extra
+
 from flie_bt.backends.mavlink import SECTIONS, MavlinkBackend, backend_factory, make_backend, parse_config
 from flie_bt.backends.mavlink.camera import SimCamera
 from flie_bt.backends.pybullet import CameraParams

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+pytest.importorskip("pymavlink")  # the `vehicle` extra
+
 from flie_bt.backends.base import FlightState
 from flie_bt.cli import backend_config, make_backend, run_mission
 from flie_bt.trees import check_mission

@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 
+pytest.importorskip("pymavlink")  # the `vehicle` extra
+
 from flie_bt.backends.mavlink import frames, px4
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.backends.pybullet import CameraParams

@@ -29,7 +29,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
 from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyParams
 from flie_bt.backends.realsense.source import RealSenseParams
 from flie_bt.control.nmpc import NmpcParams
@@ -45,6 +44,19 @@ __all__ = [
     "backend_factory",
     "make_backend",
 ]
+
+_LAZY = ("MavlinkBackend", "MavlinkParams", "Phase")  # need pymavlink: imported on first use
+
+
+def __getattr__(name: str) -> Any:
+    """MavlinkBackend, MavlinkParams and Phase, imported on first use (they need pymavlink), so that
+    :mod:`.frames`, :mod:`.px4`, :mod:`.ardupilot` and :mod:`.safety` work without it."""
+    if name in _LAZY:
+        from flie_bt.backends.mavlink import backend
+
+        return getattr(backend, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Nested sections of the backend config and the parameter class each one fills (top level: MavlinkParams).
 SECTIONS: dict[str, type] = {"safety": SafetyParams, "realsense": RealSenseParams, "nmpc": NmpcParams}
@@ -138,10 +150,11 @@ def _build(cls: type, config: Any, path: str, skip: tuple[str, ...] = ()) -> tup
         return None, [mission_error(str(exc), getattr(config, "mark", None), path)]
 
 
-def parse_config(
-    config: Mapping[str, Any],
-) -> tuple[MavlinkParams, SafetyParams, RealSenseParams, NmpcParams | None]:
-    """The backend's parameter objects from a ``backend`` section; MissionErrors naming every bad key."""
+def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSenseParams, NmpcParams | None]:
+    """(MavlinkParams, SafetyParams, RealSenseParams, NmpcParams or None) from a ``backend`` section;
+    MissionErrors naming every bad key."""
+    from flie_bt.backends.mavlink.backend import MavlinkParams
+
     mission_error, mission_errors, _ = _errors()
     errors: list[Any] = []
     params, errs = _build(MavlinkParams, config, "backend", skip=(*_RUN_LOOP_KEYS, *SECTIONS))
@@ -179,13 +192,15 @@ def parse_config(
     return params, parts["safety"], parts["realsense"], nmpc
 
 
-def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: int = 0) -> MavlinkBackend:
+def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: int = 0) -> Any:
     """Build a :class:`MavlinkBackend` from a mission's ``backend`` section (connects at once).
 
     ``base_dir`` resolves a relative ``realsense.playback`` path; ``seed`` is unused (a vehicle is not
     random) but accepted for symmetry with the simulation. Raises MissionErrors for bad keys and
     BackendError when the flight controller (or the simulator) does not answer.
     """
+    from flie_bt.backends.mavlink.backend import MavlinkBackend
+
     params, safety, realsense, nmpc = parse_config(config)
     source = params.camera_source
     if source == "auto":
@@ -208,7 +223,7 @@ def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: 
     return backend
 
 
-def backend_factory(config: Any) -> MavlinkBackend:
+def backend_factory(config: Any) -> Any:
     """The ``flie-bt run`` factory (``backend: {type: flie_bt.backends.mavlink:backend_factory}``).
 
     Takes the CLI's BackendConfig: the ``backend:`` section as written (marks kept for errors).
