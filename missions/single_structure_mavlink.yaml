@@ -32,10 +32,11 @@ camera:                                  # the planner's alpha and beta (the D45
   hfov_deg: 86.0
   vfov_deg: 57.0
 
-parameters:
+parameters:                              # as single_structure.yaml (a test keeps the two equal)
   d_safety: 1.0
   gamma_h: 0.8
   gamma_v: 0.5
+  hold_standoff: true
 
 include: [flie]
 

@@ -81,7 +81,8 @@ def test_the_mission_file_validates_and_differs_only_in_the_backend():
     assert not errors and mission is not None
     base = yaml.safe_load((ROOT / "missions" / "single_structure.yaml").read_text(encoding="utf-8"))
     ours = yaml.safe_load(MISSION.read_text(encoding="utf-8"))
-    assert ours["tree"] == base["tree"] and ours["include"] == base["include"]
+    for section in ("tree", "include", "parameters", "camera"):  # only the backend differs
+        assert ours.get(section) == base.get(section), section
 
 
 def sim_log(proc):
