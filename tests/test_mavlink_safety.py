@@ -71,7 +71,8 @@ def hold_then_land(sim, backend, kind):
     return hold
 
 
-def test_heartbeat_loss_holds_then_lands(flying):
+def test_heartbeat_loss_holds_then_lands(flying, caplog):
+    caplog.set_level("WARNING", logger="flie_bt.mavlink")
     sim, backend = flying
     sim.cut_link()
     backend.advance(0.05)
@@ -83,9 +84,11 @@ def test_heartbeat_loss_holds_then_lands(flying):
     # the flight controller heard nothing either: its own offboard-loss failsafe lands it
     assert sim.mode == "AUTO.LAND"
     assert advance_until(backend, lambda: sim.airframe.flight_state is FlightState.DISARMED, 10.0)
+    assert "safety (heartbeat)" in caplog.text  # logged
 
 
-def test_camera_stall_holds_then_lands(flying):
+def test_camera_stall_holds_then_lands(flying, caplog):
+    caplog.set_level("WARNING", logger="flie_bt.mavlink")
     sim, backend = flying
     assert backend.frame() is not None
     sim.stall_camera()
@@ -105,18 +108,22 @@ def test_camera_stall_holds_then_lands(flying):
     assert np.allclose(sim.setpoint.position, hold)  # the last setpoints held the position
     assert advance_until(backend, lambda: sim.airframe.flight_state is FlightState.LANDED, 10.0)
     assert sim.mode == "AUTO.LAND"
+    assert "safety (camera)" in caplog.text  # logged
 
 
-def test_geofence_breach_holds_then_lands(flying):
+def test_geofence_breach_holds_then_lands(flying, caplog):
+    caplog.set_level("WARNING", logger="flie_bt.mavlink")
     sim, backend = flying
     sim.glitch_position((2.5, 0.0, 0.0))  # the estimate jumps outside the fence
     assert advance_until(backend, lambda: backend.flight_state is FlightState.FAILED, 1.0)
     assert backend.events[-1].kind == "geofence"
     hold_then_land(sim, backend, "geofence")
     assert advance_until(backend, lambda: sim.mode == "AUTO.LAND", 1.0)
+    assert "safety (geofence)" in caplog.text  # logged
 
 
-def test_pilot_takeover_stops_setpoints_at_once(flying):
+def test_pilot_takeover_stops_setpoints_at_once(flying, caplog):
+    caplog.set_level("WARNING", logger="flie_bt.mavlink")
     sim, backend = flying
     sim.pilot_takeover("POSCTL")
     backend.advance(0.05)
@@ -134,3 +141,4 @@ def test_pilot_takeover_stops_setpoints_at_once(flying):
     assert "COMMAND_LONG" not in sent or backend.link.sent["COMMAND_LONG"] == sent["COMMAND_LONG"]  # no land
     assert sim.mode == "POSCTL" and sim.airframe.flight_state is FlightState.FLYING  # the pilot has it
     backend.set_reference(backend.target)  # ignored after a failure, no error
+    assert "safety (takeover)" in caplog.text  # logged
