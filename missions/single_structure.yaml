@@ -28,6 +28,7 @@ parameters:
   gamma_h: 0.8
   gamma_v: 0.5
   hold_standoff: true  # next view pose at d_safety from the nearest point to it (edges, protrusions)
+  top_margin_deg: 5.0  # keep climbing while P_c reaches within 5° of the view's top (the 1.5 m top from 1 m)
 
 include: [flie]        # FLIE, FlieRound, Inspection, Exploration, FlieMission
 
