@@ -46,7 +46,24 @@ def take_off(backend, altitude=1.0):
 
 @pytest.mark.parametrize("control", ["position", "attitude"])
 def test_take_off_fly_to_a_reference_and_land(sim, control):
-    with connect(sim, control=control) as backend:
+    fly_a_reference(sim, control, "px4")
+
+
+@pytest.mark.parametrize("control", ["position", "attitude"])
+def test_ardupilot_guided_and_guided_nogps(control):
+    vehicle = VehicleSim(WORLD, camera=CameraParams(width=32, height=20), autopilot="ardupilot").start()
+    try:
+        fly_a_reference(vehicle, control, "ardupilot")
+        assert vehicle.counters.modes[0][1] == ("GUIDED" if control == "position" else "GUIDED_NOGPS")
+        assert vehicle.mode == "LAND"
+        takeoffs = vehicle.counters.commands.get(22, 0)  # MAV_CMD_NAV_TAKEOFF
+        assert takeoffs == (1 if control == "position" else 0)
+    finally:
+        vehicle.stop()
+
+
+def fly_a_reference(sim, control, autopilot):
+    with connect(sim, control=control, autopilot=autopilot) as backend:
         assert isinstance(backend, Backend)
         assert backend.state().flight_state is FlightState.DISARMED
         backend.arm()
@@ -55,15 +72,15 @@ def test_take_off_fly_to_a_reference_and_land(sim, control):
         assert run_until(
             backend, lambda: seen.append(backend.phase) or backend.flight_state is FlightState.FLYING
         )
-        assert [p for i, p in enumerate(seen) if i == 0 or seen[i - 1] != p] == [
-            Phase.PRESTREAM,
-            Phase.MODE,
-            Phase.ARM,
-            Phase.ACTIVE,
-        ]
-        # OFFBOARD was asked for only after more than a second of setpoints
-        first_mode_change = sim.counters.modes[0]
-        assert first_mode_change[1] == "OFFBOARD" and first_mode_change[0] >= 1.2 - 1e-9
+        phases = [p for i, p in enumerate(seen) if i == 0 or seen[i - 1] != p]
+        if autopilot == "px4":
+            assert phases == [Phase.PRESTREAM, Phase.MODE, Phase.ARM, Phase.ACTIVE]
+            # OFFBOARD was asked for only after more than a second of setpoints
+            first_mode_change = sim.counters.modes[0]
+            assert first_mode_change[1] == "OFFBOARD" and first_mode_change[0] >= 1.2 - 1e-9
+        else:
+            takeoff = [Phase.TAKEOFF_CMD] if control == "position" else []
+            assert phases == [Phase.MODE, Phase.ARM, *takeoff, Phase.ACTIVE]
         backend.set_reference(Reference(np.array([0.5, 0.3, 1.2]), 1.0))
         backend.advance(6.0)
         state = backend.state()

@@ -39,6 +39,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--seed", type=int, default=0, metavar="N", help="camera noise seed")
     p.add_argument("--camera-size", default="848x480", metavar="WxH", help="rendered size (default 848x480)")
     p.add_argument("--hover-thrust", type=float, default=0.5, metavar="T", help="normalised hover thrust")
+    p.add_argument(
+        "--autopilot", choices=("px4", "ardupilot"), default="px4", help="emulated FC (default px4)"
+    )
     p.add_argument("--quiet", action="store_true", help="do not log mode changes")
     return p
 
@@ -63,6 +66,7 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
             channel_address=args.channel,
             lockstep=not args.free_run,
             time_scale=args.time_scale,
+            autopilot=args.autopilot,
             fc=FcParams(hover_thrust=args.hover_thrust),
             camera=CameraParams(width=width, height=height),
             seed=args.seed,

@@ -18,6 +18,9 @@ What it emulates (and tests hold it to):
   EXTENDED_SYS_STATE 5 Hz. Auto-disarm ``disarm_after_land`` s after landing.
 * **Time**: in lock-step (default) the simulation advances only when the client asks on the side channel
   (:mod:`.channel`), in control periods (0.05 s); in free-run it follows the wall clock x ``time_scale``.
+* **ArduCopter flavour** (``autopilot="ardupilot"``): ArduCopter mode numbers, boots in STABILIZE;
+  GUIDED / GUIDED_NOGPS need no prior stream; in GUIDED, MAV_CMD_NAV_TAKEOFF (param7 = altitude) takes
+  off and position targets are ignored on the ground; LAND lands. No offboard-loss rule.
 * **Faults** for tests: :meth:`VehicleSim.cut_link` (radio loss both ways), :meth:`VehicleSim.stall_camera`,
   :meth:`VehicleSim.pilot_takeover` (the mode switch), :meth:`VehicleSim.glitch_position` (an estimator
   jump in the reported LOCAL_POSITION_NED).
@@ -40,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from flie_bt.backends.base import FlightState, Reference
-from flie_bt.backends.mavlink import frames, px4
+from flie_bt.backends.mavlink import ardupilot, frames, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
@@ -112,6 +115,7 @@ class VehicleSim:
         channel_address: str = "127.0.0.1:0",
         lockstep: bool = True,
         time_scale: float = 1.0,
+        autopilot: str = "px4",
         fc: FcParams = FcParams(),
         sim: SimulationParams = SimulationParams(),  # noqa: B008
         camera: CameraParams = CameraParams(),  # noqa: B008
@@ -128,7 +132,13 @@ class VehicleSim:
         self.airframe = Airframe(world, sim=sim, camera=camera, pose=pose, seed=seed)
         self._glitch = np.zeros(3)
         self.period = 1.0 / sim.control_rate
-        self.mode = "POSCTL"
+        if autopilot not in ("px4", "ardupilot"):
+            raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
+        self.autopilot = autopilot
+        px = autopilot == "px4"
+        self.guided_modes = ("OFFBOARD",) if px else ("GUIDED", "GUIDED_NOGPS")
+        self.land_mode = "AUTO.LAND" if px else "LAND"
+        self.mode = "POSCTL" if px else "STABILIZE"
         self.setpoint: Setpoint | None = None
         self.rejected: list[str] = []
         self.counters = Counters()
@@ -230,22 +240,27 @@ class VehicleSim:
     def _period(self) -> None:
         now = self.time
         fc = self.params
-        if self.mode == "OFFBOARD" and (
-            self._last_setpoint is None or now - self._last_setpoint > fc.offboard_loss_timeout
+        if (
+            self.autopilot == "px4"
+            and self.mode == "OFFBOARD"
+            and (self._last_setpoint is None or now - self._last_setpoint > fc.offboard_loss_timeout)
         ):
             self._text(
                 f"offboard lost: no setpoint for {fc.offboard_loss_timeout:g} s, {fc.offboard_loss_mode}"
             )
             self._set_mode(fc.offboard_loss_mode, "failsafe")
-        if self.mode == "OFFBOARD" and self.setpoint is not None and self.armed:
+        if self.mode in self.guided_modes and self.setpoint is not None and self.armed:
             sp = self.setpoint
-            if sp.kind == "position" and sp.position is not None:
+            grounded = self.airframe.flight_state is FlightState.LANDED
+            if self.autopilot == "ardupilot" and sp.kind == "position" and grounded:
+                pass  # ArduCopter GUIDED: position targets wait for MAV_CMD_NAV_TAKEOFF
+            elif sp.kind == "position" and sp.position is not None:
                 yaw = sp.yaw if sp.yaw is not None else self.airframe.state().yaw
                 self.airframe.fly_to(Reference(sp.position, yaw))
             elif sp.attitude is not None:
                 self.airframe.command_attitude(*sp.attitude)
         state = self.airframe.flight_state
-        if state is FlightState.LANDED and self.mode == "AUTO.LAND":
+        if state is FlightState.LANDED and self.mode == self.land_mode:
             self._landed_since = now if self._landed_since is None else self._landed_since
             if now - self._landed_since >= fc.disarm_after_land - 1e-9:
                 self.airframe.disarm()
@@ -266,10 +281,10 @@ class VehicleSim:
         self.mode = mode
         self.counters.modes.append((self.time, mode))
         self.log(f"t={self.time:.2f} mode {mode} ({why})")
-        if mode == "AUTO.LAND":
+        if mode == self.land_mode:
             self.airframe.attitude_command = None
             self.airframe.land()
-        elif mode != "OFFBOARD":
+        elif mode not in self.guided_modes:
             self.airframe.hold()
 
     def _stream_ok(self, now: float) -> bool:
@@ -328,7 +343,10 @@ class VehicleSim:
         if cmd == px4.MAV_CMD_DO_SET_MODE:
             if not int(msg.param1) & px4.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return mavlink.MAV_RESULT_DENIED
-            name = px4.mode_name((int(msg.param2) << 16) | (int(msg.param3) << 24))
+            if self.autopilot == "px4":
+                name = px4.mode_name((int(msg.param2) << 16) | (int(msg.param3) << 24))
+            else:
+                name = ardupilot.mode_name(int(msg.param2))
             if name.startswith("UNKNOWN"):
                 return mavlink.MAV_RESULT_DENIED
             if name == "OFFBOARD" and not self._stream_ok(self.time):
@@ -339,7 +357,12 @@ class VehicleSim:
         if cmd == mavlink.MAV_CMD_NAV_LAND:
             if state not in (FlightState.FLYING, FlightState.TAKING_OFF, FlightState.LANDING):
                 return mavlink.MAV_RESULT_DENIED
-            self._set_mode("AUTO.LAND", "commanded")
+            self._set_mode(self.land_mode, "commanded")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if cmd == mavlink.MAV_CMD_NAV_TAKEOFF and self.autopilot == "ardupilot":
+            if self.mode != "GUIDED" or state is not FlightState.LANDED or not msg.param7 > 0:
+                return mavlink.MAV_RESULT_DENIED
+            self.airframe.takeoff(float(msg.param7))
             return mavlink.MAV_RESULT_ACCEPTED
         return mavlink.MAV_RESULT_UNSUPPORTED
 
@@ -417,12 +440,11 @@ class VehicleSim:
             status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
             if self.airframe.flight_state is FlightState.FAILED:
                 status = mavlink.MAV_STATE_CRITICAL
-            mode = px4.custom_mode(self.mode)
-            self._send(
-                lambda m: m.heartbeat_send(
-                    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, mode, status
-                )
-            )
+            if self.autopilot == "px4":
+                mode, kind = px4.custom_mode(self.mode), mavlink.MAV_AUTOPILOT_PX4
+            else:
+                mode, kind = ardupilot.COPTER_MODES[self.mode], mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+            self._send(lambda m: m.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, kind, base, mode, status))
         if now >= self._next_telemetry - 1e-9:
             self._next_telemetry += self.params.telemetry_period
             est = self.airframe.measure()  # fresh, as an estimator streams it (not the last control step's)

@@ -3,7 +3,8 @@
 ArduCopter's HEARTBEAT.custom_mode is the mode number itself, and MAV_CMD_DO_SET_MODE takes it in param2
 (param1 = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED). In GUIDED the vehicle takes off on MAV_CMD_NAV_TAKEOFF
 (param7 = altitude above home) after arming; GUIDED_NOGPS climbs on the attitude target's thrust.
-This adapter is unit-tested only: the loopback flight controller emulates PX4.
+Tested against the loopback flight controller's ArduCopter flavour (``--autopilot ardupilot``), which
+follows the mode numbers and the GUIDED take-off, not ArduCopter's failsafes.
 """
 
 from __future__ import annotations

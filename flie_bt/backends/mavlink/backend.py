@@ -394,8 +394,9 @@ class MavlinkBackend:
         self._last_state = state
         self._watch_flight_controller(state)
         self._sequence(now, state)
-        if self._phase in STREAMING:
-            self._stream(state)
+        flying = self._phase in (Phase.ACTIVE, Phase.SAFETY_HOLD)
+        if self._phase in STREAMING and (flying or self.autopilot.prestream_time > 0):
+            self._stream(state)  # ArduPilot: nothing before ACTIVE (a ground hold would undo its take-off)
 
     def _watch_flight_controller(self, state: VehicleState) -> None:
         assert self.link is not None
