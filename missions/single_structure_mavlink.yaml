@@ -32,11 +32,12 @@ camera:                                  # the planner's alpha and beta (the D45
   hfov_deg: 86.0
   vfov_deg: 57.0
 
-parameters:                              # as single_structure.yaml (a test keeps the two equal)
+parameters:                              # keep equal to single_structure.yaml's
   d_safety: 1.0
   gamma_h: 0.8
   gamma_v: 0.5
   hold_standoff: true
+  top_margin_deg: 5.0
 
 include: [flie]
 
