@@ -6,8 +6,9 @@ Two control modes, chosen in the mission:
   period; the flight controller's own position loop flies it.
 * ``attitude``: the project's NMPC runs here, on the companion, as in the PyBullet backend (a reference
   governor moving the set point at ``max_speed``, the NMPC for [φ, θ, T], the yaw loop for ψ̇) and sends
-  SET_ATTITUDE_TARGET: the quaternion of (φ, θ, ψ_sp) with ψ_sp integrated from ψ̇ starting at the
-  measured yaw, body rates ignored, thrust T / g · ``hover_thrust`` clipped to [0, 1].
+  SET_ATTITUDE_TARGET: the quaternion of (φ, θ, ψ_sp), ψ_sp = the measured yaw plus ψ̇ integrated over
+  ``yaw_lead`` (the FC's yaw time constant, so that its P loop turns at ψ̇), body rates ignored, thrust
+  (T + the hover-thrust estimator's bias) / g · ``hover_thrust`` clipped to [0, 1].
 
 Start-up follows the autopilot's rules (:mod:`.px4`, :mod:`.ardupilot`): ``arm()`` starts streaming
 setpoints that hold the vehicle where it is, after ``prestream_time`` asks for OFFBOARD (GUIDED), then
