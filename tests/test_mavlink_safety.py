@@ -142,3 +142,24 @@ def test_pilot_takeover_stops_setpoints_at_once(flying, caplog):
     assert sim.mode == "POSCTL" and sim.airframe.flight_state is FlightState.FLYING  # the pilot has it
     backend.set_reference(backend.target)  # ignored after a failure, no error
     assert "safety (takeover)" in caplog.text  # logged
+
+
+def test_closing_during_a_safety_hold_finishes_the_hold_then_lands(flying):
+    """Under `flie-bt run` the tree stops on FAILED at once and the backend is closed: the hold and the
+    landing still happen."""
+    sim, backend = flying
+    sim.stall_camera()
+    backend.advance(0.05)
+    assert advance_until(
+        backend, lambda: backend.phase is Phase.SAFETY_HOLD, 3.0, each=lambda: backend.frame()
+    )
+    trigger = backend.time()
+    backend.close()
+    assert backend.phase is Phase.LANDING
+    assert math.isclose(backend.time() - trigger, 1.0, abs_tol=0.051)
+    from flie_bt.vehicle_sim.loopback import RawClient
+
+    client = RawClient(sim)
+    client.step(0.1)
+    assert sim.mode == "AUTO.LAND"
+    client.close()

@@ -281,9 +281,20 @@ class MavlinkBackend:
         self.clock.wait_until(self._requested, self._pump)
 
     def close(self) -> None:
-        """Stop; a vehicle still in the air is told to land first. Safe to call twice."""
+        """Stop; a vehicle still in the air is told to land first. Safe to call twice.
+
+        A safety hold still running (the mission ended on FAILED at once) is flown to its end first —
+        at most ``hold_time`` more — so that hold-then-land also happens under ``flie-bt run``.
+        """
         if self._closed:
             return
+        try:
+            if getattr(self, "_phase", None) is Phase.SAFETY_HOLD and self.link is not None:
+                end = self.time() + self.safety.params.hold_time + 2 * self.period
+                while self._phase is Phase.SAFETY_HOLD and self.time() < end:
+                    self.advance(self.period)
+        except Exception:
+            pass
         self._closed = True
         try:
             phase = getattr(self, "_phase", Phase.IDLE)
