@@ -7,6 +7,8 @@
     flie-bt run FILE [--out DIR] [--display ascii|unicode|none] [--gui] [--realtime] [--seed N]
     flie-bt report RUN_DIR [--no-plots]           rebuild a run directory's report, print its summary
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
+    flie-bt vehicle-sim --world WORLD [--mavlink ADDRESS] [--channel HOST:PORT] [--free-run]
+                                                  the loopback MAVLink flight controller (docs/vehicle.md)
 
 ``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, ran out of time, or a
 behaviour raised mid-run), 2 bad input (invalid file, unavailable backend, a non-empty ``--out``).
@@ -137,9 +139,16 @@ def _pybullet_backend(config: BackendConfig) -> Any:
     return make_pybullet(section, config.base_dir, seed=config.seed)
 
 
+def _mavlink_backend(config: BackendConfig) -> Any:
+    from flie_bt.backends.mavlink import backend_factory
+
+    return backend_factory(config)
+
+
 BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
     "scripted": _scripted_backend,
     "pybullet": _pybullet_backend,
+    "mavlink": _mavlink_backend,
 }
 
 
@@ -695,6 +704,13 @@ def cmd_behaviours(args: argparse.Namespace) -> int:
     return status
 
 
+def cmd_vehicle_sim(args: argparse.Namespace) -> int:
+    """Run the loopback flight controller until Ctrl-C."""
+    from flie_bt.vehicle_sim.__main__ import main as vehicle_sim_main
+
+    return vehicle_sim_main(args=args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (one sub-command each; ``--help`` on all of them)."""
     parser = argparse.ArgumentParser(
@@ -761,6 +777,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("names", nargs="*", metavar="NAME", help="show these behaviours' parameters")
     p.set_defaults(func=cmd_behaviours)
+
+    from flie_bt.vehicle_sim.__main__ import build_parser as vehicle_sim_arguments
+
+    p = sub.add_parser(
+        "vehicle-sim",
+        help="run the loopback MAVLink flight controller (PX4 rules, the PyBullet vehicle)",
+        description="A loopback PX4 flight controller: the PyBullet vehicle behind MAVLink, with the "
+        "simulated camera on a side channel. Protocol conformance, not a flight test (docs/vehicle.md).",
+    )
+    vehicle_sim_arguments(p)
+    p.set_defaults(func=cmd_vehicle_sim)
     return parser
 
 

@@ -142,7 +142,7 @@ SCRIPTED = BackendSchema(
     ),
 )
 
-KNOWN_BACKENDS = ("scripted", "pybullet")
+KNOWN_BACKENDS = ("scripted", "pybullet", "mavlink")
 
 
 def dataclass_fields(cls: type) -> tuple[Field, ...]:
@@ -227,6 +227,15 @@ def backend_schema(kind: str) -> BackendSchema | None:
             return BackendSchema(None, {}, None, None, note=f"{type(exc).__name__}: {exc}")
         top = (*BACKEND_COMMON, Field("world", str, doc="world file, relative to the mission file"), *sim)
         return BackendSchema(top, nested, nested.get("vehicle"), nested.get("camera"))
+    if kind == "mavlink":
+        try:
+            import flie_bt.backends.mavlink as mv
+
+            top = dataclass_fields(mv.MavlinkParams)  # needs pymavlink (the `vehicle` extra)
+            nested = {name: dataclass_fields(cls) for name, cls in mv.SECTIONS.items()}
+        except Exception as exc:  # not installed: check what we can, the backend checks the rest
+            return BackendSchema(None, {}, None, None, note=f"{type(exc).__name__}: {exc}")
+        return BackendSchema((*BACKEND_COMMON, *top), nested, None, None)
     module, _, factory = kind.partition(":")
     if module.strip() and factory.strip():  # package.module:factory, checked when it is built
         return BackendSchema(None, {}, None, None)
