@@ -57,7 +57,8 @@ class SimulationParams:
     # Hover-thrust estimation (as PX4's): the NMPC has no integral action, so a hover thrust that
     # differs from the model's g (motor spread, lag, the mixer's nominal coefficients) leaves a steady
     # altitude offset (4 cm here). The altitude error (set point − estimate) is integrated into a
-    # thrust offset added to the NMPC's T, at this gain (m/s² per m·s), bounded by hover_bias_max.
+    # thrust offset added to the NMPC's T, at this gain (m/s² per m·s), bounded by hover_bias_max;
+    # only while the set point holds its altitude (a climb's tracking lag would wind it up).
     hover_gain: float = 1.5
     hover_bias_max: float = 2.0  # m/s²
     solver: str = "rti"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS; rti is its default)
@@ -354,7 +355,8 @@ class PybulletBackend:
         self.stats.last_nmpc_status = result.status
         if not result.ok:
             self.stats.nmpc_failures += 1
-        if state is FlightState.FLYING and self.sim.hover_gain > 0:
+        settled = abs(float(target.position[2] - self._setpoint[2])) < 1e-9  # not in a climb/descent
+        if state is FlightState.FLYING and self.sim.hover_gain > 0 and settled:
             dt = 1.0 / self.sim.control_rate
             bound = self.sim.hover_bias_max
             error = float(self._setpoint[2] - est.position[2])
