@@ -74,6 +74,7 @@ class BackendConfig:
     gui: bool = False
     realtime: bool = False
     raw: dict[str, Any] = field(default_factory=dict)  # the sections as written (with marks)
+    faults: dict[str, Any] = field(default_factory=dict)  # the checked faults: section (flie_bt.faults)
 
 
 class BackendUnavailableError(RuntimeError):
@@ -136,7 +137,10 @@ def _pybullet_backend(config: BackendConfig) -> Any:
         section["gui"] = True
     if config.realtime:
         section["realtime"] = True
-    return make_pybullet(section, config.base_dir, seed=config.seed)
+    from flie_bt.faults import faults_from_config
+
+    faults = faults_from_config(config.faults, run_seed=config.seed)
+    return make_pybullet(section, config.base_dir, seed=config.seed, faults=faults)
 
 
 def _mavlink_backend(config: BackendConfig) -> Any:
@@ -169,6 +173,7 @@ def backend_config(
         gui=bool(gui if gui is not None else options.get("gui", False)),
         realtime=bool(realtime if realtime is not None else options.get("realtime", False)),
         raw=dict(mission.raw),
+        faults=dict(mission.faults),
     )
 
 

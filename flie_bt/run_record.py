@@ -21,6 +21,7 @@ of the control steps that led to t (those of the previous ``advance``).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,6 +33,7 @@ from py_trees.common import Access
 
 from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import keys
+from flie_bt.faults import FaultInjector
 from flie_bt.report.recorder import RunRecorder
 from flie_bt.report.summary import ReportParams
 from flie_bt.report.truth import StructureTruth, box_truth, truth_from_world
@@ -223,6 +225,7 @@ class BlackboardRecorder:
             nmpc_solve_ms=solve_ms,
             nmpc_fail_count=fails,
             collision=self._collision(backend, state),
+            fault=self._fault_marks(backend),
         )
 
         frame_seq = int(self._read(keys.FRAME_SEQ, 0) or 0)
@@ -241,10 +244,19 @@ class BlackboardRecorder:
             return None
         if isinstance(self._backend, FailureReport) and self._backend.failure:
             info.setdefault("failure", self._backend.failure)
+        injector = getattr(self._backend, "fault_injector", None)
+        if isinstance(injector, FaultInjector):  # the injected faults' log (flie_bt.faults.FaultEvent)
+            info.setdefault("fault_events", [dataclasses.asdict(e) for e in injector.events])
         self.summary = self.rec.finish(outcome, plots=self.plots, interrupted=interrupted, **info)
         return self.summary
 
     # -- helpers -----------------------------------------------------------------------------------
+    @staticmethod
+    def _fault_marks(backend: Any) -> list[str]:
+        """The ``fault`` column: what the backend's injector marks now (none without an injector)."""
+        injector = getattr(backend, "fault_injector", None)
+        return injector.marks(backend.time()) if isinstance(injector, FaultInjector) else []
+
     def _read(self, key: keys.Key, default: Any) -> Any:
         assert self._client is not None
         try:

@@ -474,6 +474,10 @@ class Nmpc:
             self._lam_x = lam_x
         return w0
 
+    def fallback(self, status: str) -> NmpcResult:
+        """The safe command a failed solve gives, without solving (e.g. an injected controller fault)."""
+        return self._fallback(time.perf_counter(), status)
+
     def _fallback(self, t0: float, status: str, iterations: int = 0) -> NmpcResult:
         """Safe command: the previous plan's next input for a few steps, then level hover."""
         self._failures += 1

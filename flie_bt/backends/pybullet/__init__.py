@@ -34,6 +34,7 @@ from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import Box, Structure, World, load_world, world_from_text
 from flie_bt.control.model import ModelParams
 from flie_bt.control.nmpc import NmpcParams
+from flie_bt.faults import Faults
 from flie_bt.trees.errors import MissionError, MissionErrors, suggest
 
 __all__ = [
@@ -143,7 +144,9 @@ def _build(cls: type, config: Any, path: str, mark: Any = None) -> Any:
     return cls(**values)
 
 
-def make_backend(config: Mapping[str, Any], base_dir: Path, seed: int = 0) -> PybulletBackend:
+def make_backend(
+    config: Mapping[str, Any], base_dir: Path, seed: int = 0, faults: Faults | None = None
+) -> PybulletBackend:
     """Build a :class:`PybulletBackend` from a mission's ``backend`` section.
 
     ``world`` (required) is a world file path, relative to ``base_dir`` (the mission file's directory)
@@ -214,4 +217,5 @@ def make_backend(config: Mapping[str, Any], base_dir: Path, seed: int = 0) -> Py
         pose=parts["pose"],
         nmpc=nmpc,
         seed=seed,
+        faults=faults if faults is not None else Faults(),
     )

@@ -38,6 +38,7 @@ from flie_bt.backends.pybullet.scene import build_scene
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import World
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
+from flie_bt.faults import FaultInjector, Faults
 from flie_bt.perception.camera import optical_pose, rotation_rpy
 
 GRAVITY = 9.81
@@ -100,6 +101,7 @@ class PybulletBackend:
         nmpc: NmpcParams | None = None,
         seed: int = 0,
         texture_dir: Path | None = None,
+        faults: Faults = Faults(),  # noqa: B008
     ) -> None:
         steps = sim.physics_rate / sim.control_rate
         if sim.physics_rate < 240 or abs(steps - round(steps)) > 1e-9:
@@ -149,6 +151,8 @@ class PybulletBackend:
             if self.renderer == "egl" or sim.gui:
                 self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
             self.pose_source = PoseSource(pose, seed=seed + 1)
+            self.fault_injector = FaultInjector(faults, run_seed=seed)  # before _measure(): pose faults
+            self._last_frame: SensorFrame | None = None  # what a stalled camera hands out again
             self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
             self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
             self.stats = BackendStats()
@@ -221,6 +225,8 @@ class PybulletBackend:
         """Render a depth + RGB frame now (cached until time moves on)."""
         if self._frame_cache is not None and self._frame_cache[0] == self._step_count:
             return self._frame_cache[1]
+        if self.fault_injector.camera_stalled(self.time()):  # no new frame: the last one again (or none yet)
+            return self._last_frame
         t0 = _time.perf_counter()
         truth, est = self._truth, self._estimate
         prm = self.camera.params
@@ -231,7 +237,9 @@ class PybulletBackend:
         quiet = self.renderer == "egl"  # the EGL plugin prints its GL vendor on some renders
         with _quiet_stdout() if quiet else contextlib.nullcontext():
             depth, rgb = self.camera.render(t_true)
+        depth, rgb, _ = self.fault_injector.corrupt_frame(depth, rgb, self.time())  # once per rendered frame
         frame = SensorFrame(depth, rgb, self.camera.intrinsics, t_est, self.time())
+        self._last_frame = frame
         self.stats.frames += 1
         self.stats.render_time_s += _time.perf_counter() - t0
         self._frame_cache = (self._step_count, frame)
@@ -326,6 +334,8 @@ class PybulletBackend:
         s = self._truth
         roll, pitch, yaw = s.rpy
         pos, yaw_est, vel = self.pose_source.estimate(s.position, yaw, s.velocity)
+        dp, dyaw = self.fault_injector.pose_offset(self.time())  # mocap noise, drift, jump (once per sample)
+        pos, yaw_est = pos + dp, math.remainder(yaw_est + dyaw, 2.0 * math.pi)
         return VehicleState(pos, yaw_est, self.time(), vel, roll, pitch, self._flight_state)
 
     def _control_step(self) -> None:
@@ -348,7 +358,10 @@ class PybulletBackend:
         )
         yaw_rate = self.yaw_loop.rate(est.yaw, target.yaw)
         x = np.concatenate([est.position, est.velocity, [est.roll, est.pitch]])
-        result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
+        if self.fault_injector.nmpc_fails(self.time()):  # injected: the NMPC's own fallback, no solve
+            result = self.nmpc.fallback("injected failure")
+        else:
+            result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
         self.last_nmpc = result
         self.stats.control_steps += 1
         self.stats.nmpc_solve_times.append(result.solve_time_s)
@@ -378,6 +391,17 @@ class PybulletBackend:
             motors = np.zeros(4)
             self.vehicle.stop_motors()
         self.vehicle.apply(motors, self._dt, truth)
+        if flying:  # a gust pushes a flying vehicle (on the ground, friction would hold it anyway)
+            wind = self.fault_injector.wind_force(self.time())
+            if wind.any():
+                p.applyExternalForce(
+                    self.vehicle.body,
+                    -1,
+                    wind.tolist(),
+                    truth.position.tolist(),
+                    p.WORLD_FRAME,
+                    physicsClientId=self.client,
+                )
         p.stepSimulation(physicsClientId=self.client)
         self._step_count += 1
         self._truth = self.vehicle.read()
