@@ -21,13 +21,12 @@ parameters (anything with ``type``, ``minimum``, ``maximum``, ``choices`` and ``
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
+
+from flie_bt.quiet import quiet_c_output
 
 FORMAT_VERSION = 1
 
@@ -176,38 +175,6 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
     return tuple(out)
 
 
-def _flush_c_stdout() -> None:
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None).fflush(None)
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence file descriptors 1 and 2 (C-level prints) for the duration; a no-op where impossible."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        saved = [os.dup(1), os.dup(2)]
-    except (OSError, ValueError, AttributeError):
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            os.dup2(devnull.fileno(), 2)
-            try:
-                yield
-            finally:
-                _flush_c_stdout()  # C stdio buffers what it printed; drop it while the fds are /dev/null
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        os.close(saved[0])
-        os.close(saved[1])
-
-
 def backend_schema(kind: str) -> BackendSchema | None:
     """The schema of backend ``kind``; None for an unknown name.
 
@@ -219,7 +186,7 @@ def backend_schema(kind: str) -> BackendSchema | None:
         return SCRIPTED
     if kind == "pybullet":
         try:
-            with _quiet_stdout():  # pybullet's C module prints its build time (to stderr) on import
+            with quiet_c_output():  # pybullet's C module prints its build time (to stderr) on import
                 import flie_bt.backends.pybullet as pb
             sim = dataclass_fields(pb.SimulationParams)
             nested = {name: dataclass_fields(cls) for name, cls in pb.SECTIONS.items()}

@@ -14,7 +14,6 @@ and stamped with the pose the vehicle *believes* it had (so drift misplaces the 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import importlib.util
 import math
 import os
@@ -23,7 +22,6 @@ import sys
 import tempfile
 import time as _time
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +38,7 @@ from flie_bt.backends.pybullet.world import World
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.faults import FaultInjector, Faults
 from flie_bt.perception.camera import optical_pose, rotation_rpy
+from flie_bt.quiet import quiet_c_output
 
 GRAVITY = 9.81
 
@@ -235,7 +234,7 @@ class PybulletBackend:
         t_true = optical_pose(truth.position, truth.rotation, mount, pitch)
         t_est = optical_pose(est.position, rotation_rpy(est.roll, est.pitch, est.yaw), mount, pitch)
         quiet = self.renderer == "egl"  # the EGL plugin prints its GL vendor on some renders
-        with _quiet_stdout() if quiet else contextlib.nullcontext():
+        with quiet_c_output() if quiet else contextlib.nullcontext():
             depth, rgb = self.camera.render(t_true)
         depth, rgb, _ = self.fault_injector.corrupt_frame(depth, rgb, self.time())  # once per rendered frame
         frame = SensorFrame(depth, rgb, self.camera.intrinsics, t_est, self.time())
@@ -287,7 +286,7 @@ class PybulletBackend:
         if self._closed:
             return
         self._closed = True
-        with contextlib.suppress(p.error), _quiet_stdout():  # p.error: already gone (GUI closed)
+        with contextlib.suppress(p.error), quiet_c_output():  # p.error: already gone (GUI closed)
             if self._egl_plugin is not None:
                 p.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
             p.disconnect(physicsClientId=self.client)
@@ -457,39 +456,9 @@ def _load_egl(client: int) -> int | None:
     spec = importlib.util.find_spec("eglRenderer")
     plugin = -1
     if spec is not None and spec.origin is not None:
-        with contextlib.suppress(p.error), _quiet_stdout():
+        with contextlib.suppress(p.error), quiet_c_output():
             plugin = p.loadPlugin(spec.origin, "_eglRendererPlugin", physicsClientId=client)
     if plugin < 0:
         warnings.warn("PyBullet's EGL renderer is not available here; using TinyRenderer", stacklevel=3)
         return None
     return plugin
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level prints on stdout and stderr (the EGL plugin reports its device and GL vendor)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    try:
-        saved = [os.dup(1), os.dup(2)]
-    except (OSError, ValueError):  # no real file descriptors (embedded interpreters)
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            os.dup2(devnull.fileno(), 2)
-            try:
-                yield
-            finally:
-                _flush_c_stdio()  # C stdio buffers what it printed: drop it while the fds are /dev/null
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        os.close(saved[0])
-        os.close(saved[1])
-
-
-def _flush_c_stdio() -> None:
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None).fflush(None)
