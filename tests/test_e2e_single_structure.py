@@ -102,6 +102,7 @@ def test_the_structure_is_inspected(flight: dict) -> None:
     summary = flight["summary"]
     assert summary["structures_inspected"] == summary["structures_total"] == 1
     assert summary["coverage"] >= 0.9
+    assert summary["volume_m3"] == pytest.approx(summary["volume_truth_m3"], rel=0.15)  # issue 5
     assert set(flight["trace"].inspected_structures(1.0)) == {"mockup"}
 
 

@@ -10,6 +10,7 @@ from flie_bt.report.shape import (
     ShapeParams,
     alpha_shape,
     clusters,
+    enclosed_in_slices,
     mesh_volume,
     read_stl,
     voxel_downsample,
@@ -123,3 +124,43 @@ def test_separate_structures_are_shaped_one_by_one():
     assert len(clusters(np.vstack([a, b]), 0.5)) == 2
     shifted = a + np.array([0.8, 0.0, 0.0])  # 0.2 m apart: one group
     assert len(clusters(np.vstack([a, shifted]), 0.5)) == 1
+
+
+def _without_strip(points: np.ndarray, corner: tuple[float, float], width: float) -> np.ndarray:
+    """``points`` without a vertical strip ``width`` wide centred on the edge at ``corner`` (never seen)."""
+    d = np.abs(points[:, :2] - np.array(corner))
+    return points[~((d[:, 0] < width / 2 + 1e-9) & (d[:, 1] < width / 2 + 1e-9))]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_an_outline_gap_wider_than_two_alpha_is_still_filled(seed):
+    """A corner never seen (0.3 m > 2·alpha of wall missing at every height) leaves each z slice's
+    outline open; filling the slice's holes then failed (−42 to −58 %). The ray vote fills it but a
+    lens at the gap (measured −3.6 to −4.1 % for the box, −0.4 to −1.3 % for the L's inner corner)."""
+    box = box_surface((0.0, 0.0, 0.75), (1.0, 0.8, 1.5), 0.0, 0.05, SIDES)[0]
+    shape = alpha_shape(_noisy(_without_strip(box, (-0.5, -0.4), 0.3), seed))
+    assert shape.volume == pytest.approx(BOX_TRUTH, rel=0.06)
+    prism = prism_surface(L_FOOTPRINT, 0.0, 1.0, 0.05, top=False, bottom=False)[0]
+    shape = alpha_shape(_noisy(_without_strip(prism, (0.6, 0.6), 0.3), seed))
+    assert shape.volume == pytest.approx(L_TRUTH, rel=0.05)
+    assert mesh_volume(shape.vertices, shape.faces) == pytest.approx(shape.volume, rel=1e-9)
+
+
+def test_slice_vote_fills_gapped_rings_but_not_concave_outsides():
+    walls = np.zeros((40, 40, 1), dtype=bool)
+    walls[5:35, 5:8] = walls[5:35, 32:35] = walls[5:8, 5:35] = True
+    walls[32:35, 5:35] = True
+    walls[32:35, 17:23] = False  # a gap 6 cells wide in one side
+    inside = enclosed_in_slices(walls)
+    assert inside[20, 20, 0] and inside[10, 10, 0]  # the middle and a far corner
+    assert not inside[33, 20, 0] and not inside[38, 20, 0]  # in the gap and outside it
+    assert inside[8:32, 8:32].mean() > 0.9  # all but a lens next to the gap
+    # Outside an L's concave corner (3/4 enclosed at most) and between two parallel walls 6 cells apart
+    # and 18 long (the mock-up's pillar and far face): open. (A passage longer than ~5 times its width
+    # is more than 7/8 enclosed at its middle and is filled: documented.)
+    ell = np.zeros((40, 40, 1), dtype=bool)
+    ell[5:35, 5:20] = ell[5:20, 5:35] = True
+    passage = np.zeros((40, 40, 1), dtype=bool)
+    passage[11:29, 10:16] = passage[11:29, 22:28] = True
+    assert not enclosed_in_slices(ell)[22:, 22:].any()
+    assert not enclosed_in_slices(passage).any()

@@ -12,10 +12,15 @@ tetrahedra the shell encloses are added. Two ways of deciding "enclosed" are off
 - ``fill="hybrid"`` (default) — the flood's result united with a voxel test: the cloud is voxelised
   (``voxel``), closed morphologically with a ball of radius ``alpha`` (the alpha ball cannot pass a gap
   narrower than 2·alpha, so neither may the fill), and filled both in 3-D and **slice by slice in z**.
-  A horizontal slice through the side walls of a block is a closed ring even when the top and bottom
-  were never seen, so its inside is filled; a tetrahedron whose centroid falls in the filled voxels is
-  enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel bias: the surface passes
-  through the measured points), and the boundary mesh is the set of faces between solid and exterior.
+  A horizontal slice through the side walls of a block is a ring even when the top and bottom were
+  never seen. The ring is often *not closed*: a strip of wall or a concave corner the camera never saw
+  leaves a gap wider than the closing can bridge (2·alpha), and filling the slice's holes then fills
+  nothing at those heights (the mock-up read −29 %). So a slice's cell counts as inside when most rays
+  cast from it in the slice hit a wall (:func:`enclosed_in_slices`, 14 of 16): a gap lets only the rays
+  aimed through it escape. A tetrahedron whose centroid (and the points halfway to its vertices) fall
+  in the filled voxels is enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel
+  bias: the surface passes through the measured points), and the boundary mesh is the set of faces
+  between solid and exterior.
   The open top is therefore capped at the highest seen level, flat (by the top ring's own outline, not
   its convex hull, so L-shaped or concave footprints keep their shape).
 - ``fill="voxel"`` — the filled voxel grid itself (count × voxel³); kept for comparison, biased high by
@@ -47,6 +52,8 @@ from scipy.spatial import Delaunay, QhullError
 from flie_bt.report.ply import write_ply
 
 FILL_METHODS = ("hybrid", "flood", "voxel")
+SLICE_DIRECTIONS = 16  # rays per cell in the slice test (enclosed_in_slices)
+SLICE_ENCLOSURE = 0.875  # fraction of them that must hit a wall: 14 of 16
 _STL_RECORD = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
 
@@ -212,11 +219,46 @@ def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
     r = alpha / voxel - 0.5
     dil = ndimage.distance_transform_edt(~occ) <= r + 1e-9
     closed = ndimage.distance_transform_edt(dil) > max(r - 1.0, 0.0) + 1e-9
-    filled = ndimage.binary_fill_holes(closed)
-    for k in range(closed.shape[2]):
-        if closed[:, :, k].any():
-            filled[:, :, k] |= ndimage.binary_fill_holes(closed[:, :, k])
+    filled = ndimage.binary_fill_holes(closed) | enclosed_in_slices(closed)
     return _Grid(origin=origin, voxel=voxel, filled=filled)
+
+
+def enclosed_in_slices(
+    walls: np.ndarray, directions: int = SLICE_DIRECTIONS, enclosure: float = SLICE_ENCLOSURE
+) -> np.ndarray:
+    """Empty cells of each z slice of ``walls`` (X,Y,Z bool) that are enclosed by walls in that slice.
+
+    A cell is enclosed when, of ``directions`` rays cast from it within its slice, at least a fraction
+    ``enclosure`` hit a wall (ray-stabbing vote, as in Nooruddin & Turk's volumetric model repair). Unlike
+    filling the slice's holes, this tolerates gaps of any width in the outline (a wall strip never seen,
+    a hidden concave corner): only the few rays that leave through the gap escape, so the inside of a
+    ring with gaps is filled except a lens next to each gap (where the gap spans more than the escaping
+    angle, 2·pi·(1 - enclosure)), and a closed ring's inside is filled exactly as before. Outside a
+    solid, a cell is at most 3/4 enclosed next to a right-angled concave corner (an L's notch, a missing
+    block) and about 0.7 midway between the mock-up's pillar and its far face, so the default 7/8 keeps
+    those open. Filled although outside: a pocket deeper than about 2.4 times its width (its opening
+    spans < 45°) and the middle of a passage between two walls longer than about 5 times its width.
+    Rays are marched at half a cell, so they cannot slip through a closed wall (at least 2 cells thick).
+    """
+    nx, ny, _ = walls.shape
+    hits = np.zeros(walls.shape, dtype=np.int16)
+    reach = float(np.hypot(nx, ny))
+    for a in np.arange(directions) * (2.0 * np.pi / directions):
+        c, s = np.cos(a), np.sin(a)
+        hit = np.zeros(walls.shape, dtype=bool)
+        done: set[tuple[int, int]] = set()
+        for t in np.arange(0.5, reach, 0.5):
+            dx, dy = round(float(t * c)), round(float(t * s))
+            if abs(dx) >= nx or abs(dy) >= ny:
+                break
+            if (dx, dy) in done:
+                continue
+            done.add((dx, dy))
+            # hit[i, j] |= walls[i + dx, j + dy]
+            src = walls[max(dx, 0) : nx + min(dx, 0), max(dy, 0) : ny + min(dy, 0)]
+            hit[max(-dx, 0) : nx + min(-dx, 0), max(-dy, 0) : ny + min(-dy, 0)] |= src
+        hits += hit
+    return ~walls & (hits >= enclosure * directions - 1e-9)
 
 
 def _boundary(
