@@ -15,6 +15,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import (
     ExploreE1,
     ExploreE2,
@@ -30,7 +31,7 @@ from flie_bt.behaviours import (
     StructureInView,
     TakeOff,
 )
-from flie_bt.testing import Harness, box, scripted_backend
+from flie_bt.testing import Harness, World, box, scripted_backend
 
 Sequence = py_trees.composites.Sequence
 Selector = py_trees.composites.Selector
@@ -171,13 +172,17 @@ def test_e2_full_turn_finds_a_structure_behind(tree):
 
 def test_e1_re_engages_after_the_structure_is_lost():
     backend = scripted_backend([BOX_A], start=(0.5, 0.0, 0.0))
-    state = {"done": False}
+    world = backend.world
+    state: dict = {"frames": None}
 
     def dropout(h: Harness) -> None:
-        # after ten inspection frames, the depth drops out for one frame: the structure seems lost
-        if not state["done"] and h.get("inspection/pois", []) and len(h.get("inspection/pois")) == 10:
-            backend.faults.blank_frames = 1
-            state["done"] = True
+        # after ten inspection frames, the structure is out of sight for one frame (only the ground is
+        # seen: a valid frame with an empty P_c). A blank frame would not do: GatherFrame drops it.
+        if state["frames"] is None and h.get("inspection/pois", []) and len(h.get("inspection/pois")) == 10:
+            state["frames"] = backend.frames_rendered
+            backend.world = World(boxes=(), ground=world.ground)
+        elif state["frames"] is not None and backend.frames_rendered > state["frames"]:
+            backend.world = world
 
     harness = run_mission(backend, on_tick=dropout)
     assert harness.tree.root.status == Status.SUCCESS
@@ -209,3 +214,17 @@ def test_nothing_anywhere_terminates_at_home(tree):
     assert harness.get("explore/gains") == [] or all(g == 0 for _, g in harness.get("explore/gains"))
     np.testing.assert_allclose(backend.true_position, [0.0, 0.0, 0.0], atol=1e-6)
     assert harness.get("outcome") == "complete"
+
+
+def test_a_camera_that_stops_mid_inspection_holds_and_lands():
+    backend = scripted_backend([BOX_A], start=(0.5, 0.0, 0.0))
+
+    def stall(h: Harness) -> None:
+        if len(h.get("inspection/pois", [])) == 5:
+            backend.faults.no_frames = True
+
+    harness = run_mission(backend, on_tick=stall)
+    assert harness.tree.root.status == Status.FAILURE
+    assert harness.get("outcome").startswith("camera failed: no valid frame for 10.0 s")
+    assert backend.state().flight_state == FlightState.LANDED
+    assert harness.happened("GatherFrame", Status.FAILURE)

@@ -98,8 +98,7 @@ def test_max_loop_steps_forces_a_climb_and_max_levels_ends():
 
 
 def test_empty_cloud_means_structure_lost_and_engaged_stays():
-    b = facing(BOX, x=0.5)
-    b.faults.blank_frames = 1
+    b = facing(BOX, x=-1.0)  # the face 2.5 m away: beyond max_range, only the (masked) ground is seen
     harness = Harness(
         Inspect(), b, blackboard={"engaged": True, "inspection/poses": [], "inspection/level": 0}
     )
@@ -136,3 +135,18 @@ def test_unreachable_view_pose_times_out():
     harness = Harness(Inspect(timeout=0.5), b)
     harness.tick_until(Status.FAILURE, max_ticks=100)
     assert "not reached" in harness.feedback
+
+
+def test_blank_frames_never_become_a_view_pose_inspect_holds_and_re_requests():
+    b = facing(BOX, x=0.5)
+    b.faults.blank_frames = 5  # the first five frames are empty (all-zero depth)
+    inspect = Inspect()
+    harness = Harness(inspect, b)
+    harness.tick(6)  # the first tick requests; the next five get blank frames
+    assert harness.status == Status.RUNNING and inspect.feedback_message == "waiting for a frame"
+    assert harness.get("frame/seq") == 0 and harness.get("reference", None) is None  # nothing sent: holds
+    assert b.frames_rendered == 5  # asked again every tick
+    harness.tick()
+    assert harness.get("frame/seq") == 1
+    np.testing.assert_allclose(harness.get("poi")[0], 1.5, atol=0.02)  # planned on the first valid frame
+    assert harness.get("reference") is not None

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import numpy as np
 from py_trees.common import Status
 
 from flie_bt.behaviours import SceneRecog
@@ -83,3 +85,70 @@ def test_new_loop_request_takes_a_new_query():
     feed(AWAY[1])
     assert "new query image" in scene.feedback_message
     assert harness.get("scene/new_loop") is False
+
+
+# -- featureless frames (issue 7): the heading-turned-through rule --------------------------------------
+
+DARK = START * 0  # a black image: ORB finds nothing
+
+
+def loop_poses(n: int = 12, radius: float = 1.5):
+    """Capture poses on a circle around BOX's centre, each facing it, starting at (0.5, 0, 1)."""
+    from flie_bt.backends.base import VehicleState
+
+    poses = []
+    for k in range(n + 1):
+        a = math.pi + 2.0 * math.pi * k / n  # the start is on the -x side of (2, 0)
+        p = np.array([2.0 + radius * math.cos(a), radius * math.sin(a), 1.0])
+        yaw = math.atan2(-p[1], 2.0 - p[0])
+        poses.append(VehicleState(p, yaw, 0.05 * k))
+    return poses
+
+
+def feed_posed(feed: Feed, image, pose) -> Status:
+    feed.harness.set("frame/pose", pose)
+    return feed(image)
+
+
+def test_featureless_frames_fire_once_the_heading_turned_a_full_loop_back_at_the_start():
+    scene = SceneRecog()
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    poses = loop_poses(12)
+    feed_posed(feed, DARK, poses[0])  # I_q: featureless too
+    for pose in poses[1:-1]:
+        feed_posed(feed, DARK, pose)
+        assert harness.get("visited_scene") is False
+        assert harness.get("scene/result").featureless and "featureless, turned" in scene.feedback_message
+    feed_posed(feed, DARK, poses[-1])  # 360° turned, back at the start
+    assert harness.get("visited_scene") is True and "REVISIT (heading rule)" in scene.feedback_message
+    feed_posed(feed, DARK, poses[-1])  # the next frame starts the next loop
+    assert "new query image" in scene.feedback_message
+
+
+def test_the_heading_rule_needs_the_start_position_and_can_be_switched_off():
+    poses = loop_poses(12)
+    far = list(poses)
+    far[-1] = dataclasses.replace(poses[-1], position=poses[-1].position + np.array([0.0, 0.8, 0.0]))
+    for params, images, expect in (
+        ({}, far, False),  # turned 360° but 0.8 m from the start: not yet
+        ({"fallback_radius": 0.0}, far, True),  # heading alone
+        ({"fallback_turn_deg": 0.0}, poses, False),  # rule off: never
+    ):
+        scene = SceneRecog(**params)
+        harness = Harness(scene, gather=False)
+        feed = Feed(harness)
+        for pose in images:
+            feed_posed(feed, DARK, pose)
+        assert harness.get("visited_scene") is expect, params
+
+
+def test_frames_with_features_are_judged_by_orb_alone():
+    scene = SceneRecog(horizon=3)
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    poses = loop_poses(4)
+    for pose in poses:
+        feed_posed(feed, NEAR, pose)  # textured, always similar, but the guard never opened
+    assert not harness.get("scene/result").featureless
+    assert harness.get("visited_scene") is False

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from py_trees.common import Status
@@ -98,3 +100,74 @@ def test_always_captures_every_tick_and_errors_fail():
     b.faults.raise_on.add("frame")
     assert harness.tick() == Status.FAILURE
     assert "BackendError" in harness.behaviour.feedback_message
+
+
+# -- bad frames (issue 7): never published; past frame_timeout, hold and land ---------------------------
+
+
+def _serve(b, make):
+    """Make ``b.frame()`` return ``make(real_frame)``."""
+    real = b.frame
+    b.frame = lambda: make(real())  # type: ignore[method-assign]
+
+
+def test_empty_and_nan_frames_are_dropped_and_the_request_stays_pending():
+    b = backend()
+    harness = Harness(GatherFrame(), b, gather=False)
+    harness.set("frame/request", True)
+    b.faults.blank_frames = 1
+    assert harness.tick() == Status.SUCCESS
+    assert "invalid frame (empty depth)" in harness.feedback and "pending" in harness.feedback
+    assert harness.get("frame/seq") == 0 and harness.get("frame/request") is True
+    _serve(b, lambda f: dataclasses.replace(f, depth=np.full_like(f.depth, np.nan)))
+    harness.tick()
+    assert "invalid frame (NaN depth)" in harness.feedback and harness.get("frame/seq") == 0
+
+
+def test_a_stale_frame_is_dropped_and_the_next_new_one_published():
+    b = backend()
+    harness = Harness(GatherFrame(), b, gather=False)
+    harness.set("frame/request", True)
+    harness.tick()
+    assert harness.get("frame/seq") == 1
+    first = harness.get("frame/raw")
+    _serve(b, lambda f: first)  # a stalled camera: its last frame again, same stamp
+    harness.set("frame/request", True)
+    harness.tick(3)
+    assert "stale frame" in harness.feedback and harness.get("frame/seq") == 1
+    b.frame = type(b).frame.__get__(b)  # the camera recovers
+    harness.tick()
+    assert harness.get("frame/seq") == 2 and harness.get("frame/stamp") > first.stamp
+
+
+def test_reject_invalid_off_publishes_blank_frames():
+    b = backend()
+    b.faults.blank_frames = 1
+    harness = Harness(GatherFrame(reject_invalid=False), b, gather=False)
+    harness.set("frame/request", True)
+    harness.tick()
+    assert harness.get("frame/seq") == 1 and len(harness.get("cloud")) == 0
+
+
+def test_no_valid_frame_within_the_timeout_holds_lands_and_fails():
+    b = backend()
+    b.faults.no_frames = True
+    harness = Harness(GatherFrame(frame_timeout=1.0), b, gather=False)
+    harness.set("frame/request", True)
+    assert harness.tick(20) == Status.SUCCESS  # 0.95 s: still waiting
+    assert harness.tick() == Status.RUNNING
+    assert harness.feedback.startswith("camera failed: no valid frame for 1.0 s (last: no frame available)")
+    assert harness.get("outcome").startswith("camera failed")
+    np.testing.assert_allclose(harness.get("reference").position, [1.0, 0.0, 1.0])  # held where it was
+    assert b.state().flight_state == FlightState.LANDING
+    assert harness.tick_until(Status.FAILURE, max_ticks=400) == Status.FAILURE
+    assert b.state().flight_state == FlightState.LANDED and harness.feedback.endswith("landed")
+
+
+def test_frame_timeout_zero_waits_forever():
+    b = backend()
+    b.faults.no_frames = True
+    harness = Harness(GatherFrame(frame_timeout=0.0), b, gather=False)
+    harness.set("frame/request", True)
+    assert harness.tick(400) == Status.SUCCESS and "request pending (20.0 s)" in harness.feedback
+    assert b.state().flight_state == FlightState.FLYING

@@ -282,7 +282,7 @@ def test_textureless_candidate_scores_zero_and_is_not_recorded(textures, query_v
     before = (recognizer.scores, recognizer.threshold)
     assert recognizer.score(blank) == (0.0, 0, 0)
     result = recognizer.update(blank)
-    assert result == SceneResult(0.0, 0.6, False, 0, 0, False)
+    assert result == SceneResult(0.0, 0.6, False, 0, 0, False, featureless=True)
     assert (recognizer.scores, recognizer.threshold) == before
 
 

@@ -172,7 +172,7 @@ OUTCOME = _k(
     "outcome",
     "str",
     "Mission outcome: '' while running, 'complete' after the final landing, or what failed.",
-    "Land, GatherPose",
+    "Land, GatherPose, GatherFrame",
 )
 
 KEYS: tuple[Key, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Key))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import numpy as np
 from py_trees.common import Status
 
 from flie_bt.behaviours import keys
-from flie_bt.behaviours.base import FlieBehaviour
+from flie_bt.behaviours.base import FlieBehaviour, wrap
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.scene import SceneRecognizer
 
@@ -21,10 +23,19 @@ class SceneRecog(FlieBehaviour):
     the dynamic threshold (mean of the loop's first ``horizon`` scores); the recogniser's departure guard
     keeps the frames right after I_q from firing.
 
+    Featureless frames (a dark or blurred camera, a blank wall: the recogniser marks the result
+    ``featureless``) carry no evidence, so ORB alone would never fire and the inspection would never
+    climb. The fallback is a heading-turned-through rule: SceneRecog sums the change of the capture
+    heading from frame to frame since I_q, and a featureless frame is a revisit once the heading has
+    turned through ``fallback_turn_deg`` (360°: one loop around a convex structure) and the capture
+    position is back within ``fallback_radius`` (horizontal) of I_q's; ``fallback_radius`` 0 drops the
+    position test. ``fallback_turn_deg`` 0 switches the rule off. Frames with features are judged by ORB
+    alone.
+
     Place it just before Inspect in a non-memory sequence, so it processes a frame before Inspect plans on
     it: ``Sequence(memory=False)[SceneRecog, Inspect]``.
 
-    Reads: ``/flie/frame/seq``, ``/flie/rgb``, ``/flie/scene/new_loop``.
+    Reads: ``/flie/frame/seq``, ``/flie/rgb``, ``/flie/frame/pose`` (heading rule), ``/flie/scene/new_loop``.
     Writes: ``/flie/visited_scene``, ``/flie/scene/result``, ``/flie/scene/seq``, ``/flie/scene/new_loop``.
 
     Status: SUCCESS every tick (also with no new frame, or a frame without RGB: visited_scene False);
@@ -53,8 +64,26 @@ class SceneRecog(FlieBehaviour):
             1.0,
             doc="Left the start view once a score < ratio x threshold.",
         ),
+        Parameter(
+            "fallback_turn_deg",
+            float,
+            360.0,
+            "deg",
+            0.0,
+            3600.0,
+            doc="A featureless frame is a revisit once the heading turned this far since I_q; 0 = off.",
+        ),
+        Parameter(
+            "fallback_radius",
+            float,
+            0.5,
+            "m",
+            0.0,
+            100.0,
+            doc="... and the capture position is this close (horizontal) to I_q's; 0 = heading alone.",
+        ),
     )
-    READS = (keys.FRAME_SEQ, keys.RGB)
+    READS = (keys.FRAME_SEQ, keys.RGB, keys.CAPTURE_POSE)
     WRITES = (keys.VISITED_SCENE, keys.SCENE, keys.SCENE_SEQ, keys.SCENE_NEW_LOOP)
     NEEDS_BACKEND = False
 
@@ -74,6 +103,9 @@ class SceneRecog(FlieBehaviour):
         )
         self._seen = 0
         self._new_loop = True
+        self._turned = 0.0  # heading turned through since I_q (rad, signed)
+        self._last_yaw: float | None = None
+        self._start_xy: np.ndarray | None = None  # I_q's capture position (horizontal)
 
     def update(self) -> Status:
         """Process the latest frame once."""
@@ -93,21 +125,48 @@ class SceneRecog(FlieBehaviour):
             self.write(keys.VISITED_SCENE, False)
             self.feedback_message = f"frame {seq} has no RGB image"
             return Status.SUCCESS
+        capture = self.read(keys.CAPTURE_POSE, None)
         if self._new_loop or not self.recognizer.has_query:
             self.recognizer.set_query(rgb)
             self._new_loop = False
+            self._turned = 0.0
+            self._last_yaw = None if capture is None else float(capture.yaw)
+            self._start_xy = None if capture is None else np.asarray(capture.position, dtype=float)[:2]
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.SCENE, None)
             self.feedback_message = f"frame {seq}: new query image I_q"
             return Status.SUCCESS
+        if capture is not None:
+            yaw = float(capture.yaw)
+            if self._last_yaw is not None:
+                self._turned += wrap(yaw - self._last_yaw)
+            self._last_yaw = yaw
         result = self.recognizer.update(rgb)
+        revisit = bool(result.revisit)
+        verdict = "REVISIT" if revisit else ("departed" if result.departed else "near start")
+        if result.featureless:
+            revisit = self._turned_through(capture)
+            verdict = f"featureless, turned {math.degrees(abs(self._turned)):.0f}°" + (
+                ": REVISIT (heading rule)" if revisit else ""
+            )
         self.write(keys.SCENE, result)
-        self.write(keys.VISITED_SCENE, bool(result.revisit))
-        if result.revisit:
+        self.write(keys.VISITED_SCENE, revisit)
+        if revisit:
             self._new_loop = True
-        verdict = "REVISIT" if result.revisit else ("departed" if result.departed else "near start")
         self.feedback_message = (
             f"frame {seq}: similarity {result.similarity:.3f} vs threshold {result.threshold:.3f} "
             f"({result.n_matches}/{result.n_descriptors}) {verdict}"
         )
         return Status.SUCCESS
+
+    def _turned_through(self, capture: Any) -> bool:
+        """The heading-turned-through rule for a featureless frame (see the class docstring)."""
+        p = self.params
+        if p.fallback_turn_deg <= 0 or capture is None:
+            return False
+        if abs(self._turned) < math.radians(p.fallback_turn_deg) - 1e-6:
+            return False
+        if p.fallback_radius <= 0 or self._start_xy is None:
+            return True
+        here = np.asarray(capture.position, dtype=float)[:2]
+        return float(np.linalg.norm(here - self._start_xy)) <= p.fallback_radius

@@ -7,6 +7,8 @@ frame only at each reached view pose.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from py_trees.common import Status
 
@@ -57,10 +59,21 @@ class GatherFrame(FlieBehaviour):
     Reads: ``/flie/frame/request``.
     Writes: ``/flie/frame/request`` (cleared on capture), ``/flie/frame/seq`` (+1 per capture),
     ``/flie/frame/stamp``, ``/flie/frame/raw``, ``/flie/frame/pose``, ``/flie/cloud`` (P_c, (M,3) world),
-    ``/flie/rgb``.
+    ``/flie/rgb``; ``/flie/outcome`` and ``/flie/reference`` when the camera has failed (below).
 
-    Status: SUCCESS every tick (also when nothing was requested, or the backend had no frame: the request
-    then stays pending); FAILURE only if the backend or the filter raises.
+    Bad frames are never published (with ``reject_invalid``): a frame without a single valid depth pixel
+    (all 0 or NaN: a dead or blinded sensor) or whose stamp is not newer than the previous frame's (a
+    stalled camera hands out its last frame again) is dropped and the request stays pending, so the
+    decision behaviours keep waiting where they are (their last reference holds the vehicle) and the next
+    tick asks again. A frame only ever becomes a view pose once it is new and has depth.
+
+    Camera failure: when a request has stayed pending for ``frame_timeout`` seconds (backend time)
+    without a valid frame, GatherFrame holds the current pose, lands the vehicle and writes the outcome
+    ``camera failed: ...``; the decision subtree behind it is no longer ticked.
+
+    Status: SUCCESS every tick (also when nothing was requested, or the frame was missing or rejected: the
+    request then stays pending); RUNNING while landing after a camera failure, then FAILURE once landed
+    (the mission ends); FAILURE if the backend or the filter raises.
     """
 
     PARAMETERS = (
@@ -71,6 +84,21 @@ class GatherFrame(FlieBehaviour):
         common.VOXEL_SIZE,
         common.STRIDE,
         Parameter("always", bool, False, doc="Capture every tick, requested or not (costly in simulation)."),
+        Parameter(
+            "reject_invalid",
+            bool,
+            True,
+            doc="Drop frames without valid depth (all 0/NaN) or not newer than the last (a stalled camera).",
+        ),
+        Parameter(
+            "frame_timeout",
+            float,
+            10.0,
+            "s",
+            0.0,
+            3600.0,
+            doc="Pending this long without a valid frame: hold, land, outcome 'camera failed'; 0: off.",
+        ),
     )
     WRITES = (
         keys.FRAME_REQUEST,
@@ -80,6 +108,8 @@ class GatherFrame(FlieBehaviour):
         keys.CAPTURE_POSE,
         keys.CLOUD,
         keys.RGB,
+        keys.OUTCOME,
+        keys.REFERENCE,
     )
 
     def setup(self, **kwargs: object) -> None:
@@ -98,17 +128,32 @@ class GatherFrame(FlieBehaviour):
         self.blackboard.set(keys.FRAME.name, None, overwrite=False)
         self.blackboard.set(keys.CLOUD.name, np.zeros((0, 3)), overwrite=False)
         self.blackboard.set(keys.RGB.name, None, overwrite=False)
+        self._last_stamp: float | None = None  # stamp of the last frame handed out (accepted or not)
+        self._pending_since: float | None = None  # backend time the pending request started waiting
+        self._failed: str | None = None  # set once the camera has failed: landing
 
     def update(self) -> Status:
-        """Capture if requested."""
+        """Capture if requested; drop bad frames; past ``frame_timeout`` without a good one, land."""
         assert self.backend is not None
+        if getattr(self, "_failed", None) is not None:
+            return self._land()
         if not (self.params.always or self.read(keys.FRAME_REQUEST, False)):
+            self._pending_since = None
             self.feedback_message = "idle (no frame requested)"
             return Status.SUCCESS
+        now = self.backend.time()
+        if getattr(self, "_pending_since", None) is None:
+            self._pending_since = now
         frame = self.backend.frame()
-        if frame is None:
-            self.feedback_message = "no frame available yet; request pending"
+        problem = "no frame available" if frame is None else self._invalid(frame)
+        if problem is not None:
+            waited = now - self._pending_since
+            timeout = self.params.frame_timeout
+            if timeout and waited >= timeout:
+                return self._camera_failed(f"no valid frame for {waited:.1f} s (last: {problem})")
+            self.feedback_message = f"{problem}; request pending ({waited:.1f} s)"
             return Status.SUCCESS
+        self._pending_since = None
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
         seq = int(self.read(keys.FRAME_SEQ, 0)) + 1
         self.write(keys.FRAME, frame)
@@ -120,3 +165,39 @@ class GatherFrame(FlieBehaviour):
         self.write(keys.FRAME_REQUEST, False)
         self.feedback_message = f"frame {seq} at t={frame.stamp:.2f} s: {len(cloud)} points in P_c"
         return Status.SUCCESS
+
+    def _invalid(self, frame: object) -> str | None:
+        """Why ``frame`` must not be published (None: it is fine). Remembers its stamp."""
+        stamp = float(getattr(frame, "stamp", math.nan))
+        last, self._last_stamp = getattr(self, "_last_stamp", None), stamp
+        if not self.params.reject_invalid:
+            return None
+        if last is not None and not stamp > last:
+            return f"stale frame (stamp {stamp:.2f} s again: camera stalled)"
+        depth = np.asarray(getattr(frame, "depth", None), dtype=float)
+        if depth.size == 0 or not np.any(np.isfinite(depth) & (depth > 0.0)):
+            kind = "NaN" if depth.size and np.all(np.isnan(depth)) else "empty"
+            return f"invalid frame ({kind} depth)"
+        return None
+
+    def _camera_failed(self, why: str) -> Status:
+        """Hold where the vehicle is, start landing, record the outcome."""
+        assert self.backend is not None
+        self._failed = f"camera failed: {why}"
+        self.write(keys.OUTCOME, self._failed)
+        state = self.backend.state()
+        if state.flight_state not in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+            if state.flight_state != FlightState.LANDING:
+                self.send(state.position, state.yaw)
+            self.backend.land()
+        self.logger.warning(self._failed)
+        return self._land()
+
+    def _land(self) -> Status:
+        assert self.backend is not None and self._failed is not None
+        state = self.backend.state()
+        if state.flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+            self.feedback_message = f"{self._failed}; landed"
+            return Status.FAILURE
+        self.feedback_message = f"{self._failed}; holding and landing"
+        return Status.RUNNING

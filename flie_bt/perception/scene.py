@@ -28,7 +28,9 @@ fires once.
 or blurred frame; ORB finds nothing), or any candidate while the query itself has too few, carries no
 evidence about the scene: it is reported with similarity 0.0 (when it has no descriptors at all) and
 revisit False, and it is *not* recorded, so it neither moves the threshold nor opens the guard. The rule
-lives in one method, ``SceneRecognizer._featureless``, which is where a fallback (issue 7) plugs in.
+lives in one method, ``SceneRecognizer._featureless``, which marks the result ``featureless``: the
+fallback for a dark or blurred camera (a full turn of the heading since I_q, issue 7) is SceneRecog's, which
+knows the capture poses.
 
 The module is pure (numpy and OpenCV only). Hamming distances are computed as one float32 matrix product of
 ±1-unpacked descriptors (exact for 256-bit descriptors), about three times faster than OpenCV's
@@ -65,6 +67,7 @@ class SceneResult:
     n_descriptors: int
     n_matches: int
     departed: bool
+    featureless: bool = False  # too few descriptors on the candidate or the query: no evidence either way
 
 
 @dataclass(frozen=True)
@@ -215,10 +218,13 @@ class SceneRecognizer:
     def _featureless(self, similarity: float, n_matches: int, n_descriptors: int) -> SceneResult:
         """Verdict on a candidate that carries no evidence (too few descriptors on it or on I_q).
 
-        It never fires and is not recorded: the threshold and the guard stay as they are. This is the
-        single place where a fallback rule for textureless scenes belongs.
+        It never fires and is not recorded: the threshold and the guard stay as they are; the result is
+        marked ``featureless`` so that the caller can apply a fallback rule that needs more than images
+        (SceneRecog's heading-turned-through rule: a full turn of the heading since I_q is a revisit).
         """
-        return SceneResult(similarity, self._threshold, False, n_descriptors, n_matches, self._departed)
+        return SceneResult(
+            similarity, self._threshold, False, n_descriptors, n_matches, self._departed, featureless=True
+        )
 
     # ------------------------------------------------------------------ ORB and matching
 
