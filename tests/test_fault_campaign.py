@@ -1,0 +1,54 @@
+"""The fault campaign's CI subset (issue 7; the whole campaign is benchmarks/faults.py).
+
+The single-structure mission, flown by ``flie-bt run`` in PyBullet, one seed each: with motion-capture
+drift of 0.1 m/min and with 5 % depth dropouts it completes with coverage >= 0.85 and no collision; with
+the camera stalled for a minute mid-inspection (longer than GatherFrame's 10 s ``frame_timeout``) it
+holds and lands, with the outcome saying why, and no collision. About 20 s wall a mission.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "faults.py"
+_SPEC = importlib.util.spec_from_file_location("flie_fault_campaign", _PATH)
+assert _SPEC is not None and _SPEC.loader is not None
+campaign = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = campaign
+_SPEC.loader.exec_module(campaign)
+
+
+@pytest.mark.parametrize("fault", ["mocap_drift", "depth_dropout"])
+def test_the_mission_completes_under_drift_and_dropouts(fault: str, tmp_path: Path) -> None:
+    run = campaign.run_one(fault, 0, tmp_path)
+    assert run["outcome"] == "complete", run
+    assert run["exit_code"] == 0
+    assert run["coverage"] >= 0.85, run
+    assert run["collisions"] == 0 and run["min_clearance_m"] >= 0.5, run
+    assert run["fault_events"], "the fault never fired"
+
+
+def test_a_long_camera_stall_holds_and_lands_safely(tmp_path: Path) -> None:
+    run = campaign.run_one("camera_stall_long", 0, tmp_path)
+    assert run["safe"], run
+    assert run["collisions"] == 0
+    if run["outcome"] != "complete":
+        assert run["outcome"].startswith("camera failed: no valid frame for 10.0 s"), run
+        assert run["landed"], run
+        assert run["sim_time_s"] < 40.0 + 10.0 + 30.0  # stalled at 40 s, gave up at 50 s, landed soon after
+
+
+def test_the_mission_text_has_an_absolute_world_and_the_faults(tmp_path: Path) -> None:
+    text = campaign.mission_text({"depth_dropout": {"fraction": 0.05}})
+    from flie_bt.trees import load_mission
+
+    path = tmp_path / "m.yaml"
+    path.write_text(text)
+    mission = load_mission(path)
+    world = (campaign.MISSION.parent / "worlds" / "single_structure.yaml").resolve()
+    assert f'world: "{world}"' in text and mission.faults
+    assert 'faults: {"depth_dropout": {"fraction": 0.05}}' in text
