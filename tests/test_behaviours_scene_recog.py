@@ -122,6 +122,7 @@ def test_featureless_frames_fire_once_the_heading_turned_a_full_loop_back_at_the
         assert harness.get("scene/result").featureless and "featureless, turned" in scene.feedback_message
     feed_posed(feed, DARK, poses[-1])  # 360° turned, back at the start
     assert harness.get("visited_scene") is True and "REVISIT (heading rule)" in scene.feedback_message
+    assert harness.get("scene/result").revisit
     feed_posed(feed, DARK, poses[-1])  # the next frame starts the next loop
     assert "new query image" in scene.feedback_message
 

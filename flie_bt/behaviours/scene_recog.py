@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -27,7 +28,9 @@ class SceneRecog(FlieBehaviour):
     ``featureless``) carry no evidence, so ORB alone would never fire and the inspection would never
     climb. The fallback is a heading-turned-through rule: SceneRecog sums the change of the capture
     heading from frame to frame since I_q, and a featureless frame is a revisit once the heading has
-    turned through ``fallback_turn_deg`` (360°: one loop around a convex structure) and the capture
+    turned through ``fallback_turn_deg`` (345°: one loop around a convex structure, less a margin: on
+    the loop's first face the heading is I_q's again, so a full 360° may only be reached after the vehicle
+    has passed the start; measured in the fault campaign) and the capture
     position is back within ``fallback_radius`` (horizontal) of I_q's; ``fallback_radius`` 0 drops the
     position test. ``fallback_turn_deg`` 0 switches the rule off. Frames with features are judged by ORB
     alone.
@@ -67,7 +70,7 @@ class SceneRecog(FlieBehaviour):
         Parameter(
             "fallback_turn_deg",
             float,
-            360.0,
+            345.0,
             "deg",
             0.0,
             3600.0,
@@ -146,6 +149,8 @@ class SceneRecog(FlieBehaviour):
         verdict = "REVISIT" if revisit else ("departed" if result.departed else "near start")
         if result.featureless:
             revisit = self._turned_through(capture)
+            if revisit:  # the result says so too (telemetry's revisit column)
+                result = dataclasses.replace(result, revisit=True)
             verdict = f"featureless, turned {math.degrees(abs(self._turned)):.0f}°" + (
                 ": REVISIT (heading rule)" if revisit else ""
             )

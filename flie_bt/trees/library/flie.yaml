@@ -9,6 +9,10 @@
 #       memory: false
 #       children: [GatherPose, GatherFrame, {sequence: {children: [TakeOff, FLIE, ReturnToBase, Land]}}]
 #
+# Faults: GatherFrame drops empty/NaN/stale frames (the deciding behaviour holds and asks again) and, past
+# its frame_timeout without a valid frame, holds, lands and fails the mission itself ('camera failed'),
+# so no failure branch is needed here; the runner lands on the mission time limit (docs/faults.md).
+#
 # Every parameter of the behaviours inside can be overridden at the call (`- FLIE: {d_safety: 1.2}`) or
 # mission-wide (`parameters: {d_safety: 1.2}`).
 version: 1
