@@ -18,7 +18,20 @@ import math
 from typing import Any
 
 import yaml
+from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
+
+
+def fuzz_settings(max_examples: int) -> settings:
+    """Deterministic, database-free hypothesis settings for the loader fuzz tests."""
+    return settings(
+        max_examples=max_examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
+    )
+
 
 # Values a wrong hand (or a script) puts where a number, string or mapping was expected.
 NASTY_SCALARS = st.one_of(

@@ -15,20 +15,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from fuzz_yaml import BOMB, assert_located, damaged
-from hypothesis import HealthCheck, given, settings
+from fuzz_yaml import BOMB, assert_located, damaged, fuzz_settings
+from hypothesis import given
 
 from flie_bt.trees import MissionErrors, load_mission_text
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 SHIPPED = sorted(MISSIONS.glob("*.yaml"))
-FUZZ = settings(
-    max_examples=120,
-    derandomize=True,
-    database=None,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
-)
+FUZZ = fuzz_settings(max_examples=120)
 
 
 def _load(text: str) -> None:

@@ -10,20 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzz_yaml import assert_located, damaged
-from hypothesis import HealthCheck, given, settings
+from fuzz_yaml import assert_located, damaged, fuzz_settings
+from hypothesis import given
 
 from flie_bt.backends.pybullet.world import MAX_BLOCKS, world_from_text
 from flie_bt.trees import MissionErrors
 
 WORLDS = Path(__file__).resolve().parents[1] / "missions" / "worlds"
-FUZZ = settings(
-    max_examples=100,
-    derandomize=True,
-    database=None,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
-)
+FUZZ = fuzz_settings(max_examples=100)
 
 
 def _load(text: str) -> None:
