@@ -146,7 +146,7 @@ def test_failure_after_good_solve_holds_previous_plan_then_levels(nmpc):
     assert all("previous plan" in r.status for r in plan[: P.fallback_steps])
     assert plan[0].pitch_cmd != 0.0  # the plan's next input, not a jump to level
     assert abs(plan[0].pitch_cmd - good.pitch_cmd) <= P.tilt_rate_max + 1e-9
-    last = plan[-1]
+    last = plan[-1]  # the state is NaN: nothing to hold a position against
     assert (last.roll_cmd, last.pitch_cmd, last.thrust) == (0.0, 0.0, GRAVITY)
     # and it recovers on the next good state, starting from the command it last gave
     res = nmpc.solve(START, START[:3])
@@ -162,7 +162,8 @@ def test_late_solve_is_reported_and_holds(nmpc):
     late = Nmpc(NmpcParams(time_budget_s=0.0), solver="rti")
     res = late.solve(START, target(1, 0, 0))
     assert not res.ok and res.status.startswith("late")
-    assert (res.roll_cmd, res.pitch_cmd, res.thrust) == (0.0, 0.0, GRAVITY)
+    assert "position hold" in res.status  # no previous plan yet: the PD hold flies towards the set point
+    assert res.pitch_cmd > 0.0 and abs(res.roll_cmd) < 1e-9
 
 
 @pytest.mark.parametrize(

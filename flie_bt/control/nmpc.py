@@ -41,7 +41,9 @@ Solvers (all on the same NLP, all built once per :class:`Nmpc` and reused):
 
 Failures never raise: a NaN state or reference, a solver error, a non-converged solve, or (when
 ``time_budget_s`` is set) a late one gives ``ok=False`` and a safe command — the previous plan's next
-input for up to ``fallback_steps`` consecutive failures, then level attitude at hover thrust.
+input for up to ``fallback_steps`` consecutive failures, then the PD position hold of
+:mod:`flie_bt.control.hold` on the set point (level attitude at hover thrust only when the state or the
+set point is not finite, so there is nothing to hold against).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from flie_bt.control.hold import HoldGains, hold_command
 from flie_bt.control.model import NU, NX, ModelParams, continuous_dynamics
 
 NZ = NX + NU  # augmented stage state: model state + input applied in the previous step
@@ -79,7 +82,8 @@ class NmpcParams:
     terminal_weight: float = 5.0  # multiplies the state weights at k = N
     max_iter: int = 50
     time_budget_s: float | None = None  # wall-clock limit per solve; None = off (deterministic sims)
-    fallback_steps: int = 5  # failed solves served from the previous plan before level hover
+    fallback_steps: int = 5  # failed solves served from the previous plan before the position hold
+    hold: HoldGains = field(default_factory=HoldGains)  # the fallback's PD position hold
 
 
 @dataclass(frozen=True)
@@ -387,22 +391,22 @@ class Nmpc:
         except (TypeError, ValueError) as exc:
             return self._fallback(t0, f"bad input: {exc}")
         if not np.all(np.isfinite(par)):
-            return self._fallback(t0, "non-finite state or reference")
+            return self._fallback(t0, "non-finite state or reference", 0, x, p_ref, float(yaw))
 
         try:
             w_opt, lam_g, lam_x, converged, status, iterations, u = self._run(par)
         except Exception as exc:  # casadi raises RuntimeError on evaluation errors
             self._forget_warm_start()
-            return self._fallback(t0, f"solver error: {exc}")
+            return self._fallback(t0, f"solver error: {exc}", 0, x, p_ref, float(yaw))
         finite = w_opt.is_regular() if isinstance(w_opt, ca.DM) else bool(np.all(np.isfinite(w_opt)))
         if not converged or not finite:
             self._forget_warm_start()  # a bad iterate is a bad warm start
-            return self._fallback(t0, f"solve failed: {status}", iterations)
+            return self._fallback(t0, f"solve failed: {status}", iterations, x, p_ref, float(yaw))
 
         if self.params.time_budget_s is not None and time.perf_counter() - t0 > self.params.time_budget_s:
             # the vehicle would already have flown the previous plan's next input: keep doing that
             self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
-            return self._fallback(t0, "late", iterations)
+            return self._fallback(t0, "late", iterations, x, p_ref, float(yaw))
         self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
         self._plan_w, self._plan, self._plan_pos, self._failures = w_opt, None, 1, 0
         u = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
@@ -474,20 +478,43 @@ class Nmpc:
             self._lam_x = lam_x
         return w0
 
-    def fallback(self, status: str) -> NmpcResult:
-        """The safe command a failed solve gives, without solving (e.g. an injected controller fault)."""
-        return self._fallback(time.perf_counter(), status)
+    def fallback(
+        self,
+        status: str,
+        state: np.ndarray | None = None,
+        reference_position: np.ndarray | None = None,
+        yaw: float = 0.0,
+    ) -> NmpcResult:
+        """The safe command a failed solve gives, without solving (e.g. an injected controller fault).
 
-    def _fallback(self, t0: float, status: str, iterations: int = 0) -> NmpcResult:
-        """Safe command: the previous plan's next input for a few steps, then level hover."""
+        With ``state`` and ``reference_position`` the position hold can take over once the previous plan
+        is used up; without them the last resort is level hover."""
+        return self._fallback(time.perf_counter(), status, 0, state, reference_position, yaw)
+
+    def _fallback(
+        self,
+        t0: float,
+        status: str,
+        iterations: int = 0,
+        state: np.ndarray | None = None,
+        reference_position: np.ndarray | None = None,
+        yaw: float = 0.0,
+    ) -> NmpcResult:
+        """Safe command: the previous plan's next input for a few steps, then the position hold."""
         self._failures += 1
         p = self.params
         if self._plan is None and self._plan_w is not None:  # unpack the last good plan only when needed
             self._plan = np.asarray(self._plan_w).ravel()[self._z_idx[1:, NX:NZ]]
+        held = None
+        if state is not None and reference_position is not None:
+            held = hold_command(state, reference_position, yaw, p.hold, p.model)
         if self._plan is not None and self._plan_pos < len(self._plan) and self._failures <= p.fallback_steps:
             u = self._plan[self._plan_pos].copy()
             self._plan_pos += 1
             status += " (holding previous plan)"
+        elif held is not None:
+            u = np.array([held[2], held[0], held[1]])
+            status += " (position hold)"
         else:
             u = self._hover.copy()
             status += " (level hover)"

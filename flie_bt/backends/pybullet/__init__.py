@@ -32,7 +32,6 @@ from flie_bt.backends.pybullet.flight_controller import FlightController, Flight
 from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import Box, Structure, World, load_world, world_from_text
-from flie_bt.control.model import ModelParams
 from flie_bt.control.nmpc import NmpcParams
 from flie_bt.faults import Faults
 from flie_bt.trees.errors import MissionError, MissionErrors, suggest
@@ -105,8 +104,8 @@ def _coerce(value: Any, hint: Any, path: str, mark: Any) -> Any:
         if not isinstance(value, str):
             raise MissionError(f"expected a string, got {value!r}", mark, path)
         return value
-    if hint is ModelParams:
-        return _build(ModelParams, value, path, mark)
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):  # nmpc.model, nmpc.hold
+        return _build(hint, value, path, mark)
     return value
 
 
