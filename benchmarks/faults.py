@@ -10,7 +10,7 @@ Targets (issue 7): with ``mocap_drift`` 0.1 m/min and ``depth_dropout`` 0.05 the
 seed with coverage >= 0.85 and no collision; under every other fault the vehicle either completes or
 holds and lands, with no collision (``safe``).
 
-A mission takes 15-20 s wall here: the whole campaign (11 configurations) is ~4 min a seed on one core.
+A mission takes 15-20 s wall here: the whole campaign (13 configurations) is ~4 min a seed on one core.
 The CI subset is tests/test_fault_campaign.py.
 
 Usage: python benchmarks/faults.py [--seeds 0,1] [--faults mocap_drift,camera_stall] [--jobs 2] [--keep DIR]
@@ -49,6 +49,7 @@ FAULTS: dict[str, dict[str, Any]] = {
     "mocap_jump": {"mocap_jump": {"start": 40.0, "offset": [0.2, 0.0, 0.0], "yaw_deg": 3.0}},
     "wind_gust": {"wind_gust": {"force": [1.0, 0.0, 0.0], "start": 40.0, "duration": 3.0}},
     "nmpc_failure": {"nmpc_failure": {"fraction": 0.05}},
+    "nmpc_failure_permanent": {"nmpc_failure": {"start": 40.0, "fraction": 1.0}},  # the watchdog lands it
 }
 
 #: The faults the mission must *complete* under (the rest must only be safe).

@@ -116,7 +116,7 @@ class TickTimer:
     def on_tick(self, tree: Any, backend: Any) -> None:
         """Nothing per tick."""
 
-    def finish(self, outcome: str, interrupted: bool) -> None:
+    def finish(self, outcome: str, interrupted: bool, messages: object = ()) -> None:
         """Nothing to save."""
 
 

@@ -43,6 +43,7 @@ import py_trees
 from py_trees.common import Status
 
 from flie_bt.behaviours.keys import OUTCOME
+from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees import MissionErrors, check_mission
 from flie_bt.trees.loader import Mission
 from flie_bt.trees.registry import default_registry, is_required
@@ -212,8 +213,9 @@ class Recorder(Protocol):
         """Called after every tick (before ``backend.advance``), and after every control step of the
         hold-and-land that follows a stop from outside (the tree then has no active behaviour)."""
 
-    def finish(self, outcome: str, interrupted: bool) -> None:
-        """Called once at the end (also after Ctrl-C): save what was recorded."""
+    def finish(self, outcome: str, interrupted: bool, messages: Sequence[str] = ()) -> None:
+        """Called once at the end (also after Ctrl-C): save what was recorded. ``messages``: what the
+        runner did and why (the time limit, a safety rule, the hold and landing), in order."""
 
 
 @dataclass
@@ -372,6 +374,17 @@ def _safe_stop(
         messages.append(f"safe stop failed: {type(exc).__name__}: {exc}")
 
 
+def _airborne(backend: Any) -> bool:
+    """True when the vehicle is off the ground (or on its way up or down)."""
+    from flie_bt.backends.base import FlightState
+
+    try:
+        state = backend.state().flight_state
+    except Exception:  # a vehicle that cannot say is treated as flying: the safe stop reports why
+        return True
+    return state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
+
+
 def run_mission(
     mission: Mission,
     backend: Any,
@@ -389,7 +402,9 @@ def run_mission(
 
     Loop: ``tree.setup(backend=backend)``; then ``tree.tick()``, ``backend.advance(tick_period)`` until
     done. The tree is rendered whenever a node's status changes (and written to ``tree_log``). Ctrl-C
-    interrupts the tree (running behaviours terminate), holds, lands, and lets the recorder save.
+    interrupts the tree (running behaviours terminate), holds, lands, and lets the recorder save. So do
+    the mission time limit and the ``safety:`` rules (geofence, controller watchdog: flie_bt.safety),
+    and a tree that ends with the vehicle still in the air is followed by a hold and a landing.
     """
     stream = stream if stream is not None else sys.stdout
     tty = tty if tty is not None else stream.isatty()
@@ -397,6 +412,8 @@ def run_mission(
     max_time = float(max_time if max_time is not None else mission.backend.get("max_time", 3600.0))
     py_trees.blackboard.Blackboard.storage.clear()
     tree = mission.behaviour_tree()
+    safety = SafetyMonitor(SafetyParams(**mission.safety))
+    tree_backend = FencedBackend(backend, safety) if safety.params.fenced else backend
     status = Status.INVALID
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
@@ -413,7 +430,7 @@ def run_mission(
     started = False
     stopped: Status | None = None  # the root's status when the run was stopped from outside
     try:
-        tree.setup(backend=backend)
+        tree.setup(backend=tree_backend)
         if recorder is not None:
             recorder.start(mission, backend, tree)
         started = True
@@ -432,7 +449,17 @@ def run_mission(
                     last = signature
                 else:
                     view.status(tree, backend, ticks)
+                violation = safety.check(backend.state(), backend.time())
+                if violation is not None:
+                    messages.append(f"safety: {violation.outcome}")
+                    stopped = _stop_tree(tree)
+                    _safe_stop(backend, tick_period, messages, on_step=record)
+                    break
                 if tree.root.status != Status.RUNNING:
+                    if _airborne(backend):
+                        ended = tree.root.status.value
+                        messages.append(f"the tree ended ({ended}) with the vehicle in the air")
+                        _safe_stop(backend, tick_period, messages, on_step=record)
                     break
                 if backend.time() - start_time >= max_time:
                     timed_out = True
@@ -461,7 +488,12 @@ def run_mission(
                 _finish_recorder(recorder, "error", False, messages)
             raise
         status = stopped if stopped is not None else tree.root.status
-        outcome = "interrupted" if interrupted else ("timeout" if timed_out else mission_outcome(tree.root))
+        if interrupted:
+            outcome = "interrupted"
+        elif safety.violation is not None:
+            outcome = safety.violation.outcome
+        else:
+            outcome = "timeout" if timed_out else mission_outcome(tree.root)
         if recorder is not None:
             _finish_recorder(recorder, outcome, interrupted, messages)
     finally:
@@ -487,7 +519,7 @@ def _finish_recorder(recorder: Recorder, outcome: str, interrupted: bool, messag
     """Let the recorder save. What it recorded stays on disk whatever happens here, so a failure (or a
     second Ctrl-C) while it derives the report is a message, not the end of the run's result."""
     try:
-        recorder.finish(outcome, interrupted)
+        recorder.finish(outcome, interrupted, tuple(messages))
     except KeyboardInterrupt:
         messages.append("interrupted while saving the report: run `flie-bt report RUN_DIR` to finish it")
     except Exception as exc:

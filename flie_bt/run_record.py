@@ -235,13 +235,18 @@ class BlackboardRecorder:
             if cloud is not None and len(cloud):
                 self.rec.add_cloud(np.asarray(cloud, dtype=float))
 
-    def finish(self, outcome: str, interrupted: bool, **info: Any) -> dict[str, Any] | None:
-        """Close the files and derive cloud.ply, the shape, plots and summary.json; returns the summary."""
+    def finish(
+        self, outcome: str, interrupted: bool, messages: Sequence[str] = (), **info: Any
+    ) -> dict[str, Any] | None:
+        """Close the files and derive cloud.ply, the shape, plots and summary.json; returns the summary.
+        ``messages`` (what the runner did: time limit, safety rule, landing) go to run.json."""
         if self._client is not None:
             self._client.unregister(clear=False)
             self._client = None
         if self.rec is None:
             return None
+        if messages:
+            info.setdefault("messages", list(messages))
         if isinstance(self._backend, FailureReport) and self._backend.failure:
             info.setdefault("failure", self._backend.failure)
         injector = getattr(self._backend, "fault_injector", None)

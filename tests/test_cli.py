@@ -224,8 +224,9 @@ class Recorder:
         if self.ticks == self.interrupt_at:
             raise KeyboardInterrupt
 
-    def finish(self, outcome, interrupted):
+    def finish(self, outcome, interrupted, messages=()):
         self.finished = (outcome, interrupted)
+        self.messages = list(messages)
 
 
 def scripted_run(text: str, **kwargs):

@@ -37,9 +37,9 @@ class Both:
         for r in self.recorders:
             r.on_tick(tree, backend)
 
-    def finish(self, outcome: str, interrupted: bool) -> None:
+    def finish(self, outcome: str, interrupted: bool, messages=()) -> None:
         for r in self.recorders:
-            r.finish(outcome, interrupted)
+            r.finish(outcome, interrupted, messages)
 
 
 def fly(mission_path: Path, out: Path, seed: int | None = None, max_time: float | None = None) -> dict:

@@ -3,7 +3,8 @@
 The single-structure mission, flown by ``flie-bt run`` in PyBullet, one seed each: with motion-capture
 drift of 0.1 m/min and with 5 % depth dropouts it completes with coverage >= 0.85 and no collision; with
 the camera stalled for a minute mid-inspection (longer than GatherFrame's 10 s ``frame_timeout``) it
-holds and lands, with the outcome saying why, and no collision. About 20 s wall a mission.
+holds and lands, with the outcome saying why, and no collision; so it does when the NMPC fails for good
+(the runner's controller watchdog). About 20 s wall a mission.
 """
 
 from __future__ import annotations
@@ -40,6 +41,13 @@ def test_a_long_camera_stall_holds_and_lands_safely(tmp_path: Path) -> None:
         assert run["outcome"].startswith("camera failed: no valid frame for 10.0 s"), run
         assert run["landed"], run
         assert run["sim_time_s"] < 40.0 + 10.0 + 30.0  # stalled at 40 s, gave up at 50 s, landed soon after
+
+
+def test_a_controller_that_fails_for_good_holds_and_lands(tmp_path: Path) -> None:
+    run = campaign.run_one("nmpc_failure_permanent", 0, tmp_path)
+    assert run["outcome"] == "controller failed: no good position-controller solve for 2.0 s", run
+    assert run["safe"] and run["landed"] and run["collisions"] == 0, run
+    assert run["sim_time_s"] < 40.0 + 2.0 + 10.0  # failed at 40 s, gave up at 42 s, landed from ~1-2 m
 
 
 def test_the_mission_text_has_an_absolute_world_and_the_faults(tmp_path: Path) -> None:

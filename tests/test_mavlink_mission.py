@@ -124,7 +124,7 @@ class _CtrlC:
         if backend.flight_state is FlightState.FLYING and backend.time() > self.after:
             raise KeyboardInterrupt
 
-    def finish(self, outcome, interrupted):
+    def finish(self, outcome, interrupted, messages=()):
         self.outcome = outcome
 
 

@@ -85,3 +85,24 @@ def test_injected_nmpc_failures_fly_the_safe_command_and_are_counted():
     assert "injected failure" in backend.stats.last_nmpc_status or backend.last_nmpc.ok
     assert abs(backend.true_state().position[2] - 1.0) < 0.3  # still flying near the reference
     backend.close()
+
+
+def test_a_controller_that_fails_for_good_holds_position_and_reports_since_when():
+    backend = hovering()
+    backend.set_reference(Reference(np.array([-3.0, 0.0, 1.0]), 0.0))
+    advance(backend, 2.0)  # flying away from the block at the governor's speed
+    assert backend.true_state().velocity[0] < -0.3 and backend.state().controller_failing_since is None
+    backend.fault_injector = type(backend.fault_injector)(
+        Faults((NmpcFailure(fraction=1.0, start=backend.time()),)), run_seed=1
+    )
+    failed_at = backend.time()
+    backend.set_reference(Reference(backend.state().position.copy(), 0.0))  # hold here
+    held = backend.state().position.copy()
+    advance(backend, 6.0)
+    state = backend.state()
+    assert state.controller_failing_since == pytest.approx(failed_at, abs=0.06)
+    assert "position hold" in backend.stats.last_nmpc_status
+    # the PD hold stops the vehicle and brings it back; level hover would have coasted on 0.1/s drag
+    assert np.linalg.norm(backend.true_state().position - held) < 0.1
+    assert np.linalg.norm(backend.true_state().velocity) < 0.05
+    backend.close()

@@ -40,7 +40,7 @@ class Statuses:
         if self.hook is not None:
             self.hook(self, backend)
 
-    def finish(self, outcome, interrupted) -> None:
+    def finish(self, outcome, interrupted, messages=()) -> None:
         self.events.append(outcome)
 
     def reached(self, name: str, status: str) -> bool:

@@ -29,7 +29,12 @@ class FlightState(enum.Enum):
 
 @dataclass(frozen=True)
 class VehicleState:
-    """The vehicle's estimated state at ``stamp`` (backend clock, seconds)."""
+    """The vehicle's estimated state at ``stamp`` (backend clock, seconds).
+
+    ``controller_failing_since`` is the backend time of the first of the position controller's current
+    run of failed solves (None while it is healthy, or when the flight controller itself flies the
+    references): the runner's controller watchdog lands the vehicle when the run lasts too long.
+    """
 
     position: np.ndarray  # (3,) m, world ENU
     yaw: float  # rad, in [-pi, pi]
@@ -38,6 +43,7 @@ class VehicleState:
     roll: float = 0.0
     pitch: float = 0.0
     flight_state: FlightState = FlightState.FLYING
+    controller_failing_since: float | None = None
 
 
 @dataclass(frozen=True)

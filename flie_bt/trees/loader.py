@@ -18,6 +18,7 @@ from typing import Any
 import py_trees
 
 from flie_bt.faults import FAULT_TYPES
+from flie_bt.safety import SafetyParams
 from flie_bt.trees import schema
 from flie_bt.trees.builder import (
     COMPOSITE_ALIASES,
@@ -61,6 +62,7 @@ class Mission:
     camera: dict[str, Any] = field(default_factory=dict)
     parameters: dict[str, Any] = field(default_factory=dict)
     faults: dict[str, Any] = field(default_factory=dict)  # checked; flie_bt.faults.faults_from_config
+    safety: dict[str, Any] = field(default_factory=dict)  # checked; flie_bt.safety.SafetyParams fields
     subtrees: list[str] = field(default_factory=list)
     warnings: list[MissionError] = field(default_factory=list)
     raw: dict[str, Any] = field(default_factory=dict)  # the sections as written, with marks
@@ -309,6 +311,19 @@ class _Loader:
                 continue
             fields = schema.dataclass_fields(cls)
             out[name] = self.check_fields(values, fields, f"faults.{name}", vmark, fill_defaults=False)
+        return out
+
+    def check_safety(self, raw: Any, mark: Mark) -> dict[str, Any]:
+        """The checked ``safety:`` section (defaults not filled): the runner's geofence and controller
+        watchdog (flie_bt.safety)."""
+        if raw is None:
+            return {}
+        out = self.check_fields(raw, schema.SAFETY_FIELDS, "safety", mark, fill_defaults=False)
+        try:
+            SafetyParams(**out)
+        except (TypeError, ValueError) as exc:  # the corners: both or neither, min below max
+            self.error(str(exc), mark, "safety", "geofence_min and geofence_max, min < max on x, y and z")
+            return {}
         return out
 
     # ---------------------------------------------------------------------------------------- includes
@@ -632,6 +647,7 @@ def _check(
             )
     vehicle, camera = sections["vehicle"], sections["camera"]
     faults = loader.check_faults(data.get("faults"), _vmark(data, "faults", top))
+    safety = loader.check_safety(data.get("safety"), _vmark(data, "safety", top))
 
     mission_params = data.get("parameters")
     pmark = _vmark(data, "parameters", top)
@@ -677,6 +693,7 @@ def _check(
         camera=camera,
         parameters=plain(mission_params) if isinstance(mission_params, dict) else {},
         faults=faults,
+        safety=safety,
         subtrees=sorted(loader.subtrees),
         warnings=loader.warnings,
         raw={k: data.get(k) for k in ("backend", "vehicle", "camera") if k in data},

@@ -9,6 +9,7 @@ holds only ``version``, ``include`` and ``subtrees``):
 ``camera``      the depth+RGB camera (D455 defaults)
 ``parameters``  mission-wide behaviour parameters, inherited by every behaviour that declares them
 ``faults``      fault injection (flie_bt.faults): each listed fault's parameters, checked here
+``safety``      the runner's geofence and controller watchdog (flie_bt.safety.SafetyParams)
 ``include``     library subtrees (``flie``) or other files providing subtrees
 ``subtrees``    named subtrees this file defines
 ``tree``        the root node
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from flie_bt.quiet import quiet_c_output
+from flie_bt.safety import SafetyParams
 
 FORMAT_VERSION = 1
 
@@ -37,6 +39,7 @@ MISSION_SECTIONS = (
     "camera",
     "parameters",
     "faults",
+    "safety",
     "include",
     "subtrees",
     "tree",
@@ -59,6 +62,7 @@ class Field:
     choices: tuple[Any, ...] | None = None
     doc: str = ""
     length: int | None = None  # for list fields: the number of numbers (e.g. 3 for a position)
+    nullable: bool = False  # null (None) is a valid value: "not set"
 
     @property
     def required(self) -> bool:
@@ -151,6 +155,7 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
     they are checked like a behaviour parameter's (flie_bt.faults declares them).
     """
     import dataclasses
+    import types
     import typing
 
     hints = typing.get_type_hints(cls)
@@ -158,6 +163,11 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
     for f in dataclasses.fields(cls):
         hint = hints.get(f.name, object)
         origin, args = typing.get_origin(hint), typing.get_args(hint)
+        nullable = origin in (typing.Union, types.UnionType) and type(None) in args
+        if nullable:  # X | None: check X, accept null
+            rest = tuple(a for a in args if a is not type(None))
+            hint = rest[0] if len(rest) == 1 else object
+            origin, args = typing.get_origin(hint), typing.get_args(hint)
         if f.default is not dataclasses.MISSING:
             default = f.default
         elif f.default_factory is not dataclasses.MISSING:
@@ -166,6 +176,7 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
             default = _NO_DEFAULT
         meta = {k: f.metadata[k] for k in ("unit", "minimum", "maximum", "doc", "choices") if k in f.metadata}
         meta = {k: v for k, v in meta.items() if v is not None}  # declared bounds, units, choices
+        meta["nullable"] = nullable
         if hint in (float, int, bool, str):
             out.append(Field(f.name, hint, default, **meta))
         elif origin is tuple and args and Ellipsis not in args:
@@ -173,6 +184,10 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
         else:
             out.append(Field(f.name, object, default, **meta))
     return tuple(out)
+
+
+#: The ``safety:`` section's keys, read from the runner's parameter class so they cannot drift.
+SAFETY_FIELDS = dataclass_fields(SafetyParams)
 
 
 def backend_schema(kind: str) -> BackendSchema | None:
@@ -241,6 +256,8 @@ def describe(spec: Any) -> str:
     unit = getattr(spec, "unit", "")
     if unit:
         text += f" {unit}"
+    if getattr(spec, "nullable", False):
+        text += " (or null)"
     return text
 
 
@@ -273,6 +290,8 @@ def _finite(value: Any) -> float | None:
 def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
     """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem)."""
     t = getattr(spec, "type", object)
+    if value is None and getattr(spec, "nullable", False):
+        return value, None
     problem = f"got {value!r}"
     if t is float:
         num = _as_number(value)

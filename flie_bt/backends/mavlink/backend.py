@@ -160,6 +160,7 @@ class MavlinkBackend:
             self._setpoint = np.zeros(3)
             self._yaw_sp = 0.0
             self._hover_bias = 0.0  # m/s² on T, the hover-thrust estimator (as the PyBullet backend's)
+            self._failing_since: float | None = None  # first failed NMPC solve of the current run
             self._sent_at: float | None = None
             self._tries = 0
             self._expected_mode: str | None = None
@@ -234,7 +235,9 @@ class MavlinkBackend:
         if not odometry_first and fc is not None and fc.attitude is not None:
             a = fc.attitude
             roll, pitch, yaw = frames.euler_ned_to_enu(a.roll, a.pitch, a.yaw)
-        return VehicleState(position, yaw, now, velocity, roll, pitch, self._flight_state)
+        return VehicleState(
+            position, yaw, now, velocity, roll, pitch, self._flight_state, self._failing_since
+        )
 
     def frame(self) -> SensorFrame | None:
         """The latest camera frame (None without a camera, or while none has come)."""
@@ -583,6 +586,7 @@ class MavlinkBackend:
         if not flying:
             roll = pitch = 0.0
             thrust = 0.0
+            self._failing_since = None
             self._yaw_sp = state.yaw
             self._setpoint = state.position.copy()
         else:
@@ -599,6 +603,10 @@ class MavlinkBackend:
             x = np.concatenate([state.position, state.velocity, [state.roll, state.pitch]])
             result = self.nmpc.solve(x, self._setpoint, None, yaw=state.yaw, yaw_rate=rate)
             self.last_nmpc = result
+            if result.ok:
+                self._failing_since = None
+            elif self._failing_since is None:
+                self._failing_since = self.time()
             roll, pitch = result.roll_cmd, result.pitch_cmd
             if self._flight_state is FlightState.FLYING and self.params.hover_gain > 0:
                 bound, error = self.params.hover_bias_max, float(self._setpoint[2] - state.position[2])

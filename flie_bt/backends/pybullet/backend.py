@@ -164,6 +164,7 @@ class PybulletBackend:
             self._setpoint = start.copy()  # the governor's set point, moving towards the target
             self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
             self._hover_bias = 0.0  # m/s², the hover-thrust estimator's offset on T
+            self._failing_since: float | None = None  # first failed NMPC solve of the current run
             self._touchdown_time = 0.0
             self._wall_start: float | None = None
             self._frame_cache: tuple[int, SensorFrame] | None = None
@@ -218,6 +219,7 @@ class PybulletBackend:
             est.roll,
             est.pitch,
             self._flight_state,
+            self._failing_since,
         )
 
     def frame(self) -> SensorFrame | None:
@@ -346,6 +348,7 @@ class PybulletBackend:
         if state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED) or self._target is None:
             self._command = (0.0, 0.0, 0.0, 0.0)
             self.fc.command(*self._command)
+            self._failing_since = None  # no controller runs on the ground
             return
         target = self._target
         speed = self.sim.land_speed if state is FlightState.LANDING else self.sim.max_speed
@@ -358,7 +361,7 @@ class PybulletBackend:
         yaw_rate = self.yaw_loop.rate(est.yaw, target.yaw)
         x = np.concatenate([est.position, est.velocity, [est.roll, est.pitch]])
         if self.fault_injector.nmpc_fails(self.time()):  # injected: the NMPC's own fallback, no solve
-            result = self.nmpc.fallback("injected failure")
+            result = self.nmpc.fallback("injected failure", x, self._setpoint, est.yaw)
         else:
             result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
         self.last_nmpc = result
@@ -367,6 +370,10 @@ class PybulletBackend:
         self.stats.last_nmpc_status = result.status
         if not result.ok:
             self.stats.nmpc_failures += 1
+        if result.ok:
+            self._failing_since = None
+        elif self._failing_since is None:
+            self._failing_since = self.time()
         settled = abs(float(target.position[2] - self._setpoint[2])) < 1e-9  # not in a climb/descent
         if state is FlightState.FLYING and self.sim.hover_gain > 0 and settled:
             dt = 1.0 / self.sim.control_rate

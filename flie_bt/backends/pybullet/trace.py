@@ -126,7 +126,7 @@ class MissionTrace:
                 if status.name in ("SUCCESS", "FAILURE"):
                     self.events.append((t, type(node).__name__, node.name, status.name))
 
-    def finish(self, outcome: str, interrupted: bool) -> None:
+    def finish(self, outcome: str, interrupted: bool, messages: Sequence[str] = ()) -> None:
         """Note the outcome and the wall time."""
         self.outcome = outcome
         self.wall_s = time.perf_counter() - self._wall0
