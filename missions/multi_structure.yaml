@@ -33,6 +33,14 @@ parameters:
   max_reengagements: 12
   max_gap: 2.8         # m: E1 bridges gaps up to this wide (and does not jump to the tower)
 
+# The runner's safety rules (docs/missions.md): leaving the fence, or a reference outside it, stops the
+# tree, holds and lands; so does a position controller failing for 2 s. The mission flies within
+# x 0..7 m, y -4..4 m, z < 1.8 m; the fence leaves a margin of 4 m or more round that.
+safety:
+  geofence_min: [-4.0, -8.0, -0.5]   # m, world ENU: the ground and the take-off point are inside
+  geofence_max: [11.0, 8.0, 3.5]
+  controller_timeout: 2.0            # s
+
 include: [flie]
 
 tree:

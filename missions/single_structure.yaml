@@ -30,6 +30,14 @@ parameters:
   hold_standoff: true  # next view pose at d_safety from the nearest point to it (edges, protrusions)
   top_margin_deg: 5.0  # keep climbing while P_c reaches within 5° of the view's top (the 1.5 m top from 1 m)
 
+# The runner's safety rules (docs/missions.md): leaving the fence, or a reference outside it, stops the
+# tree, holds and lands; so does a position controller failing for 2 s. The mission flies within
+# x 0..5 m, y -1.7..1.9 m, z < 1.6 m; the fence leaves a margin of 3 m or more round that.
+safety:
+  geofence_min: [-4.0, -5.0, -0.5]   # m, world ENU: the ground and the take-off point are inside
+  geofence_max: [9.0, 5.0, 3.5]
+  controller_timeout: 2.0            # s
+
 include: [flie]        # FLIE, FlieRound, Inspection, Exploration, FlieMission
 
 tree:

@@ -10,7 +10,7 @@
 version: 1
 
 backend:
-  type: flie_bt.backends.mavlink:backend_factory   # becomes `type: mavlink` once registered in the CLI
+  type: mavlink
   connection: udpout:127.0.0.1:14540     # the loopback FC listens on udpin:127.0.0.1:14540
   sim_channel: tcp:127.0.0.1:14600       # its camera frames and lock-step clock (loopback only)
   autopilot: px4
