@@ -44,19 +44,7 @@ ISSUE_KEYS = (
 )
 PLOTS = ("similarity", "path_3d", "standoff", "yaw", "topdown", "shape")
 
-FLIE = """\
-version: 1
-backend:
-  type: scripted
-  tick_period: 0.05
-  max_time: 300.0
-  start_position: [0.5, 0.0, 0.0]
-  boxes:
-    - {center: [2.0, 0.0, 0.8], size: [1.0, 1.0, 1.6]}
-camera: {width: 160, height: 100}
-include: [flie]
-tree: FlieMission
-"""
+FLIE = (Path(__file__).parent / "data" / "scripted_flie.yaml").read_text(encoding="utf-8")
 
 
 def _env() -> dict[str, str]:

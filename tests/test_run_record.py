@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import py_trees
@@ -23,20 +24,7 @@ from flie_bt.run_record import (
 )
 from flie_bt.trees import load_mission_text
 
-FLIE = """
-version: 1
-backend:
-  type: scripted
-  tick_period: 0.05
-  max_time: 300.0
-  start_position: [0.5, 0.0, 0.0]
-  boxes:
-    - {center: [2.0, 0.0, 0.8], size: [1.0, 1.0, 1.6]}
-camera: {width: 160, height: 100}
-parameters: {d_safety: 1.0}
-include: [flie]
-tree: FlieMission
-"""
+FLIE = (Path(__file__).parent / "data" / "scripted_flie.yaml").read_text(encoding="utf-8")
 
 
 def _run(tmp_path, text=FLIE, backend=None, **kwargs):
