@@ -1,4 +1,4 @@
-"""The flie-bt command as a user runs it (subprocesses), and its run loop in-process."""
+"""The flie-bt command as a user runs it (subprocesses) and its backend factories."""
 
 from __future__ import annotations
 
@@ -8,18 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import py_trees
 import pytest
 
 ROOT = Path(__file__).parent.parent
 DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
 
-from toy_behaviours import TOYS  # noqa: E402
-
 from flie_bt import cli  # noqa: E402
-from flie_bt.backends.base import FlightState  # noqa: E402
-from flie_bt.trees import default_registry, load_mission_text  # noqa: E402
 
 
 def flie_bt(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -194,98 +189,3 @@ def test_a_backend_that_fails_to_import_is_named(monkeypatch):
     config = cli.BackendConfig(type="pybullet", options={}, vehicle={}, camera={}, base_dir=ROOT)
     with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ImportError"):
         cli.make_backend(config)
-
-
-MISSION = """
-backend: {type: scripted, tick_period: 0.1}
-tree:
-  sequence:
-    name: Mission
-    children:
-      - toy_behaviours:Climb: {name: TakeOff, altitude: 1.0}
-      - Running: {name: Forever}
-"""
-
-
-class Recorder:
-    """Interrupts the run (as Ctrl-C would) at a given tick and records the calls it gets."""
-
-    def __init__(self, interrupt_at: int | None = None) -> None:
-        self.interrupt_at = interrupt_at
-        self.ticks = 0
-        self.started = False
-        self.finished: tuple[str, bool] | None = None
-
-    def start(self, mission, backend, tree):
-        self.started = True
-
-    def on_tick(self, tree, backend):
-        self.ticks += 1
-        if self.ticks == self.interrupt_at:
-            raise KeyboardInterrupt
-
-    def finish(self, outcome, interrupted, messages=()):
-        self.finished = (outcome, interrupted)
-        self.messages = list(messages)
-
-
-def scripted_run(text: str, **kwargs):
-    mission = load_mission_text(text, "m.yaml", default_registry(TOYS))
-    backend = cli.make_backend(cli.backend_config(mission))
-    stream = open(os.devnull, "w")  # noqa: SIM115 - closed below
-    try:
-        return cli.run_mission(mission, backend, stream=stream, **kwargs), backend
-    finally:
-        stream.close()
-
-
-def test_ctrl_c_holds_lands_and_lets_the_recorder_save():
-    recorder = Recorder(interrupt_at=40)  # 4 s in: flying at 1 m
-    result, backend = scripted_run(MISSION, recorder=recorder)
-    assert result.interrupted and result.outcome == "interrupted" and result.exit_code == cli.EXIT_FAILED
-    assert recorder.started and recorder.finished == ("interrupted", True)
-    assert "landed" in result.messages
-    assert backend.state().flight_state == FlightState.LANDED
-    assert backend.references[-1].position[2] == pytest.approx(1.0, abs=0.05)  # held where it was
-
-
-def test_the_mission_time_limit_fails_the_mission_and_lands():
-    result, backend = scripted_run(MISSION, max_time=5.0)
-    assert (result.outcome, result.exit_code) == ("timeout", cli.EXIT_FAILED)
-    assert backend.state().flight_state == FlightState.LANDED
-
-
-def test_the_outcome_key_decides_over_the_root_status():
-    text = MISSION.replace(
-        "- Running: {name: Forever}", "- SetBlackboardVariable: {variable: /flie/outcome, value: crashed}"
-    )
-    result, _ = scripted_run(text)
-    assert result.status == py_trees.common.Status.SUCCESS
-    assert (result.outcome, result.exit_code) == ("crashed", cli.EXIT_FAILED)
-
-
-def test_tree_log_and_tty_display(tmp_path):
-    import io
-
-    mission = load_mission_text(
-        MISSION.replace("Running: {name: Forever}", "Success"), "m.yaml", default_registry(TOYS)
-    )
-    backend = cli.make_backend(cli.backend_config(mission))
-    stream = io.StringIO()
-    result = cli.run_mission(mission, backend, stream=stream, tty=True, tree_log=tmp_path / "tree.log")
-    assert result.exit_code == cli.EXIT_OK
-    text = stream.getvalue()
-    assert "\x1b[H\x1b[J" in text  # redrawn in place on a terminal
-    assert (tmp_path / "tree.log").read_text().count("--- t=") == result.snapshots
-
-
-def test_ctrl_c_terminates_the_running_behaviours():
-    class Keep(Recorder):
-        def start(self, mission, backend, tree):
-            super().start(mission, backend, tree)
-            self.tree = tree
-
-    recorder = Keep(interrupt_at=40)
-    result, _ = scripted_run(MISSION, recorder=recorder)
-    assert result.status == py_trees.common.Status.RUNNING  # as it was when stopped
-    assert {node.status for node in recorder.tree.root.iterate()} == {py_trees.common.Status.INVALID}

@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 
 from flie_bt.backends.pybullet.trace import MissionTrace
-from flie_bt.cli import backend_config, make_backend, run_mission
+from flie_bt.cli import backend_config, make_backend
 from flie_bt.run_record import BlackboardRecorder
+from flie_bt.runner import run_mission
 from flie_bt.trees import load_mission
 
 MISSION = Path(__file__).resolve().parents[1] / "missions" / "single_structure.yaml"

@@ -12,7 +12,8 @@ import pytest
 pytest.importorskip("pymavlink")  # the `vehicle` extra
 
 from flie_bt.backends.base import FlightState
-from flie_bt.cli import backend_config, make_backend, run_mission
+from flie_bt.cli import backend_config, make_backend
+from flie_bt.runner import run_mission
 from flie_bt.trees import check_mission
 
 ROOT = Path(__file__).resolve().parents[1]

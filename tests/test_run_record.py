@@ -10,7 +10,7 @@ import numpy as np
 import py_trees
 import pytest
 
-from flie_bt import cli
+from flie_bt import cli, runner
 from flie_bt.backends.scripted import ScriptedBackend
 from flie_bt.report.summary import SUMMARY_KEYS, read_run_info, read_summary, rebuild_summary
 from flie_bt.report.telemetry import read_telemetry
@@ -32,7 +32,7 @@ def _run(tmp_path, text=FLIE, backend=None, **kwargs):
     backend = backend or cli.make_backend(cli.backend_config(mission))
     recorder = BlackboardRecorder(tmp_path / "run", {"mission": "m.yaml"}, plots=False)
     with open(os.devnull, "w") as stream:
-        result = cli.run_mission(mission, backend, stream=stream, recorder=recorder, **kwargs)
+        result = runner.run_mission(mission, backend, stream=stream, recorder=recorder, **kwargs)
     return result, recorder, backend
 
 
@@ -87,7 +87,7 @@ def test_the_client_has_read_access_only(tmp_path):
     mission = load_mission_text(FLIE, str(tmp_path / "m.yaml"))
     backend = cli.make_backend(cli.backend_config(mission))
     with open(os.devnull, "w") as stream:
-        cli.run_mission(
+        runner.run_mission(
             mission, backend, stream=stream, recorder=Spy(tmp_path / "r", plots=False), max_time=1
         )
     assert seen["read"] == {k.name for k in READ_KEYS} and seen["write"] == set()
@@ -192,7 +192,7 @@ def test_an_exception_mid_run_still_saves_with_outcome_error(tmp_path):
     backend = cli.make_backend(cli.backend_config(mission))
     recorder = Broken(tmp_path / "run", plots=False)
     with open(os.devnull, "w") as stream, pytest.raises(RuntimeError, match="boom"):
-        cli.run_mission(mission, backend, stream=stream, recorder=recorder)
+        runner.run_mission(mission, backend, stream=stream, recorder=recorder)
     assert recorder.summary["outcome"] == "error"
     tel = read_telemetry(recorder.run_dir / "telemetry.csv")
     assert len(tel) > 60 and set(tel["behaviour"][60:]) == {""}  # the safe stop's steps: no behaviour

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from flie_bt import cli
+from flie_bt import cli, runner
 from flie_bt.backends.base import BackendError, FlightState, Reference, VehicleState
 from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees import MissionErrors, load_mission_text
@@ -147,7 +147,7 @@ def run(text: str, backend=None):
     backend = backend if backend is not None else cli.make_backend(cli.backend_config(mission))
     recorder = Messages()
     with open(os.devnull, "w") as stream:
-        result = cli.run_mission(mission, backend, stream=stream, recorder=recorder)
+        result = runner.run_mission(mission, backend, stream=stream, recorder=recorder)
     return result, backend, recorder
 
 
@@ -168,7 +168,7 @@ def test_a_reference_outside_the_fence_is_never_flown_and_the_vehicle_lands():
     text = HEADER.replace("DRIFT", "0") + "            - GoTo: {position: [6.0, 0.0, 1.0], yaw: 0.0}\n"
     result, backend, recorder = run(text)
     assert result.outcome == "geofence: reference [6.0, 0.0, 1.0] is outside the fence"
-    assert result.exit_code == cli.EXIT_FAILED
+    assert result.exit_code == runner.EXIT_FAILED
     assert backend.state().flight_state == FlightState.LANDED
     assert max(r.position[0] for r in backend.references) < 0.1  # held at the take-off point
     assert recorder.outcome == result.outcome

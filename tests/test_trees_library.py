@@ -14,7 +14,7 @@ import numpy as np
 import py_trees
 import pytest
 
-from flie_bt import cli
+from flie_bt import cli, runner
 from flie_bt.backends.base import FlightState
 from flie_bt.backends.scripted import Box, World
 from flie_bt.trees import load_mission, load_mission_text
@@ -57,7 +57,7 @@ def fly(boxes: str, hook=None):
     mission = load_mission_text(text, "scenario.yaml")
     backend = cli.make_backend(cli.backend_config(mission))
     recorder = Statuses(hook)
-    result = cli.run_mission(mission, backend, display="none", recorder=recorder, max_time=2000.0)
+    result = runner.run_mission(mission, backend, display="none", recorder=recorder, max_time=2000.0)
     return result, recorder, backend
 
 
@@ -73,7 +73,7 @@ def test_the_library_is_shipped_and_resolvable_by_name():
 
 def test_e2_then_inspect_then_e3_finds_nothing_and_the_mission_ends():
     result, seen, backend = fly(BOX)
-    assert (result.outcome, result.exit_code) == ("complete", cli.EXIT_OK)
+    assert (result.outcome, result.exit_code) == ("complete", runner.EXIT_OK)
     assert seen.reached("ExploreE2", "SUCCESS")  # the structure is behind the start heading
     assert seen.reached("Approach", "SUCCESS")
     assert seen.reached("Inspect", "SUCCESS") and seen.reached("ReturnToBase", "SUCCESS")

@@ -1,7 +1,7 @@
 """Ground-truth trace of a simulated mission, for end-to-end tests and the mission benchmark.
 
 :class:`MissionTrace` is a run recorder (``start`` / ``on_tick`` / ``finish``, the hook of
-``flie_bt.cli.run_mission``) that keeps, per tree tick, what the report's telemetry cannot know: the
+``flie_bt.runner.run_mission``) that keeps, per tree tick, what the report's telemetry cannot know: the
 *true* vehicle position (``PybulletBackend.true_state``), the distance from it to the world's blocks,
 and which behaviour was active. It reads the blackboard as an observer and the tree by duck typing
 (``tree.tip()``, ``node.iterate()``), so it imports neither py_trees nor a behaviour.

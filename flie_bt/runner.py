@@ -1,0 +1,358 @@
+"""The run loop: tick a mission's tree on a backend until it ends, and end every run safely.
+
+:func:`run_mission` is what ``flie-bt run`` calls and what a test or a notebook calls directly: it takes a
+loaded mission, a backend and an optional *recorder* (anything with ``start``/``on_tick``/``finish``, the
+hook through which a run's telemetry, clouds and reports are saved: flie_bt.run_record). However the run
+ends — the tree finishes, the mission time limit, a ``safety:`` rule (flie_bt.safety), Ctrl-C/SIGTERM, an
+exception — a vehicle still in the air is held and landed before the recorder saves (docs/runs.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+import py_trees
+from py_trees.common import Status
+
+from flie_bt.behaviours.keys import OUTCOME
+from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
+from flie_bt.trees.loader import Mission
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+
+OUTCOME_KEY = OUTCOME.name  # "/flie/outcome", written by Land ('complete') and GatherPose (failures)
+PROGRESS_PERIOD = 10.0  # s of backend time between progress lines when the output is not a terminal
+
+
+class Recorder(Protocol):
+    """The hook through which a run is recorded (telemetry, clouds, reports: issue 5)."""
+
+    def start(self, mission: Mission, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
+        """Called once, after ``tree.setup``."""
+
+    def on_tick(self, tree: py_trees.trees.BehaviourTree, backend: Any) -> None:
+        """Called after every tick (before ``backend.advance``), and after every control step of the
+        hold-and-land that follows a stop from outside (the tree then has no active behaviour)."""
+
+    def finish(self, outcome: str, interrupted: bool, messages: Sequence[str] = ()) -> None:
+        """Called once at the end (also after Ctrl-C): save what was recorded. ``messages``: what the
+        runner did and why (the time limit, a safety rule, the hold and landing), in order."""
+
+
+@dataclass
+class RunResult:
+    """How a run ended."""
+
+    status: Status
+    outcome: str
+    exit_code: int
+    ticks: int
+    time: float
+    interrupted: bool = False
+    snapshots: int = 0
+    messages: list[str] = field(default_factory=list)
+
+
+def render_tree(root: py_trees.behaviour.Behaviour, style: str, show_status: bool = False) -> str:
+    """The tree as text (``ascii``/``unicode``) or Graphviz (``dot``)."""
+    if style == "dot":
+        return py_trees.display.dot_tree(root).to_string()
+    if style == "unicode":
+        return py_trees.display.unicode_tree(root, show_status=show_status)
+    return py_trees.display.ascii_tree(root, show_status=show_status)
+
+
+def mission_outcome(root: py_trees.behaviour.Behaviour) -> str:
+    """The mission outcome: the blackboard's ``/flie/outcome`` when set, else from the root status."""
+    outcome = py_trees.blackboard.Blackboard.storage.get(OUTCOME_KEY)
+    if isinstance(outcome, str) and outcome:
+        return outcome
+    if root.status == Status.SUCCESS:
+        return "complete"
+    if root.status == Status.FAILURE:
+        return "failed"
+    return "incomplete"
+
+
+def _signature(root: py_trees.behaviour.Behaviour) -> tuple[tuple[Any, Status], ...]:
+    return tuple((node.id, node.status) for node in root.iterate())
+
+
+def _status_line(tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> str:
+    tip = tree.tip()
+    active = tip.name if tip is not None else "-"
+    feedback = f" ({tip.feedback_message})" if tip is not None and tip.feedback_message else ""
+    where = ""
+    try:
+        state = backend.state()
+        p = state.position
+        where = f" | p=({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) yaw={math.degrees(state.yaw):.0f}deg"
+    except Exception:
+        pass
+    line = f"t={backend.time():7.2f}s tick {ticks} | {tree.root.status.value} | {active}{feedback}{where}"
+    return line[:200]
+
+
+class _Display:
+    """Prints the tree whenever its status changes: redrawn in place on a TTY, appended otherwise."""
+
+    def __init__(self, style: str, stream: IO[str], tty: bool, log: IO[str] | None) -> None:
+        self.style = style
+        self.stream = stream
+        self.tty = tty
+        self.log = log
+        self.snapshots = 0
+        self._last_line = 0.0
+        self._last_progress = 0.0
+
+    def snapshot(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
+        header = f"--- {_status_line(tree, backend, ticks)}"
+        self._last_progress = backend.time()
+        text = render_tree(tree.root, "unicode" if self.style == "unicode" else "ascii", show_status=True)
+        self.snapshots += 1
+        if self.log is not None:
+            plain = render_tree(tree.root, "ascii", show_status=True)
+            self.log.write(f"{header}\n{plain}\n")
+            self.log.flush()  # `tail -f tree.log` follows the run
+        if self.style == "none":
+            return
+        if self.tty:
+            self.stream.write("\x1b[H\x1b[J" + text + "\n" + _status_line(tree, backend, ticks))
+        else:
+            self.stream.write(f"{header}\n{text}\n")
+        self.stream.flush()
+
+    def status(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
+        if self.style == "none":
+            return
+        if not self.tty:  # in a log: a progress line every PROGRESS_PERIOD s of backend time
+            now = backend.time()
+            if now - self._last_progress >= PROGRESS_PERIOD:
+                self._last_progress = now
+                self.stream.write(f"... {_status_line(tree, backend, ticks)}\n")
+                self.stream.flush()
+            return
+        now = time.monotonic()
+        if now - self._last_line < 0.1:
+            return
+        self._last_line = now
+        self.stream.write("\r\x1b[K" + _status_line(tree, backend, ticks))
+        self.stream.flush()
+
+
+def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
+    """Stop the tree from outside: running behaviours terminate (``tree.interrupt()`` alone only ends
+    a ``tick_tock``). Returns the root's status before the stop."""
+    status = tree.root.status
+    tree.interrupt()
+    tree.root.stop(Status.INVALID)
+    return status
+
+
+def _safe_stop(
+    backend: Any,
+    tick_period: float,
+    messages: list[str],
+    budget: float = 60.0,
+    on_step: Callable[[], None] | None = None,
+) -> None:
+    """Hold the current pose, then land; let backend time pass until landed (bounded).
+
+    ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
+    """
+    from flie_bt.backends.base import FlightState, Reference
+
+    def record() -> None:
+        nonlocal on_step
+        if on_step is None:
+            return
+        try:
+            on_step()
+        except Exception as exc:
+            messages.append(f"recording stopped during the landing: {type(exc).__name__}: {exc}")
+            on_step = None
+
+    try:
+        state = backend.state()
+        if state.flight_state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED):
+            return
+        if state.flight_state != FlightState.LANDING:
+            try:
+                backend.set_reference(Reference(position=state.position.copy(), yaw=float(state.yaw)))
+                messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
+            except Exception as exc:
+                messages.append(f"hold refused ({exc}), landing")
+        backend.land()
+        start = backend.time()
+        while backend.time() - start < budget:
+            backend.advance(tick_period)
+            record()
+            if backend.state().flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+                messages.append("landed")
+                return
+        messages.append("landing did not finish in time")
+    except Exception as exc:  # the vehicle may be gone; report and go on saving
+        messages.append(f"safe stop failed: {type(exc).__name__}: {exc}")
+
+
+def _airborne(backend: Any) -> bool:
+    """True when the vehicle is off the ground (or on its way up or down)."""
+    from flie_bt.backends.base import FlightState
+
+    try:
+        state = backend.state().flight_state
+    except Exception:  # a vehicle that cannot say is treated as flying: the safe stop reports why
+        return True
+    return state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
+
+
+def run_mission(
+    mission: Mission,
+    backend: Any,
+    *,
+    display: str = "ascii",
+    stream: IO[str] | None = None,
+    tty: bool | None = None,
+    tree_log: Path | None = None,
+    recorder: Recorder | None = None,
+    tick_period: float | None = None,
+    max_time: float | None = None,
+    realtime: bool = False,
+) -> RunResult:
+    """Tick the mission's tree on ``backend`` until the root is not RUNNING.
+
+    Loop: ``tree.setup(backend=backend)``; then ``tree.tick()``, ``backend.advance(tick_period)`` until
+    done. The tree is rendered whenever a node's status changes (and written to ``tree_log``). Ctrl-C
+    interrupts the tree (running behaviours terminate), holds, lands, and lets the recorder save. So do
+    the mission time limit and the ``safety:`` rules (geofence, controller watchdog: flie_bt.safety),
+    and a tree that ends with the vehicle still in the air is followed by a hold and a landing.
+    """
+    stream = stream if stream is not None else sys.stdout
+    tty = tty if tty is not None else stream.isatty()
+    tick_period = float(tick_period or mission.backend.get("tick_period", 0.05))
+    max_time = float(max_time if max_time is not None else mission.backend.get("max_time", 3600.0))
+    py_trees.blackboard.Blackboard.storage.clear()
+    tree = mission.behaviour_tree()
+    safety = SafetyMonitor(SafetyParams(**mission.safety))
+    tree_backend = FencedBackend(backend, safety) if safety.params.fenced else backend
+    status = Status.INVALID
+    start_time = backend.time()
+    log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
+    view = _Display(display, stream, tty, log)
+    messages: list[str] = []
+
+    def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
+        if recorder is not None and started:
+            recorder.on_tick(tree, backend)
+
+    ticks = 0
+    interrupted = False
+    timed_out = False
+    started = False
+    stopped: Status | None = None  # the root's status when the run was stopped from outside
+    try:
+        tree.setup(backend=tree_backend)
+        if recorder is not None:
+            recorder.start(mission, backend, tree)
+        started = True
+        start_time = backend.time()
+        last = None
+        try:
+            while True:
+                wall = time.monotonic()
+                tree.tick()
+                ticks += 1
+                if recorder is not None:
+                    recorder.on_tick(tree, backend)
+                signature = _signature(tree.root)
+                if signature != last:
+                    view.snapshot(tree, backend, ticks)
+                    last = signature
+                else:
+                    view.status(tree, backend, ticks)
+                violation = safety.check(backend.state(), backend.time())
+                if violation is not None:
+                    messages.append(f"safety: {violation.outcome}")
+                    stopped = _stop_tree(tree)
+                    _safe_stop(backend, tick_period, messages, on_step=record)
+                    break
+                if tree.root.status != Status.RUNNING:
+                    if _airborne(backend):
+                        ended = tree.root.status.value
+                        messages.append(f"the tree ended ({ended}) with the vehicle in the air")
+                        _safe_stop(backend, tick_period, messages, on_step=record)
+                    break
+                if backend.time() - start_time >= max_time:
+                    timed_out = True
+                    messages.append(f"mission time limit {max_time:g} s reached")
+                    stopped = _stop_tree(tree)
+                    _safe_stop(backend, tick_period, messages, on_step=record)
+                    break
+                backend.advance(tick_period)
+                if realtime:
+                    time.sleep(max(0.0, tick_period - (time.monotonic() - wall)))
+        except KeyboardInterrupt:
+            interrupted = True
+            messages.append("interrupted")
+            try:
+                stopped = _stop_tree(tree)
+                _safe_stop(backend, tick_period, messages, on_step=record)
+            except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
+                messages.append("interrupted again: landing not awaited")
+        except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
+            messages.append(f"error: {type(exc).__name__}: {exc}")
+            with contextlib.suppress(Exception):
+                _stop_tree(tree)
+            with contextlib.suppress(Exception, KeyboardInterrupt):
+                _safe_stop(backend, tick_period, messages, on_step=record)
+            if recorder is not None and started:
+                _finish_recorder(recorder, "error", False, messages)
+            raise
+        status = stopped if stopped is not None else tree.root.status
+        if interrupted:
+            outcome = "interrupted"
+        elif safety.violation is not None:
+            outcome = safety.violation.outcome
+        else:
+            outcome = "timeout" if timed_out else mission_outcome(tree.root)
+        if recorder is not None:
+            _finish_recorder(recorder, outcome, interrupted, messages)
+    finally:
+        if view.tty and display != "none":
+            stream.write("\n")
+        if log is not None:
+            log.close()
+        tree.shutdown()
+    done = outcome == "complete" and not interrupted and not timed_out
+    return RunResult(
+        status=status,
+        outcome=outcome,
+        exit_code=EXIT_OK if done else EXIT_FAILED,
+        ticks=ticks,
+        time=backend.time() - start_time,
+        interrupted=interrupted,
+        snapshots=view.snapshots,
+        messages=messages,
+    )
+
+
+def _finish_recorder(recorder: Recorder, outcome: str, interrupted: bool, messages: list[str]) -> None:
+    """Let the recorder save. What it recorded stays on disk whatever happens here, so a failure (or a
+    second Ctrl-C) while it derives the report is a message, not the end of the run's result."""
+    try:
+        recorder.finish(outcome, interrupted, tuple(messages))
+    except KeyboardInterrupt:
+        messages.append("interrupted while saving the report: run `flie-bt report RUN_DIR` to finish it")
+    except Exception as exc:
+        messages.append(
+            f"the report could not be completed ({type(exc).__name__}: {exc}); "
+            "run `flie-bt report RUN_DIR` to retry"
+        )
