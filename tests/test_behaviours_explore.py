@@ -163,3 +163,35 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
         Status.FAILURE, max_ticks=3000
     )
     np.testing.assert_allclose(plain.references[0].position, [0.9, 0.4, 1.0])  # no correction
+
+
+def specks(distance: float = 2.0) -> list:
+    """Small cubes (8 cm) 0.4 m apart, ``distance`` ahead: a few isolated voxels each, like depth-noise
+    outliers (ground pixels lifted above the ground mask)."""
+    return [
+        box((distance, y, 1.0 + 0.1 * k), (0.08, 0.08, 0.08))
+        for k, y in enumerate((-0.8, -0.4, 0.0, 0.4, 0.8))
+    ]
+
+
+def test_isolated_points_are_not_a_structure():
+    harness = Harness(ExploreE2(), at_origin(*specks()))
+    harness.tick_until(Status.FAILURE, max_ticks=1000)
+    assert harness.feedback == "E2: G = 0 in all 4 views"
+    # every point counts with min_cluster 1: the specks are a "structure" (the behaviour before)
+    harness = Harness(ExploreE2(min_cluster=1), at_origin(*specks()))
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    assert 0 < max(g for _, g in harness.get("explore/gains")) < 30
+
+
+def test_e3_skips_a_view_of_outliers_and_stops_at_the_structure():
+    outward_specks = [box((-2.0, 0.4 + 0.4 * k, 1.0), (0.08, 0.08, 0.08)) for k in range(-1, 2)]
+    structure = box((-2.5, -1.6, 1.0), (1.0, 1.0, 2.0))  # behind the last loop pose (y = -0.4), off the first
+    loop = loop_poses()
+    harness = Harness(
+        ExploreE3(), at_origin(structure, *outward_specks), blackboard={"inspection/poses": loop}
+    )
+    harness.tick_until(Status.SUCCESS, max_ticks=3000)
+    gains = harness.get("explore/gains")
+    assert [g > 0 for _, g in gains][-1] and not any(g > 0 for _, g in gains[:-1])
+    assert harness.get("explore/target").position[1] < 0.0  # towards the structure, not the specks

@@ -13,6 +13,7 @@ from hypothesis.extra.numpy import arrays
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 from flie_bt.perception.cloud import (
     FilterParams,
+    cluster_points,
     depth_to_points,
     filter_frame,
     nearest_point,
@@ -428,3 +429,33 @@ def test_filter_frame_zero_min_range_still_drops_zero_depth():
     depth[2, 3] = 0.01  # optical (-0.00125, -0.00125, 0.01): kept with min_range 0
     cloud = filter_frame(depth, SMALL, level_pose(), FilterParams(min_range=0.0))
     np.testing.assert_allclose(cloud, [[0.01, 0.00125, 1.00125]], atol=1e-7)
+
+
+def _plane(n: int = 8, leaf: float = 0.05) -> np.ndarray:
+    """An n x n patch of a wall at x = 2, voxel centroids one leaf apart (what a surface leaves)."""
+    y, z = np.meshgrid(np.arange(n) * leaf, 1.0 + np.arange(n) * leaf, indexing="ij")
+    return np.column_stack((np.full(y.size, 2.0), y.ravel(), z.ravel()))
+
+
+def test_cluster_points_keeps_a_surface_and_drops_isolated_outliers():
+    wall = _plane()  # 64 points, one cluster
+    outliers = np.array([[3.0, -1.0, 0.25], [3.05, -1.0, 0.25], [2.5, 1.5, 0.3], [-1.0, 2.0, 0.22]])
+    cloud = np.vstack((outliers[:2], wall, outliers[2:]))
+    kept = cluster_points(cloud, 0.1, 10)
+    np.testing.assert_array_equal(kept, wall)  # order kept, the pair and the singles gone
+    np.testing.assert_array_equal(cluster_points(cloud, 0.1, 2), np.vstack((outliers[:2], wall)))
+
+
+def test_cluster_points_min_size_one_is_off_and_small_clouds_are_empty():
+    cloud = np.array([[0.0, 0.0, 1.0], [5.0, 0.0, 1.0], [np.nan, 0.0, 1.0]])
+    np.testing.assert_array_equal(cluster_points(cloud, 0.1, 1), cloud[:2])
+    assert cluster_points(cloud, 0.1, 10).shape == (0, 3)
+    assert cluster_points(np.zeros((0, 3)), 0.1, 10).shape == (0, 3)
+    with pytest.raises(ValueError, match="radius"):
+        cluster_points(_plane(), 0.0, 10)
+
+
+def test_cluster_points_links_a_chain_within_the_radius():
+    chain = np.column_stack((np.arange(12) * 0.09, np.zeros(12), np.ones(12)))  # 9 cm steps: one cluster
+    assert len(cluster_points(chain, 0.1, 12)) == 12
+    assert len(cluster_points(chain, 0.08, 2)) == 0  # no two points within 8 cm

@@ -2,7 +2,9 @@
 
 Each policy flies through its views (E1/E2: headings turned on the spot; E3: the base loop's poses in
 reverse, looking away from the structure), requests a frame at each, filters it with its own, longer
-detection range, removes points near already-inspected structures, and records the gain G = |P_c|.
+detection range, removes points near already-inspected structures, keeps the points in clusters of at
+least ``min_cluster`` points (isolated depth-noise outliers are not a structure), and records the gain
+G = |P_c|.
 E1 and E2 pick the heading of largest G after the whole sweep; E3 stops at the first view with G > 0.
 
 On success the policy writes ``/flie/explore/target``: the pose d_safety (horizontally) short of the
@@ -22,7 +24,7 @@ from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
-from flie_bt.perception.cloud import FilterParams, filter_frame, nearest_point
+from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
 from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
 from flie_bt.planning.inspection import ViewPose
 
@@ -59,6 +61,25 @@ class _Explore(FlieBehaviour):
         common.STRIDE,
         Parameter(
             "min_gain", int, 1, "points", 1, 10**7, doc="A view counts as G > 0 from this many points."
+        ),
+        Parameter(
+            "min_cluster",
+            int,
+            10,
+            "points",
+            1,
+            10**7,
+            doc="Count for G only points in clusters (linked closer than cluster_radius) of at least this "
+            "many points: isolated depth-noise outliers are not a structure; 1 = every point counts.",
+        ),
+        Parameter(
+            "cluster_radius",
+            float,
+            0.1,
+            "m",
+            0.001,
+            10.0,
+            doc="With min_cluster: two points closer than this belong to the same cluster (2 voxels).",
         ),
         common.EXCLUDE_RADIUS,
         *common.MOTION,
@@ -182,6 +203,7 @@ class _Explore(FlieBehaviour):
             self.feedback_message = f"{label}: {note}"
             return Status.RUNNING
         cloud, position = self._score()
+        cloud = cluster_points(cloud, self.params.cluster_radius, self.params.min_cluster)
         g = gain(cloud)
         g = g if g >= self.params.min_gain else 0
         self.gains.append((float(view.yaw), g))

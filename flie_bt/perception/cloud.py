@@ -41,10 +41,20 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from flie_bt.perception.camera import CameraIntrinsics
 
-__all__ = ["FilterParams", "depth_to_points", "filter_frame", "nearest_point", "voxel_downsample"]
+__all__ = [
+    "FilterParams",
+    "cluster_points",
+    "depth_to_points",
+    "filter_frame",
+    "nearest_point",
+    "voxel_downsample",
+]
 
 # Dense voxel-index tables up to this many bins; beyond it (very long ranges or tiny leaves) the
 # occupied voxels are found by sorting instead.
@@ -169,6 +179,32 @@ def nearest_point(cloud: np.ndarray, position: np.ndarray) -> np.ndarray | None:
         if not math.isfinite(d2[i]):
             return None
     return pts[i].copy()
+
+
+def cluster_points(cloud: np.ndarray, radius: float, min_size: int) -> np.ndarray:
+    """The points of ``cloud`` that belong to a cluster of at least ``min_size`` points.
+
+    Clusters are the connected components of the graph that links two points closer than ``radius``
+    (Euclidean clustering, PCL's ``EuclideanClusterExtraction`` with a minimum cluster size). A surface
+    seen in a voxel-filtered frame is one dense component (neighbouring voxel centroids are about one
+    leaf apart); depth-noise outliers — ground pixels whose noise lifts them above the ground mask, far
+    from the camera where σ grows with Z² — are scattered points in components of one to a few.
+    Rows keep their order; ``min_size`` <= 1 returns the cloud unchanged (finite rows only).
+    """
+    pts = np.asarray(cloud, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if int(min_size) <= 1 or len(pts) == 0:
+        return pts
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise ValueError(f"radius must be finite and > 0, got {radius}")
+    if len(pts) < min_size:
+        return np.empty((0, 3))
+    pairs = cKDTree(pts).query_pairs(float(radius), output_type="ndarray")
+    n = len(pts)
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels)
+    return pts[sizes[labels] >= int(min_size)]
 
 
 class _Workspace:
