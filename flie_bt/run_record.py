@@ -9,10 +9,11 @@ gathered, one :meth:`~flie_bt.report.recorder.RunRecorder.add_cloud` call.
 It reads the blackboard through its own py_trees :class:`~py_trees.blackboard.Client` with READ access
 to the documented keys (:mod:`flie_bt.behaviours.keys`), never writing. The behaviours publish no loop or
 view-pose counters, so they are derived here (see :class:`BlackboardRecorder`). From the backend it uses
-the :class:`~flie_bt.backends.base.Backend` protocol plus three optional, structural extras declared
-below (:class:`NmpcTelemetry`, :class:`FailureReport`, :class:`WorldTruthSource`): a backend that has
-the attributes gets the richer telemetry, one that has not gets empty columns. ``PybulletBackend`` has all
-three as it stands; ``ScriptedBackend`` has a world of boxes only.
+the :class:`~flie_bt.backends.base.Backend` protocol plus four optional, structural extras declared
+below (:class:`NmpcTelemetry`, :class:`TrueStateSource`, :class:`FailureReport`,
+:class:`WorldTruthSource`): a backend that has the attributes gets the richer telemetry, one that has not
+gets empty columns. ``PybulletBackend`` has all four; ``ScriptedBackend`` its true state and a world of
+boxes.
 
 Timing: the CLI calls :meth:`on_tick` after ``tree.tick()`` and before ``backend.advance()``, so a row at
 backend time t holds the state the tree saw at t, the reference the tick just sent, and the NMPC solves
@@ -67,6 +68,13 @@ class NmpcTelemetry(Protocol):
 
     last_nmpc: Any  # NmpcResult | None: ok, solve_time_s, status
     stats: NmpcStats
+
+
+@runtime_checkable
+class TrueStateSource(Protocol):
+    """A simulator that knows where the vehicle really is (the estimate may drift: a pose fault)."""
+
+    def true_state(self) -> Any: ...  # VehicleState
 
 
 @runtime_checkable
@@ -226,6 +234,7 @@ class BlackboardRecorder:
             nmpc_fail_count=fails,
             collision=self._collision(backend, state),
             fault=self._fault_marks(backend),
+            true_position=backend.true_state().position if isinstance(backend, TrueStateSource) else None,
         )
 
         frame_seq = int(self._read(keys.FRAME_SEQ, 0) or 0)

@@ -48,6 +48,18 @@ def test_round_trip_is_exact(tmp_path):
     assert tel.position().shape == (20, 3)
 
 
+def test_true_position_is_the_truth_where_recorded_else_the_estimate(tmp_path):
+    path = tmp_path / "t.csv"
+    with TelemetryWriter(path) as w:
+        w.write(t=0.0, x=1.0, y=2.0, z=3.0, true_x=0.9, true_y=2.0, true_z=3.0)
+        w.write(t=0.05, x=1.5, y=2.0, z=3.0)  # a real vehicle: no truth
+    tel = read_telemetry(path)
+    assert tel.true_position().tolist() == [[0.9, 2.0, 3.0], [1.5, 2.0, 3.0]]
+    old = tmp_path / "old.csv"  # a run recorded before the true_* columns existed
+    old.write_text("t,x,y,z\n0.0,1.0,2.0,3.0\n")
+    assert read_telemetry(old).true_position().tolist() == [[1.0, 2.0, 3.0]]
+
+
 def test_missing_nmpc_ok_reads_as_no_solve(tmp_path):
     path = tmp_path / "t.csv"
     with TelemetryWriter(path) as w:

@@ -12,8 +12,10 @@ import pytest
 
 from flie_bt import cli, runner
 from flie_bt.backends.scripted import ScriptedBackend
+from flie_bt.report import metrics
 from flie_bt.report.summary import SUMMARY_KEYS, read_run_info, read_summary, rebuild_summary
 from flie_bt.report.telemetry import read_telemetry
+from flie_bt.report.truth import load_truth
 from flie_bt.run_record import (
     READ_KEYS,
     BlackboardRecorder,
@@ -208,3 +210,16 @@ def test_world_truth_and_desired_standoff(tmp_path):
     assert world_truth(object()) == []
     assert desired_standoff(mission.root, {}) == pytest.approx(0.8)
     assert desired_standoff(py_trees.behaviours.Success(), {"d_safety": 1.5}) == 1.5
+
+
+def test_the_truth_is_recorded_beside_a_drifting_estimate_and_judges_the_clearance(tmp_path):
+    text = FLIE.replace("max_time: 300.0", "max_time: 300.0\n  drift: [0.01, 0, 0]")  # 0.6 m/min
+    _, recorder, _ = _run(tmp_path, text)
+    tel = read_telemetry(recorder.run_dir / "telemetry.csv")
+    offset = tel["x"] - tel["true_x"]
+    np.testing.assert_allclose(offset, 0.01 * tel["t"], atol=1e-9)  # estimate = truth + drift · t
+    truth = load_truth(recorder.run_dir / "truth.npz")
+    assert recorder.summary["min_clearance_m"] == pytest.approx(
+        metrics.min_clearance(tel.true_position(), truth), abs=1e-6
+    )
+    assert recorder.summary["min_clearance_m"] != pytest.approx(metrics.min_clearance(tel.position(), truth))

@@ -313,6 +313,16 @@ class ScriptedBackend:
             flight_state=self._state,
         )
 
+    def true_state(self) -> VehicleState:
+        """The true state (without ``drift``), for metrics."""
+        return VehicleState(
+            position=self._p.copy(),
+            yaw=self._yaw,
+            stamp=self._t,
+            velocity=self._v.copy(),
+            flight_state=self._state,
+        )
+
     def frame(self) -> SensorFrame | None:
         """Render a depth + RGB frame from the current pose (None when ``faults.no_frames``)."""
         self._check("frame")

@@ -111,6 +111,7 @@ class RunRecorder:
         nmpc_fail_count: int | None = None,
         collision: bool = False,
         fault: str | Sequence[str] = "",
+        true_position: Sequence[float] | np.ndarray | None = None,
     ) -> None:
         """Write one telemetry row for the control step at backend time ``t``.
 
@@ -120,7 +121,8 @@ class RunRecorder:
         solve time (e.g. the median of the tick's solves), ``nmpc_fail_count`` is the backend's running
         count of failed solves (a tick may hold several); ``behaviour``: the active behaviour's
         name (its class name, or a name containing it, so the standoff filter finds "Inspect");
-        ``loop``/``view_pose``: running counters; ``fault``: active fault marks.
+        ``loop``/``view_pose``: running counters; ``fault``: active fault marks; ``true_position``: the
+        simulator's ground truth (None on a real vehicle).
         """
         row: dict[str, Any] = {"t": t, "wall_t": time.monotonic() - self._t0}
         if state is not None:
@@ -131,6 +133,9 @@ class RunRecorder:
                 v = np.asarray(v, dtype=float)
                 row.update(vx=v[0], vy=v[1], vz=v[2])
             row.update(roll=getattr(state, "roll", None), pitch=getattr(state, "pitch", None))
+        if true_position is not None:
+            q = np.asarray(true_position, dtype=float)
+            row.update(true_x=q[0], true_y=q[1], true_z=q[2])
         if reference is not None:
             c = np.asarray(reference.position, dtype=float)
             row.update(cmd_x=c[0], cmd_y=c[1], cmd_z=c[2], cmd_yaw=float(reference.yaw))

@@ -51,6 +51,9 @@ COLUMN_SPEC: tuple[tuple[str, str, str], ...] = (
     ("nmpc_fail_count", "int", "running count of failed NMPC solves (backend counter; empty: unknown)"),
     ("collision", "int", "1 while the vehicle touches a structure (simulation contact), else 0"),
     ("fault", "str", "fault marks active on this step, ';'-separated (e.g. 'drift;dropout'), else empty"),
+    ("true_x", "float", "ground-truth position x, m (simulation only; empty on a real vehicle)"),
+    ("true_y", "float", "ground-truth position y, m"),
+    ("true_z", "float", "ground-truth position z, m"),
 )
 COLUMNS: tuple[str, ...] = tuple(name for name, _, _ in COLUMN_SPEC)
 _KIND = {name: kind for name, kind, _ in COLUMN_SPEC}
@@ -149,6 +152,13 @@ class Telemetry:
     def position(self) -> np.ndarray:
         """(N,3) actual positions."""
         return np.column_stack([self.columns["x"], self.columns["y"], self.columns["z"]])
+
+    def true_position(self) -> np.ndarray:
+        """(N,3) ground-truth positions where the run recorded them, the estimate elsewhere: what the
+        vehicle really flew, for clearance and path length (the estimate drifts under a pose fault)."""
+        truth = np.column_stack([self.columns["true_x"], self.columns["true_y"], self.columns["true_z"]])
+        known = np.all(np.isfinite(truth), axis=1)
+        return np.where(known[:, None], truth, self.position())
 
     def commanded(self) -> np.ndarray:
         """(N,3) commanded positions (NaN where none was commanded)."""
