@@ -10,7 +10,7 @@ Targets (issue 7): with ``mocap_drift`` 0.1 m/min and ``depth_dropout`` 0.05 the
 seed with coverage >= 0.85 and no collision; under every other fault the vehicle either completes or
 holds and lands, with no collision (``safe``).
 
-A mission takes 15-20 s wall here: the whole campaign (13 configurations) is ~4 min a seed on one core.
+A mission takes 15-20 s wall here: the whole campaign (14 configurations) is ~4 min a seed on one core.
 The CI subset is tests/test_fault_campaign.py.
 
 Usage: python benchmarks/faults.py [--seeds 0,1] [--faults mocap_drift,camera_stall] [--jobs 2] [--keep DIR]
@@ -39,6 +39,7 @@ MISSION = ROOT / "missions" / "single_structure.yaml"
 FAULTS: dict[str, dict[str, Any]] = {
     "none": {},
     "mocap_drift": {"mocap_drift": {"rate": 0.1}},
+    "mocap_drift_fast": {"mocap_drift": {"rate": 0.5}},  # five times the target's drift: how far it holds
     "depth_dropout": {"depth_dropout": {"fraction": 0.05}},
     "depth_noise": {"depth_noise": {"scale": 0.02}},
     "bad_frames": {"bad_frames": {"probability": 0.1, "kind": "mixed"}},
