@@ -150,3 +150,26 @@ def test_blank_frames_never_become_a_view_pose_inspect_holds_and_re_requests():
     assert harness.get("frame/seq") == 1
     np.testing.assert_allclose(harness.get("poi")[0], 1.5, atol=0.02)  # planned on the first valid frame
     assert harness.get("reference") is not None
+
+
+def test_the_standoff_is_held_from_finished_structures_too():
+    """A finished structure's points are not inspected again, but the next pose keeps d_safety from them.
+
+    A thin wall 0.8 m ahead (finished: its POIs are excluded) hides most of a new wall 1.4 m ahead; the
+    POI is on the new wall's visible part, to the right. The planner's step (left, and 0.4 m forward)
+    would put the vehicle ~0.4 m from the finished wall; hold_standoff pushes it back to d_safety.
+    """
+    finished = box((1.05, 0.65, 1.0), (0.1, 1.7, 2.0))  # face x = 1.0, y -0.2 .. 1.5
+    new = box((1.7, 0.0, 1.0), (0.2, 4.0, 2.0))  # face x = 1.6
+    pois = np.array([[1.0, y, 1.0] for y in np.linspace(-0.2, 1.5, 8)])
+    start = np.array([0.2, 0.0, 1.0])
+    backend = scripted_backend([finished, new], start=tuple(start), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(hold_standoff=True), backend, blackboard={"inspected/pois": pois})
+    assert harness.tick() == Status.RUNNING  # waiting for the frame
+    assert harness.tick() == Status.RUNNING, harness.feedback
+    poi = harness.get("poi")
+    assert poi[0] == pytest.approx(1.6, abs=0.03) and poi[1] < -0.2  # the new wall, beside the finished one
+    planned = next_view_pose(start, poi, InspectionParams())
+    assert 1.0 - planned.position[0] < 0.5 and -0.2 < planned.position[1] < 1.5  # before the finished wall
+    sent = backend.references[-1].position
+    assert 1.0 - sent[0] == pytest.approx(1.0, abs=0.05)  # d_safety from the finished wall's face

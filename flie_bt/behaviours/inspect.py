@@ -201,9 +201,9 @@ class Inspect(FlieBehaviour):
 
     def _step(self) -> Status:
         assert self.backend is not None
-        cloud = common.exclude_near(
-            self.read(keys.CLOUD), self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius
-        )
+        seen = np.asarray(self.read(keys.CLOUD), dtype=float).reshape(-1, 3)
+        # What to inspect: P_c less the finished structures. What to keep clear of: all of P_c.
+        cloud = common.exclude_near(seen, self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius)
         if len(cloud) == 0:
             self.feedback_message = "structure lost: P_c is empty"
             return Status.FAILURE
@@ -232,7 +232,7 @@ class Inspect(FlieBehaviour):
         climb = visited or forced
         nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
         if self.params.hold_standoff:
-            nxt = self._hold_standoff(nxt, cloud)
+            nxt = self._hold_standoff(nxt, seen)  # finished structures included: they are obstacles
         last_level = bool(self.params.max_levels) and climb and level + 1 >= self.params.max_levels
         top = self._reaches_top(cloud, position)
         if (inspection_finished(cloud, float(nxt.position[2])) and not top) or last_level:
@@ -275,6 +275,8 @@ class Inspect(FlieBehaviour):
         On a flat face the planned pose already is (nothing changes); around an edge it is pulled in
         onto the d_safety circle about the edge; near a protrusion it is pushed out. The vertical
         offset to that point is kept (the 3-D standoff is what is held), the yaw is the planner's.
+        ``cloud`` is the whole P_c, points near finished structures included: they no longer count as
+        something to inspect, but they are still there to fly into.
         """
         target = np.asarray(pose.position, dtype=float)
         q = nearest_point(cloud, target)
