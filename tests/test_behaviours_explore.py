@@ -195,3 +195,41 @@ def test_e3_skips_a_view_of_outliers_and_stops_at_the_structure():
     gains = harness.get("explore/gains")
     assert [g > 0 for _, g in gains][-1] and not any(g > 0 for _, g in gains[:-1])
     assert harness.get("explore/target").position[1] < 0.0  # towards the structure, not the specks
+
+
+def blocked_scene():
+    """A low wall 1 m ahead (already inspected: its POIs are excluded) and a tall wall behind it at 1.8 m.
+
+    The tall wall is what counts for G, but its approach pose (0.8 m ahead) is 0.2 m from the low wall:
+    backed off until d_safety from everything seen, the target is the vehicle's own position.
+    """
+    low = box((1.05, 0.0, 0.55), (0.1, 2.0, 0.7))  # x 1.0-1.1, z 0.2-0.9
+    tall = box((1.9, 0.0, 1.0), (0.2, 2.0, 2.0))  # face at x = 1.8
+    pois = np.array([[1.0, y, 0.8] for y in np.linspace(-1.0, 1.0, 9)])
+    return at_origin(low, tall), {"inspected/pois": pois}
+
+
+def test_a_view_whose_approach_is_blocked_does_not_count():
+    backend, blackboard = blocked_scene()
+    harness = Harness(ExploreE2(), backend, blackboard=blackboard)
+    harness.tick_until(Status.FAILURE, max_ticks=1000)
+    assert harness.feedback == "E2: G = 0 in all 4 views (1 blocked)"
+    assert harness.get("explore/target") is None
+    assert max(g for _, g in harness.get("explore/gains")) > 50  # the tall wall was seen
+    # without the check: a "target" where the vehicle already is (the tree would loop on it)
+    backend, blackboard = blocked_scene()
+    harness = Harness(ExploreE2(skip_blocked=False), backend, blackboard=blackboard)
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    np.testing.assert_allclose(harness.get("explore/target").position, [0.0, 0.0, 1.0], atol=0.06)
+
+
+def test_a_blocked_view_gives_way_to_the_next_best():
+    backend, blackboard = blocked_scene()
+    side = box((0.0, -2.5, 1.0), (2.0, 0.4, 2.0))  # a wall 2.3 m to the right (-y): fewer points, reachable
+    backend = at_origin(*backend.world.boxes, side)
+    harness = Harness(ExploreE2(), backend, blackboard=blackboard)
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    target = harness.get("explore/target")
+    assert target.position[1] == pytest.approx(-1.3, abs=0.1) and target.yaw == pytest.approx(
+        -math.pi / 2, abs=0.3
+    )

@@ -81,6 +81,13 @@ class _Explore(FlieBehaviour):
             10.0,
             doc="With min_cluster: two points closer than this belong to the same cluster (2 voxels).",
         ),
+        Parameter(
+            "skip_blocked",
+            bool,
+            True,
+            doc="A view whose approach is blocked (backed off to within position_tolerance of the vehicle "
+            "while its point is farther than d_safety) does not count: the next best view is taken.",
+        ),
         common.EXCLUDE_RADIUS,
         *common.MOTION,
     )
@@ -126,6 +133,7 @@ class _Explore(FlieBehaviour):
         self.gains: list[tuple[float, int]] = []
         self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
         self.index = 0
+        self.blocked: set[int] = set()  # views whose approach is blocked (skip_blocked)
         self.capturing = False
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
         self.write(keys.PHASE, self.POLICY)
@@ -210,18 +218,25 @@ class _Explore(FlieBehaviour):
         self.clouds.append((cloud, position, self._view_cloud))
         self.write(keys.GAINS, list(self.gains))
         if self.FIRST_HIT and g > 0:
-            return self._choose(len(self.gains) - 1)
+            chosen = self._choose(len(self.gains) - 1)
+            if chosen is not None:
+                return chosen
+            g = 0  # blocked: on to the next view
         self.index += 1
         if self.index < len(self.plan):
             self._fly_view()
             self.feedback_message = f"{label}: G = {g}; next view"
             return Status.RUNNING
-        best = best_index([gv for _, gv in self.gains])
-        if best is None:
-            self.finished(False)
-            self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views"
-            return Status.FAILURE
-        return self._choose(best)
+        remaining = [0 if i in self.blocked else gv for i, (_, gv) in enumerate(self.gains)]
+        while (best := best_index(remaining)) is not None:
+            chosen = self._choose(best)
+            if chosen is not None:
+                return chosen
+            remaining[best] = 0
+        self.finished(False)
+        blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
+        self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}"
+        return Status.FAILURE
 
     def excluded(self) -> np.ndarray | None:
         """POIs whose surroundings do not count for G (finished structures)."""
@@ -239,13 +254,26 @@ class _Explore(FlieBehaviour):
         cloud = common.exclude_near(cloud, self.excluded(), self.params.exclude_radius)
         return cloud, position
 
-    def _choose(self, index: int) -> Status:
+    def _choose(self, index: int) -> Status | None:
+        """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked).
+
+        Blocked: the approach pose, backed off until d_safety from everything seen, is within
+        ``position_tolerance`` of the vehicle while the point is farther than d_safety. Flying there
+        changes nothing, and the StructureInView that follows (shorter range, narrower) need not see
+        the point: the tree would loop explore -> approach (0 m) -> nothing in view -> explore.
+        """
         cloud, position, seen = self.clouds[index]
         yaw, g = self.gains[index]
         poi = nearest_point(cloud, position)
         assert poi is not None
         target = common.approach_pose(position, poi, self.params.d_safety, yaw)
         target = common.back_off(target, position, seen, self.params.d_safety)
+        tolerance = self.params.position_tolerance
+        moved = float(np.linalg.norm(np.asarray(target.position) - position))
+        reach = float(np.linalg.norm(np.asarray(poi)[:2] - position[:2]))
+        if self.params.skip_blocked and moved < tolerance and reach > self.params.d_safety + tolerance:
+            self.blocked.add(index)
+            return None
         self.write(keys.TARGET, target)
         self.finished(True)
         where = common.fmt_xyz(target.position)
