@@ -242,7 +242,7 @@ def run_mission(
     py_trees.blackboard.Blackboard.storage.clear()
     tree = mission.behaviour_tree()
     safety = SafetyMonitor(SafetyParams(**mission.safety))
-    tree_backend = FencedBackend(backend, safety) if safety.params.fenced else backend
+    tree_backend = FencedBackend(backend, safety) if safety.fence is not None else backend
     status = Status.INVALID
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None

@@ -25,12 +25,41 @@ knows when it wants a frame; the mission time limit is the runner's too (``backe
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from flie_bt.backends.base import BackendError, Reference, VehicleState
+
+
+@dataclass(frozen=True)
+class Geofence:
+    """An axis-aligned box in world ENU (m): the runner's fence, and the MAVLink backend's own."""
+
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if not np.all(np.asarray(self.lower, dtype=float) < np.asarray(self.upper, dtype=float)):
+            raise ValueError(
+                f"geofence_min {list(self.lower)} must be below geofence_max {list(self.upper)} on every axis"
+            )
+
+    @classmethod
+    def from_corners(cls, lower: Sequence[float] | None, upper: Sequence[float] | None) -> Geofence | None:
+        """The fence of two optional corners (None: no fence); both or neither must be given."""
+        if (lower is None) != (upper is None):
+            raise ValueError("give both geofence_min and geofence_max, or neither")
+        if lower is None or upper is None:
+            return None
+        return cls(tuple(float(v) for v in lower), tuple(float(v) for v in upper))  # type: ignore[arg-type]
+
+    def contains(self, position: np.ndarray) -> bool:
+        """True when ``position`` is inside the box (its faces included)."""
+        p = np.asarray(position, dtype=float).reshape(3)
+        return bool(np.all(p >= np.asarray(self.lower)) and np.all(p <= np.asarray(self.upper)))
 
 
 @dataclass(frozen=True)
@@ -54,16 +83,12 @@ class SafetyParams:
     )
 
     def __post_init__(self) -> None:
-        lo, hi = self.geofence_min, self.geofence_max
-        if (lo is None) != (hi is None):
-            raise ValueError("give both geofence_min and geofence_max, or neither")
-        if lo is not None and hi is not None and not np.all(np.asarray(lo) < np.asarray(hi)):
-            raise ValueError(f"geofence_min {list(lo)} must be below geofence_max {list(hi)} on every axis")
+        Geofence.from_corners(self.geofence_min, self.geofence_max)  # both or neither, min < max
 
     @property
-    def fenced(self) -> bool:
-        """True when a geofence is set."""
-        return self.geofence_min is not None
+    def fence(self) -> Geofence | None:
+        """The geofence box (None: no fence)."""
+        return Geofence.from_corners(self.geofence_min, self.geofence_max)
 
 
 @dataclass(frozen=True)
@@ -84,15 +109,12 @@ class SafetyMonitor:
 
     def __init__(self, params: SafetyParams | None = None) -> None:
         self.params = params if params is not None else SafetyParams()
+        self.fence = self.params.fence
         self.violation: Violation | None = None
 
     def inside(self, position: np.ndarray) -> bool:
         """True when ``position`` is inside the geofence (always, without one)."""
-        lo, hi = self.params.geofence_min, self.params.geofence_max
-        if lo is None or hi is None:
-            return True
-        p = np.asarray(position, dtype=float).reshape(3)
-        return bool(np.all(p >= np.asarray(lo)) and np.all(p <= np.asarray(hi)))
+        return self.fence is None or self.fence.contains(position)
 
     def check(self, state: VehicleState, now: float) -> Violation | None:
         """The violation that ends the run now (the first one found, kept), or None."""

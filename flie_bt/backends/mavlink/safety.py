@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flie_bt.safety import Geofence
+
 LOG = logging.getLogger("flie_bt.mavlink")
 
 
@@ -45,19 +47,11 @@ class SafetyMonitor:
     events: list[SafetyEvent] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        lo, hi = self.params.geofence_min, self.params.geofence_max
-        if (lo is None) != (hi is None):
-            raise ValueError("give both geofence_min and geofence_max, or neither")
-        if lo is not None and hi is not None and not np.all(np.asarray(lo) < np.asarray(hi)):
-            raise ValueError(f"geofence_min {lo} must be below geofence_max {hi} on every axis")
+        self._fence = Geofence.from_corners(self.params.geofence_min, self.params.geofence_max)
 
     def inside(self, position: np.ndarray) -> bool:
         """True when ``position`` is inside the geofence (always, without one)."""
-        lo, hi = self.params.geofence_min, self.params.geofence_max
-        if lo is None or hi is None:
-            return True
-        p = np.asarray(position, dtype=float)
-        return bool(np.all(p >= np.asarray(lo)) and np.all(p <= np.asarray(hi)))
+        return self._fence is None or self._fence.contains(position)
 
     def check(
         self,
