@@ -368,12 +368,12 @@ class PybulletBackend:
         self.stats.control_steps += 1
         self.stats.nmpc_solve_times.append(result.solve_time_s)
         self.stats.last_nmpc_status = result.status
-        if not result.ok:
-            self.stats.nmpc_failures += 1
         if result.ok:
             self._failing_since = None
-        elif self._failing_since is None:
-            self._failing_since = self.time()
+        else:
+            self.stats.nmpc_failures += 1
+            if self._failing_since is None:
+                self._failing_since = self.time()
         settled = abs(float(target.position[2] - self._setpoint[2])) < 1e-9  # not in a climb/descent
         if state is FlightState.FLYING and self.sim.hover_gain > 0 and settled:
             dt = 1.0 / self.sim.control_rate
