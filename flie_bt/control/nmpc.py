@@ -491,6 +491,14 @@ class Nmpc:
         is used up; without them the last resort is level hover."""
         return self._fallback(time.perf_counter(), status, 0, state, reference_position, yaw)
 
+    def _hold(
+        self, state: np.ndarray | None, reference_position: np.ndarray | None, yaw: float
+    ) -> tuple[float, float, float] | None:
+        """The position hold's (roll, pitch, thrust), or None without a state and set point to hold."""
+        if state is None or reference_position is None:
+            return None
+        return hold_command(state, reference_position, yaw, self.params.hold, self.params.model)
+
     def _fallback(
         self,
         t0: float,
@@ -505,14 +513,11 @@ class Nmpc:
         p = self.params
         if self._plan is None and self._plan_w is not None:  # unpack the last good plan only when needed
             self._plan = np.asarray(self._plan_w).ravel()[self._z_idx[1:, NX:NZ]]
-        held = None
-        if state is not None and reference_position is not None:
-            held = hold_command(state, reference_position, yaw, p.hold, p.model)
         if self._plan is not None and self._plan_pos < len(self._plan) and self._failures <= p.fallback_steps:
             u = self._plan[self._plan_pos].copy()
             self._plan_pos += 1
             status += " (holding previous plan)"
-        elif held is not None:
+        elif (held := self._hold(state, reference_position, yaw)) is not None:
             u = np.array([held[2], held[0], held[1]])
             status += " (position hold)"
         else:
