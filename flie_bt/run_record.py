@@ -85,6 +85,13 @@ class FailureReport(Protocol):
 
 
 @runtime_checkable
+class SafetyMarks(Protocol):
+    """The safety layer (flie_bt.safety.SafeBackend): its interventions since the last row."""
+
+    def take_marks(self) -> list[str]: ...
+
+
+@runtime_checkable
 class WorldTruthSource(Protocol):
     """A simulator that knows its world, so the run can be judged against the ground truth."""
 
@@ -234,6 +241,7 @@ class BlackboardRecorder:
             nmpc_fail_count=fails,
             collision=self._collision(backend, state),
             fault=self._fault_marks(backend),
+            safety=backend.take_marks() if isinstance(backend, SafetyMarks) else [],
             true_position=backend.true_state().position if isinstance(backend, TrueStateSource) else None,
         )
 

@@ -22,7 +22,7 @@ import py_trees
 from py_trees.common import Status
 
 from flie_bt.behaviours.keys import OUTCOME
-from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
+from flie_bt.safety import FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees.loader import Mission
 
 EXIT_OK = 0
@@ -242,16 +242,20 @@ def run_mission(
     py_trees.blackboard.Blackboard.storage.clear()
     tree = mission.behaviour_tree()
     safety = SafetyMonitor(SafetyParams(**mission.safety))
-    tree_backend = FencedBackend(backend, safety) if safety.fence is not None else backend
+    messages: list[str] = []
+    tree_backend: Any = backend
+    if safety.params.seen_space:  # the seen-space layer (it checks the geofence too)
+        tree_backend = SafeBackend(backend, safety.params, safety, lambda event: messages.append(str(event)))
+    elif safety.fence is not None:
+        tree_backend = FencedBackend(backend, safety)
     status = Status.INVALID
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
     view = _Display(display, stream, tty, log)
-    messages: list[str] = []
 
     def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
         if recorder is not None and started:
-            recorder.on_tick(tree, backend)
+            recorder.on_tick(tree, tree_backend)
 
     ticks = 0
     interrupted = False
@@ -261,7 +265,7 @@ def run_mission(
     try:
         tree.setup(backend=tree_backend)
         if recorder is not None:
-            recorder.start(mission, backend, tree)
+            recorder.start(mission, tree_backend, tree)
         started = True
         start_time = backend.time()
         last = None
@@ -271,7 +275,7 @@ def run_mission(
                 tree.tick()
                 ticks += 1
                 if recorder is not None:
-                    recorder.on_tick(tree, backend)
+                    recorder.on_tick(tree, tree_backend)
                 signature = _signature(tree.root)
                 if signature != last:
                     view.snapshot(tree, backend, ticks)
@@ -296,7 +300,7 @@ def run_mission(
                     stopped = _stop_tree(tree)
                     _safe_stop(backend, tick_period, messages, on_step=record)
                     break
-                backend.advance(tick_period)
+                tree_backend.advance(tick_period)  # the safety layer's guard runs in its advance
                 if realtime:
                     time.sleep(max(0.0, tick_period - (time.monotonic() - wall)))
         except KeyboardInterrupt:

@@ -44,6 +44,10 @@ class VehicleState:
     pitch: float = 0.0
     flight_state: FlightState = FlightState.FLYING
     controller_failing_since: float | None = None
+    # Set by the safety layer (flie_bt.safety) while it holds the vehicle short of a seen obstacle: why,
+    # and since when; the behaviour that sent the reference fails with it (FlieBehaviour).
+    safety_block: str | None = None
+    safety_block_since: float | None = None
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,12 @@ def _guard_update(fn: Callable[[Any], Status]) -> Callable[[Any], Status]:
             status = fn(self)
         except Exception as error:
             return self._fail(error, "update")
+        if status == Status.RUNNING:
+            blocked = self._safety_block()
+            if blocked is not None:
+                self.feedback_message = blocked
+                self.logger.warning(blocked)
+                return Status.FAILURE
         return status
 
     update.__flie_guarded__ = True  # type: ignore[attr-defined]
@@ -53,6 +59,7 @@ def _guard_update(fn: Callable[[Any], Status]) -> Callable[[Any], Status]:
 def _guard_initialise(fn: Callable[[Any], None]) -> Callable[[Any], None]:
     @functools.wraps(fn)
     def initialise(self: FlieBehaviour) -> None:
+        self._sent_at = None
         try:
             fn(self)
         except Exception as error:
@@ -129,6 +136,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         self.backend: Backend | None = None
         self.last_error: BaseException | None = None
         self._init_error: BaseException | None = None
+        self._sent_at: float | None = None  # backend time of this activation's last reference
         self.blackboard = self.attach_blackboard_client(name=self.name)
         for key in self.READS:
             self.blackboard.register_key(
@@ -156,6 +164,17 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
             self.backend = backend
         if self.NEEDS_BACKEND and self.backend is None:
             raise RuntimeError(f"{self.name}: setup() needs backend=... (BehaviourTree.setup(backend=b))")
+
+    def _safety_block(self) -> str | None:
+        """The safety layer's block, when it stopped the vehicle after this behaviour's last reference
+        (flie_bt.safety: the tree must re-plan); None otherwise."""
+        if self._sent_at is None or self.backend is None:
+            return None
+        state = self.backend.state()
+        since = state.safety_block_since
+        if state.safety_block is None or since is None or since < self._sent_at:
+            return None
+        return f"safety: {state.safety_block}"
 
     def _fail(self, error: BaseException, where: str) -> Status:
         self.last_error = error
@@ -208,6 +227,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         assert self.backend is not None, "setup(backend=...) was not called"
         reference = Reference(np.asarray(position, dtype=float).copy(), float(wrap(yaw)))
         self.backend.set_reference(reference)
+        self._sent_at = self.backend.time()
         if self.blackboard.is_registered(keys.REFERENCE.name, Access.WRITE):
             self.write(keys.REFERENCE, reference)
         return reference

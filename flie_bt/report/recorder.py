@@ -111,6 +111,7 @@ class RunRecorder:
         nmpc_fail_count: int | None = None,
         collision: bool = False,
         fault: str | Sequence[str] = "",
+        safety: str | Sequence[str] = "",
         true_position: Sequence[float] | np.ndarray | None = None,
     ) -> None:
         """Write one telemetry row for the control step at backend time ``t``.
@@ -121,7 +122,8 @@ class RunRecorder:
         solve time (e.g. the median of the tick's solves), ``nmpc_fail_count`` is the backend's running
         count of failed solves (a tick may hold several); ``behaviour``: the active behaviour's
         name (its class name, or a name containing it, so the standoff filter finds "Inspect");
-        ``loop``/``view_pose``: running counters; ``fault``: active fault marks; ``true_position``: the
+        ``loop``/``view_pose``: running counters; ``fault``: active fault marks;
+        ``safety``: the safety layer's interventions since the last row; ``true_position``: the
         simulator's ground truth (None on a real vehicle).
         """
         row: dict[str, Any] = {"t": t, "wall_t": time.monotonic() - self._t0}
@@ -158,6 +160,7 @@ class RunRecorder:
             view_pose=view_pose,
             collision=int(bool(collision)),
             fault=fault if isinstance(fault, str) else ";".join(fault),
+            safety=safety if isinstance(safety, str) else ";".join(safety),
         )
         self._telemetry.write_row(row)
 

@@ -58,6 +58,8 @@ SUMMARY_KEYS = (
     "collisions",
     "nmpc_solve_ms_median",
     "nmpc_failures",
+    "safety_interventions",
+    "safety_reroutes",
 )
 
 
@@ -125,6 +127,10 @@ def _clean(x: Any) -> Any:
 def _count_column(tel: Telemetry, name: str) -> int:
     v = tel[name]
     return int(v.max()) if len(v) and v.max() > 0 else 0
+
+
+def _marks(value: Any) -> list[str]:
+    return [m for m in str(value).split(";") if m]
 
 
 def compute_summary(
@@ -195,6 +201,9 @@ def compute_summary(
         "nmpc_failures": max(
             int(np.count_nonzero(tel["nmpc_ok"] == 0)), _count_column(tel, "nmpc_fail_count")
         ),
+        # The safety layer (flie_bt.safety): every reroute, refused reference and stop, and the reroutes.
+        "safety_interventions": sum(len(_marks(v)) for v in tel["safety"]),
+        "safety_reroutes": sum(_marks(v).count("reroute") for v in tel["safety"]),
         # At the view poses only (vehicle within settled_tolerance of its reference): the planner's
         # standoff, without the transients between poses.
         "standoff_error_settled_mean_m": st_mean,

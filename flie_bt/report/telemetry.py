@@ -51,6 +51,7 @@ COLUMN_SPEC: tuple[tuple[str, str, str], ...] = (
     ("nmpc_fail_count", "int", "running count of failed NMPC solves (backend counter; empty: unknown)"),
     ("collision", "int", "1 while the vehicle touches a structure (simulation contact), else 0"),
     ("fault", "str", "fault marks active on this step, ';'-separated (e.g. 'drift;dropout'), else empty"),
+    ("safety", "str", "safety-layer interventions since the last row ('reroute;stop'), else empty"),
     ("true_x", "float", "ground-truth position x, m (simulation only; empty on a real vehicle)"),
     ("true_y", "float", "ground-truth position y, m"),
     ("true_z", "float", "ground-truth position z, m"),

@@ -82,6 +82,37 @@ class SafetyParams:
         },
     )
 
+    seen_space: bool = field(
+        default=True,
+        metadata={"doc": "check every reference against the seen-space map and stop before obstacles"},
+    )
+    clearance: float = field(
+        default=0.5,
+        metadata={"unit": "m", "minimum": 0.0, "maximum": 10.0, "doc": "a reference's path keeps this far "
+                  "from every seen (occupied) voxel; blocked paths are re-routed"},
+    )
+    stop_distance: float = field(
+        default=0.4,
+        metadata={"unit": "m", "minimum": 0.0, "maximum": 10.0, "doc": "stop and hold when the predicted "
+                  "motion comes this near a seen voxel"},
+    )
+    guard_horizon: float = field(
+        default=1.0,
+        metadata={"unit": "s", "minimum": 0.0, "maximum": 10.0, "doc": "how far ahead the guard predicts"},
+    )
+    voxel_size: float = field(
+        default=0.1,
+        metadata={"unit": "m", "minimum": 0.02, "maximum": 0.5, "doc": "seen-space voxel edge"},
+    )
+    map_range: float = field(
+        default=6.0,
+        metadata={"unit": "m", "minimum": 0.5, "maximum": 50.0, "doc": "farthest depth fused into the map"},
+    )
+    map_memory_mb: float = field(
+        default=200.0,
+        metadata={"unit": "MB", "minimum": 1.0, "maximum": 1e5, "doc": "bound on the map's voxel storage"},
+    )
+
     def __post_init__(self) -> None:
         Geofence.from_corners(self.geofence_min, self.geofence_max)  # both or neither, min < max
 

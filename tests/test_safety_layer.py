@@ -1,0 +1,94 @@
+"""The safety layer on the scripted backend: references re-routed round what was seen, a reactive stop,
+a refused reference, and the status the behaviour gets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from flie_bt.backends.base import BackendError, Reference
+from flie_bt.behaviours.flight import GoTo
+from flie_bt.safety import SafeBackend, SafetyMonitor, SafetyParams
+from flie_bt.testing import Harness, box, scripted_backend
+
+WALL = box(center=(2.1, 0.0, 1.0), size=(0.2, 3.0, 2.0))  # near face x = 2.0, up to z = 2
+
+
+def fly_until(layer: SafeBackend, goal: np.ndarray, seconds: float = 60.0) -> None:
+    for _ in range(int(seconds / 0.05)):
+        layer.advance(0.05)
+        if np.linalg.norm(layer.state().position - goal) < 0.02:
+            return
+
+
+def test_a_reference_through_a_seen_wall_is_flown_round_it() -> None:
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True, max_speed=0.6)
+    layer = SafeBackend(backend, SafetyParams())
+    layer.frame()
+    goal = np.array([3.5, 0.0, 1.0])
+    layer.set_reference(Reference(goal, 0.0))
+    fly_until(layer, goal)
+    assert np.linalg.norm(layer.state().position - goal) < 0.02
+    assert [event.kind for event in layer.interventions] == ["reroute"]
+    assert "blocked by a seen obstacle at (2.05" in layer.interventions[0].message
+    assert layer.take_marks() == ["reroute"] and layer.take_marks() == []
+    assert backend.min_clearance >= 0.45  # the vehicle's centre against the true wall
+
+
+def test_a_clear_reference_is_forwarded_unchanged() -> None:
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True)
+    layer = SafeBackend(backend, SafetyParams())
+    layer.frame()
+    reference = Reference(np.array([0.5, 1.0, 1.2]), 0.3)
+    layer.set_reference(reference)
+    assert backend.references[-1] is reference and layer.interventions == []
+
+
+def test_the_guard_stops_in_front_of_a_wall_first_seen_a_second_ago() -> None:
+    wall = box(center=(3.6, 0.0, 1.0), size=(0.2, 3.0, 2.0))  # near face x = 3.5
+    backend = scripted_backend([wall], start=(0, 0, 1), flying=True, max_speed=1.0)
+    layer = SafeBackend(backend, SafetyParams())
+    layer.set_reference(Reference(np.array([6.0, 0.0, 1.0]), 0.0))  # nothing seen yet: straight
+    fly_until(layer, np.full(3, np.inf), seconds=1.0)
+    assert layer.interventions == [] and layer.state().velocity[0] > 0.9
+    layer.frame()  # the wall, first seen now, 2.5 m ahead at 1 m/s
+    seen_at = layer.time()
+    fly_until(layer, np.full(3, np.inf), seconds=5.0)
+    state = layer.state()
+    assert [event.kind for event in layer.interventions] == ["stop"]
+    assert layer.interventions[0].time - seen_at <= 1.5
+    assert state.safety_block is not None and state.safety_block.startswith("blocked by a seen obstacle at")
+    assert np.linalg.norm(state.velocity) < 1e-6  # holding
+    assert 3.5 - state.position[0] >= 0.4  # short of the stop distance
+
+
+def test_a_reference_next_to_a_seen_wall_is_refused_with_the_reason() -> None:
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True)
+    layer = SafeBackend(backend, SafetyParams())
+    layer.frame()
+    sent = len(backend.references)
+    with pytest.raises(BackendError, match=r"safety: the reference \(1\.80, 0\.00, 1\.00\) is 0\.1\d m from"):
+        layer.set_reference(Reference(np.array([1.8, 0.0, 1.0]), 0.0))
+    assert len(backend.references) == sent  # nothing flown
+    assert [event.kind for event in layer.interventions] == ["refused"]
+
+
+def test_the_geofence_still_refuses_a_reference_outside_it() -> None:
+    params = SafetyParams(geofence_min=(-1.0, -1.0, 0.0), geofence_max=(1.0, 1.0, 2.0))
+    monitor = SafetyMonitor(params)
+    layer = SafeBackend(scripted_backend([], start=(0, 0, 1), flying=True), params, monitor)
+    with pytest.raises(BackendError, match="outside the fence"):
+        layer.set_reference(Reference(np.array([3.0, 0.0, 1.0]), 0.0))
+    assert monitor.violation is not None
+
+
+def test_the_behaviour_that_sent_the_reference_fails_with_the_block() -> None:
+    wall = box(center=(3.6, 0.0, 1.0), size=(0.2, 3.0, 2.0))  # not seen when GoTo sends its reference
+    layer = SafeBackend(scripted_backend([wall], start=(0, 0, 1), flying=True), SafetyParams())
+    harness = Harness(GoTo(position=(6.0, 0.0, 1.0), timeout=0.0), layer)
+    assert harness.tick(20) == Status.RUNNING  # 1 s on the way, nothing seen
+    layer.frame()  # a frame arrives: the wall 2.5 m ahead
+    harness.tick_until(Status.FAILURE, max_ticks=100)
+    assert harness.feedback.startswith("safety: blocked by a seen obstacle at (3.55")
+    assert layer.min_clearance >= 0.4  # the scripted backend's own record, through the layer

@@ -1,0 +1,95 @@
+"""The seen-space map: frames fused into occupied and free voxels, the ground left out, memory bounded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flie_bt.perception.seen_space import FREE, OCCUPIED, UNKNOWN, MapParams, SeenSpaceMap
+from flie_bt.testing import box, scripted_backend
+
+WALL = box(center=(2.1, 0.0, 1.5), size=(0.2, 3.0, 3.0))  # near face at x = 2.0
+
+
+def wall_map(params: MapParams | None = None) -> SeenSpaceMap:
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True, resolution=(424, 240), max_depth=6.0)
+    frame = backend.frame()
+    seen = SeenSpaceMap(params)
+    seen.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
+    return seen
+
+
+def test_a_frame_marks_the_wall_occupied_the_way_to_it_free_and_behind_it_unknown() -> None:
+    seen = wall_map()
+    states = seen.states(np.array([[2.05, 0.0, 1.0], [1.0, 0.0, 1.0], [0.6, 0.2, 1.1], [3.0, 0.0, 1.0]]))
+    assert states.tolist() == [OCCUPIED, FREE, FREE, UNKNOWN]
+    occupied = seen.occupied_in(np.array([-10, -10, -10]), np.array([10, 10, 10]))
+    assert len(occupied) > 100
+    assert np.all(np.abs(occupied[:, 0] - 2.05) < 1e-9)  # only the wall's face voxels, none elsewhere
+
+
+def test_the_ground_carves_free_space_but_is_not_an_obstacle() -> None:
+    backend = scripted_backend([], start=(0, 0, 1), flying=True, resolution=(424, 240), max_depth=6.0)
+    frame = backend.frame()
+    seen = SeenSpaceMap()
+    hits, free = seen.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
+    assert hits == 0 and free > 0 and seen.occupied_count() == 0
+    axes = [np.arange(1.0, 3.0, 0.1), np.arange(-0.5, 0.5, 0.1), np.arange(0.3, 0.9, 0.1)]
+    below = seen.states(np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3) + 0.05)
+    assert np.count_nonzero(below == FREE) > 0.2 * len(below) and not np.any(below == OCCUPIED)
+
+
+def test_a_voxel_seen_through_three_times_is_free_again_once_is_not_enough() -> None:
+    seen = SeenSpaceMap()
+    ghost = np.array([[1.05, 0.05, 1.05]])
+    seen.insert_points(np.array([0.0, 0.0, 1.0]), ghost)
+    assert seen.states(ghost).tolist() == [OCCUPIED]
+    behind = np.array([[3.05, 0.05, 1.05]])
+    for passes, expected in ((1, OCCUPIED), (2, OCCUPIED), (3, FREE)):
+        seen.insert_points(np.array([0.0, 0.0, 1.0]), behind)
+        assert seen.states(ghost).tolist() == [expected], passes
+
+
+def test_invalid_pixels_and_out_of_range_depth_are_ignored() -> None:
+    seen = SeenSpaceMap()
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True, resolution=(424, 240), max_depth=6.0)
+    frame = backend.frame()
+    depth = frame.depth.copy()
+    depth[:, :100] = np.nan
+    depth[:, 100:200] = 0.2  # nearer than the D455's 0.4 m
+    depth[:, 200:300] = 9.0  # beyond the map's 6 m
+    seen.insert_depth(depth, frame.intrinsics, frame.T_world_optical)
+    occupied = seen.occupied_in(np.array([-10, -10, -10]), np.array([10, 10, 10]))
+    assert len(occupied) and np.all(np.abs(occupied[:, 0] - 2.05) < 1e-9)
+
+
+def test_memory_never_exceeds_the_bound_the_farthest_chunks_go_first() -> None:
+    seen = SeenSpaceMap(MapParams(max_memory_mb=0.25))  # 64 chunks of 16³ voxels
+    for x in np.arange(0.0, 40.0, 1.6):  # a 40 m line of walls: 25 x 2 chunks and their free rays
+        walls = np.array([[x + 0.05, 0.05, 1.05], [x + 0.05, 0.05, 2.7]])
+        seen.insert_points(np.array([x, -2.0, 1.0]), walls)
+        assert seen.nbytes <= 0.25 * 2**20 + seen.max_chunks * 24
+    assert seen.evicted > 0 and seen.chunks == seen.max_chunks
+    last = np.array([[38.45, 0.05, 1.05]])
+    assert seen.states(last).tolist() == [OCCUPIED]  # what was seen last is kept
+    assert seen.states(np.array([[0.05, 0.05, 1.05]])).tolist() == [UNKNOWN]  # the far start went
+
+
+def test_a_50_by_50_by_10_m_mission_fits_in_200_mb() -> None:
+    seen = SeenSpaceMap()  # the defaults: 0.1 m voxels, 200 MB
+    # Every chunk of the volume a 50 x 50 x 10 m mission can see (6 m beyond it on every side) touched.
+    axes = [np.arange(-6.0, 56.0, 1.6), np.arange(-6.0, 56.0, 1.6), np.arange(0.3, 16.0, 1.6)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3) + 0.05
+    for z in axes[2]:
+        layer = grid[np.abs(grid[:, 2] - (z + 0.05)) < 1e-9]
+        seen.insert_points(np.array([25.0, 25.0, z + 0.05]), layer)
+    assert seen.evicted == 0
+    assert seen.nbytes <= 200 * 2**20
+    assert seen.states(grid[:5]).tolist() == [OCCUPIED] * 5
+
+
+def test_bad_parameters_are_refused() -> None:
+    with pytest.raises(ValueError, match="voxel_size"):
+        MapParams(voxel_size=0.0)
+    with pytest.raises(ValueError, match="min_range"):
+        MapParams(min_range=7.0)
