@@ -86,9 +86,11 @@ class FailureReport(Protocol):
 
 @runtime_checkable
 class SafetyMarks(Protocol):
-    """The safety layer (flie_bt.safety.SafeBackend): its interventions since the last row."""
+    """The safety layer (flie_bt.safety.SafeBackend): its interventions since the last row, its map's cost."""
 
     def take_marks(self) -> list[str]: ...
+
+    def map_report(self) -> dict[str, Any]: ...
 
 
 @runtime_checkable
@@ -266,6 +268,8 @@ class BlackboardRecorder:
             info.setdefault("messages", list(messages))
         if isinstance(self._backend, FailureReport) and self._backend.failure:
             info.setdefault("failure", self._backend.failure)
+        if isinstance(self._backend, SafetyMarks):  # what the seen-space map cost (docs/safety.md)
+            info.setdefault("safety_map", self._backend.map_report())
         injector = getattr(self._backend, "fault_injector", None)
         if isinstance(injector, FaultInjector):  # the injected faults' log (flie_bt.faults.FaultEvent)
             info.setdefault("fault_events", [dataclasses.asdict(e) for e in injector.events])

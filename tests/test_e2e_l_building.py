@@ -1,9 +1,10 @@
 """End-to-end: the stock single-structure mission pointed at the L-shaped building of issue 13, in PyBullet.
 
-Without the seen-space layer the loop follows wing A's face into wing B's inner corner; with it, the
-reference into the corner is refused or the vehicle stopped before it, and the flight ends without
-touching the building. One flight for the module (the planner's own concave-corner fix is not assumed:
-the mission may end incomplete, but never in a collision).
+The loop runs along wing B's inner face into the inner corner, where wing A stands across its path beside
+the camera: without the seen-space layer the stock mission passes 0.35 m from wing A there (measured on
+this world with ``safety: {seen_space: false}``); with it, the references into the corner are refused and
+the vehicle keeps its clearance all the way. One flight for the module (the planner's own concave-corner
+fix is not assumed: the test asks for no collision and the clearance, not for completion).
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_the_l_building_is_flown_without_touching_it(flight: dict) -> None:
     assert flight["failure"] is None, flight["failure"]
     assert flight["summary"]["collisions"] == 0
-    assert flight["summary"]["min_clearance_m"] >= 0.4
+    assert flight["summary"]["min_clearance_m"] >= 0.5  # the issue's true clearance
 
 
 def test_the_layer_intervened_at_the_inner_corner_and_said_so(flight: dict) -> None:
@@ -82,15 +83,15 @@ def test_the_layer_intervened_at_the_inner_corner_and_said_so(flight: dict) -> N
     assert len(lines) == summary["safety_interventions"]
     marks = [m for v in tel["safety"] for m in str(v).split(";") if m]
     assert len(marks) == summary["safety_interventions"]
-    # The first intervention is about wing B's face at x = 3.1 (the inner corner), not wing A.
+    # The first intervention is about wing A's face at the inner corner (y = 0.3, x beyond 2.8).
     first = lines[0]
     where = first[first.index("obstacle at (") + len("obstacle at (") :].split(")")[0]
     x, y, _ = (float(v) for v in where.split(","))
-    assert 3.0 <= x <= 3.3 and 0.6 <= y <= 2.5, first
+    assert 2.8 <= x <= 5.2 and 0.3 <= y <= 0.5, first
 
 
 def test_the_vehicle_kept_off_every_block_all_the_way(flight: dict) -> None:
     world = flight["world"]
     positions = np.array(flight["trace"].true_position)
     assert len(positions) > 100
-    assert float(world.distance(positions).min()) >= 0.4
+    assert float(world.distance(positions).min()) >= 0.5

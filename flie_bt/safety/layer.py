@@ -192,6 +192,20 @@ class SafeBackend:
         marks, self._marks = self._marks, []
         return marks
 
+    def map_report(self) -> dict[str, float | int]:
+        """What the map cost in this run (run.json's ``safety_map``)."""
+        stats, seen = self.map_stats, self.seen_space
+        return {
+            "frames": stats.frames,
+            "insert_ms_mean": round(1000.0 * stats.insert_time_s / max(stats.frames, 1), 3),
+            "checks": stats.checks,
+            "check_ms_mean": round(1000.0 * stats.check_time_s / max(stats.checks, 1), 3),
+            "chunks": seen.chunks,
+            "memory_mb": round(seen.nbytes / 2**20, 2),
+            "occupied_voxels": seen.occupied_count(),
+            "evicted_chunks": seen.evicted,
+        }
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self._backend, name)
 
