@@ -92,3 +92,18 @@ def test_the_behaviour_that_sent_the_reference_fails_with_the_block() -> None:
     harness.tick_until(Status.FAILURE, max_ticks=100)
     assert harness.feedback.startswith("safety: blocked by a seen obstacle at (3.55")
     assert layer.min_clearance >= 0.4  # the scripted backend's own record, through the layer
+
+
+def test_a_landing_onto_something_seen_below_is_refused_a_clear_one_goes_ahead() -> None:
+    backend = scripted_backend([], start=(0, 0, 2.5), flying=True)
+    layer = SafeBackend(backend, SafetyParams())
+    top = np.array([[x, y, 1.45] for x in (-0.05, 0.05) for y in (-0.05, 0.05)])  # a roof seen from aside
+    layer.seen_space.insert_points(np.array([3.0, 0.0, 2.0]), top)
+    with pytest.raises(BackendError, match=r"safety: the landing passes 0\.00 m from a seen obstacle"):
+        layer.land()
+    assert layer.state().flight_state.value == "flying"
+    layer.set_reference(Reference(np.array([1.5, 0.0, 2.5]), 0.0))
+    fly_until(layer, np.array([1.5, 0.0, 2.5]))
+    layer.land()
+    fly_until(layer, np.full(3, np.inf), seconds=10.0)
+    assert layer.state().flight_state.value in ("landed", "disarmed")
