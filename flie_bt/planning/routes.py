@@ -3,9 +3,8 @@
 Pure geometry over a :class:`~flie_bt.perception.seen_space.SeenSpaceMap`, for the safety layer
 (flie_bt.safety): it decides; the layer flies.
 
-* **Clearance** of a polyline is the distance from it to the nearest occupied voxel, taken to the
-  voxel's bounding sphere (centre distance minus half the voxel diagonal: never more than the true
-  distance, so a path judged clear is clear).
+* **Clearance** of a polyline is the distance from it to the nearest occupied voxel's cube (exact:
+  the point-to-box distance is convex along a segment, minimised per voxel).
 * **A reference is flown straight** when the straight path keeps ``clearance`` from every occupied
   voxel. Unknown space is allowed on a straight path: the planner's next view pose is beside the
   camera, where it has not looked; only what was seen can block.
@@ -39,6 +38,7 @@ from flie_bt.perception.seen_space import FREE, UNKNOWN, SeenSpaceMap
 __all__ = ["NoRouteError", "Route", "RouteParams", "clearance_of", "plan_route", "required_clearance"]
 
 _PIECE = 2.0  # m: long segments are queried in pieces (a diagonal's bounding box is mostly empty)
+_GOLDEN_STEPS = 24  # 0.618^24 < 1e-5
 
 
 class NoRouteError(RuntimeError):
@@ -73,7 +73,7 @@ def clearance_of(
     """(distance, nearest occupied voxel centre) of the polyline ``path``; distances are capped at
     ``reach`` (beyond it the voxel is None)."""
     best, where = reach, None
-    half = 0.5 * math.sqrt(3.0) * seen.res
+    half = 0.5 * math.sqrt(3.0) * seen.res  # the query box reaches every voxel that could be this near
     pts = [np.asarray(p, dtype=float).reshape(3) for p in path]
     if len(pts) == 1:
         pts = pts * 2
@@ -85,18 +85,35 @@ def clearance_of(
             centres = seen.occupied_in(lo, hi)
             if not len(centres):
                 continue
-            d = _segment_distances(centres, p, q) - half
+            d = _segment_box_distances(centres, 0.5 * seen.res, p, q)
             k = int(np.argmin(d))
             if d[k] < best:
                 best, where = float(max(d[k], 0.0)), centres[k]
     return best, where
 
 
-def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _segment_box_distances(centres: np.ndarray, half: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Exact distance from the segment a-b to each axis-aligned cube (centre, half edge ``half``).
+
+    The distance from a point to a box is convex in the point, so along the segment it is a convex
+    function of the segment parameter: a vectorised golden-section search finds its minimum (to 1e-5 of
+    the segment's length)."""
     ab = b - a
-    denom = float(ab @ ab)
-    t = np.zeros(len(points)) if denom < 1e-12 else np.clip((points - a) @ ab / denom, 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+    length = float(np.linalg.norm(ab))
+
+    def box_distance(t: np.ndarray) -> np.ndarray:
+        q = np.abs(a + t[:, None] * ab - centres) - half
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1)
+
+    if length < 1e-9:
+        return box_distance(np.zeros(len(centres)))
+    lo, hi = np.zeros(len(centres)), np.ones(len(centres))
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(_GOLDEN_STEPS):
+        m1, m2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        left = box_distance(m1) <= box_distance(m2)
+        hi, lo = np.where(left, m2, hi), np.where(left, lo, m1)
+    return box_distance(0.5 * (lo + hi))
 
 
 def required_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
