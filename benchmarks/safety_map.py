@@ -85,18 +85,19 @@ def main() -> None:
             row.update(octomap_ms=round(octo_ms, 3), octomap_points=len(points), ratio=round(octo_ms / ms, 2))
         results.append(row)
 
-    # Segment query: a 3 m pass along the inspection wall at the 1 m standoff.
+    # Segment query: a 3 m pass along the inspection wall 0.4 m from it (its voxels inside the reach).
     frame = frames()["inspection"]
     seen = SeenSpaceMap()
     seen.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
-    a, b = np.array([0.0, -1.5, 1.0]), np.array([0.0, 1.5, 1.0])
+    a, b = np.array([0.6, -1.5, 1.0]), np.array([0.6, 1.5, 1.0])
     ms = median_ms(lambda: clearance_of(seen, [a, b], 0.5), args.repeat * 10)
-    row = {"figure": "segment query (3 m, 0.5 m clearance)", "numpy_ms": round(ms, 4)}
+    clear, _ = clearance_of(seen, [a, b], 0.5)
+    row = {"figure": "segment query (3 m, 0.5 m reach)", "numpy_ms": round(ms, 4), "clearance_m": clear}
     if pyoctomap is not None:
         tree = pyoctomap.OcTree(0.1)
         tree.insertPointCloud(endpoints(frame, 6), frame.T_world_optical[:3, 3].astype(float), max_range=6.0)
         res = 0.1
-        axes = [np.arange(-0.6, 0.6, res), np.arange(-2.1, 2.1, res), np.arange(0.4, 1.6, res)]
+        axes = [np.arange(0.0, 1.2, res), np.arange(-2.1, 2.1, res), np.arange(0.4, 1.6, res)]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3) + res / 2
         t = np.clip((grid - a) @ (b - a) / float((b - a) @ (b - a)), 0, 1)
         tube = grid[np.linalg.norm(grid - (a + t[:, None] * (b - a)), axis=1) <= 0.6]

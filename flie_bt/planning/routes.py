@@ -38,7 +38,7 @@ from flie_bt.perception.seen_space import FREE, UNKNOWN, SeenSpaceMap
 __all__ = ["NoRouteError", "Route", "RouteParams", "clearance_of", "plan_route", "required_clearance"]
 
 _PIECE = 2.0  # m: long segments are queried in pieces (a diagonal's bounding box is mostly empty)
-_GOLDEN_STEPS = 24  # 0.618^24 < 1e-5
+_GOLDEN_STEPS = 20  # 0.618^20 < 1e-4
 
 
 class NoRouteError(RuntimeError):
@@ -85,35 +85,61 @@ def clearance_of(
             centres = seen.occupied_in(lo, hi)
             if not len(centres):
                 continue
-            d = _segment_box_distances(centres, 0.5 * seen.res, p, q)
-            k = int(np.argmin(d))
-            if d[k] < best:
-                best, where = float(max(d[k], 0.0)), centres[k]
+            d, k = _nearest_cube(centres, 0.5 * seen.res, p, q)
+            if d < best:
+                best, where = d, centres[k]
     return best, where
 
 
-def _segment_box_distances(centres: np.ndarray, half: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Exact distance from the segment a-b to each axis-aligned cube (centre, half edge ``half``).
+def _nearest_cube(centres: np.ndarray, half: float, a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
+    """(distance, index) of the cube (centre, half edge ``half``) nearest the segment a-b, exactly.
 
-    The distance from a point to a box is convex in the point, so along the segment it is a convex
-    function of the segment parameter: a vectorised golden-section search finds its minimum (to 1e-5 of
-    the segment's length)."""
+    The cube's distance from the segment point nearest its centre is an upper bound; the larger of the
+    centre distance less half the diagonal and the per-axis separation of the two is a lower bound. Only
+    the cubes whose lower bound beats the best upper bound are minimised along the segment (the distance
+    to a box is convex in the point: a golden-section search, to 1e-4 of the segment)."""
     ab = b - a
-    length = float(np.linalg.norm(ab))
+    denom = float(ab @ ab)
+    t0 = np.zeros(len(centres)) if denom < 1e-12 else np.clip((centres - a) @ ab / denom, 0.0, 1.0)
 
-    def box_distance(t: np.ndarray) -> np.ndarray:
-        q = np.abs(a + t[:, None] * ab - centres) - half
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    def box_distance(t: np.ndarray, c: np.ndarray) -> np.ndarray:
+        gap = np.abs(a + t[:, None] * ab - c) - half
+        return np.sqrt(np.sum(np.maximum(gap, 0.0) ** 2, axis=1))
 
-    if length < 1e-9:
-        return box_distance(np.zeros(len(centres)))
-    lo, hi = np.zeros(len(centres)), np.ones(len(centres))
+    upper = box_distance(t0, centres)
+    k = int(np.argmin(upper))
+    best = float(upper[k])
+    if denom < 1e-12:
+        return best, k
+    seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
+    separation = np.maximum(np.maximum(centres - half - seg_hi, seg_lo - centres - half), 0.0).max(axis=1)
+    centre = np.sqrt(np.sum((a + t0[:, None] * ab - centres) ** 2, axis=1))
+    lower = np.maximum(centre - half * math.sqrt(3.0), separation)
+    open_ = np.flatnonzero(lower < best - 1e-9)
+    if not len(open_):
+        return best, k
+    c = centres[open_]
     ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    lo, hi = np.zeros(len(c)), np.ones(len(c))
+    m1, m2 = hi - ratio, lo + ratio
+    f1, f2 = box_distance(m1, c), box_distance(m2, c)
     for _ in range(_GOLDEN_STEPS):
-        m1, m2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-        left = box_distance(m1) <= box_distance(m2)
-        hi, lo = np.where(left, m2, hi), np.where(left, lo, m1)
-    return box_distance(0.5 * (lo + hi))
+        left = f1 <= f2  # the minimum is in [lo, m2]
+        hi = np.where(left, m2, hi)
+        lo = np.where(left, lo, m1)
+        m_new = np.where(left, hi - ratio * (hi - lo), lo + ratio * (hi - lo))
+        f_new = box_distance(m_new, c)
+        m1, m2, f1, f2 = (
+            np.where(left, m_new, m2),
+            np.where(left, m1, m_new),
+            np.where(left, f_new, f2),
+            np.where(left, f1, f_new),
+        )
+    found = np.minimum(f1, f2)
+    j = int(np.argmin(found))
+    if found[j] < best:
+        return float(found[j]), int(open_[j])
+    return best, k
 
 
 def required_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
