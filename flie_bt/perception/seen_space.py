@@ -18,7 +18,8 @@ camera has seen, at the sensor's full range, so that no reference leads into som
   found through a dict of chunk coordinates; only chunks something was seen in exist. The pool grows by
   doubling up to ``max_memory_mb``; when full, the chunk farthest from the camera is dropped
   (:attr:`SeenSpaceMap.evicted` counts them). So memory is bounded by ``max_memory_mb`` plus ~100 B of
-  dict entry per chunk; a 50 x 50 x 10 m mission seen to 6 m (62 x 62 x 22 m) needs 22 k chunks, 88 MB.
+  dict entry per chunk; a 50 x 50 x 10 m mission seen to 6 m all round (62 x 62 x 16 m) needs 15 210
+  chunks, 64 MB (``benchmarks/safety_map.py``).
 * **Queries** return the occupied voxel centres in a box (cached per chunk until it changes) and the
   voxel states of a dense box (for the route search in :mod:`flie_bt.planning.routes`).
 
@@ -83,7 +84,6 @@ class SeenSpaceMap:
         self._pool = np.zeros((min(256, self.max_chunks), _CELLS), dtype=np.uint8)
         self._chunk_of_slot = np.zeros((len(self._pool), 3), dtype=np.int64)
         self._slots: dict[int, int] = {}
-        self._free_slots: list[int] = []
         self._cache: dict[int, np.ndarray] = {}  # slot -> occupied voxel centres (K, 3), until it changes
         self._rays: dict[tuple[CameraIntrinsics, int], np.ndarray] = {}
         self.frames = 0
@@ -233,9 +233,8 @@ class SeenSpaceMap:
     def _allocate(
         self, key: int, chunk: tuple[int, int, int], origin: np.ndarray | None, keep: set[int]
     ) -> int:
-        if self._free_slots:
-            slot = self._free_slots.pop()
-        elif len(self._slots) < len(self._pool):
+        """A slot for a new chunk: an unused one, a grown pool's, or the farthest chunk's."""
+        if len(self._slots) < len(self._pool):
             slot = len(self._slots)
         elif len(self._pool) < self.max_chunks:
             size = min(2 * len(self._pool), self.max_chunks)
@@ -256,6 +255,11 @@ class SeenSpaceMap:
         """Drop the chunk farthest from ``origin`` (not one this update uses); return its slot."""
         centres = (self._chunk_of_slot + 0.5) * (_CHUNK * self.res)
         d = np.linalg.norm(centres - (np.zeros(3) if origin is None else origin), axis=1)
+        if len(keep) >= len(d):
+            raise MemoryError(
+                f"one frame touches more than the {self.max_chunks} chunks max_memory_mb "
+                f"{self.params.max_memory_mb} allows; raise it"
+            )
         if keep:
             d[list(keep)] = -1.0
         slot = int(np.argmax(d))
