@@ -298,6 +298,7 @@ def _sigterm_as_interrupt() -> Any:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run the mission on its backend, recording into the run directory; the exit code is the outcome."""
+    from flie_bt.report.mcap_sink import MCAP_FILE, McapSink
     from flie_bt.report.summary import format_summary
     from flie_bt.run_record import BlackboardRecorder
 
@@ -321,7 +322,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out.mkdir(parents=True, exist_ok=True)
     tree_log = out / "tree.log"
-    recorder = BlackboardRecorder(out, _run_info(args, mission, config), plots=not args.no_plots)
+    try:
+        sink = McapSink(out / MCAP_FILE, live_port=args.live)
+    except Exception as exc:  # the live port is taken, the directory is not writable...
+        print(f"error: cannot record {out / MCAP_FILE}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if sink.live_url is not None:
+        print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    recorder = BlackboardRecorder(
+        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=[sink]
+    )
     try:
         with _sigterm_as_interrupt():
             result = run_mission(
@@ -345,6 +355,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         with contextlib.suppress(Exception):
             backend.close()
+        sink.close()  # already closed at the end of the run, unless it failed to start
     for message in result.messages:
         print(message, file=sys.stderr)
     if recorder.summary is not None and args.display != "none":
@@ -455,6 +466,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tick-period", type=float, default=None, metavar="S", help="backend seconds per tick")
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
     p.add_argument("--no-plots", action="store_true", help="do not draw plots/*.png at the end")
+    p.add_argument(
+        "--live",
+        type=int,
+        nargs="?",
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="serve the run.mcap channels live on ws://127.0.0.1:PORT for Foxglove (default 8765; 0: any)",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

@@ -38,6 +38,7 @@ from flie_bt.faults import FaultInjector
 from flie_bt.report.recorder import RunRecorder
 from flie_bt.report.summary import ReportParams
 from flie_bt.report.truth import StructureTruth, box_truth, truth_from_world
+from flie_bt.run_events import RunEvents
 
 #: The keys the recorder reads (READ access, never written).
 READ_KEYS: tuple[keys.Key, ...] = (
@@ -49,6 +50,8 @@ READ_KEYS: tuple[keys.Key, ...] = (
     keys.CLOUD,
     keys.INSPECTION_LEVEL,
     keys.STRUCTURES,
+    keys.FRAME,
+    keys.CAPTURE_POSE,
 )
 
 _MISSING = object()
@@ -136,6 +139,8 @@ class BlackboardRecorder:
 
     ``remappings`` maps documented key names to the names the mission remapped them to (as behaviours
     take them). ``info`` goes to run.json. ``plots=False`` skips the PNGs at the end (faster tests).
+    ``subscribers`` follow the mission events (flie_bt.report.events: the MCAP sink); ``on_message``
+    passes the runner's lines to them as they happen.
     """
 
     def __init__(
@@ -147,8 +152,10 @@ class BlackboardRecorder:
         params: ReportParams | None = None,
         plots: bool = True,
         fsync: bool = False,
+        subscribers: Sequence[Any] = (),
     ) -> None:
         self.run_dir = Path(run_dir)
+        self.events = RunEvents(subscribers)
         self.info = dict(info or {})
         self.remappings = {keys.absolute(k): v for k, v in (remappings or {}).items()}
         self.params = params
@@ -163,9 +170,8 @@ class BlackboardRecorder:
     def start(self, mission: Any, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
         """Open the run directory (run.json, truth.npz, telemetry.csv, cloud_frames.f32)."""
         params = self.params or ReportParams(desired_standoff=desired_standoff(tree.root, mission.parameters))
-        self.rec = RunRecorder(
-            self.run_dir, truth=world_truth(backend), params=params, info=self.info, fsync=self.fsync
-        )
+        truth = world_truth(backend)
+        self.rec = RunRecorder(self.run_dir, truth=truth, params=params, info=self.info, fsync=self.fsync)
         client = py_trees.blackboard.Client(name="RunRecorder")
         for key in READ_KEYS:
             remap = self.remappings.get(key.name)
@@ -181,6 +187,7 @@ class BlackboardRecorder:
         self._view_poses = 0
         self._last_ref: Any = self._read(keys.REFERENCE, None)
         self._solves = len(backend.stats.nmpc_solve_times) if isinstance(backend, NmpcTelemetry) else 0
+        self.events.start(self.run_dir, self.info, truth, params.desired_standoff, backend.time())
 
     def on_tick(self, tree: py_trees.trees.BehaviourTree, backend: Any) -> None:
         """One telemetry row for this control step; the new frame's cloud when one was gathered."""
@@ -191,7 +198,8 @@ class BlackboardRecorder:
         inspecting = behaviour == "Inspect"
 
         ref = self._read(keys.REFERENCE, None)
-        if inspecting and ref is not None and ref is not self._last_ref:
+        new_view_pose = inspecting and ref is not None and ref is not self._last_ref
+        if new_view_pose:
             self._view_poses += 1
         self._last_ref = ref
         if inspecting:
@@ -218,7 +226,7 @@ class BlackboardRecorder:
                 nmpc = backend.last_nmpc
                 solve_ms = 1000.0 * float(np.median(new))
 
-        self.rec.step(
+        row = self.rec.step(
             backend.time(),
             state=state,
             reference=ref,
@@ -236,6 +244,7 @@ class BlackboardRecorder:
             fault=self._fault_marks(backend),
             true_position=backend.true_state().position if isinstance(backend, TrueStateSource) else None,
         )
+        self.events.tick(tree, backend, row, poi, new_view_pose)
 
         frame_seq = int(self._read(keys.FRAME_SEQ, 0) or 0)
         if frame_seq != self._frame_seq:
@@ -243,6 +252,13 @@ class BlackboardRecorder:
             cloud = self._read(keys.CLOUD, None)
             if cloud is not None and len(cloud):
                 self.rec.add_cloud(np.asarray(cloud, dtype=float))
+            if cloud is not None and self.events.hub:
+                raw, capture = self._read(keys.FRAME, None), self._read(keys.CAPTURE_POSE, None)
+                self.events.frame(backend.time(), cloud, raw, capture)
+
+    def on_message(self, text: str) -> None:
+        """A line of what the runner did (a safety rule, the hold, the landing), as it happens."""
+        self.events.message(text, "warning", "runner")
 
     def finish(
         self, outcome: str, interrupted: bool, messages: Sequence[str] = (), **info: Any
@@ -261,7 +277,12 @@ class BlackboardRecorder:
         injector = getattr(self._backend, "fault_injector", None)
         if isinstance(injector, FaultInjector):  # the injected faults' log (flie_bt.faults.FaultEvent)
             info.setdefault("fault_events", [dataclasses.asdict(e) for e in injector.events])
-        self.summary = self.rec.finish(outcome, plots=self.plots, interrupted=interrupted, **info)
+        if self.events.hub.errors:
+            info.setdefault("recording_errors", list(self.events.hub.errors))
+        try:
+            self.summary = self.rec.finish(outcome, plots=self.plots, interrupted=interrupted, **info)
+        finally:  # the subscribers close their files whether or not the report could be derived
+            self.events.end(outcome, self.run_dir, self.summary)
         return self.summary
 
     # -- helpers -----------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, Any, Protocol, runtime_checkable
 
 import py_trees
 from py_trees.common import Status
@@ -45,6 +45,27 @@ class Recorder(Protocol):
     def finish(self, outcome: str, interrupted: bool, messages: Sequence[str] = ()) -> None:
         """Called once at the end (also after Ctrl-C): save what was recorded. ``messages``: what the
         runner did and why (the time limit, a safety rule, the hold and landing), in order."""
+
+
+@runtime_checkable
+class MessageListener(Protocol):
+    """A recorder that takes the runner's lines as they happen (to log them at their mission time)."""
+
+    def on_message(self, text: str) -> None: ...
+
+
+class _Messages(list):  # type: ignore[type-arg]
+    """The runner's lines; each one added is also handed to a listening recorder (errors ignored)."""
+
+    def __init__(self, listener: MessageListener | None) -> None:
+        super().__init__()
+        self._listener = listener
+
+    def append(self, text: str) -> None:
+        super().append(text)
+        if self._listener is not None:
+            with contextlib.suppress(Exception):
+                self._listener.on_message(text)
 
 
 @dataclass
@@ -247,7 +268,7 @@ def run_mission(
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
     view = _Display(display, stream, tty, log)
-    messages: list[str] = []
+    messages: list[str] = _Messages(recorder if isinstance(recorder, MessageListener) else None)
 
     def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
         if recorder is not None and started:

@@ -112,8 +112,9 @@ class RunRecorder:
         collision: bool = False,
         fault: str | Sequence[str] = "",
         true_position: Sequence[float] | np.ndarray | None = None,
-    ) -> None:
-        """Write one telemetry row for the control step at backend time ``t``.
+    ) -> dict[str, Any]:
+        """Write one telemetry row for the control step at backend time ``t``; returns the row (column ->
+        value, as mission events carry it: flie_bt.report.events.Step).
 
         ``state``: a VehicleState (``position``, ``yaw``, optional ``velocity``, ``roll``, ``pitch``);
         ``reference``: the Reference last sent (``position``, ``yaw``) or None; ``nmpc``: the last
@@ -160,6 +161,7 @@ class RunRecorder:
             fault=fault if isinstance(fault, str) else ";".join(fault),
         )
         self._telemetry.write_row(row)
+        return row
 
     def add_cloud(self, points: np.ndarray) -> None:
         """Append one frame's world-frame points (the filtered P_c a behaviour used) to the merged cloud."""
