@@ -5,7 +5,9 @@
     flie-bt validate FILE...                      exit 0 when every file is valid, else errors and exit 2
     flie-bt tree FILE [--format ascii|unicode|dot]
     flie-bt run FILE [--out DIR] [--display ascii|unicode|none] [--gui] [--realtime] [--seed N]
-    flie-bt report RUN_DIR [--no-plots]           rebuild a run directory's report, print its summary
+                     [--live [PORT]]              also serve run.mcap's channels to Foxglove live
+    flie-bt report RUN_DIR [--no-plots] [--rebuild-mcap]
+                                                  rebuild a run directory's report, print its summary
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
     flie-bt vehicle-sim --world WORLD [--mavlink ADDRESS] [--channel HOST:PORT] [--free-run]
                                                   the loopback MAVLink flight controller (docs/vehicle.md)
@@ -19,6 +21,9 @@ with ``-2``, ``-3``... when that exists): telemetry.csv, tree.log, cloud.ply, sh
 summary.json, plots/ (docs/report.md). A run never overwrites another: an ``--out`` that exists and is
 not empty is refused. ``flie-bt report RUN_DIR`` rebuilds the derived files (also of a killed run).
 See docs/runs.md.
+
+Every run also writes ``run.mcap`` for Foxglove (``--live`` serves the same channels while it flies);
+``report`` rebuilds it from the files for runs made before (docs/recording.md).
 
 The run loop is :func:`flie_bt.runner.run_mission`; this module builds the backend a mission names
 (:func:`backend_config`, :func:`make_backend`) and the run directory around it.
@@ -388,6 +393,25 @@ def cmd_report(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     print(format_summary(summary))
     print(f"{run}: summary.json, shape.ply" + ("" if args.no_plots else ", plots/") + " rewritten")
+    return _report_mcap(run, args.rebuild_mcap)
+
+
+def _report_mcap(run: Path, rebuild: bool) -> int:
+    """Write run.mcap from the recorded files when the run has none (or ``rebuild``: replace it)."""
+    from flie_bt.report.mcap_rebuild import rebuild_mcap
+    from flie_bt.report.mcap_sink import MCAP_FILE
+
+    path = run / MCAP_FILE
+    if path.exists() and not rebuild:
+        print(f"{path} exists, kept (--rebuild-mcap replaces it with one rebuilt from the files)")
+        return EXIT_OK
+    path.unlink(missing_ok=True)
+    try:
+        sink = rebuild_mcap(run)
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"error: cannot rebuild {path}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{path} rebuilt from the recorded files ({sum(sink.counts.values())} messages, no camera frames)")
     return EXIT_OK
 
 
@@ -486,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by `flie-bt run`")
     p.add_argument("--no-plots", action="store_true", help="do not redraw plots/*.png")
+    p.add_argument(
+        "--rebuild-mcap",
+        action="store_true",
+        help="replace run.mcap by one rebuilt from the files (without camera frames; docs/recording.md)",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser(
