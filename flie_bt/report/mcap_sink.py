@@ -71,7 +71,7 @@ from foxglove.messages import (
 )
 
 from flie_bt.report.events import Frame, Message, RunEnd, RunStart, Step, TreeChange
-from flie_bt.report.telemetry import COLUMN_SPEC
+from flie_bt.report.telemetry import COLUMN_SPEC, missing_value
 
 MCAP_FILE = "run.mcap"
 WORLD, BASE, CAMERA = "world", "base", "camera"
@@ -208,12 +208,13 @@ def _finite(x: Any) -> bool:
 
 
 def _json_row(row: Any) -> dict[str, Any]:
-    """The telemetry row as JSON values: NaN and missing become null, numpy scalars plain numbers."""
+    """The telemetry row as telemetry.csv reads back (:func:`~flie_bt.report.telemetry.missing_value`
+    for a missing int or string), in JSON: a missing or NaN float is null."""
     out: dict[str, Any] = {}
     for name, kind, _ in COLUMN_SPEC:
         value = row.get(name)
         if value is None or (isinstance(value, float) and math.isnan(value)):
-            out[name] = None
+            out[name] = None if kind == "float" else missing_value(name)
         elif kind == "float":
             x = float(value)
             out[name] = None if math.isnan(x) else x

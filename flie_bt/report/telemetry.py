@@ -168,6 +168,11 @@ class Telemetry:
 _INT_MISSING = {"nmpc_ok": -1}
 
 
+def missing_value(name: str) -> Any:
+    """What an empty cell of column ``name`` reads back as: NaN, 0 (-1 for ``nmpc_ok``) or ""."""
+    return _parse(name, _KIND[name], "")
+
+
 def _parse(name: str, kind: str, text: str) -> Any:
     if kind == "float":
         return float(text) if text else math.nan
