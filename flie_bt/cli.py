@@ -330,7 +330,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         sink = McapSink(out / MCAP_FILE, live_port=args.live)
     except Exception as exc:  # the live port is taken, the directory is not writable...
-        print(f"error: cannot record {out / MCAP_FILE}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if sink.live_url is not None:
         print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)

@@ -28,7 +28,8 @@ def flown(tmp_path_factory) -> Path:
     base = tmp_path_factory.mktemp("pybullet")
     text = MISSION.read_text(encoding="utf-8").replace("worlds/single_structure.yaml", str(WORLD))
     mission = base / "single_structure.yaml"
-    mission.write_text(text + "\nfaults:\n  wind_gust: {start: 6.0, duration: 1.0, force: [0.3, 0.0, 0.0]}\n", encoding="utf-8")
+    gust = "\nfaults:\n  wind_gust: {start: 6.0, duration: 1.0, force: [0.3, 0.0, 0.0]}\n"
+    mission.write_text(text + gust, encoding="utf-8")
     out = base / "run"
     result = subprocess.run(
         [sys.executable, "-m", "flie_bt", "run", str(mission), "--out", str(out), "--display", "none",

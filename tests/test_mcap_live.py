@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import re
 import signal
+import socket
 import struct
 import subprocess
 import sys
@@ -111,3 +112,20 @@ def test_a_client_sees_the_channels_advertised_and_receives_the_mission(live_run
     recorded = read_mcap(run_dir / "run.mcap")  # the file got the same messages the client did
     by_time = {m.log_time: m.data for m in recorded.on("/flie/telemetry")}
     assert all(by_time[log_time] == json.dumps(row).encode() for log_time, row in rows)
+
+
+def test_a_taken_port_is_refused_before_the_mission_starts(tmp_path):
+    mission = tmp_path / "flie.yaml"
+    mission.write_text(FLIE)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = subprocess.run(
+            [sys.executable, "-m", "flie_bt", "run", str(mission), "--out", str(tmp_path / "run"),
+             "--display", "none", "--live", str(port)],
+            cwd=ROOT, capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    assert result.returncode == 2
+    assert "error: cannot start the recording" in result.stderr and "Address already in use" in result.stderr
+    assert not (tmp_path / "run" / "run.mcap").exists()  # nothing flown, nothing recorded

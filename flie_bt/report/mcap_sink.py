@@ -264,14 +264,8 @@ class McapSink:
         self.path_spacing = float(path_spacing)
         self.jpeg_quality = int(jpeg_quality)
         self.counts: dict[str, int] = dict.fromkeys(TOPICS, 0)
-        self.busy_s = 0.0  # wall time spent in this sink (the recording's cost: benchmarks/recording.py)
         self.context = Context()
-        self._writer = foxglove.open_mcap(
-            self.path,
-            context=self.context,
-            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=""),
-        )
-        self.server: Any = None
+        self.server: Any = None  # first: a taken port fails before any file exists
         if live_port is not None:
             from foxglove.websocket import Capability
 
@@ -279,6 +273,11 @@ class McapSink:
                 name="flie-bt", host=live_host, port=int(live_port),
                 capabilities=[Capability.Time], context=self.context,
             )  # fmt: skip
+        self._writer = foxglove.open_mcap(
+            self.path,
+            context=self.context,
+            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=""),
+        )
         ctx = self.context
         self._tf = FrameTransformChannel("/tf", context=ctx)
         self._telemetry = Channel("/flie/telemetry", schema=TELEMETRY_SCHEMA, context=ctx)
@@ -314,7 +313,6 @@ class McapSink:
 
     # -- the subscriber ------------------------------------------------------------------------------
     def on_start(self, event: RunStart) -> None:
-        t0 = time.perf_counter()
         self._desired = float(event.desired_standoff)
         self._writer.write_metadata(
             "flie-bt", {k: json.dumps(v) for k, v in event.info.items() if v is not None}
@@ -332,10 +330,8 @@ class McapSink:
             entity = SceneEntity(timestamp=_stamp(event.t), frame_id=WORLD, id="structures", cubes=cubes)
             self._log_on(self._structures, "/flie/structures", SceneUpdate(entities=[entity]), event.t)
         self._say(event.t, f"run started: {event.info.get('mission', '')} -> {event.run_dir}", "info", "run")
-        self.busy_s += time.perf_counter() - t0
 
     def on_step(self, event: Step) -> None:
-        t0 = time.perf_counter()
         t, row = event.t, event.row
         if self.server is not None:
             self.server.broadcast_time(_ns(t))
@@ -379,10 +375,8 @@ class McapSink:
         if now - self._last_flush >= self.flush_period:
             self._writer.flush()
             self._last_flush = now
-        self.busy_s += time.perf_counter() - t0
 
     def on_frame(self, event: Frame) -> None:
-        t0 = time.perf_counter()
         t, stamp = event.t, _stamp(event.t)
         if event.T_world_base is not None and event.T_world_optical is not None:
             t_base_cam = np.linalg.solve(np.asarray(event.T_world_base), np.asarray(event.T_world_optical))
@@ -419,10 +413,8 @@ class McapSink:
                 self._log_on(self._calibration, "/flie/camera/calibration", calibration, t)
         cloud = np.asarray(event.cloud, dtype=float).reshape(-1, 3)
         self._log_on(self._cloud, "/flie/cloud", point_cloud(cloud[np.all(np.isfinite(cloud), axis=1)], t), t)
-        self.busy_s += time.perf_counter() - t0
 
     def on_tree(self, event: TreeChange) -> None:
-        t0 = time.perf_counter()
         status = {
             "root_status": event.root_status,
             "tip": event.tip,
@@ -436,7 +428,6 @@ class McapSink:
         tip = next((n for n in reversed(event.nodes) if n.name == event.tip), None)
         feedback = f": {tip.feedback}" if tip is not None and tip.feedback else ""
         self._say(event.t, f"tree {event.root_status}, active {event.tip or '-'}{feedback}", "info", "tree")
-        self.busy_s += time.perf_counter() - t0
 
     def on_message(self, event: Message) -> None:
         self._say(event.t, event.text, event.level, event.source)
