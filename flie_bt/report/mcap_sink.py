@@ -273,6 +273,7 @@ class McapSink:
                 name="flie-bt", host=live_host, port=int(live_port),
                 capabilities=[Capability.Time], context=self.context,
             )  # fmt: skip
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._writer = foxglove.open_mcap(
             self.path,
             context=self.context,
