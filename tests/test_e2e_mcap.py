@@ -56,6 +56,8 @@ def test_the_d455_frames_are_recorded_with_the_camera_on_the_body(flown):
     q = mounts[0].rotation  # optical z (forward) along body x: the camera looks ahead
     z_axis = np.array([2 * (q.x * q.z + q.w * q.y), 2 * (q.y * q.z - q.w * q.x), 1 - 2 * (q.x**2 + q.y**2)])
     assert z_axis[0] > 0.9
+    cubes = decode(rec.on("/flie/structures")[0]).entities[0].cubes  # the world's blocks, ground truth
+    assert len(cubes) >= 1 and all(c.size.z > 0.1 for c in cubes)
     calibration = decode(rec.on("/flie/camera/calibration")[0])
     assert calibration.K[0] == pytest.approx(848 / 2 / np.tan(np.radians(43.0)), rel=1e-6)
 

@@ -147,6 +147,9 @@ TREE_SCHEMA: dict[str, Any] = {
         },
     },
 }
+_COLUMNS = tuple(
+    (name, kind, None if kind == "float" else missing_value(name)) for name, kind, _ in COLUMN_SPEC
+)
 _LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 
 
@@ -211,18 +214,24 @@ def _json_row(row: Any) -> dict[str, Any]:
     """The telemetry row as telemetry.csv reads back (:func:`~flie_bt.report.telemetry.missing_value`
     for a missing int or string), in JSON: a missing or NaN float is null."""
     out: dict[str, Any] = {}
-    for name, kind, _ in COLUMN_SPEC:
+    for name, kind, missing in _COLUMNS:
         value = row.get(name)
-        if value is None or (isinstance(value, float) and math.isnan(value)):
-            out[name] = None if kind == "float" else missing_value(name)
+        if value is None:
+            out[name] = missing
         elif kind == "float":
             x = float(value)
-            out[name] = None if math.isnan(x) else x
-        elif kind == "int":
-            out[name] = int(value)
+            out[name] = None if x != x else x  # NaN
         else:
-            out[name] = str(value)
+            out[name] = int(value) if kind == "int" else str(value)
     return out
+
+
+def depth_mm(depth: np.ndarray) -> np.ndarray:
+    """z-depth in m as ``16UC1`` millimetres, rounded; NaN, Inf, negative or beyond 65.5 m become 0
+    (no depth), as the D455's own depth stream marks invalid pixels."""
+    d = np.asarray(depth, dtype=np.float32) * np.float32(1000.0)
+    d[~((d >= 0.0) & (d < 65535.0))] = 0.0  # NaN fails both comparisons
+    return (d + np.float32(0.5)).astype("<u2")
 
 
 def point_cloud(points: np.ndarray, t: float, frame_id: str = WORLD) -> PointCloud:
@@ -296,7 +305,8 @@ class McapSink:
         self._tree = Channel("/flie/tree", schema=TREE_SCHEMA, context=ctx)
         self._log = LogChannel("/flie/log", context=ctx)
         self._desired = 1.0
-        self._path_points: list[tuple[float, float, float]] = []
+        self._path_points: list[Point3] = []
+        self._path_last: tuple[float, float, float] | None = None
         self._last_path_t = -math.inf
         self._poses: list[tuple[tuple[float, float, float], float]] = []
         self._targets_key: tuple[Any, ...] | None = None
@@ -345,9 +355,9 @@ class McapSink:
                 translation=_vec(p), rotation=quaternion_rpy(roll, pitch, float(row["yaw"])),
             )  # fmt: skip
             self._log_on(self._tf, "/tf", tf, t)
-            last = self._path_points[-1] if self._path_points else None
-            if last is None or math.dist(last, p) >= self.path_spacing:
-                self._path_points.append(p)
+            if self._path_last is None or math.dist(self._path_last, p) >= self.path_spacing:
+                self._path_last = p
+                self._path_points.append(_point(p))  # built once: republishing then costs no conversion
             if t - self._last_path_t >= self.path_period:
                 self._publish_path(t)
         self._log_on(self._telemetry, "/flie/telemetry", _json_row(row), t)
@@ -395,8 +405,7 @@ class McapSink:
                 image = CompressedImage(timestamp=stamp, frame_id=CAMERA, data=jpeg.tobytes(), format="jpeg")
                 self._log_on(self._rgb, "/flie/camera/rgb", image, t)
         if event.depth is not None:
-            depth = np.nan_to_num(np.asarray(event.depth, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-            mm = np.clip(np.rint(depth * 1000.0), 0, 65535).astype("<u2")
+            mm = depth_mm(event.depth)
             h, w = mm.shape
             raw = RawImage(
                 timestamp=stamp, frame_id=CAMERA, width=w, height=h, encoding="16UC1", step=2 * w,
@@ -467,7 +476,7 @@ class McapSink:
             return
         line = LinePrimitive(
             type=LinePrimitiveLineType.LineStrip, thickness=0.03,
-            points=[Point3(x=x, y=y, z=z) for x, y, z in self._path_points],
+            points=self._path_points,
             color=Color(r=0.1, g=0.5, b=1.0, a=1.0),
         )  # fmt: skip
         entity = SceneEntity(timestamp=_stamp(t), frame_id=WORLD, id="path", lines=[line])
