@@ -59,7 +59,8 @@ class RunEvents:
 
     def __init__(self, subscribers: Sequence[MissionSubscriber] = ()) -> None:
         self.hub = MissionEvents(subscribers)
-        self._signature: tuple[tuple[Any, str], ...] | None = None
+        self._signature: tuple[Any, ...] | None = None
+        self._nodes: list[py_trees.behaviour.Behaviour] | None = None
         self._faults_seen = 0
         self._t = 0.0
 
@@ -82,7 +83,9 @@ class RunEvents:
             return
         t = self._t = float(row["t"])
         self.hub.step(Step(t, row, None if poi is None else np.asarray(poi, dtype=float), view_pose))
-        signature = tuple((node.id, node.status.value) for node in tree.root.iterate())
+        if self._nodes is None:  # a tree's shape does not change while it runs: walk it once
+            self._nodes = list(tree.root.iterate())
+        signature = tuple(node.status for node in self._nodes)
         if signature != self._signature:
             self._signature = signature
             tip = tree.tip()

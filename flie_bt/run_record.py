@@ -35,6 +35,7 @@ from py_trees.common import Access
 from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import keys
 from flie_bt.faults import FaultInjector
+from flie_bt.report.events import MissionSubscriber
 from flie_bt.report.recorder import RunRecorder
 from flie_bt.report.summary import ReportParams
 from flie_bt.report.truth import StructureTruth, box_truth, truth_from_world
@@ -152,7 +153,7 @@ class BlackboardRecorder:
         params: ReportParams | None = None,
         plots: bool = True,
         fsync: bool = False,
-        subscribers: Sequence[Any] = (),
+        subscribers: Sequence[MissionSubscriber] = (),
     ) -> None:
         self.run_dir = Path(run_dir)
         self.events = RunEvents(subscribers)

@@ -252,7 +252,9 @@ class McapSink:
     them live on ``ws://127.0.0.1:live_port`` when ``live_port`` is given (0: a free port).
 
     ``flush_period`` (wall s): the longest a message waits before its chunk is on disk;
-    ``path_period`` (mission s): how often the flown path is republished; ``jpeg_quality``: RGB frames.
+    ``path_period`` (mission s): how often the flown path is republished; ``jpeg_quality``: RGB frames;
+    ``compression_level``: zstd's, for the chunks (1: a third of the default level's time on the D455's
+    frames, for files about 12 % larger: benchmarks/recording.py).
     """
 
     def __init__(
@@ -266,6 +268,7 @@ class McapSink:
         path_spacing: float = 0.05,
         jpeg_quality: int = 90,
         chunk_size: int = 1 << 20,
+        compression_level: int = 1,
     ) -> None:
         self.path = Path(path)
         self.flush_period = float(flush_period)
@@ -286,7 +289,7 @@ class McapSink:
         self._writer = foxglove.open_mcap(
             self.path,
             context=self.context,
-            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=""),
+            writer_options=MCAPWriteOptions(chunk_size=chunk_size, compression_level=compression_level),
         )
         ctx = self.context
         self._tf = FrameTransformChannel("/tf", context=ctx)
