@@ -497,7 +497,8 @@ def build_parser() -> argparse.ArgumentParser:
         const=8765,
         default=None,
         metavar="PORT",
-        help="serve the run.mcap channels live on ws://127.0.0.1:PORT for Foxglove (default 8765; 0: any)",
+        help="serve the run.mcap channels live on ws://127.0.0.1:PORT for Foxglove (default 8765; 0: any "
+        "free port); without a PORT, put it after FILE",
     )
     p.set_defaults(func=cmd_run)
 
