@@ -82,14 +82,16 @@ def test_a_client_sees_the_channels_advertised_and_receives_the_mission(live_run
         assert channels["/flie/telemetry"]["encoding"] == "json"
         assert json.loads(channels["/flie/telemetry"]["schema"])["title"] == "flie.Telemetry"
 
-        wanted = {1: "/flie/telemetry", 2: "/tf"}
+        wanted = {1: "/flie/telemetry", 2: "/tf", 3: "/flie/structures"}
         subscriptions = [{"id": sid, "channelId": channels[topic]["id"]} for sid, topic in wanted.items()]
         ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
         rows: list[tuple[int, dict]] = []
-        transforms = 0
+        transforms = structures = 0
         clock: list[int] = []
         deadline = time.monotonic() + 30
-        while (len(rows) < 20 or transforms < 20 or len(clock) < 5) and time.monotonic() < deadline:
+        while (
+            len(rows) < 20 or transforms < 20 or len(clock) < 5 or not structures
+        ) and time.monotonic() < deadline:
             frame = ws.recv(timeout=10)
             if isinstance(frame, str):
                 continue  # more advertisements, status
@@ -97,11 +99,14 @@ def test_a_client_sees_the_channels_advertised_and_receives_the_mission(live_run
                 sid, log_time = struct.unpack_from("<IQ", frame, 1)
                 if wanted[sid] == "/flie/telemetry":
                     rows.append((log_time, json.loads(frame[13:])))
-                else:
+                elif wanted[sid] == "/tf":
                     transforms += 1
+                else:
+                    structures += 1
             elif frame[0] == TIME:
                 clock.append(struct.unpack_from("<Q", frame, 1)[0])
     assert len(rows) >= 20 and transforms >= 20 and len(clock) >= 5
+    assert structures >= 1  # sent at the start, before the client connected: repeated live
     times = [row["t"] for _, row in rows]
     assert times == sorted(times) and times[-1] < 60.0  # mission seconds
     assert all(log_time == round(row["t"] * 1e9) for log_time, row in rows)

@@ -15,7 +15,8 @@ Why these choices:
   up to its last flush (read it with a streaming reader; it has no summary section).
 - State that grows (the flown path, the view poses) is republished whole, the path every
   ``path_period`` s: Foxglove shows the latest message of a topic after a seek, so each message must
-  stand alone.
+  stand alone. Live, the scene's state (structures, view poses, targets) is also repeated with the
+  path, for a client that connects after it was sent (the SDK keeps no latched messages).
 - RGB is JPEG (a CompressedImage); depth is a RawImage ``16UC1`` in millimetres inside zstd-compressed
   chunks, because the app decodes a PNG through the browser to 8 bits and would lose the metres.
 """
@@ -313,6 +314,7 @@ class McapSink:
         self._last_path_t = -math.inf
         self._poses: list[tuple[tuple[float, float, float], float]] = []
         self._targets_key: tuple[Any, ...] | None = None
+        self._state: dict[str, tuple[Any, Any]] = {}
         self._last_flush = time.monotonic()
         self._closed = False
 
@@ -342,7 +344,7 @@ class McapSink:
                 )  # fmt: skip
         if cubes:
             entity = SceneEntity(timestamp=_stamp(event.t), frame_id=WORLD, id="structures", cubes=cubes)
-            self._log_on(self._structures, "/flie/structures", SceneUpdate(entities=[entity]), event.t)
+            self._log_state(self._structures, "/flie/structures", SceneUpdate(entities=[entity]), event.t)
         self._say(event.t, f"run started: {event.info.get('mission', '')} -> {event.run_dir}", "info", "run")
 
     def on_step(self, event: Step) -> None:
@@ -363,6 +365,9 @@ class McapSink:
                 self._path_points.append(_point(p))  # built once: republishing then costs no conversion
             if t - self._last_path_t >= self.path_period:
                 self._publish_path(t)
+                if self.server is not None:  # a client that connected late gets the scene too
+                    for topic, (channel, message) in self._state.items():
+                        self._log_on(channel, topic, message, t)
         self._log_on(self._telemetry, "/flie/telemetry", _json_row(row), t)
         if _finite(row.get("similarity")):
             scene = {
@@ -473,6 +478,11 @@ class McapSink:
         log = Log(timestamp=_stamp(t), level=_LEVELS.get(level, LogLevel.Info), message=text, name=source)
         self._log_on(self._log, "/flie/log", log, t)
 
+    def _log_state(self, channel: Any, topic: str, message: Any, t: float) -> None:
+        """A state message (the structures, view poses, targets): logged, and kept to repeat live."""
+        self._state[topic] = (channel, message)
+        self._log_on(channel, topic, message, t)
+
     def _publish_path(self, t: float) -> None:
         self._last_path_t = t
         if len(self._path_points) < 2:
@@ -494,7 +504,7 @@ class McapSink:
             for p, yaw in self._poses
         ]  # fmt: skip
         entity = SceneEntity(timestamp=_stamp(t), frame_id=WORLD, id="view_poses", arrows=arrows)
-        self._log_on(self._view_poses, "/flie/view_poses", SceneUpdate(entities=[entity]), t)
+        self._log_state(self._view_poses, "/flie/view_poses", SceneUpdate(entities=[entity]), t)
 
     def _publish_targets(self, t: float, poi: tuple[float, ...] | None, cmd: Sequence[Any] | None) -> None:
         stamp = _stamp(t)
@@ -512,4 +522,6 @@ class McapSink:
             )  # fmt: skip
             entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="next_view_pose", arrows=[arrow]))
         deletions = [SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletionType.All)]
-        self._log_on(self._targets, "/flie/targets", SceneUpdate(deletions=deletions, entities=entities), t)
+        self._log_state(
+            self._targets, "/flie/targets", SceneUpdate(deletions=deletions, entities=entities), t
+        )
