@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("pymavlink")  # the `vehicle` extra
+pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
 from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-pytest.importorskip("pymavlink")  # the `vehicle` extra
+pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.backends.mavlink.link import MAV_COMP_ID_ONBOARD_COMPUTER, MavlinkLink, mavlink, mavutil
 

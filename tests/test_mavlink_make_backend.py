@@ -2,7 +2,7 @@
 
 import pytest
 
-pytest.importorskip("pymavlink")  # the `vehicle` extra
+pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.backends.mavlink import SECTIONS, MavlinkBackend, backend_factory, make_backend, parse_config
 from flie_bt.backends.mavlink.camera import SimCamera

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pymavlink")  # the `vehicle` extra
+pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.backends.base import FlightState
 from flie_bt.cli import backend_config, make_backend

@@ -4,7 +4,12 @@ recording of it played back with enable_device_from_file; clouds checked against
 import numpy as np
 import pytest
 
-rs = pytest.importorskip("pyrealsense2")
+#: Why these tests skip, and how to enable them (tests/test_realsense_skip.py checks the skip itself).
+REASON = (
+    "pyrealsense2 cannot be imported: on x86_64 the `vehicle` extra installs it, and on Debian/Ubuntu it "
+    "needs the system library libusb-1.0 (`apt-get install libusb-1.0-0` enables these tests)"
+)
+rs = pytest.importorskip("pyrealsense2", exc_type=ImportError, reason=REASON)
 
 from flie_bt.backends.base import VehicleState  # noqa: E402
 from flie_bt.backends.realsense import RealSenseCamera, RealSenseParams, align_frameset  # noqa: E402
