@@ -2,6 +2,7 @@
 and building it from a mission's ``backend`` section."""
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from flie_bt.backends.pybullet import (
     make_backend,
     world_from_text,
 )
+from flie_bt.backends.pybullet import backend as pybullet_backend
 from flie_bt.trees.errors import MissionErrors
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -200,27 +202,40 @@ def test_make_backend_names_bad_keys():
         make_backend({}, MISSIONS)
 
 
-def test_egl_renderer_gives_the_same_depth_or_falls_back(recwarn):
-    """The EGL plugin (when the machine has libEGL) renders the same geometry as TinyRenderer."""
-    depths = {}
-    for renderer in ("tiny", "egl"):
-        b = PybulletBackend(
-            WORLD, sim=SimulationParams(renderer=renderer), camera=CameraParams(212, 120, noise=0.0)
+def _depth(renderer: str) -> tuple[str, np.ndarray]:
+    b = PybulletBackend(
+        WORLD, sim=SimulationParams(renderer=renderer), camera=CameraParams(212, 120, noise=0.0)
+    )
+    try:
+        b.vehicle.reset(np.array([0.5, 0.0, 0.75]), 0.0)
+        b.advance(1 / 240)
+        return b.renderer, b.frame().depth
+    finally:
+        b.close()
+
+
+def test_egl_renderer_gives_the_same_depth_as_tinyrenderer():
+    """The EGL plugin renders the same geometry as TinyRenderer (CI installs Mesa's EGL: libegl1)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        renderer, egl = _depth("egl")
+    if renderer != "egl":
+        assert any("EGL" in str(w.message) for w in caught)
+        pytest.skip(
+            "PyBullet's EGL plugin did not load: `apt-get install libegl1 libgl1-mesa-dri` enables this"
         )
-        try:
-            assert b.renderer in ("tiny", renderer)
-            b.vehicle.reset(np.array([0.5, 0.0, 0.75]), 0.0)
-            b.advance(1 / 240)
-            depths[b.renderer] = b.frame().depth
-        finally:
-            b.close()
-    if "egl" not in depths:
-        assert any("EGL" in str(w.message) for w in recwarn)
-        pytest.skip("no EGL on this machine: fell back to TinyRenderer")
-    valid = (depths["tiny"] > 0) & (depths["egl"] > 0)
-    assert np.mean((depths["tiny"] > 0) == (depths["egl"] > 0)) > 0.98  # same silhouettes
+    _, tiny = _depth("tiny")
+    valid = (tiny > 0) & (egl > 0)
+    assert np.mean((tiny > 0) == (egl > 0)) > 0.98  # same silhouettes
     assert valid.mean() > 0.5
-    np.testing.assert_allclose(depths["egl"][valid], depths["tiny"][valid], atol=0.01)
+    np.testing.assert_allclose(egl[valid], tiny[valid], atol=0.01)
+
+
+def test_without_the_egl_plugin_the_backend_warns_and_uses_tinyrenderer(monkeypatch):
+    monkeypatch.setattr(pybullet_backend.importlib.util, "find_spec", lambda name: None)
+    with pytest.warns(UserWarning, match="EGL renderer is not available here; using TinyRenderer"):
+        renderer, depth = _depth("egl")
+    assert renderer == "tiny" and (depth > 0).mean() > 0.5
 
 
 def test_a_near_miss_is_not_a_collision(backend):

@@ -88,11 +88,10 @@ def test_truth_from_a_world_shaped_object():
 
 
 def test_truth_from_the_pybullet_world_loader():
-    world_mod = pytest.importorskip("flie_bt.backends.pybullet.world")
     from pathlib import Path
 
+    from flie_bt.backends.pybullet.world import load_world
+
     path = Path(__file__).resolve().parents[1] / "missions" / "worlds" / "single_structure.yaml"
-    if not path.exists():
-        pytest.skip("no single_structure world")
-    (t,) = truth_from_world(world_mod.load_world(path))
+    (t,) = truth_from_world(load_world(path))
     assert t.volume == pytest.approx(2.106) and len(t.boxes) > 1 and t.surface_areas is not None
