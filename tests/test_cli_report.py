@@ -99,7 +99,8 @@ def test_a_run_writes_every_file_and_they_parse(run_dir):
     assert not (run_dir / "cloud_frames.f32").exists()  # merged into cloud.ply
 
 
-def test_report_rebuilds_the_same_summary_and_prints_a_table(run_dir, tmp_path):
+def test_report_rebuilds_the_same_summary_determinism_and_prints_a_table(run_dir, tmp_path):
+    """Determinism (the run's finish calls the same rebuilder) and the table `report` prints."""
     copy = tmp_path / "copy"
     shutil.copytree(run_dir, copy)
     for derived in ("summary.json", "shape.ply", "shape.stl"):

@@ -1,4 +1,5 @@
-"""summary.json: rebuilt from the files equals the one written; a killed run still gets one."""
+"""summary.json: its numbers against hand-worked values; rebuilt from the files it is the one written (a
+determinism check: the recorder's finish calls the rebuilder); a killed run still gets one."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from flie_bt.report.summary import (
 )
 from flie_bt.report.synthetic import synthetic_run
 from flie_bt.report.telemetry import TelemetryWriter, read_telemetry
+from flie_bt.report.truth import StructureTruth
 
 
 @pytest.fixture(scope="module")
@@ -36,21 +38,85 @@ def finished_run(tmp_path_factory):
     return run
 
 
+def _side_faces_of_the_unit_cube() -> StructureTruth:
+    """A 2 x 2 x 2 m box on the ground centred at (0, 0, 1), sampled by hand: its four side faces on a
+    0.1 m grid at cell centres (20 x 20 samples each, equal areas), no top."""
+    c = np.arange(-0.95, 1.0, 0.1)  # 20 cell centres across a face
+    z = c + 1.0
+    a, h = (g.ravel() for g in np.meshgrid(c, z))
+    one = np.ones_like(a)
+    faces = [  # (points, outward normal)
+        (np.c_[one, a, h], (1, 0, 0)),
+        (np.c_[-one, a, h], (-1, 0, 0)),
+        (np.c_[a, one, h], (0, 1, 0)),
+        (np.c_[a, -one, h], (0, -1, 0)),
+    ]
+    points = np.vstack([f for f, _ in faces])
+    normals = np.vstack([np.tile(n, (len(f), 1)) for f, n in faces]).astype(float)
+    return StructureTruth("cube", points, normals, 8.0, boxes=np.array([[0.0, 0.0, 1.0, 2, 2, 2, 0.0]]))
+
+
+def test_summary_of_known_telemetry_gives_the_hand_worked_numbers(tmp_path):
+    """41 rows, 2 s: the vehicle passes the +x face 1 m out, dipping to 0.6 m of it at t = 1 s."""
+    path = tmp_path / TELEMETRY
+    with TelemetryWriter(path) as w:
+        for i in range(41):
+            x = 1.6 if i == 20 else 2.0
+            y = -1.0 + 0.05 * i
+            w.write(
+                t=10.0 + 0.05 * i,
+                x=x,
+                y=y,
+                z=1.0,
+                cmd_x=x,
+                cmd_y=y,
+                cmd_z=1.0,
+                true_x=x,
+                true_y=y,
+                true_z=1.0,
+                dist_poi={10: 1.1, 30: 0.95}.get(i, 1.0) if i < 40 else None,
+                behaviour="Inspect" if i < 40 else "Land",
+                loop=1 if i < 20 else 2,
+                view_pose=i // 4,
+                nmpc_ok=0 if i in (3, 4) else 1,
+                nmpc_solve_ms=0.1 * i,
+                collision=1 if i in (5, 6, 7, 25) else 0,
+            )
+    cube = _side_faces_of_the_unit_cube()
+    # The cloud saw the +x and -x faces exactly (at z >= 0.2, above the filter's ground mask).
+    seen = cube.surface_points[np.abs(cube.surface_normals[:, 0]) > 0.5]
+    s = compute_summary(read_telemetry(path), seen, [cube], info={"outcome": "complete"})
+    assert s["outcome"] == "complete"
+    assert s["sim_time_s"] == pytest.approx(2.0)
+    assert s["path_length_m"] == pytest.approx(2.0 - 0.1 + 2 * np.hypot(0.4, 0.05))  # the dip's detour
+    assert s["min_clearance_m"] == pytest.approx(0.6)
+    assert s["standoff_error_mean_m"] == pytest.approx((0.1 + 0.05) / 40)  # 40 Inspect rows
+    assert s["standoff_error_max_m"] == pytest.approx(0.1)
+    assert s["loops"] == 2 and s["view_poses"] == 10
+    assert s["collisions"] == 2  # rows 5-7 are one contact, row 25 another
+    assert s["nmpc_failures"] == 2 and s["nmpc_solve_ms_median"] == pytest.approx(2.0)
+    # Samples at z >= 0.2 (18 of 20 rows): the x faces, plus the y faces' outer columns (0.07 m from
+    # the x faces' edge samples); the next columns in are 0.16 m away. (2·20 + 2·2) / 80 columns.
+    assert s["coverage"] == pytest.approx(44 / 80)
+    assert s["structures_total"] == 1 and s["structures_inspected"] == 1  # 0.55 >= 0.5
+    assert s["volume_truth_m3"] == pytest.approx(8.0)
+
+
 def test_summary_has_every_key_and_sensible_values(finished_run):
     s = read_summary(finished_run / SUMMARY)
     assert list(s)[: len(SUMMARY_KEYS)] == list(SUMMARY_KEYS)
     assert s["outcome"] == "success" and s["structures_total"] == 1 and s["structures_inspected"] == 1
     assert s["loops"] == 2 and s["view_poses"] > 50
     assert s["coverage"] >= 0.9 and s["coverage_per_structure"]["block"] == s["coverage"]
-    assert s["volume_truth_m3"] == pytest.approx(2.16)
-    assert s["volume_m3"] == pytest.approx(2.16, rel=0.05)
+    assert s["volume_m3"] == pytest.approx(s["volume_truth_m3"], rel=0.05)  # the alpha shape of its cloud
     assert s["standoff_error_mean_m"] < 0.03 and s["min_clearance_m"] > 0.9
-    assert s["nmpc_failures"] > 0 and s["nmpc_solve_ms_median"] == pytest.approx(5.0)
+    assert s["nmpc_failures"] > 0 and s["nmpc_solve_ms_median"] > 0
     assert s["collisions"] == 0 and s["path_length_m"] > 20 and s["sim_time_s"] > 40
     assert s["wall_time_s"] >= 0 and not s["telemetry_torn"]
 
 
-def test_rebuilt_summary_equals_written(finished_run, tmp_path):
+def test_rebuilt_summary_equals_written_determinism(finished_run, tmp_path):
+    """Determinism: the summary rebuilt from the files is byte for byte the one written."""
     run = tmp_path / "copy"
     shutil.copytree(finished_run, run)
     written = (run / SUMMARY).read_text()

@@ -95,7 +95,8 @@ def test_the_client_has_read_access_only(tmp_path):
     assert seen["read"] == {k.name for k in READ_KEYS} and seen["write"] == set()
 
 
-def test_the_report_rebuilt_from_the_files_is_the_summary_written(flie_run):
+def test_the_report_rebuilt_from_the_files_is_the_summary_written_determinism(flie_run):
+    """Determinism only: the recorder's finish calls the same rebuilder."""
     _, recorder, _ = flie_run
     assert rebuild_summary(recorder.run_dir, write=False, plots=False) == recorder.summary
 
