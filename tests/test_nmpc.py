@@ -1,5 +1,7 @@
-"""The NMPC in closed loop on its own model: steps settle, bounds hold, yaw rotates the command,
-failures give a safe command without raising; the yaw loop turns the short way."""
+"""The NMPC in closed loop: on its own model (steps settle, bounds hold, yaw rotates the command,
+failures give a safe command without raising) and on a plant that differs from it (other lags, gains
+and drag, integrated at 240 Hz, the command applied one control step late); the yaw loop turns the
+short way. tests/test_pybullet_flight_controller.py flies it on the PyBullet vehicle."""
 
 import dataclasses
 import math
@@ -7,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from flie_bt.control.model import GRAVITY, discrete_model
+from flie_bt.control.model import GRAVITY, ModelParams, discrete_model
 from flie_bt.control.nmpc import Controller, Nmpc, NmpcParams, YawController
 
 P = NmpcParams()
@@ -57,6 +59,34 @@ def test_one_metre_step_settles_within_bounds(nmpc, axis, sign):
     overshoot = sign * (xs[:, axis] - ref[axis])
     assert overshoot.max() < 0.03  # well damped
     assert_within_bounds(us)
+
+
+#: A plant the controller does not know: lags 30 % slower / 20 % faster, gains off by 10 %, other drag.
+PLANT = ModelParams(tau_roll=0.26, tau_pitch=0.16, gain_roll=0.9, gain_pitch=1.1, drag=(0.15, 0.06, 0.3))
+SUBSTEPS = 12  # 240 Hz within each 20 Hz control step
+F_PLANT = discrete_model(P.dt / SUBSTEPS, PLANT)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_one_metre_step_settles_on_a_plant_that_differs_from_the_model(nmpc, axis, sign):
+    nmpc.reset()
+    ref = START[:3].copy()
+    ref[axis] += sign
+    x, applied, xs, us = START.copy(), np.r_[GRAVITY, 0.0, 0.0], [], []
+    for _ in range(100):  # 5 s
+        res = nmpc.solve(x, ref, None, yaw=0.3)
+        assert res.ok, res.status
+        for _ in range(SUBSTEPS):
+            x = np.asarray(F_PLANT(x, applied, 0.3)).ravel()
+        applied = np.array([res.thrust, res.roll_cmd, res.pitch_cmd])  # reaches the plant a step late
+        xs.append(x)
+        us.append(applied)
+    xs = np.array(xs)
+    err = np.abs(xs[:, :3] - ref).max(axis=1)
+    assert err[60:].max() < 0.02  # within 2 cm from 3 s on
+    assert (sign * (xs[:, axis] - ref[axis])).max() < 0.05  # no more than 5 cm overshoot
+    assert_within_bounds(np.array(us))
 
 
 def test_small_step_is_well_damped(nmpc):
