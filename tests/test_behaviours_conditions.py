@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from py_trees.common import Status
 
@@ -22,16 +24,19 @@ def test_structure_in_view_waits_for_a_fresh_frame_then_succeeds():
 
 def test_nothing_in_view_or_too_few_points_fails():
     b = scripted_backend([WALL], start=(1.0, 0.0, 1.0), start_yaw=np.pi, flying=True, resolution=(64, 40))
-    assert Harness(StructureInView(), b).run() == Status.FAILURE
+    harness = Harness(StructureInView(), b)
+    assert harness.run() == Status.FAILURE and harness.feedback == "no structure in view (0 points < 1)"
     b = scripted_backend([WALL], start=(1.0, 0.0, 1.0), flying=True, resolution=(64, 40))
-    assert Harness(StructureInView(min_points=100000), b).run() == Status.FAILURE
+    harness = Harness(StructureInView(min_points=100000), b)
+    assert harness.run() == Status.FAILURE
+    assert re.fullmatch(r"no structure in view \(\d+ points < 100000\)", harness.feedback), harness.feedback
 
 
 def test_inspected_structures_do_not_count():
     b = scripted_backend([WALL], start=(1.0, 0.0, 1.0), flying=True, resolution=(64, 40))
     pois = np.array([[1.9, y, 1.0] for y in np.linspace(-2, 2, 12)])
     harness = Harness(StructureInView(), b, blackboard={"inspected/pois": pois})
-    assert harness.run() == Status.FAILURE
+    assert harness.run() == Status.FAILURE and harness.feedback == "no structure in view (0 points < 1)"
     harness = Harness(StructureInView(exclude_radius=0.0), b, blackboard={"inspected/pois": pois})
     assert harness.run() == Status.SUCCESS
 

@@ -49,8 +49,14 @@ def test_e2_fails_when_nothing_is_in_range():
 
 
 def test_detection_range_bounds_what_counts():
+    """BEHIND's face is 2 m away: found at the default range, not within 1.5 m."""
+    found = Harness(ExploreE2(), at_origin(BEHIND))
+    assert found.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert found.feedback.startswith("E2: G = ") and " at yaw 180°" in found.feedback
     harness = Harness(ExploreE2(detection_range=1.5), at_origin(BEHIND))
-    harness.tick_until(Status.FAILURE, max_ticks=1000)
+    assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
+    assert harness.feedback == "E2: G = 0 in all 4 views"
+    assert harness.get("explore/target") is None
 
 
 def test_e1_sweeps_the_forward_half_space_and_keeps_engaged_on_success():
@@ -103,7 +109,8 @@ def test_e3_ignores_inspected_structures_and_fails_when_done():
     b = at_origin(BEHIND)
     pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])
     harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses(), "inspected/pois": pois})
-    harness.tick_until(Status.FAILURE, max_ticks=2000)
+    assert harness.tick_until(Status.FAILURE, max_ticks=2000) == Status.FAILURE
+    assert harness.feedback == "E3: G = 0 in all 3 views"
     assert len(harness.get("explore/gains")) == 3
     assert harness.get("inspection/poses") == []
     # the structure whose loop is backtracked is ignored too, even unfinished
@@ -112,7 +119,8 @@ def test_e3_ignores_inspected_structures_and_fails_when_done():
         at_origin(BEHIND),
         blackboard={"inspection/poses": loop_poses(), "inspection/pois": list(pois)},
     )
-    harness.tick_until(Status.FAILURE, max_ticks=2000)
+    assert harness.tick_until(Status.FAILURE, max_ticks=2000) == Status.FAILURE
+    assert harness.feedback == "E3: G = 0 in all 3 views"
 
 
 def test_e3_without_a_base_loop_fails_at_once():

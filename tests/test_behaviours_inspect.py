@@ -128,6 +128,9 @@ def test_finished_structures_are_ignored():
     pois = np.array([[1.5, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)] + [[2.5, 0.0, 1.0]])
     harness = Harness(Inspect(), facing(BOX), blackboard={"inspected/pois": pois})
     assert harness.run() == Status.FAILURE
+    assert harness.feedback == "structure lost: P_c is empty"  # the finished structure's points are dropped
+    unfinished = Harness(Inspect(), facing(BOX))
+    assert unfinished.tick(2) != Status.FAILURE, unfinished.feedback  # the same view, nothing finished
 
 
 def test_unreachable_view_pose_times_out():

@@ -96,3 +96,11 @@ def test_every_structure_is_inspected(flight: dict) -> None:
     summary = flight["summary"]
     assert summary["structures_inspected"] == summary["structures_total"] == 2
     assert set(flight["trace"].inspected_structures(1.0)) == {"wall", "tower"}
+
+
+def test_coverage_and_volume(flight: dict) -> None:
+    """Measured 0.978 and -4.9 % (docs/report.md): coverage >= 0.95 and the volume within 10 %."""
+    summary = flight["summary"]
+    assert summary["coverage"] >= 0.95, summary["coverage_per_structure"]
+    assert min(summary["coverage_per_structure"].values()) >= 0.9, summary["coverage_per_structure"]
+    assert abs(summary["volume_error"]) <= 0.10, summary["volume_error"]

@@ -30,21 +30,20 @@ def test_the_mission_completes_under_drift_and_dropouts(fault: str, tmp_path: Pa
     assert run["exit_code"] == 0
     assert run["coverage"] >= 0.85, run
     assert run["collisions"] == 0 and run["min_clearance_m"] >= 0.5, run
-    assert run["fault_events"], "the fault never fired"
+    assert run["fault_events"].get(fault), f"the fault never fired: {run['fault_events']}"
 
 
 def test_a_long_camera_stall_holds_and_lands_safely(tmp_path: Path) -> None:
     run = campaign.run_one("camera_stall_long", 0, tmp_path)
-    assert run["safe"], run
-    assert run["collisions"] == 0
-    if run["outcome"] != "complete":
-        assert run["outcome"].startswith("camera failed: no valid frame for 10.0 s"), run
-        assert run["landed"], run
-        assert run["sim_time_s"] < 40.0 + 10.0 + 30.0  # stalled at 40 s, gave up at 50 s, landed soon after
+    assert run["fault_events"].get("camera_stall"), run  # the stall happened (at 40 s, mid-inspection)
+    assert run["outcome"].startswith("camera failed: no valid frame for 10.0 s"), run
+    assert run["safe"] and run["landed"] and run["collisions"] == 0, run
+    assert run["sim_time_s"] < 40.0 + 10.0 + 30.0  # stalled at 40 s, gave up at 50 s, landed soon after
 
 
 def test_a_controller_that_fails_for_good_holds_and_lands(tmp_path: Path) -> None:
     run = campaign.run_one("nmpc_failure_permanent", 0, tmp_path)
+    assert run["fault_events"].get("nmpc_failure"), run
     assert run["outcome"] == "controller failed: no good position-controller solve for 2.0 s", run
     assert run["safe"] and run["landed"] and run["collisions"] == 0, run
     assert run["sim_time_s"] < 40.0 + 2.0 + 10.0  # failed at 40 s, gave up at 42 s, landed from ~1-2 m

@@ -36,7 +36,13 @@ def _load(text: str) -> None:
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
 def test_the_shipped_missions_load(path):
-    _load(path.read_text(encoding="utf-8"))
+    """A shipped mission must load (not merely fail with located errors): what the fuzzing damages."""
+    mission = load_mission_text(path.read_text(encoding="utf-8"), str(path), base_dir=MISSIONS)
+    assert mission.root is not None
+
+
+def test_the_fuzzed_missions_are_the_shipped_ones():
+    assert {p.name for p in SHIPPED} >= {"single_structure.yaml", "multi_structure.yaml"}
 
 
 @FUZZ

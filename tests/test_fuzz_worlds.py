@@ -26,6 +26,10 @@ def _load(text: str) -> None:
     except MissionErrors as exc:
         assert_located(exc.errors)
         return
+    _usable(world)
+
+
+def _usable(world) -> None:
     assert world.structures
     assert 0 < len(world.boxes) <= MAX_BLOCKS
     for _, box in world.boxes:
@@ -36,7 +40,9 @@ def _load(text: str) -> None:
 
 @pytest.mark.parametrize("name", ["single_structure.yaml", "multi_structure.yaml"])
 def test_the_shipped_worlds_load(name):
-    _load((WORLDS / name).read_text(encoding="utf-8"))
+    """A shipped world must load (not merely fail with located errors), and be usable."""
+    world = world_from_text((WORLDS / name).read_text(encoding="utf-8"), name)
+    _usable(world)
 
 
 @FUZZ

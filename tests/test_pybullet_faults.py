@@ -80,9 +80,15 @@ def test_a_stalled_camera_hands_out_its_last_frame_again():
 
 def test_injected_nmpc_failures_fly_the_safe_command_and_are_counted():
     backend = hovering(NmpcFailure(fraction=0.5, start=4.0))
-    advance(backend, 3.0)
-    assert backend.stats.nmpc_failures > 10
-    assert "injected failure" in backend.stats.last_nmpc_status or backend.last_nmpc.ok
+    before = backend.stats.nmpc_failures
+    statuses = []
+    for _ in range(60):  # 3 s: one control step (20 Hz) per advance
+        backend.advance(0.05)
+        statuses.append((backend.last_nmpc.ok, backend.last_nmpc.status))
+    failed = [status for ok, status in statuses if not ok]
+    assert backend.stats.nmpc_failures - before == len(failed)  # every failure counted
+    assert 15 <= len(failed) <= 45  # about half of the 60 solves (binomial, n = 60, p = 0.5)
+    assert all("injected failure" in status for status in failed)  # the injector, not the solver
     assert abs(backend.true_state().position[2] - 1.0) < 0.3  # still flying near the reference
     backend.close()
 
