@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from flie_bt.runner import EXIT_FAILED, EXIT_OK, render_tree, run_mission
+from flie_bt.live_view import render_tree
+from flie_bt.runner import EXIT_FAILED, EXIT_OK, run_mission
 from flie_bt.trees import MissionErrors, check_mission
 from flie_bt.trees.loader import Mission
 from flie_bt.trees.registry import default_registry, is_required

@@ -10,7 +10,6 @@ exception — a vehicle still in the air is held and landed before the recorder 
 from __future__ import annotations
 
 import contextlib
-import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -22,6 +21,7 @@ import py_trees
 from py_trees.common import Status
 
 from flie_bt.behaviours.keys import OUTCOME
+from flie_bt.live_view import open_display
 from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees.loader import Mission
 
@@ -29,7 +29,6 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 
 OUTCOME_KEY = OUTCOME.name  # "/flie/outcome", written by Land ('complete') and GatherPose (failures)
-PROGRESS_PERIOD = 10.0  # s of backend time between progress lines when the output is not a terminal
 
 
 class Recorder(Protocol):
@@ -61,15 +60,6 @@ class RunResult:
     messages: list[str] = field(default_factory=list)
 
 
-def render_tree(root: py_trees.behaviour.Behaviour, style: str, show_status: bool = False) -> str:
-    """The tree as text (``ascii``/``unicode``) or Graphviz (``dot``)."""
-    if style == "dot":
-        return py_trees.display.dot_tree(root).to_string()
-    if style == "unicode":
-        return py_trees.display.unicode_tree(root, show_status=show_status)
-    return py_trees.display.ascii_tree(root, show_status=show_status)
-
-
 def mission_outcome(root: py_trees.behaviour.Behaviour) -> str:
     """The mission outcome: the blackboard's ``/flie/outcome`` when set, else from the root status."""
     outcome = py_trees.blackboard.Blackboard.storage.get(OUTCOME_KEY)
@@ -84,68 +74,6 @@ def mission_outcome(root: py_trees.behaviour.Behaviour) -> str:
 
 def _signature(root: py_trees.behaviour.Behaviour) -> tuple[tuple[Any, Status], ...]:
     return tuple((node.id, node.status) for node in root.iterate())
-
-
-def _status_line(tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> str:
-    tip = tree.tip()
-    active = tip.name if tip is not None else "-"
-    feedback = f" ({tip.feedback_message})" if tip is not None and tip.feedback_message else ""
-    where = ""
-    try:
-        state = backend.state()
-        p = state.position
-        where = f" | p=({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) yaw={math.degrees(state.yaw):.0f}deg"
-    except Exception:
-        pass
-    line = f"t={backend.time():7.2f}s tick {ticks} | {tree.root.status.value} | {active}{feedback}{where}"
-    return line[:200]
-
-
-class _Display:
-    """Prints the tree whenever its status changes: redrawn in place on a TTY, appended otherwise."""
-
-    def __init__(self, style: str, stream: IO[str], tty: bool, log: IO[str] | None) -> None:
-        self.style = style
-        self.stream = stream
-        self.tty = tty
-        self.log = log
-        self.snapshots = 0
-        self._last_line = 0.0
-        self._last_progress = 0.0
-
-    def snapshot(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
-        header = f"--- {_status_line(tree, backend, ticks)}"
-        self._last_progress = backend.time()
-        text = render_tree(tree.root, "unicode" if self.style == "unicode" else "ascii", show_status=True)
-        self.snapshots += 1
-        if self.log is not None:
-            plain = render_tree(tree.root, "ascii", show_status=True)
-            self.log.write(f"{header}\n{plain}\n")
-            self.log.flush()  # `tail -f tree.log` follows the run
-        if self.style == "none":
-            return
-        if self.tty:
-            self.stream.write("\x1b[H\x1b[J" + text + "\n" + _status_line(tree, backend, ticks))
-        else:
-            self.stream.write(f"{header}\n{text}\n")
-        self.stream.flush()
-
-    def status(self, tree: py_trees.trees.BehaviourTree, backend: Any, ticks: int) -> None:
-        if self.style == "none":
-            return
-        if not self.tty:  # in a log: a progress line every PROGRESS_PERIOD s of backend time
-            now = backend.time()
-            if now - self._last_progress >= PROGRESS_PERIOD:
-                self._last_progress = now
-                self.stream.write(f"... {_status_line(tree, backend, ticks)}\n")
-                self.stream.flush()
-            return
-        now = time.monotonic()
-        if now - self._last_line < 0.1:
-            return
-        self._last_line = now
-        self.stream.write("\r\x1b[K" + _status_line(tree, backend, ticks))
-        self.stream.flush()
 
 
 def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
@@ -246,10 +174,11 @@ def run_mission(
     status = Status.INVALID
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
-    view = _Display(display, stream, tty, log)
     messages: list[str] = []
+    view = open_display(display, stream, tty, log, max_time=max_time, messages=messages)
 
     def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
+        view.status(tree, backend, ticks)  # the landing stays on the screen
         if recorder is not None and started:
             recorder.on_tick(tree, backend)
 
@@ -326,8 +255,7 @@ def run_mission(
         if recorder is not None:
             _finish_recorder(recorder, outcome, interrupted, messages)
     finally:
-        if view.tty and display != "none":
-            stream.write("\n")
+        view.close()
         if log is not None:
             log.close()
         tree.shutdown()

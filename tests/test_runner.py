@@ -95,7 +95,8 @@ def test_tree_log_and_tty_display(tmp_path):
     result = runner.run_mission(mission, backend, stream=stream, tty=True, tree_log=tmp_path / "tree.log")
     assert result.exit_code == runner.EXIT_OK
     text = stream.getvalue()
-    assert "\x1b[H\x1b[J" in text  # redrawn in place on a terminal
+    assert "\x1b[1A\x1b[2K" in text  # redrawn in place on a terminal (the cursor goes back up)
+    assert "--- t=" not in text and "runner  landed" in text  # the live view, not the log format
     assert (tmp_path / "tree.log").read_text().count("--- t=") == result.snapshots
 
 

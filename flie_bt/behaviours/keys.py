@@ -174,6 +174,13 @@ OUTCOME = _k(
     "Mission outcome: '' while running, 'complete' after the final landing, or what failed.",
     "Land, GatherPose, GatherFrame",
 )
+SAFETY_INTERVENTIONS = _k(
+    "safety/interventions",
+    "int",
+    "Safety interventions so far (references refused or re-routed, reactive stops): the live view's count. "
+    "Absent (read as 0) until a safety layer writes it.",
+    "the safety layer",
+)
 
 KEYS: tuple[Key, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Key))
 """Every declared key, in declaration order."""
