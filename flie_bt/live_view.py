@@ -142,8 +142,9 @@ def layout(nodes: Sequence[Node], tip: int, height: int) -> list[Row]:
     """The rows to draw in ``height`` lines: every node when they fit, else fewer, the tip always kept.
 
     Nodes are hidden in batches, from the least to the most relevant to the tip (the running leaf):
-    descendants of nodes off its path (deepest first), then siblings of its ancestors (shallowest
-    first), then its own siblings (farthest first), then its ancestors (root first). A run of hidden
+    the children of composites off its path (one composite at a time, the deepest and farthest first),
+    then siblings of its ancestors (shallowest first), then its own siblings (farthest first), then its
+    ancestors (root first). A run of hidden
     nodes takes one ``… N more`` line; a run of one is drawn as the node itself (it costs the same).
     """
     if height <= 0 or not nodes:
@@ -194,9 +195,17 @@ def _hiding_order(nodes: Sequence[Node], tip: int) -> list[list[int]]:
     tip_parent = nodes[tip].parent
     along = {i for i, n in enumerate(nodes) if n.parent in on_path}  # children of the path's nodes
     batches: list[list[int]] = []
-    off = [i for i in range(len(nodes)) if i not in on_path and i not in along]
-    for depth in sorted({nodes[i].depth for i in off}, reverse=True):
-        batches.append([i for i in off if nodes[i].depth == depth])
+    children: dict[int, list[int]] = {}
+    for i, n in enumerate(nodes):
+        children.setdefault(n.parent, []).append(i)
+
+    def below(i: int) -> list[int]:
+        return [d for c in children.get(i, []) for d in (c, *below(c))]
+
+    # composites off the path fold up one at a time, the deepest first, then the farthest from the tip
+    folds = [i for i in range(len(nodes)) if i not in on_path and i in children]
+    for i in sorted(folds, key=lambda i: (-nodes[i].depth, -abs(i - tip))):
+        batches.append(below(i))
     uncles = [i for i in along if i not in on_path and nodes[i].parent != tip_parent]
     for depth in sorted({nodes[i].depth for i in uncles}):
         batches.append([i for i in uncles if nodes[i].depth == depth])
