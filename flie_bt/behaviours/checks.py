@@ -1,8 +1,8 @@
 """py_trees' blackboard-value checks with feedback a person can read.
 
-``py_trees.behaviours.CheckBlackboardVariableValue`` reports ``'/flie/explore/target' comparison succeeded
-[v: ViewPose(position=array([...]), yaw=...)][e: None]``; these subclasses decide exactly as py_trees does
-and say ``/flie/explore/target != none: holds, is (1.12, -0.04, 0.96) yaw -2°`` (behaviours.formatting).
+py_trees' ``CheckBlackboardVariableValue`` reports ``'/flie/explore/target' comparison succeeded
+[v: ViewPose(position=array([...]), yaw=...)][e: None]``; these subclasses (same names) decide as
+py_trees does and say ``/flie/explore/target != none: holds, is (1.12, -0.04, 0.96) yaw -2°``.
 The mission loader builds them for the YAML names ``CheckBlackboardVariableValue`` and
 ``WaitForBlackboardVariableValue``.
 """
@@ -26,7 +26,7 @@ SYMBOLS = {
 }
 
 
-class CheckValue(py_trees.behaviours.CheckBlackboardVariableValue):
+class CheckBlackboardVariableValue(py_trees.behaviours.CheckBlackboardVariableValue):
     """SUCCESS when ``variable operator value`` holds, else FAILURE (also when the variable is missing)."""
 
     def update(self) -> Status:
@@ -45,5 +45,7 @@ class CheckValue(py_trees.behaviours.CheckBlackboardVariableValue):
         return status
 
 
-class WaitForValue(py_trees.behaviours.WaitForBlackboardVariableValue, CheckValue):
-    """RUNNING until ``variable operator value`` holds, then SUCCESS (with CheckValue's message)."""
+class WaitForBlackboardVariableValue(
+    py_trees.behaviours.WaitForBlackboardVariableValue, CheckBlackboardVariableValue
+):
+    """RUNNING until ``variable operator value`` holds, then SUCCESS (the check's message above)."""

@@ -22,7 +22,7 @@ from typing import Any
 
 import py_trees
 
-from flie_bt.behaviours.checks import CheckValue, WaitForValue
+from flie_bt.behaviours.checks import CheckBlackboardVariableValue, WaitForBlackboardVariableValue
 from flie_bt.trees.schema import _NO_DEFAULT, Field
 
 try:
@@ -256,7 +256,7 @@ def _builtin_types() -> list[NodeType]:
             "CheckBlackboardVariableValue",
             (_VAR, _OP, _VALUE),
             lambda name, remappings=None, variable="", operator="==", value=None: (
-                CheckValue(name=name, check=_check(variable, operator, value))
+                CheckBlackboardVariableValue(name=name, check=_check(variable, operator, value))
             ),
             "SUCCESS when `variable operator value` holds, else FAILURE",
             origin="py_trees",
@@ -265,7 +265,7 @@ def _builtin_types() -> list[NodeType]:
             "WaitForBlackboardVariableValue",
             (_VAR, _OP, _VALUE),
             lambda name, remappings=None, variable="", operator="==", value=None: (
-                WaitForValue(name=name, check=_check(variable, operator, value))
+                WaitForBlackboardVariableValue(name=name, check=_check(variable, operator, value))
             ),
             "RUNNING until `variable operator value` holds, then SUCCESS",
             origin="py_trees",
