@@ -15,7 +15,7 @@ import numpy as np
 from py_trees.common import Access, Status
 
 from flie_bt.backends.base import FlightState
-from flie_bt.behaviours import common, keys
+from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.planning.inspection import ViewPose
@@ -176,7 +176,7 @@ class GoTo(FlieBehaviour):
             self.feedback_message = "vehicle failed"
             return Status.FAILURE
         if self.arrival.update(state, self.target.position, self.target.yaw):
-            self.feedback_message = f"reached {common.fmt_xyz(self.target.position)}"
+            self.feedback_message = f"reached {formatting.pose(self.target.position, self.target.yaw)}"
             return Status.SUCCESS
         elapsed = self.backend.time() - self._start
         if self.params.timeout and elapsed > self.params.timeout:
@@ -184,7 +184,8 @@ class GoTo(FlieBehaviour):
             return Status.FAILURE
         dp, dy = self.arrival.errors(state, self.target.position, self.target.yaw)
         self.feedback_message = (
-            f"to {common.fmt_xyz(self.target.position)}: {dp:.2f} m, {math.degrees(dy):.0f}° to go"
+            f"to {formatting.pose(self.target.position, self.target.yaw)}: {dp:.2f} m, "
+            f"{formatting.degrees(dy)} to go"
         )
         return Status.RUNNING
 
@@ -283,7 +284,7 @@ class ReturnToBase(FlieBehaviour):
         leg = self.legs[self._leg]
         if self.arrival.update(state, leg.position, leg.yaw):
             if self._leg == len(self.legs) - 1:
-                self.feedback_message = f"at base {common.fmt_xyz(leg.position)}"
+                self.feedback_message = f"at base {formatting.pose(leg.position, leg.yaw)}"
                 return Status.SUCCESS
             self._leg += 1
             self._fly_leg()

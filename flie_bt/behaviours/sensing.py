@@ -13,7 +13,7 @@ import numpy as np
 from py_trees.common import Status
 
 from flie_bt.backends.base import FlightState
-from flie_bt.behaviours import common, keys
+from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
@@ -48,7 +48,7 @@ class GatherPose(FlieBehaviour):
             self.feedback_message = "vehicle reports FAILED"
             return Status.FAILURE
         self.feedback_message = (
-            f"p={common.fmt_xyz(state.position)} yaw={np.degrees(state.yaw):.0f}° {state.flight_state.value}"
+            f"{formatting.pose(state.position, state.yaw)} {state.flight_state.value}"
         )
         return Status.SUCCESS
 
