@@ -324,7 +324,7 @@ def test_values_read_as_people_write_them():
     assert formatting.value(None) == "none" and formatting.value(Status.RUNNING) == "RUNNING"
     assert formatting.value(list(range(10))) == "10 items"
     assert formatting.value(object()) == "object"
-    assert formatting.degrees(np.pi / 2) == "90°"
+    assert formatting.degrees(np.pi / 2) == "90°" and formatting.degrees(-0.004) == "0°"
 
 
 def test_the_shipped_mission_tree_collapses_in_a_small_terminal():

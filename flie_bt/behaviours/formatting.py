@@ -21,8 +21,8 @@ MAX_CHARS = 60  # a longer str() of an unknown object is cut
 
 
 def degrees(angle: float) -> str:
-    """``35°`` for an angle in radians."""
-    return f"{math.degrees(float(angle)):.0f}°"
+    """``35°`` for an angle in radians (whole degrees; never ``-0°``)."""
+    return f"{round(math.degrees(float(angle))) + 0}°"
 
 
 def pose(position: Any, yaw: float | None = None) -> str:
