@@ -22,7 +22,7 @@ MAX_CHARS = 60  # a longer str() of an unknown object is cut
 
 def degrees(angle: float) -> str:
     """``35°`` for an angle in radians (whole degrees; never ``-0°``)."""
-    return f"{round(math.degrees(float(angle))) + 0}°"
+    return f"{round(math.degrees(float(angle)))}°"  # an int: no sign on zero
 
 
 def pose(position: Any, yaw: float | None = None) -> str:
