@@ -5,7 +5,9 @@
     flie-bt validate FILE...                      exit 0 when every file is valid, else errors and exit 2
     flie-bt tree FILE [--format ascii|unicode|dot]
     flie-bt run FILE [--out DIR] [--display ascii|unicode|none] [--gui] [--realtime] [--seed N]
-    flie-bt report RUN_DIR [--no-plots]           rebuild a run directory's report, print its summary
+                     [--live [PORT]]              also serve run.mcap's channels to Foxglove live
+    flie-bt report RUN_DIR [--no-plots] [--rebuild-mcap]
+                                                  rebuild a run directory's report, print its summary
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
     flie-bt vehicle-sim --world WORLD [--mavlink ADDRESS] [--channel HOST:PORT] [--free-run]
                                                   the loopback MAVLink flight controller (docs/vehicle.md)
@@ -19,6 +21,9 @@ with ``-2``, ``-3``... when that exists): telemetry.csv, tree.log, cloud.ply, sh
 summary.json, plots/ (docs/report.md). A run never overwrites another: an ``--out`` that exists and is
 not empty is refused. ``flie-bt report RUN_DIR`` rebuilds the derived files (also of a killed run).
 See docs/runs.md.
+
+Every run also writes ``run.mcap`` for Foxglove (``--live`` serves the same channels while it flies);
+``report`` rebuilds it from the files for runs made before (docs/recording.md).
 
 The run loop is :func:`flie_bt.runner.run_mission`; this module builds the backend a mission names
 (:func:`backend_config`, :func:`make_backend`) and the run directory around it.
@@ -299,6 +304,7 @@ def _sigterm_as_interrupt() -> Any:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run the mission on its backend, recording into the run directory; the exit code is the outcome."""
+    from flie_bt.report.mcap_sink import MCAP_FILE, McapSink
     from flie_bt.report.summary import format_summary
     from flie_bt.run_record import BlackboardRecorder
 
@@ -322,7 +328,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out.mkdir(parents=True, exist_ok=True)
     tree_log = out / "tree.log"
-    recorder = BlackboardRecorder(out, _run_info(args, mission, config), plots=not args.no_plots)
+    try:
+        sink = McapSink(out / MCAP_FILE, live_port=args.live)
+    except Exception as exc:  # the live port is taken, the directory is not writable...
+        print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if sink.live_url is not None:
+        print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    recorder = BlackboardRecorder(
+        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=[sink]
+    )
     try:
         with _sigterm_as_interrupt():
             result = run_mission(
@@ -346,6 +361,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         with contextlib.suppress(Exception):
             backend.close()
+        sink.close()  # already closed at the end of the run, unless it failed to start
     for message in result.messages:
         print(message, file=sys.stderr)
     if recorder.summary is not None and args.display != "none":
@@ -378,6 +394,25 @@ def cmd_report(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     print(format_summary(summary))
     print(f"{run}: summary.json, shape.ply" + ("" if args.no_plots else ", plots/") + " rewritten")
+    return _report_mcap(run, args.rebuild_mcap)
+
+
+def _report_mcap(run: Path, rebuild: bool) -> int:
+    """Write run.mcap from the recorded files when the run has none (or ``rebuild``: replace it)."""
+    from flie_bt.report.mcap_rebuild import rebuild_mcap
+    from flie_bt.report.mcap_sink import MCAP_FILE
+
+    path = run / MCAP_FILE
+    if path.exists() and not rebuild:
+        print(f"{path} exists, kept (--rebuild-mcap replaces it with one rebuilt from the files)")
+        return EXIT_OK
+    path.unlink(missing_ok=True)
+    try:
+        sink = rebuild_mcap(run)
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"error: cannot rebuild {path}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{path} rebuilt from the recorded files ({sum(sink.counts.values())} messages, no camera frames)")
     return EXIT_OK
 
 
@@ -456,6 +491,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tick-period", type=float, default=None, metavar="S", help="backend seconds per tick")
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
     p.add_argument("--no-plots", action="store_true", help="do not draw plots/*.png at the end")
+    p.add_argument(
+        "--live",
+        type=int,
+        nargs="?",
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="serve the run.mcap channels live on ws://127.0.0.1:PORT for Foxglove (default 8765; 0: any "
+        "free port); without a PORT, put it after FILE",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -467,6 +512,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by `flie-bt run`")
     p.add_argument("--no-plots", action="store_true", help="do not redraw plots/*.png")
+    p.add_argument(
+        "--rebuild-mcap",
+        action="store_true",
+        help="replace run.mcap by one rebuilt from the files (without camera frames; docs/recording.md)",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser(
