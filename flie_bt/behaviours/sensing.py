@@ -47,9 +47,7 @@ class GatherPose(FlieBehaviour):
             self.write(keys.OUTCOME, "vehicle failed")
             self.feedback_message = "vehicle reports FAILED"
             return Status.FAILURE
-        self.feedback_message = (
-            f"{formatting.pose(state.position, state.yaw)} {state.flight_state.value}"
-        )
+        self.feedback_message = f"{formatting.pose(state.position, state.yaw)} {state.flight_state.value}"
         return Status.SUCCESS
 
 
