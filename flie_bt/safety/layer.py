@@ -69,7 +69,8 @@ class Intervention:
 
 @dataclass
 class LayerStats:
-    """What the map cost (wall time), for telemetry and the benchmark."""
+    """What the map cost, in CPU time of the calling thread (wall time on a shared machine counts the
+    other processes' turns too)."""
 
     frames: int = 0
     insert_time_s: float = 0.0
@@ -123,10 +124,10 @@ class SafeBackend:
         frame = self._backend.frame()
         if frame is not None and frame.stamp != self._last_stamp:
             self._last_stamp = frame.stamp
-            t0 = _time.perf_counter()
+            t0 = _time.thread_time()
             self.seen_space.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
             self.map_stats.frames += 1
-            self.map_stats.insert_time_s += _time.perf_counter() - t0
+            self.map_stats.insert_time_s += _time.thread_time() - t0
         return frame
 
     def set_reference(self, reference: Reference) -> None:
@@ -197,9 +198,9 @@ class SafeBackend:
         stats, seen = self.map_stats, self.seen_space
         return {
             "frames": stats.frames,
-            "insert_ms_mean": round(1000.0 * stats.insert_time_s / max(stats.frames, 1), 3),
+            "insert_cpu_ms_mean": round(1000.0 * stats.insert_time_s / max(stats.frames, 1), 3),
             "checks": stats.checks,
-            "check_ms_mean": round(1000.0 * stats.check_time_s / max(stats.checks, 1), 3),
+            "check_cpu_ms_mean": round(1000.0 * stats.check_time_s / max(stats.checks, 1), 3),
             "chunks": seen.chunks,
             "memory_mb": round(seen.nbytes / 2**20, 2),
             "occupied_voxels": seen.occupied_count(),
@@ -211,7 +212,7 @@ class SafeBackend:
 
     # ------------------------------------------------------------------ internals
     def _plan(self, start: np.ndarray, goal: np.ndarray) -> Route:
-        t0 = _time.perf_counter()
+        t0 = _time.thread_time()
         try:
             return plan_route(self.seen_space, start, goal, self.route_params, self._fence)
         except NoRouteError as exc:
@@ -219,7 +220,7 @@ class SafeBackend:
             raise BackendError(f"safety: {exc}") from None
         finally:
             self.map_stats.checks += 1
-            self.map_stats.check_time_s += _time.perf_counter() - t0
+            self.map_stats.check_time_s += _time.thread_time() - t0
 
     def _check_column(self, start: np.ndarray, end: np.ndarray, what: str) -> None:
         need = required_clearance(self.seen_space, start, self.safety_params.clearance)
