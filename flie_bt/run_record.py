@@ -89,6 +89,15 @@ class FailureReport(Protocol):
 
 
 @runtime_checkable
+class SafetyMarks(Protocol):
+    """The safety layer (flie_bt.safety.SafeBackend): its interventions since the last row, its map's cost."""
+
+    def take_marks(self) -> list[str]: ...
+
+    def map_report(self) -> dict[str, Any]: ...
+
+
+@runtime_checkable
 class WorldTruthSource(Protocol):
     """A simulator that knows its world, so the run can be judged against the ground truth."""
 
@@ -243,6 +252,7 @@ class BlackboardRecorder:
             nmpc_fail_count=fails,
             collision=self._collision(backend, state),
             fault=self._fault_marks(backend),
+            safety=backend.take_marks() if isinstance(backend, SafetyMarks) else [],
             true_position=backend.true_state().position if isinstance(backend, TrueStateSource) else None,
         )
         self.events.tick(tree, backend, row, poi, new_view_pose)
@@ -275,6 +285,8 @@ class BlackboardRecorder:
             info.setdefault("messages", list(messages))
         if isinstance(self._backend, FailureReport) and self._backend.failure:
             info.setdefault("failure", self._backend.failure)
+        if isinstance(self._backend, SafetyMarks):  # what the seen-space map cost (docs/safety.md)
+            info.setdefault("safety_map", self._backend.map_report())
         injector = getattr(self._backend, "fault_injector", None)
         if isinstance(injector, FaultInjector):  # the injected faults' log (flie_bt.faults.FaultEvent)
             info.setdefault("fault_events", [dataclasses.asdict(e) for e in injector.events])
