@@ -20,7 +20,7 @@ from typing import IO, Any, Protocol, runtime_checkable
 import py_trees
 from py_trees.common import Status
 
-from flie_bt.behaviours.keys import OUTCOME
+from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
 from flie_bt.safety import FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees.loader import Mission
@@ -163,6 +163,20 @@ def _airborne(backend: Any) -> bool:
     return state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
 
 
+def _intervention_sink(messages: list[str]) -> Callable[[Any], None]:
+    """The safety layer's ``on_intervention``: each one a runner message (run.json, the live view, the
+    recording) and the running count on the blackboard (``SAFETY_INTERVENTIONS``), for the tree."""
+    board = py_trees.blackboard.Client(name="SafetyLayer")
+    board.register_key(key=SAFETY_INTERVENTIONS.name, access=py_trees.common.Access.WRITE)
+    board.set(SAFETY_INTERVENTIONS.name, 0)
+
+    def on_intervention(event: Any) -> None:
+        messages.append(str(event))
+        board.set(SAFETY_INTERVENTIONS.name, board.get(SAFETY_INTERVENTIONS.name) + 1)
+
+    return on_intervention
+
+
 def run_mission(
     mission: Mission,
     backend: Any,
@@ -194,7 +208,7 @@ def run_mission(
     messages: list[str] = _Messages(recorder if isinstance(recorder, MessageListener) else None)
     tree_backend: Any = backend
     if safety.params.seen_space:  # the seen-space layer (it checks the geofence too)
-        tree_backend = SafeBackend(backend, safety.params, safety, lambda event: messages.append(str(event)))
+        tree_backend = SafeBackend(backend, safety.params, safety, _intervention_sink(messages))
     elif safety.fence is not None:
         tree_backend = FencedBackend(backend, safety)
     status = Status.INVALID

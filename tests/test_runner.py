@@ -110,3 +110,20 @@ def test_ctrl_c_terminates_the_running_behaviours():
     result, _ = scripted_run(MISSION, recorder=recorder)
     assert result.status == py_trees.common.Status.RUNNING  # as it was when stopped
     assert {node.status for node in recorder.tree.root.iterate()} == {py_trees.common.Status.INVALID}
+
+
+def test_each_safety_intervention_is_a_message_and_counted_on_the_blackboard():
+    from flie_bt.behaviours.keys import SAFETY_INTERVENTIONS
+    from flie_bt.runner import _intervention_sink
+
+    py_trees.blackboard.Blackboard.storage.clear()
+    messages: list[str] = []
+    sink = _intervention_sink(messages)
+    assert py_trees.blackboard.Blackboard.storage[SAFETY_INTERVENTIONS.name] == 0
+    sink("safety t=3.00 reroute: blocked by a seen obstacle at (2.05, 0.00, 1.00)")
+    sink("safety t=4.00 stop: blocked by a seen obstacle at (2.05, 0.10, 1.00)")
+    assert py_trees.blackboard.Blackboard.storage[SAFETY_INTERVENTIONS.name] == 2
+    assert messages == [
+        "safety t=3.00 reroute: blocked by a seen obstacle at (2.05, 0.00, 1.00)",
+        "safety t=4.00 stop: blocked by a seen obstacle at (2.05, 0.10, 1.00)",
+    ]

@@ -178,8 +178,8 @@ SAFETY_INTERVENTIONS = _k(
     "safety/interventions",
     "int",
     "Safety interventions so far (references refused or re-routed, reactive stops): the live view's count. "
-    "Absent (read as 0) until a safety layer writes it.",
-    "the safety layer",
+    "Written by the runner for the seen-space layer (flie_bt.safety); absent (read as 0) without it.",
+    "the runner (flie_bt.runner)",
 )
 
 KEYS: tuple[Key, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Key))
