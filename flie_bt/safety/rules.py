@@ -88,13 +88,22 @@ class SafetyParams:
     )
     clearance: float = field(
         default=0.5,
-        metadata={"unit": "m", "minimum": 0.0, "maximum": 10.0, "doc": "a reference's path keeps this far "
-                  "from every seen (occupied) voxel; blocked paths are re-routed"},
+        metadata={
+            "unit": "m",
+            "minimum": 0.0,
+            "maximum": 10.0,
+            "doc": "a reference's path keeps this far "
+            "from every seen (occupied) voxel; blocked paths are re-routed",
+        },
     )
     stop_distance: float = field(
         default=0.4,
-        metadata={"unit": "m", "minimum": 0.0, "maximum": 10.0, "doc": "stop and hold when the predicted "
-                  "motion comes this near a seen voxel"},
+        metadata={
+            "unit": "m",
+            "minimum": 0.0,
+            "maximum": 10.0,
+            "doc": "stop and hold when the predicted motion comes this near a seen voxel",
+        },
     )
     guard_horizon: float = field(
         default=1.0,
