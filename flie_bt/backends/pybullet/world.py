@@ -156,6 +156,9 @@ class World:
     seed: int = 0
     source: str = "<memory>"
     metadata: dict[str, Any] = field(default_factory=dict)
+    #: The box a mission flown in this world should stay in, (lower, upper) world ENU corners, or None.
+    #: A campaign flies its missions inside it (docs/campaigns.md); ``flie-bt run`` keeps the mission's.
+    geofence: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     @property
     def boxes(self) -> list[tuple[int, Box]]:
@@ -438,7 +441,16 @@ def _kind(value: Any) -> str:
     return type(value).__name__
 
 
-_TOP_KEYS = {"name": False, "seed": False, "start": True, "ground": False, "structures": True}
+_TOP_KEYS = {
+    "name": False,
+    "seed": False,
+    "start": True,
+    "ground": False,
+    "geofence": False,
+    "generator": False,
+    "structures": True,
+}
+_GEOFENCE_KEYS = {"min": True, "max": True}
 _START_KEYS = {"position": True, "yaw_deg": False}
 _GROUND_KEYS = {"size": False, "texture": False}
 _STRUCTURE_KEYS = {
@@ -606,6 +618,19 @@ def parse_world(data: Any, file: str = "<string>") -> World:
         else:
             ground_texture = tex
 
+    geofence = _parse_geofence(c, data, start)
+    metadata: dict[str, Any] = {}
+    if "generator" in data:  # how the world was made (flie_bt.worldgen): kept, not interpreted
+        if isinstance(data["generator"], dict):
+            metadata["generator"] = _plain(data["generator"])
+        else:
+            c.error(
+                f"expected a mapping, got {_kind(data['generator'])}",
+                c.value_mark(data, "generator"),
+                "generator",
+                "a mapping (written by `flie-bt world generate`)",
+            )
+
     structures: list[Structure] = []
     located: list[tuple[str, Box, str, Mark | None]] = []
     if "structures" in data:
@@ -667,7 +692,47 @@ def parse_world(data: Any, file: str = "<string>") -> World:
             c.error("a block reaches below the ground (z < 0)", mark, p, "blocks at z >= 0")
     if c.errors:
         raise MissionErrors(c.errors)
-    return World(name, tuple(structures), start, ground_size, ground_texture, seed, file)
+    return World(
+        name, tuple(structures), start, ground_size, ground_texture, seed, file, metadata, geofence
+    )
+
+
+def _parse_geofence(c: _Checker, data: Any, start: StartPose) -> Any:
+    """The optional ``geofence: {min: [x, y, z], max: [x, y, z]}``: min below max, the start inside."""
+    if "geofence" not in data:
+        return None
+    node, mark = data["geofence"], c.value_mark(data, "geofence")
+    if not c.mapping(node, "geofence", _GEOFENCE_KEYS, mark):
+        return None
+    lower = c.vector(node, "min", "geofence", 3)
+    upper = c.vector(node, "max", "geofence", 3)
+    if lower is None or upper is None:
+        return None
+    if not np.all(lower < upper):
+        c.error(
+            f"min {lower.tolist()} is not below max {upper.tolist()} on every axis",
+            mark,
+            "geofence",
+            "min < max on x, y and z",
+        )
+        return None
+    if not (np.all(start.position >= lower) and np.all(start.position <= upper)):
+        c.error(
+            f"the start {start.position.tolist()} is outside the geofence",
+            mark,
+            "geofence",
+            "a fence that contains the start",
+        )
+        return None
+    return tuple(float(v) for v in lower), tuple(float(v) for v in upper)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
 
 
 def load_world(path: str | Path, display_name: str | None = None) -> World:
