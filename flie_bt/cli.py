@@ -9,6 +9,8 @@
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
     flie-bt vehicle-sim --world WORLD [--mavlink ADDRESS] [--channel HOST:PORT] [--free-run]
                                                   the loopback MAVLink flight controller (docs/vehicle.md)
+    flie-bt world generate --seed N [--family F ...] [-o FILE]   a generated world (docs/worlds.md)
+    flie-bt campaign CAMPAIGN.yaml [--out DIR] [--jobs N | --ray [ADDRESS]]   docs/campaigns.md
 
 ``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, ran out of time, or a
 behaviour raised mid-run), 2 bad input (invalid file, unavailable backend, a non-empty ``--out``).
@@ -486,6 +488,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     vehicle_sim_arguments(p)
     p.set_defaults(func=cmd_vehicle_sim)
+
+    from flie_bt.campaign.command import add_campaign_parser
+    from flie_bt.worldgen.command import add_world_parser
+
+    add_world_parser(sub)
+    add_campaign_parser(sub)
     return parser
 
 

@@ -724,6 +724,19 @@ def check_mission(
     return _load(data, problems, file.resolve(), display, registry)
 
 
+def check_faults_section(
+    raw: Any, mark: Mark, path: str = "faults"
+) -> tuple[dict[str, Any], list[MissionError]]:
+    """A ``faults:`` section checked as a mission's is (for campaign files): (checked, errors), the
+    errors' key paths starting at ``path``."""
+    loader = _Loader(default_registry())
+    checked = loader.check_faults(raw, mark)
+    for error in loader.errors:
+        if path != "faults" and error.path.startswith("faults"):
+            error.path = path + error.path[len("faults") :]
+    return checked, loader.errors
+
+
 def load_mission(path: str | Path, registry: Registry | None = None) -> Mission:
     """Load and check a mission file; raises MissionErrors with every problem found."""
     mission, errors, _ = check_mission(path, registry)
