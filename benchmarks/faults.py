@@ -1,10 +1,11 @@
 """The fault campaign (issue 7): the single-structure mission under each fault alone, over several seeds.
 
-Each run is ``flie-bt run`` (``flie_bt.cli.main``) on a temporary copy of ``missions/single_structure.yaml``
-(its world path made absolute, a ``faults:`` section added), headless (``--display none --no-plots``),
-into a fresh run directory; the figures come from the run directory the CLI leaves: ``summary.json``
-(outcome, coverage, standoff error, minimum clearance, collisions) and the telemetry's last row (landed:
-the vehicle is on the ground at the end).
+The runs are one campaign (flie_bt.campaign, as ``flie-bt campaign`` flies it): the mission
+``missions/single_structure.yaml`` on its own world, one fault configuration per named ``faults:``
+section, each run ``flie-bt run`` headless into its own run directory under the campaign directory. The
+figures come from the campaign's rows (read from each run's ``summary.json``: outcome, coverage, standoff
+error, minimum clearance, collisions) and from the run directory (the telemetry's last row: landed, the
+vehicle is on the ground at the end; run.json's fault events).
 
 Targets (issue 7): with ``mocap_drift`` 0.1 m/min and ``depth_dropout`` 0.05 the mission completes in every
 seed with coverage >= 0.85 and no collision; under every other fault the vehicle either completes or
@@ -14,6 +15,7 @@ A mission takes 15-20 s wall here: the whole campaign (14 configurations) is ~4 
 The CI subset is tests/test_fault_campaign.py.
 
 Usage: python benchmarks/faults.py [--seeds 0,1] [--faults mocap_drift,camera_stall] [--jobs 2] [--keep DIR]
+``--keep DIR`` keeps the campaign directory (and makes the campaign resumable).
 Prints one JSON line per run (``"run": ...``) as it finishes, then one JSON line per fault (``"fault": ...``).
 """
 
@@ -21,13 +23,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import io
 import json
 import math
 import sys
 import tempfile
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -58,68 +57,87 @@ MUST_COMPLETE = ("none", "mocap_drift", "depth_dropout")
 LANDED_Z = 0.15  # m: the last telemetry row this low is on the ground
 
 
-def mission_text(faults: dict[str, Any], mission: Path = MISSION) -> str:
-    """``mission``'s YAML with its world path absolute and ``faults`` as its ``faults:`` section."""
-    lines = []
-    for line in mission.read_text(encoding="utf-8").splitlines():
-        stripped = line.strip()
-        if stripped.startswith("world:"):
-            indent = line[: len(line) - len(line.lstrip())]
-            world = stripped.split(":", 1)[1].split("#", 1)[0].strip()
-            line = f"{indent}world: {json.dumps(str((mission.parent / world).resolve()))}"
-        lines.append(line)
-    if faults:
-        lines.append(f"faults: {json.dumps(faults)}")
-    return "\n".join(lines) + "\n"
+def campaign_text(names: list[str], seeds: list[int], mission: Path = MISSION) -> str:
+    """A campaign file (JSON is YAML): ``mission`` on its own world, each fault of ``names`` alone."""
+    world = (mission.parent / "worlds" / "single_structure.yaml").resolve()
+    return json.dumps(
+        {
+            "version": 1,
+            "name": "faults",
+            "missions": [str(mission)],
+            "worlds": [{"file": str(world)}],
+            "seeds": seeds,
+            "faults": {n: FAULTS[n] for n in names},
+        },
+        indent=1,
+    )
 
 
-def run_one(
-    name: str, seed: int, workdir: str | Path, faults: dict[str, Any] | None = None
-) -> dict[str, Any]:
-    """Fly the mission once under ``FAULTS[name]`` (or ``faults``); the run's figures."""
-    from flie_bt.cli import main
+def run_record(row: dict[str, Any], campaign_dir: Path) -> dict[str, Any]:
+    """The benchmark's figures of one campaign row (its run directory gives landed and fault events)."""
     from flie_bt.report.telemetry import read_telemetry
 
-    section = FAULTS[name] if faults is None else faults
-    work = Path(workdir) / f"{name}-seed{seed}"
-    work.mkdir(parents=True, exist_ok=True)
-    mission = work / "mission.yaml"
-    mission.write_text(mission_text(section), encoding="utf-8")
-    out = work / "run"
-    args = ["run", str(mission), "--out", str(out), "--display", "none", "--no-plots", "--seed", str(seed)]
-    wall0 = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
-        code = main(args)
-    wall = time.perf_counter() - wall0
-    summary = json.loads((out / "summary.json").read_text()) if (out / "summary.json").exists() else {}
+    run = campaign_dir / str(row["run_dir"])
     landed = False
     with contextlib.suppress(Exception):
-        tel = read_telemetry(out / "telemetry.csv")
+        tel = read_telemetry(run / "telemetry.csv")
         landed = bool(len(tel)) and float(tel["z"][-1]) < LANDED_Z
     events: dict[str, int] = {}
     with contextlib.suppress(Exception):
-        for event in json.loads((out / "run.json").read_text()).get("fault_events", []):
+        for event in json.loads((run / "run.json").read_text()).get("fault_events", []):
             kind = str(event.get("fault", event.get("name", "?")))
             events[kind] = events.get(kind, 0) + 1
-    outcome = str(summary.get("outcome", "error"))
-    collisions = int(summary.get("collisions") or 0)
+    code = int(row.get("exit_code") or 0)
+    tail: list[str] = []
+    if code not in (0, 1):
+        with contextlib.suppress(OSError):
+            tail = (run.parent / "run.log").read_text().strip().splitlines()[-1:]
+    outcome = str(row.get("outcome") or "error")
+    collisions = int(row.get("collisions") or 0)
     return {
-        "run": name,
-        "seed": seed,
+        "run": row["fault"],
+        "seed": row["seed"],
         "exit_code": code,
         "outcome": outcome,
         "complete": outcome == "complete",
         "landed": landed,
         "collisions": collisions,
         "safe": collisions == 0 and (outcome == "complete" or landed),
-        "coverage": summary.get("coverage"),
-        "standoff_error_mean_m": summary.get("standoff_error_mean_m"),
-        "min_clearance_m": summary.get("min_clearance_m"),
-        "sim_time_s": summary.get("sim_time_s"),
-        "wall_time_s": round(wall, 1),
+        "coverage": row.get("coverage"),
+        "standoff_error_mean_m": row.get("standoff_error_mean_m"),
+        "min_clearance_m": row.get("min_clearance_m"),
+        "sim_time_s": row.get("sim_time_s"),
+        "wall_time_s": round(float(row.get("wall_time_s") or 0.0), 1),
         "fault_events": events,
-        "stderr_tail": err.getvalue().strip().splitlines()[-1:] if code not in (0, 1) else [],
+        "stderr_tail": tail,
     }
+
+
+def run_campaign(
+    names: list[str], seeds: list[int], workdir: str | Path, jobs: int = 1, on_run: Any = None
+) -> list[dict[str, Any]]:
+    """Fly each fault of ``names`` with each seed through ``flie-bt campaign``'s machinery; the runs."""
+    from flie_bt.campaign import LocalPool, load_campaign
+    from flie_bt.campaign import run_campaign as fly
+
+    work = Path(workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    path = work / "faults_campaign.yaml"
+    path.write_text(campaign_text(names, seeds), encoding="utf-8")
+    out = work / "campaign"
+
+    def report(row: dict[str, Any]) -> None:
+        if on_run is not None:
+            on_run(run_record(row, out))
+
+    result = fly(load_campaign(path), out, LocalPool(jobs), progress=False, on_row=report)
+    return [run_record(row, out) for row in result.rows]
+
+
+def run_one(name: str, seed: int, workdir: str | Path) -> dict[str, Any]:
+    """Fly the mission once under ``FAULTS[name]``; the run's figures."""
+    (run,) = run_campaign([name], [seed], Path(workdir) / f"{name}-seed{seed}")
+    return run
 
 
 def _mean(values: list[Any]) -> float | None:
@@ -175,14 +193,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown fault(s) {unknown}; known: {list(FAULTS)}")
     with contextlib.ExitStack() as stack:
         workdir = args.keep or stack.enter_context(tempfile.TemporaryDirectory(prefix="flie-faults-"))
-        jobs = [(n, s) for n in names for s in seeds]
+        runs = run_campaign(
+            names, seeds, workdir, args.jobs, on_run=lambda r: print(json.dumps(r), flush=True)
+        )
         results: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
-        with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            futures = [pool.submit(run_one, n, s, workdir) for n, s in jobs]
-            for future in futures:
-                run = future.result()
-                results[run["run"]].append(run)
-                print(json.dumps(run), flush=True)
+        for run in runs:
+            results[run["run"]].append(run)
         ok = True
         for name in names:
             line = aggregate(name, sorted(results[name], key=lambda r: r["seed"]))

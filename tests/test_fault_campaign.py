@@ -50,13 +50,23 @@ def test_a_controller_that_fails_for_good_holds_and_lands(tmp_path: Path) -> Non
     assert run["sim_time_s"] < 40.0 + 2.0 + 10.0  # failed at 40 s, gave up at 42 s, landed from ~1-2 m
 
 
-def test_the_mission_text_has_an_absolute_world_and_the_faults(tmp_path: Path) -> None:
-    text = campaign.mission_text({"depth_dropout": {"fraction": 0.05}})
-    from flie_bt.trees import load_mission
+def test_the_campaign_flies_the_shipped_mission_on_its_world_with_each_fault(tmp_path: Path) -> None:
+    from flie_bt.campaign.matrix import build_tasks
+    from flie_bt.campaign.spec import load_campaign
+    from flie_bt.trees.yaml_loader import load_yaml_text
 
-    path = tmp_path / "m.yaml"
-    path.write_text(text)
-    mission = load_mission(path)
-    world = (campaign.MISSION.parent / "worlds" / "single_structure.yaml").resolve()
-    assert f'world: "{world}"' in text and mission.faults
-    assert 'faults: {"depth_dropout": {"fraction": 0.05}}' in text
+    path = tmp_path / "c.yaml"
+    path.write_text(campaign.campaign_text(["none", "depth_dropout"], [0, 1]))
+    tasks = build_tasks(load_campaign(path), tmp_path / "out")
+    assert [(t.fault, t.seed) for t in tasks] == [
+        ("none", 0),
+        ("depth_dropout", 0),
+        ("none", 1),
+        ("depth_dropout", 1),
+    ]
+    world = (campaign.MISSION.parent / "worlds" / "single_structure.yaml").read_text()
+    assert all(t.world_text == world for t in tasks)
+    mission, _ = load_yaml_text(tasks[1].mission_text, "m.yaml")
+    assert mission["faults"] == {"depth_dropout": {"fraction": 0.05}} and mission["backend"]["seed"] == 0
+    assert mission["safety"]["geofence_max"] == [9.0, 5.0, 3.5]  # the shipped world has no fence of its own
+    assert "faults" not in load_yaml_text(tasks[0].mission_text, "m.yaml")[0]

@@ -15,7 +15,7 @@ import shutil
 import signal
 import sys
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol
@@ -101,8 +101,12 @@ def run_campaign(
     *,
     progress: bool = True,
     stream: IO[str] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> CampaignResult:
-    """Fly every run of ``spec`` that ``out`` has no row for; write the table, summary and plots."""
+    """Fly every run of ``spec`` that ``out`` has no row for; write the table, summary and plots.
+
+    Each finished row is printed (one line on ``stream``, or above the progress bar), or given to
+    ``on_row`` instead once it is recorded."""
     stream = stream if stream is not None else sys.stdout
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -127,7 +131,7 @@ def run_campaign(
             )
             executor.stop()
 
-    def on_row(row: dict[str, Any]) -> None:
+    def record(row: dict[str, Any]) -> None:
         if row.get("outcome") in UNFINISHED:
             return
         append_row(out / RESULTS_JSONL, row)
@@ -139,7 +143,9 @@ def run_campaign(
             + (f" ({row['failure_reason']})" if row.get("failure_reason") else "")
             + f", coverage {row.get('coverage')}, {row.get('wall_time_s')} s"
         )
-        if progress:
+        if on_row is not None:
+            on_row(row)
+        elif progress:
             bar.console.print(line, markup=False, highlight=False)
         else:
             stream.write(line + "\n")
@@ -148,7 +154,7 @@ def run_campaign(
 
     with bar, _stop_on_signals(stop):
         if todo:
-            executor.execute(todo, on_row)
+            executor.execute(todo, record)
     stop_path.unlink(missing_ok=True)
     result.rows = sorted(finished.values(), key=lambda r: order[r["run_id"]])
     write_csv(out / RESULTS_CSV, result.rows)
