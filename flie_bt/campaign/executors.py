@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -91,11 +92,16 @@ class LocalPool:
                             on_row(worker_failed_row(task, failures[task.run_id]))
             queue = retry  # a dead worker breaks the whole pool: a new one flies what it took down
 
-    def stop(self) -> None:
-        """Begin no new run; the runs in flight land (they took the same SIGINT)."""
+    def stop(self, interrupt_running: bool = False) -> None:
+        """Begin no new run; the runs in flight land. After Ctrl-C they took the terminal's SIGINT
+        themselves; ``interrupt_running`` (SIGTERM reached only this process) sends it to them."""
         self._stopping = True
         for future in list(self._pending):
             future.cancel()
+        if interrupt_running:
+            for worker in multiprocessing.active_children():
+                with contextlib.suppress(OSError):
+                    os.kill(worker.pid, signal.SIGINT)
 
 
 class RayExecutor:
@@ -170,8 +176,9 @@ class RayExecutor:
             if started_here:
                 ray.shutdown()
 
-    def stop(self) -> None:
-        """Begin no new run; cancel the queued ones; interrupt the running ones (they land)."""
+    def stop(self, interrupt_running: bool = True) -> None:
+        """Begin no new run; cancel the queued ones; interrupt the running ones (they land): Ray's
+        workers do not take the terminal's signals, so they are always interrupted."""
         import ray
 
         if self._stopping:

@@ -31,7 +31,7 @@ class Executor(Protocol):
 
     def execute(self, tasks: list[RunTask], on_row: Any) -> None: ...
 
-    def stop(self) -> None: ...
+    def stop(self, interrupt_running: bool = False) -> None: ...
 
 
 @dataclass
@@ -84,7 +84,7 @@ def _stop_on_signals(stop: Any) -> Iterator[None]:
     handlers = {}
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, lambda *_: stop())
+            handlers[sig] = signal.signal(sig, lambda signum, _frame: stop(signum))
     except ValueError:  # not the main thread: Ctrl-C cannot reach us here anyway
         pass
     try:
@@ -122,14 +122,15 @@ def run_campaign(
     counts: Counter[str] = Counter(("complete" if r.get("complete") else "failed") for r in finished.values())
     bar, bar_task = _progress(len(tasks), len(finished), progress and bool(todo))
 
-    def stop() -> None:
+    def stop(signum: int = signal.SIGINT) -> None:
         if not result.stopped:
             result.stopped = True
             stop_path.touch()
             bar.console.print(
                 "stopping: no new runs; the runs in flight land and record (Ctrl-C again is ignored)"
             )
-            executor.stop()
+            # Ctrl-C reached the pool's workers from the terminal; SIGTERM reached only this process
+            executor.stop(interrupt_running=signum != signal.SIGINT)
 
     def record(row: dict[str, Any]) -> None:
         if row.get("outcome") in UNFINISHED:

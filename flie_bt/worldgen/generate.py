@@ -58,9 +58,8 @@ def check_families(families: Sequence[str] | None) -> list[str]:
 def generate_world(
     seed: int, families: Sequence[str] | None = None, structures: int | None = None
 ) -> dict[str, Any]:
-    """A world's data: 1-3 structures (``structures`` fixes the count), each of a family drawn from
-    ``families`` (default all); the first structure always of ``families[0]``'s draw order, so asking for
-    one family gives a world of that family."""
+    """A world's data: 1-3 structures (``structures`` fixes the count), each of a family drawn uniformly
+    from ``families`` (default all), so asking for one family gives a world of that family only."""
     if not 0 <= int(seed) <= MAX_SEED:
         raise ValueError(f"seed {seed} out of range [0, {MAX_SEED}]")
     names = check_families(families)
