@@ -93,6 +93,13 @@ def test_mistakes_are_located(tmp_path, text, expected):
     assert any(expected in e for e in _errors(tmp_path, text)), _errors(tmp_path, text)
 
 
+def test_a_broken_world_file_is_reported_in_its_own_file(tmp_path):
+    world = tmp_path / "broken_world.yaml"
+    world.write_text(WORLD.read_text().replace("footprint:", "fotprint:"))
+    errors = _errors(tmp_path, f"missions: [{MISSION}]\nworlds: [{{file: {world}}}]\n")
+    assert any("broken_world.yaml:" in e and "did you mean 'footprint'?" in e for e in errors), errors
+
+
 def test_a_mission_off_the_simulator_is_refused(tmp_path):
     scripted = tmp_path / "scripted.yaml"
     scripted.write_text("version: 1\nbackend: {type: scripted}\ntree: {Dummy: {}}\n")

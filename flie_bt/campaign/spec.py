@@ -175,6 +175,7 @@ def _worlds(c: _Check, base: Path, node: Any, mark: Mark | None) -> list[WorldSo
         if "file" in item:
             target = _file(c, base, item["file"], c.vmark(item, "file"), f"{path}.file", "world")
             if target is not None:
+                c.errors += _world_errors(target)
                 out.append(WorldSource(target.stem, file=target))
             continue
         gen, gmark = item["generate"], c.vmark(item, "generate")
@@ -235,6 +236,17 @@ def _worlds(c: _Check, base: Path, node: Any, mark: Mark | None) -> list[WorldSo
             w if n == 0 else WorldSource(f"{w.id}-{n + 1}", w.file, w.seed, w.families, w.structures)
         )
     return unique
+
+
+def _world_errors(path: Path) -> list[MissionError]:
+    """The world file's own located errors (the world loader's)."""
+    from flie_bt.backends.pybullet.world import load_world
+
+    try:
+        load_world(path)
+    except MissionErrors as exc:
+        return list(exc.errors)
+    return []
 
 
 def _faults(c: _Check, node: Any, mark: Mark | None) -> dict[str, dict[str, Any]] | None:
