@@ -165,3 +165,15 @@ def test_ctrl_c_lands_the_run_in_flight_and_the_next_invocation_flies_it(tmp_pat
     assert again.returncode == 0, again.stdout + again.stderr
     assert len(read_rows(out / "results.jsonl")) == 2
     assert (run.parent / "run.interrupted-1" / "run.json").is_file()  # the stopped attempt is kept
+
+
+def no_flight(task):
+    """A run that does not fly (the progress bar's test needs rows, not missions)."""
+    return {**base_row(task), "outcome": "complete", "complete": True}
+
+
+def test_the_progress_bar_counts_the_runs(tmp_path, capsys):
+    result = run_campaign(load_campaign(CI), tmp_path, LocalPool(1, run=no_flight), progress=True)
+    assert result.complete and len(result.rows) == 6
+    err = capsys.readouterr().err
+    assert "6/6" in err and "6 complete, 0 not" in err
