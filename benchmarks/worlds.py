@@ -75,8 +75,9 @@ def campaign_text(
     )
 
 
-def aggregate(rows: list[dict[str, Any]], wall_s: float, subset: bool) -> dict[str, Any]:
-    """The aggregate line."""
+def aggregate(rows: list[dict[str, Any]], flown: int, wall_s: float, subset: bool) -> dict[str, Any]:
+    """The aggregate line; ``runs_per_hour`` counts the ``flown`` runs of this invocation (not those a
+    resumed benchmark found finished)."""
     from flie_bt.campaign.report import stats
 
     s = stats(rows)
@@ -90,7 +91,7 @@ def aggregate(rows: list[dict[str, Any]], wall_s: float, subset: bool) -> dict[s
         "coverage_median": s["coverage_median"],
         "coverage_min": s["coverage_min"],
         "volume_error_median": s["volume_error_median"],
-        "runs_per_hour": round(len(rows) / (wall_s / 3600.0), 1) if wall_s > 0 else None,
+        "runs_per_hour": round(flown / (wall_s / 3600.0), 1) if wall_s > 0 and flown else None,
     }
     if subset:
         line["subset"] = f"{len(rows)} of {len(WORLDS)} worlds"
@@ -109,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     worlds = list(WORLDS[: args.limit] if args.limit else WORLDS)
     rows: list[dict[str, Any]] = []
+    flown = 0
     wall0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
         work = Path(args.out or stack.enter_context(tempfile.TemporaryDirectory(prefix="flie-worlds-")))
@@ -127,12 +129,13 @@ def main(argv: list[str] | None = None) -> int:
                 on_row=lambda row: print(json.dumps(row), flush=True),
             )
             rows += result.rows
+            flown += len(result.rows) - result.skipped
             if result.stopped:  # Ctrl-C: what finished is reported, the rest waits for the next invocation
                 break
     wall = time.perf_counter() - wall0
     for family, sub in groups(rows).items():
         print(json.dumps({"name": "generalisation_family", "family": family, **stats(sub)}), flush=True)
-    print(json.dumps(aggregate(rows, wall, len(worlds) < len(WORLDS))), flush=True)
+    print(json.dumps(aggregate(rows, flown, wall, len(worlds) < len(WORLDS))), flush=True)
     return 0
 
 
