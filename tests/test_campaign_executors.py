@@ -107,6 +107,9 @@ def test_the_pool_flies_a_dead_workers_run_once_more(tmp_path):
     assert result.complete
     assert rows["gen1-n1"]["attempts"] == 2 and rows["gen1-n1"]["complete"]
     assert "BrokenProcessPool" in rows["gen1-n1"]["worker_failures"]
+    # the runs the broken pool had not begun are flown without counting an attempt (two jobs: at most
+    # one other run was in flight when gen1's worker died)
+    assert sum(r["attempts"] for r in result.rows) <= 6 + 2 + 1
 
 
 def test_ray_flies_a_dead_workers_run_once_more_and_records_a_second_death(local_ray, tmp_path):

@@ -19,6 +19,7 @@ import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import Any
 
 from flie_bt.campaign.execute import base_row, execute_run, ignore_sigint, with_attempt
@@ -54,8 +55,20 @@ def default_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _begin(run: RunFn, task: RunTask) -> dict[str, Any]:
+    """What a pool worker calls: mark the attempt begun (so that when the pool breaks, the runs it had
+    not begun are not counted as failed attempts), then fly it."""
+    _begun(task).parent.mkdir(parents=True, exist_ok=True)
+    _begun(task).touch()
+    return run(task)
+
+
+def _begun(task: RunTask) -> Path:
+    return Path(task.root) / f".attempt-{task.attempt}"
+
+
 class LocalPool:
-    """A pool of ``jobs`` worker processes (spawned: each run starts from a clean interpreter state)."""
+    """A pool of ``jobs`` worker processes (spawned: none inherits the campaign process's state)."""
 
     def __init__(self, jobs: int | None = None, run: RunFn = execute_run) -> None:
         self.jobs = max(1, int(jobs or default_jobs()))
@@ -70,7 +83,7 @@ class LocalPool:
             retry: list[RunTask] = []
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(self.jobs, mp_context=context, initializer=ignore_sigint) as pool:
-                self._pending = {pool.submit(self.run, t): t for t in queue}
+                self._pending = {pool.submit(_begin, self.run, t): t for t in queue}
                 while self._pending:
                     try:
                         done, _ = wait(list(self._pending), return_when=FIRST_COMPLETED)
@@ -84,6 +97,9 @@ class LocalPool:
                         exc = future.exception()
                         if exc is None:
                             on_row(_note(future.result(), failures[task.run_id]))
+                            continue
+                        if isinstance(exc, BrokenProcessPool) and not _begun(task).exists():
+                            retry.append(task)  # queued when another run's worker died: not an attempt
                             continue
                         failures[task.run_id].append(f"{type(exc).__name__}: {exc}")
                         if isinstance(exc, BrokenProcessPool) and task.attempt < MAX_ATTEMPTS:
