@@ -330,15 +330,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out.mkdir(parents=True, exist_ok=True)
     tree_log = out / "tree.log"
-    try:
-        sink = McapSink(out / MCAP_FILE, live_port=args.live)
-    except Exception as exc:  # the live port is taken, the directory is not writable...
-        print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
+    if args.no_mcap and args.live is not None:
+        print("error: --live serves run.mcap's channels: it cannot go with --no-mcap", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if sink.live_url is not None:
-        print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    subscribers: list[McapSink] = []
+    if not args.no_mcap:
+        try:
+            sink = McapSink(out / MCAP_FILE, live_port=args.live)
+        except Exception as exc:  # the live port is taken, the directory is not writable...
+            print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if sink.live_url is not None:
+            print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+        subscribers.append(sink)
     recorder = BlackboardRecorder(
-        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=[sink]
+        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=subscribers
     )
     try:
         with _sigterm_as_interrupt():
@@ -363,7 +369,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         with contextlib.suppress(Exception):
             backend.close()
-        sink.close()  # already closed at the end of the run, unless it failed to start
+        for sink in subscribers:
+            sink.close()  # already closed at the end of the run, unless it failed to start
     for message in result.messages:
         print(message, file=sys.stderr)
     if recorder.summary is not None and args.display != "none":
@@ -493,6 +500,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tick-period", type=float, default=None, metavar="S", help="backend seconds per tick")
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
     p.add_argument("--no-plots", action="store_true", help="do not draw plots/*.png at the end")
+    p.add_argument(
+        "--no-mcap", action="store_true", help="do not write run.mcap (campaigns: ~30 MB a mission saved)"
+    )
     p.add_argument(
         "--live",
         type=int,

@@ -38,6 +38,7 @@ def test_the_ci_campaign_has_six_runs_with_their_own_files(tmp_path):
     mission, _ = load_yaml_text(task.mission_text, "m.yaml")
     world, _ = load_yaml_text(task.world_text, "w.yaml")
     assert mission["backend"]["world"] == "world.yaml" and mission["backend"]["max_time"] == 60
+    assert not task.mcap and not task.plots  # campaign runs skip run.mcap and plots unless asked
     assert mission["faults"] == {"depth_dropout": {"fraction": 0.05}}
     # the world's fence replaces the mission's (geofence: world, the default)
     assert mission["safety"]["geofence_min"] == world["geofence"]["min"]
@@ -87,6 +88,7 @@ def test_world_files_keep_the_mission_fence_and_fault_free_runs_drop_faults(tmp_
             "did you mean 'world'?",
         ),
         ("worlds: [{generate: {seed: 1}}]\n", "missing required key 'missions'"),
+        (f"{HEAD}mcap: 1\n", "mcap: expected true or false, got 1"),
     ],
 )
 def test_mistakes_are_located(tmp_path, text, expected):

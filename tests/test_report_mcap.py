@@ -233,3 +233,12 @@ def test_a_failing_subscriber_is_dropped_and_the_others_go_on(tmp_path):
     assert broken.started and counting.messages == ["one", "two"]
     assert hub.subscribers == [counting]
     assert hub.errors == ["_Broken stopped at a message event: OSError: No space left on device"]
+
+
+def test_no_mcap_writes_none_and_refuses_live(tmp_path, mission):
+    out = tmp_path / "plain"
+    result = flie_bt("run", str(mission), "--out", str(out), "--display", "none", "--no-plots", "--no-mcap")
+    assert result.returncode == 0, result.stderr
+    assert (out / "summary.json").exists() and not (out / "run.mcap").exists()
+    refused = flie_bt("run", str(mission), "--out", str(tmp_path / "x"), "--no-mcap", "--live", "0")
+    assert refused.returncode == 2 and "cannot go with --no-mcap" in refused.stderr

@@ -73,6 +73,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
         out.rename(root / f"run.interrupted-{n}")
     args = ["run", str(root / "mission.yaml"), "--out", str(out), "--display", "none"]
     args += [] if task.plots else ["--no-plots"]
+    args += [] if task.mcap else ["--no-mcap"]
     wall0 = time.perf_counter()
     with (
         (root / "run.log").open("a", encoding="utf-8") as log,

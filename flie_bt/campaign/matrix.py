@@ -34,6 +34,7 @@ class RunTask:
     world_text: str
     seed: int
     plots: bool
+    mcap: bool
     mission: str  # for the results table
     world: str
     families: str  # "+"-joined families of the world's structures ("" for a hand-made world)
@@ -128,6 +129,7 @@ def build_tasks(spec: CampaignSpec, out: Path) -> list[RunTask]:
                             world_text=text,
                             seed=seed,
                             plots=spec.plots,
+                            mcap=spec.mcap,
                             mission=mission_id,
                             world=source.id,
                             families=families,

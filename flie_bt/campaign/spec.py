@@ -16,6 +16,7 @@
     max_time: 300                    # s, overrides the missions' backend.max_time
     geofence: world                  # world (default): a world's fence replaces the mission's; mission
     plots: false                     # draw each run's plots/*.png (default false)
+    mcap: false                      # write each run's run.mcap (default false: ~30 MB a mission)
 
 Errors are located like a mission file's (``file:line:col: error: key: ...; did you mean ...``): the
 same marks (flie_bt.trees.yaml_loader) and errors (flie_bt.trees.errors); each mission is checked by the
@@ -32,7 +33,7 @@ from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
 from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml
 
 VERSION = 1
-_TOP = ("version", "name", "missions", "worlds", "seeds", "faults", "max_time", "geofence", "plots")
+_TOP = ("version", "name", "missions", "worlds", "seeds", "faults", "max_time", "geofence", "plots", "mcap")
 _REQUIRED = ("missions", "worlds")
 _GENERATE = ("seed", "seeds", "families", "structures")
 GEOFENCE_CHOICES = ("world", "mission")
@@ -63,6 +64,7 @@ class CampaignSpec:
     max_time: float | None = None
     geofence: str = "world"
     plots: bool = False
+    mcap: bool = False
     raw_faults: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -354,9 +356,11 @@ def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionE
             "one of " + ", ".join(GEOFENCE_CHOICES),
             suggestion=suggest(str(geofence), GEOFENCE_CHOICES),
         )
-    plots = data.get("plots", False)
-    if not isinstance(plots, bool):
-        c.error(f"expected true or false, got {plots!r}", c.vmark(data, "plots"), "plots", "true or false")
+    flags = {}
+    for key in ("plots", "mcap"):
+        flags[key] = data.get(key, False)
+        if not isinstance(flags[key], bool):
+            c.error(f"expected true or false, got {flags[key]!r}", c.vmark(data, key), key, "true or false")
     spec = CampaignSpec(
         file.resolve(),
         name,
@@ -366,7 +370,8 @@ def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionE
         faults,
         max_time,
         geofence if geofence in GEOFENCE_CHOICES else "world",
-        bool(plots),
+        bool(flags["plots"]),
+        bool(flags["mcap"]),
     )
     if not c.errors and spec.size > MAX_RUNS:
         c.error(f"the matrix has {spec.size} runs", top, "", f"at most {MAX_RUNS} runs a campaign")
