@@ -78,7 +78,9 @@ def test_offboard_accepted_after_a_stream_and_lost_when_it_stops(fc):
     assert sim.mode == "OFFBOARD" and sim.armed
     client.step(3.0, each=lambda: position_setpoint(client, [0.0, 0.0, 1.0]))
     assert sim.airframe.state().position[2] > 0.5  # it took off on setpoints alone
-    client.step(1.0)  # setpoints stop: offboard loss after 0.5 s, PX4's default action lands
+    client.step(0.9)  # setpoints stop: not yet COM_OF_LOSS_T (1 s, PX4's default)
+    assert sim.mode == "OFFBOARD"
+    client.step(0.2)  # offboard loss after COM_OF_LOSS_T, PX4's default action lands
     assert sim.mode == "AUTO.LAND"
     assert any("offboard lost" in t for t in sim.texts)
 
@@ -121,11 +123,14 @@ def test_a_valid_attitude_target_is_converted_to_enu(fc):
 
 def test_commands_are_acknowledged(fc):
     sim, client = fc
-    client.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+    client.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan)
     client.command(MODE, 0, 6, 0)  # without MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    client.command(mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500)
+    client.step(0.05)
+    assert client.acks[mavlink.MAV_CMD_NAV_TAKEOFF] == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # disarmed
+    assert client.acks[mavlink.MAV_CMD_DO_SET_SERVO] == mavlink.MAV_RESULT_UNSUPPORTED
     client.command(ARM, 1)
     client.step(0.05)
-    assert client.acks[mavlink.MAV_CMD_NAV_TAKEOFF] == mavlink.MAV_RESULT_UNSUPPORTED
     assert client.acks[MODE] == mavlink.MAV_RESULT_DENIED
     assert client.acks[ARM] == mavlink.MAV_RESULT_ACCEPTED
     client.step(1.0)

@@ -3,24 +3,31 @@
 What it emulates (and tests hold it to):
 
 * **Modes** as PX4 encodes them (``flie_bt.backends.mavlink.px4``); it boots in POSCTL, disarmed.
-  MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM and MAV_CMD_NAV_LAND are acknowledged with
-  COMMAND_ACK; anything else is MAV_RESULT_UNSUPPORTED.
-* **OFFBOARD** is refused (MAV_RESULT_TEMPORARILY_REJECTED and a STATUSTEXT) unless valid setpoints have
-  been arriving without a gap longer than ``offboard_loss_timeout`` for ``offboard_stream_time``; in
-  OFFBOARD, a gap longer than ``offboard_loss_timeout`` is offboard loss: it switches to
-  ``offboard_loss_mode`` (AUTO.LAND, PX4's COM_OBL_ACT default) and says so in a STATUSTEXT.
-* **Setpoints**: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED with the position used (velocity
-  all used or all ignored, accelerations ignored) flies the airframe's own position loop;
+  MAV_CMD_DO_SET_MODE, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND,
+  MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL and MAV_CMD_GET_MESSAGE_INTERVAL are
+  acknowledged with COMMAND_ACK; anything else is MAV_RESULT_UNSUPPORTED.
+* **Take-off** (PX4): MAV_CMD_NAV_TAKEOFF when armed on the ground enters AUTO.TAKEOFF and climbs to
+  param7 (AMSL) or, when param7 is NaN, MIS_TAKEOFF_ALT above home; there it switches to AUTO.LOITER.
+* **OFFBOARD** is refused (MAV_RESULT_TEMPORARILY_REJECTED and a STATUSTEXT) unless the last valid
+  setpoint is younger than COM_OF_LOSS_T (PX4's ``offboardCheck.cpp``: one recent setpoint is enough);
+  in OFFBOARD, a gap longer than COM_OF_LOSS_T is offboard loss: it switches to ``offboard_loss_mode``
+  (AUTO.LAND) and says so in a STATUSTEXT.
+* **Setpoints**: SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, accelerations ignored, with the
+  position used (velocity all used or all ignored; a velocity is feed-forward the position loop does not
+  take) or velocity only (position all ignored: the airframe tracks a point moved at that velocity, held
+  within ``velocity_leash`` of the vehicle, as PX4's position controller tracks velocity);
   SET_ATTITUDE_TARGET with the attitude and thrust used and the body rates all ignored or all used,
-  a unit quaternion (±1e-3) and thrust in [0, 1] flies the attitude (thrust / ``hover_thrust`` · g). Any
+  a unit quaternion (±1e-3) and thrust in [0, 1] flies the attitude (thrust / hover thrust · g). Any
   other setpoint is rejected (STATUSTEXT, counted in :attr:`VehicleSim.rejected`, not proof of life).
-* **Telemetry**: HEARTBEAT 1 Hz; ATTITUDE and LOCAL_POSITION_NED every ``telemetry_period``;
-  EXTENDED_SYS_STATE 5 Hz. Auto-disarm ``disarm_after_land`` s after landing.
+* **Telemetry** (:mod:`.telemetry`): PX4's onboard-link streams and rates, GNSS, battery, home; the
+  parameter protocol over the parameters it implements (:mod:`.params`). Auto-disarm COM_DISARM_LAND
+  (DISARM_DELAY) s after landing.
 * **Time**: in lock-step (default) the simulation advances only when the client asks on the side channel
   (:mod:`.channel`), in control periods (0.05 s); in free-run it follows the wall clock x ``time_scale``.
 * **ArduCopter flavour** (``autopilot="ardupilot"``): ArduCopter mode numbers, boots in STABILIZE;
-  GUIDED / GUIDED_NOGPS need no prior stream; in GUIDED, MAV_CMD_NAV_TAKEOFF (param7 = altitude) takes
-  off and position targets are ignored on the ground; LAND lands. No offboard-loss rule.
+  GUIDED / GUIDED_NOGPS need no prior stream; in GUIDED, MAV_CMD_NAV_TAKEOFF (param7 = altitude above
+  home) takes off and position or velocity targets are ignored on the ground; LAND lands; BRAKE, LOITER
+  and POSHOLD hold. No offboard-loss rule; its parameters are ArduCopter's (C-cast encoding).
 * **Faults** for tests: :meth:`VehicleSim.cut_link` (radio loss both ways), :meth:`VehicleSim.stall_camera`,
   :meth:`VehicleSim.pilot_takeover` (the mode switch), :meth:`VehicleSim.glitch_position` (an estimator
   jump in the reported LOCAL_POSITION_NED).
@@ -47,9 +54,10 @@ from flie_bt.backends.mavlink import ardupilot, frames, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
-from flie_bt.perception.camera import rotation_rpy
 from flie_bt.vehicle_sim import channel
 from flie_bt.vehicle_sim.airframe import Airframe
+from flie_bt.vehicle_sim.params import ParamTable, ardupilot_params, param_name, px4_params
+from flie_bt.vehicle_sim.telemetry import ONBOARD_RATES, ORIGIN_ALT, Telemetry, message_id
 
 GRAVITY = 9.81
 ARM_FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces a disarm in flight
@@ -72,10 +80,10 @@ class FcParams:
     """The emulated PX4's rules and rates."""
 
     hover_thrust: float = 0.5  # normalised thrust that hovers (PX4's MPC_THR_HOVER)
-    offboard_stream_time: float = 0.5  # s of unbroken valid setpoints before OFFBOARD is allowed
-    offboard_loss_timeout: float = 0.5  # s without a setpoint: offboard loss (> 2 Hz required)
+    offboard_loss_timeout: float = 1.0  # s: PX4's COM_OF_LOSS_T default (entry and loss)
     offboard_loss_mode: str = "AUTO.LAND"  # PX4 COM_OBL_ACT
-    telemetry_period: float = 0.05  # s: ATTITUDE + LOCAL_POSITION_NED
+    takeoff_altitude: float = 2.5  # m above home: PX4's MIS_TAKEOFF_ALT default (ArduCopter: PILOT_TKOFF_ALT)
+    velocity_leash: float = 1.0  # m: how far a velocity setpoint's tracked point may run ahead
     disarm_after_land: float = 1.0  # s on the ground in AUTO.LAND before auto-disarm (COM_DISARM_LAND)
     quaternion_tolerance: float = 1e-3
     local_position: bool = True  # stream ATTITUDE + LOCAL_POSITION_NED
@@ -86,8 +94,9 @@ class FcParams:
 class Setpoint:
     """The last accepted setpoint (ENU)."""
 
-    kind: str  # "position" | "attitude"
+    kind: str  # "position" | "velocity" | "attitude"
     position: np.ndarray | None = None
+    velocity: np.ndarray | None = None
     yaw: float | None = None
     attitude: tuple[float, float, float, float] | None = None  # roll, pitch, yaw, thrust m/s²
     thrust: float | None = None  # SET_ATTITUDE_TARGET.thrust as sent (0..1)
@@ -130,7 +139,7 @@ class VehicleSim:
         self.time_scale = time_scale
         self.log = log or (lambda text: None)
         self.airframe = Airframe(world, sim=sim, camera=camera, pose=pose, seed=seed)
-        self._glitch = np.zeros(3)
+        self.glitch = np.zeros(3)
         self.period = 1.0 / sim.control_rate
         if autopilot not in ("px4", "ardupilot"):
             raise ValueError(f"autopilot must be 'px4' or 'ardupilot', got {autopilot!r}")
@@ -144,12 +153,34 @@ class VehicleSim:
         self.counters = Counters()
         self.texts: list[str] = []
         self.last_vision: Any = None
-        self._stream_start: float | None = None
         self._last_setpoint: float | None = None
+        self._carrot: np.ndarray | None = None  # the point a velocity setpoint moves
         self._landed_since: float | None = None
-        self._next_telemetry = 0.0
-        self._next_heartbeat = 0.0
-        self._next_extended = 0.0
+        if px:
+            self.param_table = ParamTable(
+                px4_params(
+                    takeoff_altitude=fc.takeoff_altitude,
+                    offboard_loss_timeout=fc.offboard_loss_timeout,
+                    disarm_after_land=fc.disarm_after_land,
+                    hover_thrust=fc.hover_thrust,
+                ),
+                bytewise=True,
+            )
+        else:
+            self.param_table = ParamTable(
+                ardupilot_params(
+                    takeoff_altitude=fc.takeoff_altitude,
+                    disarm_after_land=fc.disarm_after_land,
+                    hover_thrust=fc.hover_thrust,
+                ),
+                bytewise=False,
+            )
+        rates = dict(ONBOARD_RATES)
+        if not fc.local_position:
+            del rates["ATTITUDE"], rates["LOCAL_POSITION_NED"]
+        if not fc.odometry:
+            del rates["ODOMETRY"]
+        self.telemetry = Telemetry(self, rates)
         self._granted = 0.0
         self._pending_steps: list[tuple[int, float]] = []
         self._pending_frames: list[int] = []
@@ -228,7 +259,7 @@ class VehicleSim:
 
     def glitch_position(self, offset: tuple[float, float, float]) -> None:
         """Add ``offset`` (ENU, m) to the reported LOCAL_POSITION_NED from now on (an estimator jump)."""
-        self._actions.put(lambda: setattr(self, "_glitch", np.asarray(offset, dtype=float)))
+        self._actions.put(lambda: setattr(self, "glitch", np.asarray(offset, dtype=float)))
 
     def call(self, fn: Callable[[], Any], timeout: float = 5.0) -> Any:
         """Run ``fn`` in the simulator's thread between two periods and return its result (tests)."""
@@ -240,35 +271,73 @@ class VehicleSim:
     def _period(self) -> None:
         now = self.time
         fc = self.params
+        loss = self.offboard_loss_timeout
         if (
             self.autopilot == "px4"
             and self.mode == "OFFBOARD"
-            and (self._last_setpoint is None or now - self._last_setpoint > fc.offboard_loss_timeout)
+            and (self._last_setpoint is None or now - self._last_setpoint > loss)
         ):
-            self._text(
-                f"offboard lost: no setpoint for {fc.offboard_loss_timeout:g} s, {fc.offboard_loss_mode}"
-            )
+            self._text(f"offboard lost: no setpoint for {loss:g} s, {fc.offboard_loss_mode}")
             self._set_mode(fc.offboard_loss_mode, "failsafe")
+        if self.mode == "AUTO.TAKEOFF" and self.airframe.flight_state is FlightState.FLYING:
+            self._set_mode("AUTO.LOITER", "take-off done")
         if self.mode in self.guided_modes and self.setpoint is not None and self.armed:
-            sp = self.setpoint
-            grounded = self.airframe.flight_state is FlightState.LANDED
-            if self.autopilot == "ardupilot" and sp.kind == "position" and grounded:
-                pass  # ArduCopter GUIDED: position targets wait for MAV_CMD_NAV_TAKEOFF
-            elif sp.kind == "position" and sp.position is not None:
-                yaw = sp.yaw if sp.yaw is not None else self.airframe.state().yaw
-                self.airframe.fly_to(Reference(sp.position, yaw))
-            elif sp.attitude is not None:
-                self.airframe.command_attitude(*sp.attitude)
+            self._fly_setpoint(self.setpoint)
         state = self.airframe.flight_state
         if state is FlightState.LANDED and self.mode == self.land_mode:
             self._landed_since = now if self._landed_since is None else self._landed_since
-            if now - self._landed_since >= fc.disarm_after_land - 1e-9:
+            if now - self._landed_since >= self.disarm_delay - 1e-9:
                 self.airframe.disarm()
                 self._text("landed: disarmed")
         else:
             self._landed_since = None
         self.airframe.advance(self.period)
-        self._telemetry()
+        self.telemetry.tick(self.period)
+
+    def _fly_setpoint(self, sp: Setpoint) -> None:
+        grounded = self.airframe.flight_state is FlightState.LANDED
+        if sp.kind != "velocity":
+            self._carrot = None
+        if self.autopilot == "ardupilot" and sp.kind in ("position", "velocity") and grounded:
+            return  # ArduCopter GUIDED: position and velocity targets wait for MAV_CMD_NAV_TAKEOFF
+        yaw = sp.yaw if sp.yaw is not None else self.airframe.state().yaw
+        if sp.kind == "position" and sp.position is not None:
+            self.airframe.fly_to(Reference(sp.position, yaw))
+        elif sp.kind == "velocity" and sp.velocity is not None:
+            here = self.airframe.state().position
+            carrot = here.copy() if self._carrot is None else self._carrot + sp.velocity * self.period
+            ahead = carrot - here
+            leash = self.params.velocity_leash
+            dist = float(np.linalg.norm(ahead))
+            self._carrot = here + ahead * (leash / dist) if dist > leash else carrot
+            if not grounded or sp.velocity[2] > 0:  # on the ground a velocity setpoint only climbs
+                self.airframe.fly_to(Reference(self._carrot, yaw))
+        elif sp.attitude is not None:
+            self.airframe.command_attitude(*sp.attitude)
+
+    # ------------------------------------------------------------------ parameters the rules read
+    @property
+    def offboard_loss_timeout(self) -> float:
+        """COM_OF_LOSS_T (PX4; ArduCopter has no such rule and keeps FcParams' value)."""
+        table = self.param_table.by_name
+        return table["COM_OF_LOSS_T"].value if "COM_OF_LOSS_T" in table else self.params.offboard_loss_timeout
+
+    @property
+    def disarm_delay(self) -> float:
+        """COM_DISARM_LAND (PX4) or DISARM_DELAY (ArduCopter), s."""
+        return self.param_table["COM_DISARM_LAND" if self.autopilot == "px4" else "DISARM_DELAY"]
+
+    @property
+    def hover_thrust(self) -> float:
+        """MPC_THR_HOVER (PX4) or MOT_THST_HOVER (ArduCopter)."""
+        return self.param_table["MPC_THR_HOVER" if self.autopilot == "px4" else "MOT_THST_HOVER"]
+
+    @property
+    def takeoff_altitude(self) -> float:
+        """MIS_TAKEOFF_ALT (PX4) or PILOT_TKOFF_ALT / 100 (ArduCopter), m above home."""
+        if self.autopilot == "px4":
+            return self.param_table["MIS_TAKEOFF_ALT"]
+        return self.param_table["PILOT_TKOFF_ALT"] / 100.0
 
     @property
     def armed(self) -> bool:
@@ -284,17 +353,12 @@ class VehicleSim:
         if mode == self.land_mode:
             self.airframe.attitude_command = None
             self.airframe.land()
-        elif mode not in self.guided_modes:
+        elif mode not in self.guided_modes and mode != "AUTO.TAKEOFF":
             self.airframe.hold()
 
     def _stream_ok(self, now: float) -> bool:
-        fc = self.params
-        return (
-            self._last_setpoint is not None
-            and self._stream_start is not None
-            and now - self._last_setpoint <= fc.offboard_loss_timeout
-            and self._last_setpoint - self._stream_start >= fc.offboard_stream_time - 1e-9
-        )
+        """PX4's offboard availability: the last valid setpoint is younger than COM_OF_LOSS_T."""
+        return self._last_setpoint is not None and now - self._last_setpoint <= self.offboard_loss_timeout
 
     # ------------------------------------------------------------------ MAVLink in
     def _drain_mavlink(self) -> None:
@@ -324,6 +388,23 @@ class VehicleSim:
         elif kind == "VISION_POSITION_ESTIMATE":
             self.counters.vision += 1
             self.last_vision = msg
+        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            self._param_message(kind, msg)
+
+    def _param_message(self, kind: str, msg: Any) -> None:
+        table = self.param_table
+        if kind == "PARAM_REQUEST_LIST":
+            found = list(table.params)
+        elif kind == "PARAM_REQUEST_READ":
+            param = table.lookup(param_name(msg.param_id), int(msg.param_index))
+            found = [param] if param is not None else []
+        else:
+            param = table.set(param_name(msg.param_id), float(msg.param_value))
+            found = [param] if param is not None else []
+            if param is not None:
+                self.log(f"t={self.time:.2f} param {param.name} = {param.value:g}")
+        for param in found:
+            self._send(lambda m, p=param: m.param_value_send(*table.value_message(p)))
 
     def _command(self, msg: Any) -> int:
         cmd = msg.command
@@ -364,17 +445,51 @@ class VehicleSim:
                 return mavlink.MAV_RESULT_DENIED
             self.airframe.takeoff(float(msg.param7))
             return mavlink.MAV_RESULT_ACCEPTED
+        if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            return self._px4_takeoff(msg, state)
+        if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(msg.param1)
+            if not self.telemetry.can_send(msg_id):
+                return mavlink.MAV_RESULT_DENIED
+            self.telemetry.send([msg_id])
+            return mavlink.MAV_RESULT_ACCEPTED
+        if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.telemetry.send([message_id("AUTOPILOT_VERSION")])
+            return mavlink.MAV_RESULT_ACCEPTED
+        if cmd in (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL):
+            msg_id = int(msg.param1)
+            if not self.telemetry.can_send(msg_id):
+                return mavlink.MAV_RESULT_DENIED
+            streams = self.telemetry.streams
+            if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                streams.set_interval(msg_id, float(msg.param2))
+            else:
+                self._send(lambda m: m.message_interval_send(msg_id, streams.interval_us(msg_id)))
+            return mavlink.MAV_RESULT_ACCEPTED
         return mavlink.MAV_RESULT_UNSUPPORTED
+
+    def _px4_takeoff(self, msg: Any, state: FlightState) -> int:
+        """PX4 NAV_TAKEOFF: armed on the ground -> AUTO.TAKEOFF to param7 (AMSL) or MIS_TAKEOFF_ALT."""
+        if state is not FlightState.LANDED:
+            self._text("takeoff denied: " + ("not armed" if not self.armed else "already flying"))
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED if not self.armed else mavlink.MAV_RESULT_DENIED
+        home = self.telemetry.home_enu[2]
+        if math.isfinite(msg.param7):
+            altitude = float(msg.param7) - (ORIGIN_ALT + home)
+        else:
+            altitude = self.takeoff_altitude
+        if altitude < 0.2:
+            return mavlink.MAV_RESULT_DENIED
+        self._set_mode("AUTO.TAKEOFF", "commanded")
+        self.airframe.takeoff(altitude + home - self.airframe.ground_z)
+        return mavlink.MAV_RESULT_ACCEPTED
 
     def _reject(self, what: str) -> None:
         self.rejected.append(what)
         self._text(f"rejected {what}")
 
     def _accept_setpoint(self, setpoint: Setpoint) -> None:
-        now = self.time
-        if self._last_setpoint is None or now - self._last_setpoint > self.params.offboard_loss_timeout:
-            self._stream_start = now
-        self._last_setpoint = now
+        self._last_setpoint = self.time
         self.setpoint = setpoint
         self.counters.setpoints += 1
 
@@ -385,16 +500,21 @@ class VehicleSim:
             return self._reject(
                 f"{name}: coordinate_frame {msg.coordinate_frame}, expected MAV_FRAME_LOCAL_NED"
             )
-        if mask & PT_POS:
-            return self._reject(f"{name}: position not used (type_mask {mask:#x})")
-        if (mask & PT_VEL) not in (0, PT_VEL) or (mask & PT_ACC) != PT_ACC:
-            return self._reject(f"{name}: mixed velocity mask or accelerations used (type_mask {mask:#x})")
-        values = [msg.x, msg.y, msg.z, msg.yaw]
-        if not all(math.isfinite(v) for v in values):
+        pos, vel = mask & PT_POS, mask & PT_VEL
+        if pos not in (0, PT_POS) or vel not in (0, PT_VEL) or (mask & PT_ACC) != PT_ACC:
+            return self._reject(f"{name}: mixed position/velocity mask or accelerations (mask {mask:#x})")
+        if pos and vel:
+            return self._reject(f"{name}: neither position nor velocity used (type_mask {mask:#x})")
+        used = ([msg.x, msg.y, msg.z] if not pos else []) + ([msg.vx, msg.vy, msg.vz] if not vel else [])
+        if not all(math.isfinite(v) for v in used) or not (mask & PT_YAW or math.isfinite(msg.yaw)):
             return self._reject(f"{name}: non-finite values")
-        position = frames.ned_to_enu([msg.x, msg.y, msg.z])
         yaw = None if mask & PT_YAW else frames.yaw_ned_to_enu(msg.yaw)
-        self._accept_setpoint(Setpoint("position", position=position, yaw=yaw))
+        if pos:
+            velocity = frames.ned_to_enu([msg.vx, msg.vy, msg.vz])
+            self._accept_setpoint(Setpoint("velocity", velocity=velocity, yaw=yaw))
+        else:
+            position = frames.ned_to_enu([msg.x, msg.y, msg.z])
+            self._accept_setpoint(Setpoint("position", position=position, yaw=yaw))
         return None
 
     def _attitude_target(self, msg: Any) -> None:
@@ -413,7 +533,7 @@ class VehicleSim:
         if not 0.0 <= msg.thrust <= 1.0:
             return self._reject(f"{name}: thrust {msg.thrust:.3f} outside [0, 1]")
         roll, pitch, yaw = frames.attitude_from_quaternion_ned(q)
-        thrust = msg.thrust / self.params.hover_thrust * GRAVITY
+        thrust = msg.thrust / self.hover_thrust * GRAVITY
         self._accept_setpoint(Setpoint("attitude", attitude=(roll, pitch, yaw, thrust), thrust=msg.thrust))
         return None
 
@@ -429,59 +549,23 @@ class VehicleSim:
         self.log(f"t={self.time:.2f} {text}")
         self._send(lambda m: m.statustext_send(mavlink.MAV_SEVERITY_WARNING, text[:50].encode()))
 
-    def _telemetry(self) -> None:
-        now = self.time
-        ms = round(now * 1000.0)
-        if now >= self._next_heartbeat - 1e-9:
-            self._next_heartbeat += 1.0
-            base = px4.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
-                mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
-            )
-            status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-            if self.airframe.flight_state is FlightState.FAILED:
-                status = mavlink.MAV_STATE_CRITICAL
-            if self.autopilot == "px4":
-                mode, kind = px4.custom_mode(self.mode), mavlink.MAV_AUTOPILOT_PX4
-            else:
-                mode, kind = ardupilot.COPTER_MODES[self.mode], mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-            self._send(lambda m: m.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, kind, base, mode, status))
-        if now >= self._next_telemetry - 1e-9:
-            self._next_telemetry += self.params.telemetry_period
-            est = self.airframe.measure()  # fresh, as an estimator streams it (not the last control step's)
-            roll, pitch, yaw = frames.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
-            rates = frames.flu_to_frd(self.airframe.body_rates)
-            pos, vel = frames.enu_to_ned(est.position + self._glitch), frames.enu_to_ned(est.velocity)
-            if self.params.local_position:
-                self._send(lambda m: m.attitude_send(ms, roll, pitch, yaw, *rates))
-                self._send(lambda m: m.local_position_ned_send(ms, *pos, *vel))
-            if self.params.odometry:
-                r_ned = frames.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
-                q = [float(v) for v in frames.quaternion_from_rotation(r_ned)]
-                v_body = r_ned.T @ vel
-                nan = [math.nan] * 21
-                self._send(
-                    lambda m: m.odometry_send(
-                        ms * 1000,
-                        mavlink.MAV_FRAME_LOCAL_NED,
-                        mavlink.MAV_FRAME_BODY_FRD,
-                        *pos,
-                        q,
-                        *v_body,
-                        *rates,
-                        nan,
-                        nan,
-                    )
-                )
-        if now >= self._next_extended - 1e-9:
-            self._next_extended += 0.2
-            landed = {
-                FlightState.DISARMED: mavlink.MAV_LANDED_STATE_ON_GROUND,
-                FlightState.LANDED: mavlink.MAV_LANDED_STATE_ON_GROUND,
-                FlightState.TAKING_OFF: mavlink.MAV_LANDED_STATE_TAKEOFF,
-                FlightState.FLYING: mavlink.MAV_LANDED_STATE_IN_AIR,
-                FlightState.LANDING: mavlink.MAV_LANDED_STATE_LANDING,
-            }.get(self.airframe.flight_state, mavlink.MAV_LANDED_STATE_UNDEFINED)
-            self._send(lambda m: m.extended_sys_state_send(mavlink.MAV_VTOL_STATE_MC, landed))
+    def send(self, fn: Callable[[Any], None]) -> None:
+        """Send one message built by ``fn(mav)`` (dropped while the link is cut)."""
+        self._send(fn)
+
+    def heartbeat_fields(self) -> tuple[int, int, int, int, int]:
+        """HEARTBEAT (type, autopilot, base_mode, custom_mode, system_status) of the current state."""
+        base = px4.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        )
+        status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        if self.airframe.flight_state is FlightState.FAILED:
+            status = mavlink.MAV_STATE_CRITICAL
+        if self.autopilot == "px4":
+            mode, kind = px4.custom_mode(self.mode), mavlink.MAV_AUTOPILOT_PX4
+        else:
+            mode, kind = ardupilot.COPTER_MODES[self.mode], mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        return mavlink.MAV_TYPE_QUADROTOR, kind, base, mode, status
 
     # ------------------------------------------------------------------ side channel
     def _serve_channel(self) -> None:
