@@ -1,0 +1,65 @@
+"""The simulated vehicle on ROS 2: a PyBullet frame and pose published as the real drivers would.
+
+Depth on ``depth_topic`` (16UC1 millimetres, as realsense2_camera's aligned depth, or 32FC1 metres),
+colour (rgb8) and CameraInfo with the same stamp and frame (``camera_color_optical_frame``), the pose
+as PoseStamped (vrpn_mocap style) or Odometry (VIO style) in ``world_frame``. Used by the loopback
+test and the two-terminal recipe (docs/vehicle.md) to stand in for the camera and the mocap.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import CameraInfo, Image
+
+from flie_bt.backends.base import SensorFrame, VehicleState
+from flie_bt.ros2 import convert
+from flie_bt.ros2.node import SENSOR
+from flie_bt.ros2.params import Ros2Params
+
+OPTICAL_FRAME = "camera_color_optical_frame"  # realsense2_camera's colour optical frame id
+
+
+class VehiclePublisher:
+    """Publishes frames and poses on a node with the drivers' topics and QoS."""
+
+    def __init__(self, node: Any, params: Ros2Params, depth_encoding: str = "16UC1") -> None:
+        self.params = params
+        self.depth_encoding = depth_encoding
+        self.depth = node.create_publisher(Image, params.depth_topic, SENSOR)
+        self.color = node.create_publisher(Image, params.color_topic, SENSOR) if params.color_topic else None
+        self.info = node.create_publisher(CameraInfo, params.camera_info_topic, SENSOR)
+        kind = Odometry if params.pose_type == "odometry" else PoseStamped
+        self.pose = node.create_publisher(kind, params.pose_topic, SENSOR)
+
+    def publish_frame(self, frame: SensorFrame, seconds: float) -> None:
+        """Depth, colour and CameraInfo, one stamp."""
+        self.info.publish(convert.camera_info(frame.intrinsics, seconds, OPTICAL_FRAME))
+        if self.color is not None and frame.rgb is not None:
+            self.color.publish(convert.rgb_image(frame.rgb, seconds, OPTICAL_FRAME))
+        self.depth.publish(convert.depth_image(frame.depth, self.depth_encoding, seconds, OPTICAL_FRAME))
+
+    def publish_pose(self, state: VehicleState, seconds: float) -> None:
+        """The vehicle pose (world ENU from body FLU)."""
+        p = self.params
+        stamped = convert.pose_stamped(
+            state.position, state.yaw, seconds, p.world_frame, state.roll, state.pitch
+        )
+        if p.pose_type == "odometry":
+            msg = Odometry(header=stamped.header, child_frame_id=p.body_frame)
+            msg.pose.pose = stamped.pose
+            body_velocity = convert_body_velocity(state)
+            msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = body_velocity
+            self.pose.publish(msg)
+        else:
+            self.pose.publish(stamped)
+
+
+def convert_body_velocity(state: VehicleState) -> tuple[float, float, float]:
+    """World velocity in the body (FLU) frame, as an Odometry twist carries it (REP 105)."""
+    from flie_bt.perception.camera import rotation_rpy
+
+    v = rotation_rpy(state.roll, state.pitch, state.yaw).T @ state.velocity
+    return float(v[0]), float(v[1]), float(v[2])
