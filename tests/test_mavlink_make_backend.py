@@ -19,7 +19,22 @@ def test_defaults_and_sections():
     assert safety.heartbeat_timeout == 1.5 and safety.camera_timeout == 1.0
     assert (realsense.width, realsense.height, realsense.fps) == (848, 480, 30)
     assert nmpc is None  # the backend's own default (dt = 1 / control_rate)
-    assert set(SECTIONS) == {"safety", "realsense", "nmpc"}
+    assert set(SECTIONS) == {"safety", "realsense", "nmpc", "ros2"}
+    assert params.camera_source == "auto" and params.pose_source == "fc"
+
+
+def test_the_ros2_section_is_validated_like_every_other_key():
+    parse_config({"camera_source": "ros2", "pose_source": "ros2", "ros2": {"pose_type": "odometry"}})
+    with pytest.raises(MissionErrors) as info:
+        parse_config(
+            {"pose_source": "vicon", "ros2": {"depth_topc": "/d", "pose_type": "tf", "mount_pitch_deg": "x"}}
+        )
+    text = str(info.value)
+    assert "backend.pose_source" in text and "fc or ros2" in text
+    assert "backend.ros2.depth_topc" in text and "depth_topic" in text  # the nearest valid key
+    assert "backend.ros2.mount_pitch_deg" in text
+    with pytest.raises(MissionErrors, match="pose_type 'tf'"):
+        parse_config({"ros2": {"pose_type": "tf"}})
 
 
 def test_values_are_converted_and_nested_dataclasses_built():

@@ -5,7 +5,8 @@ image are one frame when their header stamps are within ``pair_tolerance`` (the 
 depth with its colour frame's time, so they match exactly there); the newest complete pair wins. The
 intrinsics are the latest CameraInfo's K (the colour stream's: aligned depth shares it). A frame is
 placed with the vehicle pose at the moment the pair completed, through the mission's mounting, as the
-RealSense source does; its stamp is that backend time.
+RealSense source does; its stamp is that backend time. With a ROS 2 pose source (mocap, VIO) the frame
+is placed with the pose at the *image's* stamp instead (what a TF lookup at the header time gives).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from flie_bt.backends.base import SensorFrame, VehicleState
 from flie_bt.perception.camera import optical_pose, rotation_rpy
 from flie_bt.ros2 import convert
-from flie_bt.ros2.node import SENSOR
+from flie_bt.ros2.node import RELIABLE, SENSOR
 from flie_bt.ros2.params import Ros2Params
 
 
@@ -36,8 +37,12 @@ class Ros2Camera:
         *,
         pose: Callable[[], VehicleState] | None = None,
         clock: Callable[[], float] | None = None,
+        poses: Any = None,
+        owner: Any = None,
     ) -> None:
         self.params = params
+        self._poses = poses  # a Ros2Pose: frames placed with the pose at their stamp
+        self._owner = owner  # a Ros2Node this source closes
         self._pose = pose
         self._clock = clock or (lambda: 0.0)
         self._lock = threading.Lock()
@@ -48,14 +53,15 @@ class Ros2Camera:
         self._since = self._clock()
         self.frames = 0
         self.errors: list[str] = []
+        qos = RELIABLE if params.camera_qos == "reliable" else SENSOR
         self._subs = [
-            node.create_subscription(Image, params.depth_topic, lambda m: self._add(self._depth, m), SENSOR),
-            node.create_subscription(CameraInfo, params.camera_info_topic, self._on_info, SENSOR),
+            node.create_subscription(Image, params.depth_topic, lambda m: self._add(self._depth, m), qos),
+            node.create_subscription(CameraInfo, params.camera_info_topic, self._on_info, qos),
         ]
         if params.color_topic:
             self._subs.append(
                 node.create_subscription(
-                    Image, params.color_topic, lambda m: self._add(self._color, m), SENSOR
+                    Image, params.color_topic, lambda m: self._add(self._color, m), qos
                 )
             )
 
@@ -110,12 +116,15 @@ class Ros2Camera:
                 self.errors.append(msg)
             return None
         self.frames += 1
-        return SensorFrame(depth, rgb, intrinsics, self._optical_pose(), arrived)
+        stamp = convert.stamp_seconds(depth_msg.header.stamp)
+        return SensorFrame(depth, rgb, intrinsics, self._optical_pose(stamp), arrived)
 
-    def _optical_pose(self) -> np.ndarray:
-        if self._pose is None:
+    def _optical_pose(self, stamp: float) -> np.ndarray:
+        s = self._poses.at(stamp, self.params.pair_tolerance) if self._poses is not None else None
+        if s is None and self._pose is None:
             return np.eye(4)
-        s = self._pose()
+        if s is None:
+            s = self._pose()
         mount = np.asarray(self.params.mount_translation, dtype=float)
         return optical_pose(
             s.position, rotation_rpy(s.roll, s.pitch, s.yaw), mount, math.radians(self.params.mount_pitch_deg)
@@ -127,4 +136,7 @@ class Ros2Camera:
             return self._since
 
     def close(self) -> None:
-        """The node is owned by whoever made it; nothing to release here."""
+        """Close the owning node, if this source owns one (safe to call twice)."""
+        if self._owner is not None:
+            self._owner.close()
+            self._owner = None

@@ -1,5 +1,9 @@
 """The ``backend.ros2`` section: topic names, frames, QoS and mounting, validated like every other key.
 
+Camera QoS: realsense2_camera publishes images reliable (its ``*_qos`` parameters default to
+SYSTEM_DEFAULT); a best-effort subscription (``sensor_data``, the default) matches that and any
+best-effort driver, ``reliable`` asks for every frame (large images over a congested link then queue).
+
 Defaults are the drivers' own topics: realsense2_camera (4.x, ``ros2 launch realsense2_camera
 rs_launch.py align_depth.enable:=true``: namespace ``camera``, node ``camera``), vrpn_mocap
 (``/vrpn_mocap/<tracker>/pose``) and MAVROS (``/mavros/setpoint_position/local``). Sensor streams use
@@ -16,6 +20,7 @@ from dataclasses import dataclass
 _TOPIC = re.compile(r"^~?/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 _FRAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
 POSE_TYPES = ("pose", "odometry")
+CAMERA_QOS = ("sensor_data", "reliable")
 DEPTH_ENCODINGS = ("16UC1", "32FC1")  # 16UC1 millimetres (RealSense), 32FC1 metres
 
 
@@ -27,6 +32,7 @@ class Ros2Params:
     color_topic: str = "/camera/camera/color/image_raw"
     camera_info_topic: str = "/camera/camera/color/camera_info"
     pair_tolerance: float = 0.02  # s: a depth and a colour image are one frame when stamps are this close
+    camera_qos: str = "sensor_data"  # sensor_data: best effort (matches any publisher) | reliable
     pose_topic: str = "/vrpn_mocap/flie/pose"
     pose_type: str = "pose"  # pose: geometry_msgs/PoseStamped (mocap) | odometry: nav_msgs/Odometry (VIO)
     world_frame: str = "map"  # REP 105, ENU
@@ -49,6 +55,8 @@ class Ros2Params:
                 raise ValueError(f"{name} '{getattr(self, name)}' is not a frame id")
         if self.pose_type not in POSE_TYPES:
             raise ValueError(f"pose_type '{self.pose_type}' is not one of {', '.join(POSE_TYPES)}")
+        if self.camera_qos not in CAMERA_QOS:
+            raise ValueError(f"camera_qos '{self.camera_qos}' is not one of {', '.join(CAMERA_QOS)}")
         if not self.pair_tolerance > 0:
             raise ValueError(f"pair_tolerance must be > 0, got {self.pair_tolerance}")
         if not -1 <= self.domain_id <= 232:

@@ -8,6 +8,7 @@ counted (a mocap in another frame would place the vehicle wrongly); an Odometry'
 
 from __future__ import annotations
 
+import collections
 import threading
 from typing import Any
 
@@ -29,6 +30,8 @@ class Ros2Pose:
         self.params = params
         self._lock = threading.Lock()
         self._state: VehicleState | None = None
+        self._history: collections.deque[VehicleState] = collections.deque(maxlen=256)
+        self.owner: Any = None  # a Ros2Node this source closes
         self.received = 0
         self.wrong_frame = 0
         kind = Odometry if params.pose_type == "odometry" else PoseStamped
@@ -53,9 +56,23 @@ class Ros2Pose:
                              FlightState.FLYING)  # fmt: skip
         with self._lock:
             self._state = state
+            self._history.append(state)
             self.received += 1
 
     def latest(self) -> VehicleState | None:
         """The newest pose (stamped with its header time), None before the first."""
         with self._lock:
             return self._state
+
+    def at(self, stamp: float, tolerance: float) -> VehicleState | None:
+        """The pose whose stamp is nearest ``stamp`` (a TF lookup at an image's time), None beyond
+        ``tolerance`` s."""
+        with self._lock:
+            best = min(self._history, key=lambda s: abs(s.stamp - stamp), default=None)
+        return best if best is not None and abs(best.stamp - stamp) <= tolerance else None
+
+    def close(self) -> None:
+        """Close the owning node, if this source owns one."""
+        if self.owner is not None:
+            self.owner.close()
+            self.owner = None

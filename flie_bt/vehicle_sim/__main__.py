@@ -43,6 +43,17 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
         "--autopilot", choices=("px4", "ardupilot"), default="px4", help="emulated FC (default px4)"
     )
     p.add_argument("--quiet", action="store_true", help="do not log mode changes")
+    p.add_argument(
+        "--ros2", action="store_true", help="also publish camera and pose on ROS 2 (the ros2 extra)"
+    )
+    p.add_argument(
+        "--ros2-camera-rate", type=float, default=10.0, metavar="HZ", help="ROS 2 frames per second"
+    )
+    p.add_argument("--ros2-depth", choices=("16UC1", "32FC1"), default="16UC1", help="ROS 2 depth encoding")
+    p.add_argument(
+        "--ros2-pose", choices=("pose", "odometry"), default="pose", help="PoseStamped or Odometry"
+    )
+    p.add_argument("--ros2-domain", type=int, default=-1, metavar="N", help="ROS_DOMAIN_ID (default: env)")
     return p
 
 
@@ -59,6 +70,11 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
         print(f"error: --camera-size expects WxH, got {args.camera_size!r}", file=sys.stderr)
         return 2
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    ros2 = None
+    if args.ros2:
+        from flie_bt.ros2.params import Ros2Params
+
+        ros2 = Ros2Params(pose_type=args.ros2_pose, domain_id=args.ros2_domain)
     try:
         sim = VehicleSim(
             args.world,
@@ -71,6 +87,9 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
             camera=CameraParams(width=width, height=height),
             seed=args.seed,
             log=log,
+            ros2=ros2,
+            ros2_camera_rate=args.ros2_camera_rate,
+            ros2_depth_encoding=args.ros2_depth,
         )
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

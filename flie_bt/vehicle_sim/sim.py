@@ -28,6 +28,9 @@ What it emulates (and tests hold it to):
   GUIDED / GUIDED_NOGPS need no prior stream; in GUIDED, MAV_CMD_NAV_TAKEOFF (param7 = altitude above
   home) takes off and position or velocity targets are ignored on the ground; LAND lands; BRAKE, LOITER
   and POSHOLD hold. No offboard-loss rule; its parameters are ArduCopter's (C-cast encoding).
+* **ROS 2** (``ros2=Ros2Params(...)``, the ``ros2`` extra): the vehicle also publishes its camera (depth,
+  colour, CameraInfo at ``ros2_camera_rate`` Hz of simulated time) and its true pose every control
+  period on the drivers' topics (:mod:`flie_bt.ros2.loopback`), standing in for a RealSense and a mocap.
 * **Faults** for tests: :meth:`VehicleSim.cut_link` (radio loss both ways), :meth:`VehicleSim.stall_camera`,
   :meth:`VehicleSim.pilot_takeover` (the mode switch), :meth:`VehicleSim.glitch_position` (an estimator
   jump in the reported LOCAL_POSITION_NED).
@@ -131,6 +134,9 @@ class VehicleSim:
         pose: PoseNoiseParams = PoseNoiseParams(),  # noqa: B008
         seed: int = 0,
         log: Callable[[str], None] | None = None,
+        ros2: Any = None,
+        ros2_camera_rate: float = 10.0,
+        ros2_depth_encoding: str = "16UC1",
     ) -> None:
         if not isinstance(world, World):
             world = load_world(Path(world))
@@ -181,6 +187,16 @@ class VehicleSim:
         if not fc.odometry:
             del rates["ODOMETRY"]
         self.telemetry = Telemetry(self, rates)
+        self._ros2_node: Any = None
+        self._ros2_out: Any = None
+        self._ros2_period = 1.0 / ros2_camera_rate
+        self._ros2_next_frame = 0.0
+        if ros2 is not None:
+            from flie_bt.ros2.loopback import VehiclePublisher
+            from flie_bt.ros2.node import Ros2Node
+
+            self._ros2_node = Ros2Node("flie_vehicle_sim", ros2.domain_id)
+            self._ros2_out = VehiclePublisher(self._ros2_node.node, ros2, ros2_depth_encoding)
         self._granted = 0.0
         self._pending_steps: list[tuple[int, float]] = []
         self._pending_frames: list[int] = []
@@ -293,6 +309,17 @@ class VehicleSim:
             self._landed_since = None
         self.airframe.advance(self.period)
         self.telemetry.tick(self.period)
+        if self._ros2_out is not None:
+            self._publish_ros2()
+
+    def _publish_ros2(self) -> None:
+        now = self.time
+        self._ros2_out.publish_pose(self.airframe.true_state(), now)
+        if now >= self._ros2_next_frame - 1e-9 and not self._camera_stalled:
+            self._ros2_next_frame = max(self._ros2_next_frame + self._ros2_period, now)
+            f = self.airframe.frame()
+            if f is not None:  # lock-step: the clock waits for delivery (bounded), see ros2.loopback
+                self._ros2_out.publish_frame(f, now, wait=2.0 if self.lockstep else 0.0)
 
     def _fly_setpoint(self, sp: Setpoint) -> None:
         grounded = self.airframe.flight_state is FlightState.LANDED
@@ -662,6 +689,7 @@ class VehicleSim:
             lambda: self._client.close() if self._client is not None else None,
             self._server.close,
             self.mav.close,
+            lambda: self._ros2_node.close() if self._ros2_node is not None else None,
             self.airframe.close,
         ):
             with contextlib.suppress(Exception):

@@ -18,6 +18,8 @@ commands and ACKs), :mod:`.px4` / :mod:`.ardupilot` (modes), :mod:`.clock` (wall
                geofence_max: [5, 5, 3]}
       realsense: {width: 848, height: 480, fps: 30, mount_translation: [0.12, 0, 0]}
       nmpc: {horizon: 40}
+      camera_source: ros2                   # or pose_source: ros2 — sensors over ROS 2 (flie_bt.ros2)
+      ros2: {depth_topic: /camera/camera/aligned_depth_to_color/image_raw, pose_topic: /vrpn_mocap/flie/pose}
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from typing import Any
 from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyParams
 from flie_bt.backends.realsense.source import RealSenseParams
 from flie_bt.control.nmpc import NmpcParams
+from flie_bt.ros2.params import Ros2Params
 
 __all__ = [
     "SECTIONS",
@@ -59,7 +62,12 @@ def __getattr__(name: str) -> Any:
 
 
 #: Nested sections of the backend config and the parameter class each one fills (top level: MavlinkParams).
-SECTIONS: dict[str, type] = {"safety": SafetyParams, "realsense": RealSenseParams, "nmpc": NmpcParams}
+SECTIONS: dict[str, type] = {
+    "safety": SafetyParams,
+    "realsense": RealSenseParams,
+    "nmpc": NmpcParams,
+    "ros2": Ros2Params,
+}
 _RUN_LOOP_KEYS = ("type", "name", "tick_period", "seed", "max_time")
 
 
@@ -164,7 +172,11 @@ def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSens
         parts[name], errs = _build(cls, config.get(name), f"backend.{name}")
         errors += errs
     if params is not None:
-        for key, allowed in (("control", ("position", "attitude")), ("autopilot", ("px4", "ardupilot"))):
+        for key, allowed in (
+            ("control", ("position", "attitude")),
+            ("autopilot", ("px4", "ardupilot")),
+            ("pose_source", ("fc", "ros2")),
+        ):
             if getattr(params, key) not in allowed:
                 errors.append(
                     mission_error(
@@ -174,7 +186,7 @@ def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSens
                         " or ".join(allowed),
                     )
                 )
-        sources = ("auto", "sim", "realsense", "none")
+        sources = ("auto", "sim", "realsense", "ros2", "none")
         if params.camera_source not in sources:
             errors.append(
                 mission_error(
@@ -206,10 +218,17 @@ def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: 
     if source == "auto":
         source = "sim" if params.sim_channel else "realsense"
     backend = MavlinkBackend(
-        dataclasses.replace(params, camera_source=source if source != "realsense" else "none"),
+        dataclasses.replace(params, camera_source=source if source not in ("realsense", "ros2") else "none"),
         safety=safety,
         nmpc=nmpc,
     )
+    if "ros2" in (source, params.pose_source):
+        try:
+            _attach_ros2(backend, _build(Ros2Params, config.get("ros2"), "backend.ros2")[0], source == "ros2",
+                         params.pose_source == "ros2")  # fmt: skip
+        except BaseException:
+            backend.close()
+            raise
     if source == "realsense":
         try:
             from flie_bt.backends.realsense import RealSenseCamera
@@ -221,6 +240,27 @@ def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: 
             backend.close()
             raise
     return backend
+
+
+def _attach_ros2(backend: Any, ros2: Ros2Params, camera: bool, pose: bool) -> None:
+    """Sensors over ROS 2 (the ``ros2`` extra): one node, the camera source and/or the mocap/VIO pose
+    forwarded to the flight controller (VISION_POSITION_ESTIMATE); frames are placed with that pose at
+    their stamp when it is there, else with the flight controller's estimate."""
+    try:
+        from flie_bt.ros2.camera import Ros2Camera
+        from flie_bt.ros2.node import Ros2Node
+        from flie_bt.ros2.pose import Ros2Pose
+    except ImportError as exc:
+        raise RuntimeError(f"camera_source/pose_source 'ros2' needs the ros2 extra: {exc}") from exc
+    node = Ros2Node("flie_bt", ros2.domain_id)
+    vision = Ros2Pose(node.node, ros2) if pose else None
+    backend.vision = vision if vision is not None else None
+    if camera:
+        backend.camera = Ros2Camera(
+            node.node, ros2, pose=backend.state, clock=backend.time, poses=vision, owner=node
+        )
+    elif vision is not None:
+        vision.owner = node
 
 
 def backend_factory(config: Any) -> Any:

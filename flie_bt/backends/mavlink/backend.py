@@ -27,6 +27,7 @@ import enum
 import logging
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,8 @@ class MavlinkParams:
     hover_bias_max: float = 2.0  # m/s², its bound (the NMPC has no integral action)
     yaw_lead: float = 0.36  # s: attitude mode, ψ_sp = ψ + ψ̇ · yaw_lead (1 / PX4 MC_YAW_P, default 2.8)
     solver: str = "rti"  # NMPC solver (attitude mode)
-    camera_source: str = "auto"  # auto (sim with sim_channel, else realsense) | sim | realsense | none
+    camera_source: str = "auto"  # auto (sim with sim_channel, else realsense) | sim | realsense | ros2 | none
+    pose_source: str = "fc"  # fc: the flight controller's own estimate | ros2: mocap/VIO forwarded to it
     sim_channel: str = ""  # tcp:HOST:PORT of the loopback simulator's side channel ("" on a vehicle)
     lockstep: bool = True  # with sim_channel: run on the simulator's clock
     connect_timeout: float = 10.0  # wall s to wait for the first heartbeat
@@ -117,6 +119,8 @@ class MavlinkBackend:
         self.safety = SafetyMonitor(safety)
         self.channel: ChannelClient | None = None
         self.camera: CameraSource | None = None
+        self.vision: Any = None  # an external pose source (``latest() -> VehicleState | None``, ``close()``)
+        self._vision_stamp: float | None = None
         self.link: MavlinkLink | None = None
         self.failure: str | None = None
         self.log: list[str] = []
@@ -306,7 +310,7 @@ class MavlinkBackend:
                 self.link.command(mavlink.MAV_CMD_NAV_LAND, (), self.time())
         except Exception:
             pass
-        for part in (self.camera, self.link, self.channel):
+        for part in (self.camera, self.vision, self.link, self.channel):
             try:
                 if part is not None:
                     part.close()
@@ -400,11 +404,19 @@ class MavlinkBackend:
             self._note(f"FAILED: {self.failure}")
         self._flight_state = FlightState.FAILED
 
+    def _forward_vision(self) -> None:
+        """A new external pose (motion capture, VIO) goes to the flight controller's estimator."""
+        pose = self.vision.latest() if self.vision is not None else None
+        if pose is not None and pose.stamp != self._vision_stamp:
+            self._vision_stamp = pose.stamp
+            self.forward_vision(pose.position, pose.yaw, pose.roll, pose.pitch)
+
     def _control_step(self) -> None:
         """One control period: sequence, safety, setpoint, heartbeat."""
         assert self.link is not None
         now = self.time()
         self.link.tick(now)
+        self._forward_vision()
         state = self.state()
         self._last_state = state
         self._watch_flight_controller(state)
