@@ -324,6 +324,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     recorder = BlackboardRecorder(out, _run_info(args, mission, config), plots=not args.no_plots)
     try:
         with _sigterm_as_interrupt():
+            if isinstance(mission.backend.get("ros2"), dict) and mission.backend["ros2"].get("publish"):
+                from flie_bt.ros2.hook import with_mission_out  # mission out on ROS 2 (docs/vehicle.md)
+
+                recorder = with_mission_out(recorder, mission.backend)
             result = run_mission(
                 mission,
                 backend,

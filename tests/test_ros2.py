@@ -204,3 +204,23 @@ def test_mission_out_topics_carry_the_flown_mission(nodes, tmp_path):
     assert ids == {0, 1}  # POI and next view pose
     assert got["scene/gamma"] and len(got["scene/gamma"]) == len(got["scene/threshold"])
     assert all(0.0 <= g.data <= 1.0 for g in got["scene/gamma"])
+
+
+def test_flie_bt_run_publishes_the_mission_when_asked_and_validates_the_section(nodes, tmp_path):
+    vehicle_node, _ = nodes
+    got = []
+    vehicle_node.node.create_subscription(String, "/flie_cli/outcome", got.append, LATCHED)
+    text = FLIE.replace(
+        "  type: scripted\n",
+        "  type: scripted\n  ros2: {publish: true, namespace: /flie_cli, domain_id: 77}\n",
+    )
+    path = tmp_path / "m.yaml"
+    path.write_text(text, encoding="utf-8")
+    code = cli.main(["run", str(path), "--out", str(tmp_path / "run"), "--display", "none", "--no-plots"])
+    assert code == 0
+    wait_for("the CLI run's outcome on /flie_cli/outcome", lambda: got)
+    assert got[-1].data.startswith("complete")
+    assert (tmp_path / "run" / "summary.json").exists()  # the run recorder still recorded
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("namespace: /flie_cli", "namespace: /flie cli"), encoding="utf-8")
+    assert cli.main(["run", str(bad), "--out", str(tmp_path / "run2"), "--display", "none"]) != 0

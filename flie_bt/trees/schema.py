@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from flie_bt.quiet import quiet_c_output
+from flie_bt.ros2.params import Ros2Params
 from flie_bt.safety import SafetyParams
 
 FORMAT_VERSION = 1
@@ -184,6 +185,9 @@ def dataclass_fields(cls: type) -> tuple[Field, ...]:
         else:
             out.append(Field(f.name, object, default, **meta))
     return tuple(out)
+
+
+SCRIPTED.nested["ros2"] = dataclass_fields(Ros2Params)  # mission out on ROS 2 (flie_bt.ros2.hook)
 
 
 #: The ``safety:`` section's keys, read from the runner's parameter class so they cannot drift.

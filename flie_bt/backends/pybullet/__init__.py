@@ -34,6 +34,7 @@ from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import Box, Structure, World, load_world, world_from_text
 from flie_bt.control.nmpc import NmpcParams
 from flie_bt.faults import Faults
+from flie_bt.ros2.params import Ros2Params
 from flie_bt.trees.errors import MissionError, MissionErrors, suggest
 
 __all__ = [
@@ -64,6 +65,7 @@ SECTIONS: dict[str, type] = {
     "camera": CameraParams,
     "pose": PoseNoiseParams,
     "nmpc": NmpcParams,
+    "ros2": Ros2Params,  # mission out on ROS 2 only (flie_bt.ros2.hook); the simulation ignores it
 }
 _TOP_LEVEL = {"name", "world", *SECTIONS, *(f.name for f in dataclasses.fields(SimulationParams))}
 
