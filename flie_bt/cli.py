@@ -142,6 +142,7 @@ BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
     "scripted": _scripted_backend,
     "pybullet": _pybullet_backend,
     "mavlink": _mavlink_backend,
+    "ros2": lambda config: importlib.import_module("flie_bt.ros2.backend").backend_factory(config),
 }
 
 

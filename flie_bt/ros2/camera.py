@@ -60,9 +60,7 @@ class Ros2Camera:
         ]
         if params.color_topic:
             self._subs.append(
-                node.create_subscription(
-                    Image, params.color_topic, lambda m: self._add(self._color, m), qos
-                )
+                node.create_subscription(Image, params.color_topic, lambda m: self._add(self._color, m), qos)
             )
 
     def _on_info(self, msg: CameraInfo) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
@@ -54,6 +55,20 @@ class VehiclePublisher:
         timeout = Duration(nanoseconds=int(wait * 1e9))
         pubs = [self.info, self.depth] + ([self.color] if self.color is not None else [])
         return all(p.wait_for_all_acked(timeout) for p in pubs)
+
+    def on_setpoint(self, node: Any, params: Ros2Params, callback: Any) -> None:
+        """Call ``callback(position ENU, yaw)`` for every PoseStamped on ``setpoint_topic`` (MAVROS's
+        setpoint_position/local subscription, reliable)."""
+
+        def handle(msg: PoseStamped) -> None:
+            p = msg.pose.position
+            try:
+                _, _, yaw = convert.rpy_from_quaternion(msg.pose.orientation)
+            except ValueError:
+                return
+            callback(np.array([p.x, p.y, p.z], dtype=float), yaw)
+
+        self._setpoint_sub = node.create_subscription(PoseStamped, params.setpoint_topic, handle, RELIABLE)
 
     def publish_pose(self, state: VehicleState, seconds: float) -> None:
         """The vehicle pose (world ENU from body FLU)."""

@@ -65,3 +65,20 @@ class Ros2Params:
     def topic(self, name: str) -> str:
         """A mission-out topic under :attr:`namespace`."""
         return f"{self.namespace.rstrip('/')}/{name}"
+
+
+@dataclass(frozen=True)
+class Ros2BackendParams:
+    """The ``backend:`` keys of ``type: ros2`` besides the ``ros2`` section."""
+
+    control_rate: float = 20.0  # Hz: setpoints per second (PX4 wants > 2 Hz)
+    ground_z: float = 0.0  # m, world ENU: take-off altitudes are above it, landing ends on it
+    takeoff_tolerance: float = 0.1  # m
+    landed_tolerance: float = 0.08  # m above ground_z: LANDING -> LANDED
+    pose_timeout: float = 0.5  # s without a pose in the air: FAILED
+    connect_timeout: float = 10.0  # s to wait for the first pose
+    camera: bool = True  # subscribe to the camera topics
+
+    def __post_init__(self) -> None:
+        if not self.control_rate > 2.0:
+            raise ValueError(f"control_rate must be > 2 Hz (PX4's offboard minimum), got {self.control_rate}")

@@ -9,7 +9,9 @@ counted (a mocap in another frame would place the vehicle wrongly); an Odometry'
 from __future__ import annotations
 
 import collections
+import math
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -32,6 +34,7 @@ class Ros2Pose:
         self._state: VehicleState | None = None
         self._history: collections.deque[VehicleState] = collections.deque(maxlen=256)
         self.owner: Any = None  # a Ros2Node this source closes
+        self._arrival: float | None = None  # time.monotonic() of the latest pose
         self.received = 0
         self.wrong_frame = 0
         kind = Odometry if params.pose_type == "odometry" else PoseStamped
@@ -57,12 +60,18 @@ class Ros2Pose:
         with self._lock:
             self._state = state
             self._history.append(state)
+            self._arrival = time.monotonic()
             self.received += 1
 
     def latest(self) -> VehicleState | None:
         """The newest pose (stamped with its header time), None before the first."""
         with self._lock:
             return self._state
+
+    def age(self) -> float:
+        """Wall seconds since the latest pose arrived (inf before the first)."""
+        with self._lock:
+            return math.inf if self._arrival is None else time.monotonic() - self._arrival
 
     def at(self, stamp: float, tolerance: float) -> VehicleState | None:
         """The pose whose stamp is nearest ``stamp`` (a TF lookup at an image's time), None beyond

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from flie_bt.quiet import quiet_c_output
-from flie_bt.ros2.params import Ros2Params
+from flie_bt.ros2.params import Ros2BackendParams, Ros2Params
 from flie_bt.safety import SafetyParams
 
 FORMAT_VERSION = 1
@@ -146,7 +146,7 @@ SCRIPTED = BackendSchema(
     ),
 )
 
-KNOWN_BACKENDS = ("scripted", "pybullet", "mavlink")
+KNOWN_BACKENDS = ("scripted", "pybullet", "mavlink", "ros2")
 
 
 def dataclass_fields(cls: type) -> tuple[Field, ...]:
@@ -222,6 +222,9 @@ def backend_schema(kind: str) -> BackendSchema | None:
         except Exception as exc:  # not installed: check what we can, the backend checks the rest
             return BackendSchema(None, {}, None, None, note=f"{type(exc).__name__}: {exc}")
         return BackendSchema((*BACKEND_COMMON, *top), nested, None, None)
+    if kind == "ros2":  # sensors in, setpoints out (flie_bt.ros2.backend); pure dataclasses, no rclpy
+        top = dataclass_fields(Ros2BackendParams)
+        return BackendSchema((*BACKEND_COMMON, *top), {"ros2": dataclass_fields(Ros2Params)}, None, None)
     module, _, factory = kind.partition(":")
     if module.strip() and factory.strip():  # package.module:factory, checked when it is built
         return BackendSchema(None, {}, None, None)

@@ -30,7 +30,9 @@ What it emulates (and tests hold it to):
   and POSHOLD hold. No offboard-loss rule; its parameters are ArduCopter's (C-cast encoding).
 * **ROS 2** (``ros2=Ros2Params(...)``, the ``ros2`` extra): the vehicle also publishes its camera (depth,
   colour, CameraInfo at ``ros2_camera_rate`` Hz of simulated time) and its true pose every control
-  period on the drivers' topics (:mod:`flie_bt.ros2.loopback`), standing in for a RealSense and a mocap.
+  period on the drivers' topics (:mod:`flie_bt.ros2.loopback`), standing in for a RealSense and a mocap;
+  it also stands in for MAVROS: a PoseStamped on ``setpoint_topic`` (ENU) is a position setpoint, as
+  MAVROS's setpoint_position plugin sends it on as SET_POSITION_TARGET_LOCAL_NED.
 * **Faults** for tests: :meth:`VehicleSim.cut_link` (radio loss both ways), :meth:`VehicleSim.stall_camera`,
   :meth:`VehicleSim.pilot_takeover` (the mode switch), :meth:`VehicleSim.glitch_position` (an estimator
   jump in the reported LOCAL_POSITION_NED).
@@ -197,6 +199,7 @@ class VehicleSim:
 
             self._ros2_node = Ros2Node("flie_vehicle_sim", ros2.domain_id)
             self._ros2_out = VehiclePublisher(self._ros2_node.node, ros2, ros2_depth_encoding)
+            self._ros2_out.on_setpoint(self._ros2_node.node, ros2, self._ros2_setpoint)
         self._granted = 0.0
         self._pending_steps: list[tuple[int, float]] = []
         self._pending_frames: list[int] = []
@@ -311,6 +314,10 @@ class VehicleSim:
         self.telemetry.tick(self.period)
         if self._ros2_out is not None:
             self._publish_ros2()
+
+    def _ros2_setpoint(self, position: np.ndarray, yaw: float) -> None:
+        """A MAVROS setpoint_position/local message (from the ROS 2 thread): a position setpoint."""
+        self._actions.put(lambda: self._accept_setpoint(Setpoint("position", position=position, yaw=yaw)))
 
     def _publish_ros2(self) -> None:
         now = self.time
