@@ -67,6 +67,19 @@ def mission_for(tmp_path, mavlink, channel):
     return mission
 
 
+def test_the_shipped_ros2_mission_validates_and_differs_only_in_the_backend():
+    import yaml
+
+    mission, errors, _ = check_mission(str(ROOT / "missions" / "single_structure_ros2.yaml"))
+    assert not errors and mission is not None
+    ours = yaml.safe_load((ROOT / "missions" / "single_structure_ros2.yaml").read_text(encoding="utf-8"))
+    base = yaml.safe_load((ROOT / "missions" / "single_structure_mavlink.yaml").read_text(encoding="utf-8"))
+    assert {k: v for k, v in ours.items() if k != "backend"} == {
+        k: v for k, v in base.items() if k != "backend"
+    }
+    assert ours["backend"]["camera_source"] == ours["backend"]["pose_source"] == "ros2"
+
+
 def test_the_single_structure_mission_completes_with_sensors_over_ros2(tmp_path, vehicle_sim):
     mavlink, channel, proc = vehicle_sim
     mission = mission_for(tmp_path, mavlink, channel)
