@@ -150,6 +150,7 @@ BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
     "scripted": _scripted_backend,
     "pybullet": _pybullet_backend,
     "mavlink": _mavlink_backend,
+    "ros2": lambda config: importlib.import_module("flie_bt.ros2.backend").backend_factory(config),
 }
 
 
@@ -348,6 +349,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     try:
         with _sigterm_as_interrupt():
+            if isinstance(mission.backend.get("ros2"), dict) and mission.backend["ros2"].get("publish"):
+                from flie_bt.ros2.hook import with_mission_out  # mission out on ROS 2 (docs/vehicle.md)
+
+                recorder = with_mission_out(recorder, mission.backend)
             result = run_mission(
                 mission,
                 backend,
