@@ -27,6 +27,10 @@ from flie_bt.backends.base import SensorFrame, VehicleState
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 
 
+class RealSenseUnavailableError(RuntimeError):
+    """pyrealsense2 cannot be loaded here, so no RealSense can be opened (a RuntimeError, like "no device")."""
+
+
 @dataclass(frozen=True)
 class RealSenseParams:
     """Streams, device and mounting of the camera (the ``backend.realsense`` section of a mission)."""
@@ -101,7 +105,13 @@ class RealSenseCamera:
         poll: Callable[[], Any] | None = None,
         depth_scale: float | None = None,
     ) -> None:
-        import pyrealsense2 as rs
+        try:
+            import pyrealsense2 as rs
+        except ImportError as exc:  # not installed, or its system library (libusb-1.0) is missing
+            raise RealSenseUnavailableError(
+                f"pyrealsense2 cannot be imported ({exc}): install the `vehicle` extra; on Debian/Ubuntu "
+                "it needs `apt-get install libusb-1.0-0`"
+            ) from exc
 
         self.params = params
         self._rs = rs
