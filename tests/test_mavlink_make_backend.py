@@ -110,7 +110,7 @@ def test_the_cli_factory_takes_the_backend_section(sim, tmp_path):
 
 def test_a_missing_realsense_is_reported_and_the_link_released(sim):
     """No camera here: "no device" where pyrealsense2 loads, else the library's own reason and its fix."""
-    with pytest.raises(RuntimeError, match="(?i)no device|apt-get install libusb-1.0-0"):
+    with pytest.raises(RuntimeError, match=r"(?i)no device|apt-get install libusb-1\.0-0"):
         make_backend(
             {
                 "connection": sim.mavlink_address,

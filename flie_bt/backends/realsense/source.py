@@ -28,7 +28,7 @@ from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_r
 
 
 class RealSenseUnavailableError(RuntimeError):
-    """pyrealsense2 cannot be loaded here, so no RealSense can be opened (a RuntimeError, like "no device")."""
+    """pyrealsense2 cannot be loaded here: no RealSense can be opened (a RuntimeError, like "no device")."""
 
 
 @dataclass(frozen=True)
