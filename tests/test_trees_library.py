@@ -56,7 +56,8 @@ def fly(boxes: str, hook=None):
     )
     mission = load_mission_text(text, "scenario.yaml")
     backend = cli.make_backend(cli.backend_config(mission))
-    recorder = Statuses(hook)
+    # The recorder sees the backend through the runner's safety layer; the hooks change the world itself.
+    recorder = Statuses(None if hook is None else lambda rec, _seen_through: hook(rec, backend))
     result = runner.run_mission(mission, backend, display="none", recorder=recorder, max_time=2000.0)
     return result, recorder, backend
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flie_bt.worldgen.generate import FAMILIES, MAX_SEED, UnknownFamilyError, generate_world, world_yaml
+from flie_bt.worldgen.names import FAMILY_NAMES, MAX_SEED  # the generator itself loads on use
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -15,6 +15,7 @@ def cmd_world_generate(args: argparse.Namespace) -> int:
     """Generate, check with the world loader, write to ``-o`` (or stdout)."""
     from flie_bt.backends.pybullet.world import world_from_text
     from flie_bt.trees.errors import MissionErrors
+    from flie_bt.worldgen.generate import UnknownFamilyError, generate_world, world_yaml
 
     try:
         data = generate_world(args.seed, args.family or None, args.structures)
@@ -45,7 +46,7 @@ def add_world_parser(sub: argparse._SubParsersAction) -> None:
         "generate",
         help="write a generated world",
         description="Write a world of 1-3 generated structures; the same seed and families give the "
-        f"same file. Families: {', '.join(FAMILIES)}.",
+        f"same file. Families: {', '.join(FAMILY_NAMES)}.",
     )
     p.add_argument("--seed", type=int, required=True, metavar="N", help=f"0..{MAX_SEED}")
     p.add_argument(

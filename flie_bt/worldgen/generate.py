@@ -17,6 +17,7 @@ import yaml
 
 from flie_bt.worldgen import block, footprint, hall, low, tower, wall
 from flie_bt.worldgen.layout import geofence, place
+from flie_bt.worldgen.names import FAMILY_NAMES, MAX_SEED
 from flie_bt.worldgen.shapes import Shape
 
 GENERATOR_VERSION = 1
@@ -31,10 +32,10 @@ FAMILIES: dict[str, Callable[[np.random.Generator], Shape]] = {
     "low": low.build,
     "tower": tower.build,
 }
+assert tuple(FAMILIES) == FAMILY_NAMES, "flie_bt.worldgen.names lists the families in this order"
 #: How many structures a world gets, and how often (1, 2, 3).
 COUNT_WEIGHTS = (0.4, 0.35, 0.25)
 PLAIN_PROBABILITY = 0.3  # a structure without texture (ORB finds few features)
-MAX_SEED = 2**31 - 1
 
 
 class UnknownFamilyError(ValueError):
