@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -9,12 +10,18 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.behaviours import Inspect, SceneRecog
+from flie_bt.behaviours import Inspect as _Inspect
+from flie_bt.behaviours import SceneRecog
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
 from flie_bt.testing import Harness, box, scripted_backend
 
 BOX = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))  # face at x = 1.5
 TALL_WALL = box((2.0, 0.0, 2.0), (0.2, 6.0, 4.0))  # face at x = 1.9
+
+
+def Inspect(**parameters: object) -> _Inspect:  # noqa: N802
+    """Inspect at the altitude it starts at: these tests are about the steps (the foot has its own)."""
+    return _Inspect(**{"inspect_foot": False, **parameters})
 
 
 def facing(structure, x=0.5, resolution=(160, 100), **kw):
@@ -34,7 +41,7 @@ def test_first_step_plans_from_the_capture_pose():
     np.testing.assert_allclose(b.references[-1].position, expected.position)
     assert b.references[-1].yaw == pytest.approx(expected.yaw)
     poses = harness.get("inspection/poses")
-    assert len(poses) == 2 and poses[0] == harness.get("base_pose")
+    assert len(poses) == 1 and poses[0] == harness.get("base_pose")  # ξ_insp: the poses flown
     np.testing.assert_allclose(poses[0].position, [0.5, 0.0, 1.0])
     assert harness.get("engaged") is True and harness.get("inspection/level") == 0
     assert harness.get("scene/new_loop") is True  # a new structure: SceneRecog takes a new I_q
@@ -67,6 +74,59 @@ def test_a_full_inspection_climbs_on_revisits_and_ends_at_the_top():
     for p in pois:  # every POI is on the box surface
         assert abs(BOX.distance(p)) < 0.05
     assert b.min_clearance > 0.6
+
+
+LOW_BOX = box((2.0, 0.0, 0.4), (1.0, 1.0, 0.8))  # top at 0.8 m, below the 1.0 m flight altitude
+
+
+def test_the_end_test_waits_for_the_loop_a_low_structure_gets_its_full_loop():
+    """Nothing of P_c is above 1.0 m on the first frame; judged per frame the inspection ended there."""
+    b = facing(LOW_BOX, resolution=(320, 200))
+    inspect = Inspect()
+    tree = py_trees.composites.Sequence("Inspecting", memory=False, children=[SceneRecog(), inspect])
+    harness = Harness(tree, b)
+    harness.tick_until(Status.SUCCESS, max_ticks=4000)
+    assert "inspection finished: 1 level(s)" in inspect.feedback_message
+    base = harness.get("inspection/poses")
+    assert 20 <= len(base) <= 40  # the whole loop
+    turned = sum(abs(math.remainder(q.yaw - p.yaw, 2 * math.pi)) for p, q in itertools.pairwise(base))
+    assert math.degrees(turned) >= 300
+
+
+def test_the_loop_state_is_what_the_end_test_judges():
+    """A frame that sees nothing above the next level does not end the loop before it is complete."""
+    b = facing(LOW_BOX)
+    harness = Harness(Inspect(), b)
+    harness.tick(2)
+    assert harness.status == Status.RUNNING
+    seen = harness.get("inspection/loop")
+    assert seen.steps == 1 and seen.top_z == pytest.approx(0.8, abs=0.05) and seen.cut_off == 0
+
+
+def test_the_base_loop_descends_so_its_view_reaches_the_foot():
+    """From 1.0 m the view at 1 m reaches down to 0.46 m; the base loop flies at 0.2 + tan(23.5°) m."""
+    b = facing(BOX)
+    inspect = _Inspect()
+    harness = Harness(inspect, b)
+    harness.tick(2)
+    lowest = 0.2 + math.tan(math.radians(28.5 - 5.0))
+    assert inspect.lowest == pytest.approx(lowest)
+    assert "descending to the lowest level at 0.63 m" in inspect.feedback_message
+    np.testing.assert_allclose(b.references[-1].position, [0.5, 0.0, lowest], atol=1e-9)  # straight down
+    assert harness.get("base_pose") is None and harness.get("inspection/poses") == []
+    assert harness.get("scene/new_loop") is True  # I_q is taken down there
+    harness.tick_until(lambda h: "step 2, level 0" in inspect.feedback_message, max_ticks=400)
+    base = harness.get("base_pose")
+    assert base.position[2] == pytest.approx(lowest, abs=0.1)
+    assert harness.get("inspection/poses") == [base]
+
+
+def test_the_foot_rule_never_raises_a_low_approach():
+    b = scripted_backend([BOX], start=(0.5, 0.0, 0.5), flying=True, resolution=(160, 100))
+    harness = Harness(_Inspect(), b)
+    harness.tick(2)
+    assert "step 1, level 0" in harness.feedback
+    assert harness.get("base_pose").position[2] == pytest.approx(0.5)
 
 
 def test_visited_scene_climbs_one_level_and_is_consumed():

@@ -39,25 +39,75 @@ class Feed:
         return self.harness.tick()
 
 
+def pose(x: float, y: float, yaw: float):
+    from flie_bt.backends.base import VehicleState
+
+    return VehicleState(np.array([x, y, 1.0]), yaw, 0.0)
+
+
+# The capture poses of START, NEAR, AWAY and BACK: once round BOX, facing it.
+START_POSE, NEAR_POSE, BACK_POSE = pose(0.5, 0.0, 0.0), pose(0.5, 0.37, 0.0), pose(0.5, -0.05, 0.0)
+AWAY_POSES = [pose(2.0, 1.5, -math.pi / 2), pose(3.5, 0.0, math.pi), pose(2.0, -1.5, math.pi / 2)]
+HALF_WAY = list(zip([START, NEAR, *AWAY[:2]], [START_POSE, NEAR_POSE, *AWAY_POSES[:2]], strict=True))
+
+
 def test_a_loop_query_departure_revisit_and_next_loop():
     scene = SceneRecog(horizon=3)
     harness = Harness(scene, gather=False)
     feed = Feed(harness)
-    assert feed(START) == Status.SUCCESS and "new query image" in scene.feedback_message
+    assert feed_posed(feed, START, START_POSE) == Status.SUCCESS
+    assert "new query image" in scene.feedback_message
     assert harness.get("visited_scene") is False
-    feed(NEAR)
+    feed_posed(feed, NEAR, NEAR_POSE)
     assert harness.get("visited_scene") is False  # just after I_q: cannot fire
-    for image in AWAY:
-        feed(image)
+    for image, where in zip(AWAY, AWAY_POSES, strict=True):
+        feed_posed(feed, image, where)
         assert harness.get("visited_scene") is False
     result = harness.get("scene/result")
     assert result.departed and result.similarity < result.threshold
-    feed(BACK)
-    assert harness.get("visited_scene") is True and "REVISIT" in scene.feedback_message
+    feed_posed(feed, BACK, BACK_POSE)  # round the box (360°) and back at the start
+    assert harness.get("visited_scene") is True and "REVISIT (turned 360°" in scene.feedback_message
     assert harness.get("scene/result").revisit
-    feed(NEAR)  # the next frame starts the next loop
+    feed_posed(feed, NEAR, NEAR_POSE)  # the next frame starts the next loop
     assert "new query image" in scene.feedback_message and harness.get("visited_scene") is False
     assert harness.get("scene/seq") == feed.seq
+
+
+def test_a_revisit_from_orb_alone_is_refused():
+    """The start's image seen half-way round (as on plain blocks, whose scores are noise): no revisit."""
+    scene = SceneRecog(horizon=3)
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    for image, where in HALF_WAY:
+        feed_posed(feed, image, where)
+    feed_posed(feed, BACK, AWAY_POSES[1])  # ORB fires on the far side: turned 180°, 3 m from I_q
+    assert harness.get("visited_scene") is False
+    assert "ORB revisit refused: turned 180°, 3.00 m from I_q" in scene.feedback_message
+    assert harness.get("scene/result").revisit is False  # telemetry's revisit column says what counted
+    feed_posed(feed, AWAY[2], AWAY_POSES[2])
+    feed_posed(feed, BACK, BACK_POSE)  # gone round: now it counts
+    assert harness.get("visited_scene") is True
+
+
+def test_without_capture_poses_no_revisit_counts():
+    scene = SceneRecog(horizon=3)
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    for image in [START, NEAR, *AWAY, BACK]:
+        feed(image)
+    assert harness.get("visited_scene") is False and "no capture pose: no revisit" in scene.feedback_message
+
+
+def test_the_gate_is_a_parameter():
+    """revisit_turn_deg / revisit_radius: a smaller gate admits ORB's revisit earlier."""
+    for turn, expect in ((300.0, False), (170.0, True)):
+        scene = SceneRecog(horizon=3, revisit_turn_deg=turn, revisit_radius=0.0)
+        harness = Harness(scene, gather=False)
+        feed = Feed(harness)
+        for image, where in HALF_WAY:
+            feed_posed(feed, image, where)
+        feed_posed(feed, BACK, AWAY_POSES[1])
+        assert harness.get("visited_scene") is expect, turn
 
 
 def test_each_frame_is_processed_once():
@@ -87,7 +137,7 @@ def test_new_loop_request_takes_a_new_query():
     assert harness.get("scene/new_loop") is False
 
 
-# -- featureless frames (issue 7): the heading-turned-through rule --------------------------------------
+# -- the loop closed on geometry (featureless or untextured frames: ORB never fires) --------------------
 
 DARK = START * 0  # a black image: ORB finds nothing
 
@@ -116,40 +166,59 @@ def test_featureless_frames_fire_once_the_heading_turned_a_full_loop_back_at_the
     feed = Feed(harness)
     poses = loop_poses(12)
     feed_posed(feed, DARK, poses[0])  # I_q: featureless too
-    for pose in poses[1:-1]:
-        feed_posed(feed, DARK, pose)
+    for where in poses[1:-1]:
+        feed_posed(feed, DARK, where)
         assert harness.get("visited_scene") is False
         assert harness.get("scene/result").featureless and "featureless, turned" in scene.feedback_message
     feed_posed(feed, DARK, poses[-1])  # 360° turned, back at the start
-    assert harness.get("visited_scene") is True and "REVISIT (heading rule)" in scene.feedback_message
+    assert harness.get("visited_scene") is True and "loop closed on geometry" in scene.feedback_message
     assert harness.get("scene/result").revisit
     feed_posed(feed, DARK, poses[-1])  # the next frame starts the next loop
     assert "new query image" in scene.feedback_message
 
 
-def test_the_heading_rule_needs_the_start_position_and_can_be_switched_off():
+def test_the_geometric_closure_needs_the_start_position_and_can_be_switched_off():
     poses = loop_poses(12)
-    far = list(poses)
-    far[-1] = dataclasses.replace(poses[-1], position=poses[-1].position + np.array([0.0, 0.8, 0.0]))
+    far = list(poses)  # the last two views 2 m off to the side: turned 360° but not back yet
+    for k in (-2, -1):
+        far[k] = dataclasses.replace(poses[k], position=poses[k].position + np.array([0.0, 2.0, 0.0]))
     for params, images, expect in (
-        ({}, far, False),  # turned 360° but 0.8 m from the start: not yet
+        ({}, far, False),
         ({"fallback_radius": 0.0}, far, True),  # heading alone
         ({"fallback_turn_deg": 0.0}, poses, False),  # rule off: never
     ):
         scene = SceneRecog(**params)
         harness = Harness(scene, gather=False)
         feed = Feed(harness)
-        for pose in images:
-            feed_posed(feed, DARK, pose)
+        for where in images:
+            feed_posed(feed, DARK, where)
         assert harness.get("visited_scene") is expect, params
 
 
-def test_frames_with_features_are_judged_by_orb_alone():
+def test_a_loop_whose_views_straddle_the_start_closes_just_past_it():
+    poses = loop_poses(12)
+    offset = np.array([0.0, 0.7, 0.0])  # 0.7 m from the start at 360°: never within fallback_radius
+    late = [*poses[:-1], dataclasses.replace(poses[-1], position=poses[-1].position + offset)]
+    late.append(dataclasses.replace(poses[-1], position=poses[-1].position + 2 * offset))  # moving away
+    scene = SceneRecog()
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    for where in late[:-1]:
+        feed_posed(feed, DARK, where)
+    assert harness.get("visited_scene") is False
+    feed_posed(feed, DARK, late[-1])
+    assert harness.get("visited_scene") is True
+
+
+def test_textured_frames_that_never_score_a_revisit_close_the_loop_on_geometry():
+    """An untextured structure's scores stay below the threshold: the full loop still closes."""
     scene = SceneRecog(horizon=3)
     harness = Harness(scene, gather=False)
     feed = Feed(harness)
-    poses = loop_poses(4)
-    for pose in poses:
-        feed_posed(feed, NEAR, pose)  # textured, always similar, but the guard never opened
+    poses = loop_poses(12)
+    for where in poses[:-1]:
+        feed_posed(feed, NEAR, where)  # textured, always similar, but the guard never opened
+        assert harness.get("visited_scene") is False
     assert not harness.get("scene/result").featureless
-    assert harness.get("visited_scene") is False
+    feed_posed(feed, NEAR, poses[-1])
+    assert harness.get("visited_scene") is True and "loop closed on geometry" in scene.feedback_message

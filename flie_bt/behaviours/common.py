@@ -40,6 +40,27 @@ TIMEOUT = Parameter(
 )
 MOTION = (POSITION_TOLERANCE, YAW_TOLERANCE, SETTLE_TIME, TIMEOUT)
 
+# --- routes along the flown path (planning.routes) --------------------------------------------------------
+LINK_RADIUS = Parameter(
+    "link_radius",
+    float,
+    0.6,
+    "m",
+    0.0,
+    5.0,
+    doc="A route may cut between two flown points this close (it keeps clearance - radius/2).",
+)
+ROUTE_TOLERANCE = Parameter(
+    "route_tolerance",
+    float,
+    0.1,
+    "m",
+    0.0,
+    1.0,
+    doc="A route's legs stay this close to the flown path (fewer waypoints the larger).",
+)
+ROUTE = (LINK_RADIUS, ROUTE_TOLERANCE)
+
 # --- geometry of the paper (table 1) ---------------------------------------------------------------------
 D_SAFETY = Parameter("d_safety", float, 1.0, "m", 0.2, 20.0, doc="Standoff distance to the structure.")
 HFOV = Parameter("hfov_deg", float, 86.0, "deg", 1.0, 179.0, doc="α, horizontal field of view of the camera.")

@@ -27,6 +27,7 @@ from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
 from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
 from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.routes import route_along, route_poses
 
 
 class _Explore(FlieBehaviour):
@@ -143,6 +144,7 @@ class _Explore(FlieBehaviour):
             self._fly_view()
 
     anchors: frozenset[int] = frozenset()  # indices of views that re-anchor instead of scoring (E3)
+    transits: frozenset[int] = frozenset()  # indices of views only flown through on the way (E3)
 
     def _view(self, index: int) -> ViewPose:
         view = self.plan[index]
@@ -190,6 +192,11 @@ class _Explore(FlieBehaviour):
                 self.feedback_message = "vehicle failed"
                 return Status.FAILURE
             if self.arrival.update(state, view.position, view.yaw):
+                if self.index in self.transits:
+                    self.index += 1
+                    self._fly_view()
+                    self.feedback_message = f"{label}: on the way along the flown path"
+                    return Status.RUNNING
                 self.request_frame()
                 self.capturing = True
                 self.feedback_message = f"{label}: capturing"
@@ -428,6 +435,11 @@ class ExploreE3(_Explore):
     loop is backtracked in ``/flie/inspection/pois``), has G > 0. Empties ``/flie/inspection/poses``
     when done, so a second E3 in the same round has nothing left to backtrack.
 
+    The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
+    ξ_insp itself, ``planning.routes.route_along``), not straight from wherever the vehicle is: after a
+    loop cut short that pose is on the far side of the structure. The route's waypoints are flown
+    through without scoring.
+
     With ``reanchor``, each stored pose is first visited facing the structure: the standoff to the nearest
     point is measured and corrected to ``d_safety`` (the correction carries over to the later poses),
     then the view turns outward. This bounds the effect of pose drift accumulated since the base loop
@@ -447,8 +459,9 @@ class ExploreE3(_Explore):
             False,
             doc="Before each outward view, face the structure and correct the standoff (against pose drift).",
         ),
+        *common.ROUTE,
     )
-    READS = (*_Explore.READS, keys.INSPECTION_POIS)
+    READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
     WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES)
 
     def excluded(self) -> np.ndarray | None:
@@ -460,17 +473,31 @@ class ExploreE3(_Explore):
         return np.vstack([finished, current])
 
     def views(self, state: object) -> list[ViewPose]:
-        """The backtracking poses (each preceded by a re-anchoring view facing the structure if asked)."""
+        """The route along the flown path, then the backtracking poses (each preceded by a re-anchoring
+        view facing the structure if asked)."""
         stored = list(self.read(keys.INSPECTION_POSES, []) or [])
         outward = e3_poses(stored)
-        if not self.params.reanchor:
-            self.anchors = frozenset()
-            return outward
         views: list[ViewPose] = []
-        for facing, away in zip(reversed(stored), outward, strict=True):
-            views += [ViewPose(facing.position, facing.yaw), away]
-        self.anchors = frozenset(range(0, len(views), 2))
-        return views
+        if not self.params.reanchor:
+            views = outward
+        else:
+            for facing, away in zip(reversed(stored), outward, strict=True):
+                views += [ViewPose(facing.position, facing.yaw), away]
+        transit = self._route(state, views[0]) if views else []
+        self.transits = frozenset(range(len(transit)))
+        anchors = range(0, len(views), 2) if self.params.reanchor else ()  # the facing views
+        self.anchors = frozenset(len(transit) + i for i in anchors)
+        return transit + views
+
+    def _route(self, state: object, first: ViewPose) -> list[ViewPose]:
+        """Waypoints along the flown path from the vehicle to the first view (that view excluded)."""
+        trail = self.read(keys.TRAIL, None)
+        loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        paths = [loop] if trail is None else [np.asarray(trail, dtype=float), loop]
+        here = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
+        p = self.params
+        waypoints = route_along(paths, here, first.position, p.link_radius, p.route_tolerance)
+        return route_poses(waypoints, state.yaw, first.yaw)[:-1]  # type: ignore[attr-defined]
 
     def finished(self, found: bool) -> None:
         """The base loop has been backtracked: forget it."""

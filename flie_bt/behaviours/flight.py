@@ -19,6 +19,7 @@ from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.routes import route_along, route_poses
 
 
 def _as_pose(value: Any, fallback_yaw: float) -> ViewPose | None:
@@ -191,7 +192,14 @@ class GoTo(FlieBehaviour):
 
 
 class ReturnToBase(FlieBehaviour):
-    """Fly back to the first pose of the base inspection loop (or home if nothing was inspected).
+    """Fly back to the first pose of the base inspection loop (or home if nothing was inspected), or,
+    with ``goal: home``, to the take-off point (the pose TakeOff recorded: above it at the take-off
+    altitude), where the Land that follows lands.
+
+    With ``along_trail`` the route follows the flown path (``/flie/trail``, recorded by GatherPose;
+    ``planning.routes.route_along``): space the vehicle has flown through is free, so the way back never
+    crosses what it flew round. Each leg longer than 0.3 m faces the way it goes. Without a trail the
+    rule below applies.
 
     The inspection ends at the top level, possibly on the far side of the structure, so a straight line
     back could cut through it. When the straight path passes (horizontally) closer than ``clearance`` to
@@ -200,10 +208,10 @@ class ReturnToBase(FlieBehaviour):
     base pose. A clear path, or ``transit_climb`` 0, is flown straight.
 
     Reads: ``/flie/pose``, ``/flie/base_pose``, ``/flie/home``, ``/flie/inspection/pois``,
-    ``/flie/inspected/pois``. Writes: ``/flie/reference``.
+    ``/flie/inspected/pois``, ``/flie/trail``. Writes: ``/flie/reference``.
 
-    Status: RUNNING while flying the (up to three) legs; SUCCESS at the base pose; FAILURE when neither a
-    base pose nor a home is known, on timeout (per leg), or on a backend error.
+    Status: RUNNING while flying the legs; SUCCESS at the goal; FAILURE when neither a base pose nor a
+    home is known (with ``goal: home``, no home), on timeout (per leg), or on a backend error.
     """
 
     PARAMETERS = (
@@ -219,9 +227,18 @@ class ReturnToBase(FlieBehaviour):
             100.0,
             doc="Fly straight only if the path stays this far (horizontally) from every known POI.",
         ),
+        Parameter(
+            "goal",
+            str,
+            "base",
+            choices=("base", "home"),
+            doc="Where to: the base pose of the structure last inspected, or home (the take-off point).",
+        ),
+        Parameter("along_trail", bool, False, doc="Route along the flown path (/flie/trail)."),
+        *common.ROUTE,
         *common.MOTION,
     )
-    READS = (keys.POSE, keys.BASE_POSE, keys.HOME, keys.INSPECTION_POIS, keys.INSPECTED_POIS)
+    READS = (keys.POSE, keys.BASE_POSE, keys.HOME, keys.INSPECTION_POIS, keys.INSPECTED_POIS, keys.TRAIL)
     WRITES = (keys.REFERENCE,)
 
     def __init__(
@@ -236,19 +253,27 @@ class ReturnToBase(FlieBehaviour):
         """Plan the legs and send the first."""
         assert self.backend is not None
         state = self.pose()
-        base = self.read(keys.BASE_POSE, None) or self.read(keys.HOME, None)
+        home = self.read(keys.HOME, None)
+        base = home if self.params.goal == "home" else (self.read(keys.BASE_POSE, None) or home)
         self.legs: list[ViewPose] = []
+        self._leg = 0
         if base is None:
             return
         here = np.asarray(state.position, dtype=float)
         goal = np.asarray(base.position, dtype=float)
+        trail = self.read(keys.TRAIL, None)
+        if self.params.along_trail and trail is not None and len(trail):
+            p = self.params
+            waypoints = route_along([trail], here, goal, p.link_radius, p.route_tolerance)
+            self.legs = route_poses(waypoints, state.yaw, base.yaw)
+            self._fly_leg()
+            return
         far = float(np.linalg.norm(goal[:2] - here[:2])) > self.params.position_tolerance
         if self.params.transit_climb > 0 and far and not self._path_clear(here, goal):
             z = max(here[2], goal[2]) + self.params.transit_climb
             self.legs.append(ViewPose(np.array([here[0], here[1], z]), state.yaw))
             self.legs.append(ViewPose(np.array([goal[0], goal[1], z]), base.yaw))
         self.legs.append(ViewPose(goal, base.yaw))
-        self._leg = 0
         self._fly_leg()
 
     def _path_clear(self, here: np.ndarray, goal: np.ndarray) -> bool:

@@ -18,13 +18,8 @@ from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
-from flie_bt.planning.inspection import (
-    InspectionParams,
-    ViewPose,
-    inspection_finished,
-    next_view_pose,
-    overlaps,
-)
+from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
+from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe
 
 
 class Inspect(FlieBehaviour):
@@ -34,7 +29,8 @@ class Inspect(FlieBehaviour):
     ``/flie/visited_scene``, ``/flie/engaged``, ``/flie/inspected/pois`` and the inspection state below.
 
     Writes: ``/flie/frame/request``, ``/flie/poi``, ``/flie/engaged``, ``/flie/inspection/poses`` (ξ_insp:
-    the start pose and every view pose planned on the base loop), ``/flie/inspection/level``,
+    the capture poses of the base loop, as flown, the start first), ``/flie/inspection/level``,
+    ``/flie/inspection/loop`` (what this loop's frames saw, for the end test),
     ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's), ``/flie/inspection/edge``,
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
@@ -45,11 +41,21 @@ class Inspect(FlieBehaviour):
     otherwise (re-engaged after E1 found the lost surface again) the inspection continues, same level,
     same ξ_insp.
 
+    The foot of the structure (``inspect_foot``): a new structure's base loop is flown at
+    ``planning.levels.foot_altitude`` (0.64 m at d_safety 1 m) when the approach left the vehicle higher,
+    so the lowest level's view reaches down to ``foot_height``: the first step descends on the spot and
+    asks SceneRecog for a new I_q there; the loops climb from that level.
+
+    The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
+    complete (a revisit, or ``max_loop_steps``), on everything the loop's frames saw of the structure
+    (``planning.levels``), never on a single frame: a structure lower than the flight altitude still gets
+    its full loop. Without SceneRecog in the tree set ``max_loop_steps``, or the loop never completes.
+
     Status:
         RUNNING while waiting for a frame or flying to the next view pose.
-        SUCCESS when the inspection is finished: no point of P_c at or above the next view pose's
-        altitude (Algorithm 1's end test), or ``max_levels`` loops done. Clears ``engaged`` and hands over
-        to ReturnToBase.
+        SUCCESS when the inspection is finished: a loop completed with nothing of the structure at or
+        above the next level's altitude nor at the top of any of its views, or ``max_levels`` loops done.
+        Clears ``engaged`` and hands over to ReturnToBase.
         FAILURE when P_c is empty (structure lost: explore; ``engaged`` stays set on a re-engaged
         structure, so E1 runs), when a view pose is not reached within ``timeout``, or on an error.
         With ``edge_check``, also FAILURE at a convex edge (``/flie/inspection/edge`` set to the
@@ -74,6 +80,16 @@ class Inspect(FlieBehaviour):
             0.0,
             45.0,
             doc="Keep inspecting while P_c reaches within this angle of the view's top edge; 0 = off.",
+        ),
+        Parameter(
+            "top_fraction",
+            float,
+            0.5,
+            "",
+            0.0,
+            1.0,
+            doc="... in at least this fraction of a loop's frames (a few views near a corner see a top "
+            "edge from close by): then the loop climbs once more.",
         ),
         Parameter("max_levels", int, 0, "loops", 0, 1000, doc="Stop after this many loops; 0 = no limit."),
         Parameter(
@@ -110,6 +126,40 @@ class Inspect(FlieBehaviour):
             doc="With edge_check: an edge within this horizontal distance of the last one checked on "
             "the same level is wrapped without stopping (the second corner of a wall's end).",
         ),
+        Parameter(
+            "inspect_foot",
+            bool,
+            True,
+            doc="Fly a new structure's base loop low enough that its view reaches down to foot_height "
+            "(descend on the spot first when the approach left the vehicle higher).",
+        ),
+        Parameter(
+            "foot_height",
+            float,
+            0.2,
+            "m",
+            0.0,
+            100.0,
+            doc="The lowest height the base loop's view reaches at d_safety: the foot (the ground mask).",
+        ),
+        Parameter(
+            "foot_margin_deg",
+            float,
+            5.0,
+            "deg",
+            0.0,
+            45.0,
+            doc="... seen this far inside the view's bottom edge.",
+        ),
+        Parameter(
+            "min_altitude",
+            float,
+            0.4,
+            "m",
+            0.0,
+            100.0,
+            doc="Never fly the base loop lower than this, whatever foot_height asks.",
+        ),
     )
     READS = (
         keys.POSE,
@@ -124,6 +174,7 @@ class Inspect(FlieBehaviour):
         keys.ENGAGED,
         keys.INSPECTION_POSES,
         keys.INSPECTION_LEVEL,
+        keys.INSPECTION_LOOP,
         keys.INSPECTION_POIS,
         keys.INSPECTION_LEVEL_POIS,
         keys.INSPECTION_EDGE,
@@ -149,23 +200,34 @@ class Inspect(FlieBehaviour):
             climb=p.climb,
         )
         self.arrival = Arrival(p.position_tolerance, p.yaw_tolerance, p.settle_time)
+        self.lowest = (
+            max(p.min_altitude, foot_altitude(p.foot_height, p.d_safety, p.vfov_deg, p.foot_margin_deg))
+            if p.inspect_foot
+            else None
+        )
+        self._last_edge: np.ndarray | None = None  # horizontal POI of the last edge stopped at (level)
+        self._prev_poi: np.ndarray | None = None  # horizontal POI of the previous step (edge check)
+        self._moving = False  # the POI moved along the surface at the previous step
+        self._steps = 0
+        self._sent_at = 0.0
+        self.target: ViewPose | None = None
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
         if not self.read(keys.ENGAGED, False):
             self.write(keys.INSPECTION_POSES, [])
             self.write(keys.INSPECTION_LEVEL, 0)
+            self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_POIS, [])
             self.write(keys.BASE_POSE, None)
             self.write(keys.SCENE_NEW_LOOP, True)
             self.write(keys.INSPECTION_LEVEL_POIS, [])
-            self._loop_steps = 0
-            self._last_edge: np.ndarray | None = None
+            self._last_edge = None
         self.write(keys.INSPECTION_EDGE, None)
-        self._prev_poi: np.ndarray | None = None  # horizontal POI of the previous step (edge check)
-        self._moving = False  # the POI moved along the surface at the previous step
+        self._prev_poi = None
+        self._moving = False
         self._steps = 0
-        self.target: ViewPose | None = None
+        self.target = None
         self.request_frame()
 
     def update(self) -> Status:
@@ -215,57 +277,76 @@ class Inspect(FlieBehaviour):
         poses: list[ViewPose] = list(self.read(keys.INSPECTION_POSES, []))
         level = int(self.read(keys.INSPECTION_LEVEL, 0))
         pois: list[np.ndarray] = list(self.read(keys.INSPECTION_POIS, []))
-        if not poses and level == 0:  # the start view: ξ_insp[0], the base pose
-            start = ViewPose(position=position, yaw=capture.yaw)
-            poses.append(start)
-            self.write(keys.BASE_POSE, start)
-            self._loop_steps = 0
         self.write(keys.ENGAGED, True)
         pois.append(np.asarray(poi, dtype=float))
         self.write(keys.INSPECTION_POIS, pois)
+        here = ViewPose(position=position, yaw=capture.yaw)
+        if not poses and level == 0:  # a new structure: its base loop
+            if self.lowest is not None and position[2] > self.lowest + 2.0 * self.params.position_tolerance:
+                return self._descend(here)
+            self.write(keys.BASE_POSE, here)  # ξ_insp[0], the base pose
+        if level == 0:
+            poses.append(here)  # ξ_insp: the poses flown on the base loop
         level_pois = [*self.read(keys.INSPECTION_LEVEL_POIS, []), np.asarray(poi, dtype=float)]
         self.write(keys.INSPECTION_LEVEL_POIS, level_pois)
 
-        self._loop_steps = getattr(self, "_loop_steps", 0) + 1
+        p = self.params
+        seen_loop = self.read(keys.INSPECTION_LOOP, LevelState())
+        seen_loop = observe(seen_loop, cloud, position, p.vfov_deg, p.top_margin_deg)
         visited = bool(self.read(keys.VISITED_SCENE, False))
-        forced = bool(self.params.max_loop_steps) and self._loop_steps >= self.params.max_loop_steps
+        forced = bool(p.max_loop_steps) and seen_loop.steps >= p.max_loop_steps
         climb = visited or forced
         nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
-        if self.params.hold_standoff:
+        if p.hold_standoff:
             nxt = self._hold_standoff(nxt, seen)  # finished structures included: they are obstacles
-        last_level = bool(self.params.max_levels) and climb and level + 1 >= self.params.max_levels
-        top = self._reaches_top(cloud, position)
-        if (inspection_finished(cloud, float(nxt.position[2])) and not top) or last_level:
-            return self._finish(pois, level)
+        self.write(keys.INSPECTION_POSES, poses)
+        if climb:  # the loop is complete: is it the last?
+            last_level = bool(p.max_levels) and level + 1 >= p.max_levels
+            if last_level or level_finished(seen_loop, float(nxt.position[2]), p.top_fraction):
+                return self._finish(pois, level)
+        self.write(keys.INSPECTION_LOOP, seen_loop)
         if not climb and self._at_new_edge(np.asarray(poi, dtype=float), position):
-            self.write(keys.INSPECTION_EDGE, ViewPose(position=position.copy(), yaw=float(capture.yaw)))
+            self.write(keys.INSPECTION_EDGE, here)
             self.feedback_message = (
                 f"step {self._steps}: convex edge at {common.fmt_xyz(poi)}; looking for a continuation (E1)"
             )
             return Status.FAILURE
         if climb:
             level += 1
-            self._loop_steps = 0
             self._last_edge = None
+            self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
-            why = "revisit" if visited else f"{self.params.max_loop_steps} steps in the loop"
+            why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"
             note = f"climbing to level {level} ({why})"
         else:
             note = f"level {level}"
-            if level == 0:
-                poses.append(nxt)
-        self.write(keys.INSPECTION_POSES, poses)
-        self._steps += 1
-        self.target = nxt
-        self.arrival.reset()
-        self._sent_at = self.backend.time()
-        self.send(nxt.position, nxt.yaw)
+        self._fly_to(nxt)
         distance = float(np.linalg.norm(np.asarray(poi) - position))
         self.feedback_message = (
             f"step {self._steps}, {note}: poi at {distance:.2f} m, next {common.fmt_xyz(nxt.position)} "
             f"yaw {math.degrees(nxt.yaw):.0f}°"
+        )
+        return Status.RUNNING
+
+    def _fly_to(self, pose: ViewPose) -> None:
+        assert self.backend is not None
+        self._steps += 1
+        self.target = pose
+        self.arrival.reset()
+        self._sent_at = self.backend.time()
+        self.send(pose.position, pose.yaw)
+
+    def _descend(self, here: ViewPose) -> Status:
+        """Before a new structure's base loop: straight down to the lowest level, the foot in view."""
+        assert self.lowest is not None
+        target = ViewPose(np.array([here.position[0], here.position[1], self.lowest]), here.yaw)
+        self.write(keys.SCENE_NEW_LOOP, True)  # the loop's I_q is taken down there
+        self._fly_to(target)
+        self.feedback_message = (
+            f"descending to the lowest level at {self.lowest:.2f} m (the view reaches down to "
+            f"{self.params.foot_height:.2f} m)"
         )
         return Status.RUNNING
 
@@ -308,27 +389,13 @@ class Inspect(FlieBehaviour):
         o_h, _ = overlaps(float(np.linalg.norm(poi - position)), self.planner)
         stuck = float(np.linalg.norm(here - prev)) < 0.5 * o_h
         was_moving, self._moving = self._moving, not stuck
-        last = getattr(self, "_last_edge", None)
+        last = self._last_edge
         if not (stuck and was_moving):
             return False
         if last is not None and float(np.linalg.norm(here - last)) <= self.params.edge_spacing:
             return False
         self._last_edge = here
         return True
-
-    def _reaches_top(self, cloud: np.ndarray, position: np.ndarray) -> bool:
-        """Does the structure reach the top edge of the view (so it continues above what is seen)?
-
-        Elevation of each point above the (level) camera against β/2: the paper's end test alone
-        ends the inspection on the first climb when a face is seen square-on, because with γ_v = 0.5
-        the next level, O_v = d·tan(β/2) higher, is exactly the top of the view.
-        """
-        if self.params.top_margin_deg <= 0:
-            return False
-        offset = np.asarray(cloud, dtype=float) - position
-        elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
-        limit = math.radians(self.params.vfov_deg / 2.0 - self.params.top_margin_deg)
-        return bool(np.any(elevation >= limit))
 
     def _finish(self, pois: list[np.ndarray], level: int) -> Status:
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)

@@ -41,6 +41,13 @@ POSE = _k(
     "ξ: latest vehicle state (position (3,) m world ENU, yaw rad, stamp s, velocity, flight_state).",
     "GatherPose (every tick)",
 )
+TRAIL = _k(
+    "trail",
+    "np.ndarray (N,3)",
+    "The flown path: a position every `trail_spacing` m while taking off or flying (world, m). Space "
+    "the vehicle has flown through is free: routes back (ReturnToBase `along_trail`, E3) follow it.",
+    "GatherPose",
+)
 FRAME_REQUEST = _k(
     "frame/request",
     "bool",
@@ -107,12 +114,19 @@ ENGAGED = _k(
 INSPECTION_POSES = _k(
     "inspection/poses",
     "list[ViewPose]",
-    "ξ_insp: the ordered view poses of the base (first) inspection loop of the current structure; "
-    "E3 backtracks through them and empties the list.",
+    "ξ_insp: the capture poses of the base (first) inspection loop of the current structure, as flown, "
+    "in order; E3 backtracks through them and empties the list.",
     "Inspect (append), ExploreE3 (clear)",
 )
 INSPECTION_LEVEL = _k(
     "inspection/level", "int", "Inspection loop index of the current structure (0 = base loop).", "Inspect"
+)
+INSPECTION_LOOP = _k(
+    "inspection/loop",
+    "LevelState",
+    "What the frames of the loop in progress saw of the structure (highest point, whether it reached "
+    "the top of a view, steps): the end test is judged on it when the loop is complete.",
+    "Inspect",
 )
 INSPECTION_POIS = _k(
     "inspection/pois",

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
-import numpy as np
 from py_trees.common import Status
 
 from flie_bt.behaviours import keys
-from flie_bt.behaviours.base import FlieBehaviour, wrap
+from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.scene import SceneRecognizer
+from flie_bt.planning.loop import LoopProgress, advance, closed_by_geometry, gone_round, start_loop
 
 
 class SceneRecog(FlieBehaviour):
@@ -24,16 +23,20 @@ class SceneRecog(FlieBehaviour):
     the dynamic threshold (mean of the loop's first ``horizon`` scores); the recogniser's departure guard
     keeps the frames right after I_q from firing.
 
-    Featureless frames (a dark or blurred camera, a blank wall: the recogniser marks the result
-    ``featureless``) carry no evidence, so ORB alone would never fire and the inspection would never
-    climb. The fallback is a heading-turned-through rule: SceneRecog sums the change of the capture
-    heading from frame to frame since I_q, and a featureless frame is a revisit once the heading has
-    turned through ``fallback_turn_deg`` (345°: one loop around a convex structure, less a margin: on
-    the loop's first face the heading is I_q's again, so a full 360° may only be reached after the vehicle
-    has passed the start; measured in the fault campaign) and the capture
-    position is back within ``fallback_radius`` (horizontal) of I_q's; ``fallback_radius`` 0 drops the
-    position test. ``fallback_turn_deg`` 0 switches the rule off. Frames with features are judged by ORB
-    alone.
+    A revisit needs the geometry of a loop as well as ORB (issue 13: on plain blocks ORB's score is noise
+    and fired half-way round). SceneRecog follows the capture poses since I_q (``planning.loop``: the
+    heading turned through, the horizontal distance to I_q's position):
+
+    - an ORB revisit counts only once the vehicle has gone round: the heading turned through
+      ``revisit_turn_deg`` (300°) and the capture position within ``revisit_radius`` (1.5 m) of I_q's;
+      before that it is refused (the feedback says so, the result is not a revisit). Without capture
+      poses nothing can be judged and no revisit counts;
+    - without ORB the loop closes on geometry: the heading turned through ``fallback_turn_deg`` (345°:
+      on the loop's first face the heading is I_q's again, so a full 360° may only be reached after the
+      start) and the vehicle back within ``fallback_radius`` (0.5 m) of I_q's position, or just past it.
+      So featureless frames (a dark or blurred camera, a blank wall) and untextured structures, whose
+      scores never reach the threshold, still complete full loops. ``fallback_turn_deg`` 0 switches
+      this off.
 
     Place it just before Inspect in a non-memory sequence, so it processes a frame before Inspect plans on
     it: ``Sequence(memory=False)[SceneRecog, Inspect]``.
@@ -68,13 +71,31 @@ class SceneRecog(FlieBehaviour):
             doc="Left the start view once a score < ratio x threshold.",
         ),
         Parameter(
+            "revisit_turn_deg",
+            float,
+            300.0,
+            "deg",
+            0.0,
+            3600.0,
+            doc="An ORB revisit counts only once the heading has turned this far since I_q (gone round).",
+        ),
+        Parameter(
+            "revisit_radius",
+            float,
+            1.5,
+            "m",
+            0.0,
+            100.0,
+            doc="... and the capture position is this close (horizontal) to I_q's; 0 = heading alone.",
+        ),
+        Parameter(
             "fallback_turn_deg",
             float,
             345.0,
             "deg",
             0.0,
             3600.0,
-            doc="A featureless frame is a revisit once the heading turned this far since I_q; 0 = off.",
+            doc="Without ORB, the loop closes once the heading turned this far since I_q; 0 = off.",
         ),
         Parameter(
             "fallback_radius",
@@ -83,15 +104,22 @@ class SceneRecog(FlieBehaviour):
             "m",
             0.0,
             100.0,
-            doc="... and the capture position is this close (horizontal) to I_q's; 0 = heading alone.",
+            doc="... and the capture position is this close (horizontal) to I_q's, or just past it "
+            "(the previous frame within revisit_radius); 0 = heading alone.",
         ),
     )
     READS = (keys.FRAME_SEQ, keys.RGB, keys.CAPTURE_POSE)
     WRITES = (keys.VISITED_SCENE, keys.SCENE, keys.SCENE_SEQ, keys.SCENE_NEW_LOOP)
     NEEDS_BACKEND = False
 
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(name=name, remappings=remappings, **parameters)
+        self._make()
+
     def setup(self, **kwargs: Any) -> None:
-        """Create this behaviour's recogniser (state lives across ticks, not per initialise)."""
+        """Start afresh: a new recogniser, no loop in progress."""
         super().setup(**kwargs)
         self._make()
 
@@ -106,14 +134,10 @@ class SceneRecog(FlieBehaviour):
         )
         self._seen = 0
         self._new_loop = True
-        self._turned = 0.0  # heading turned through since I_q (rad, signed)
-        self._last_yaw: float | None = None
-        self._start_xy: np.ndarray | None = None  # I_q's capture position (horizontal)
+        self.progress: LoopProgress | None = None  # round the structure since I_q (None: no pose)
 
     def update(self) -> Status:
         """Process the latest frame once."""
-        if not hasattr(self, "recognizer"):
-            self._make()
         seq = int(self.read(keys.FRAME_SEQ, 0))
         if self.read(keys.SCENE_NEW_LOOP, False):
             self._new_loop = True
@@ -132,28 +156,19 @@ class SceneRecog(FlieBehaviour):
         if self._new_loop or not self.recognizer.has_query:
             self.recognizer.set_query(rgb)
             self._new_loop = False
-            self._turned = 0.0
-            self._last_yaw = None if capture is None else float(capture.yaw)
-            self._start_xy = None if capture is None else np.asarray(capture.position, dtype=float)[:2]
+            self.progress = None if capture is None else start_loop(capture.position, capture.yaw)
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.SCENE, None)
             self.feedback_message = f"frame {seq}: new query image I_q"
             return Status.SUCCESS
-        if capture is not None:
-            yaw = float(capture.yaw)
-            if self._last_yaw is not None:
-                self._turned += wrap(yaw - self._last_yaw)
-            self._last_yaw = yaw
+        if capture is None:
+            self.progress = None  # the way round is unknown from here on: nothing can be judged
+        elif self.progress is not None:
+            self.progress = advance(self.progress, capture.position, capture.yaw)
         result = self.recognizer.update(rgb)
-        revisit = bool(result.revisit)
-        verdict = "REVISIT" if revisit else ("departed" if result.departed else "near start")
-        if result.featureless:
-            revisit = self._turned_through(capture)
-            if revisit:  # the result says so too (telemetry's revisit column)
-                result = dataclasses.replace(result, revisit=True)
-            verdict = f"featureless, turned {math.degrees(abs(self._turned)):.0f}°" + (
-                ": REVISIT (heading rule)" if revisit else ""
-            )
+        revisit, verdict = self._judge(result)
+        if revisit != bool(result.revisit):  # the result says what counted (telemetry's revisit column)
+            result = dataclasses.replace(result, revisit=revisit)
         self.write(keys.SCENE, result)
         self.write(keys.VISITED_SCENE, revisit)
         if revisit:
@@ -164,14 +179,18 @@ class SceneRecog(FlieBehaviour):
         )
         return Status.SUCCESS
 
-    def _turned_through(self, capture: Any) -> bool:
-        """The heading-turned-through rule for a featureless frame (see the class docstring)."""
+    def _judge(self, result: Any) -> tuple[bool, str]:
+        """(revisit, verdict): ORB gated by having gone round, else the loop closed on geometry."""
         p = self.params
-        if p.fallback_turn_deg <= 0 or capture is None:
-            return False
-        if abs(self._turned) < math.radians(p.fallback_turn_deg) - 1e-6:
-            return False
-        if p.fallback_radius <= 0 or self._start_xy is None:
-            return True
-        here = np.asarray(capture.position, dtype=float)[:2]
-        return float(np.linalg.norm(here - self._start_xy)) <= p.fallback_radius
+        progress = self.progress
+        if progress is None:
+            return False, "no capture pose: no revisit" if result.revisit else "no capture pose"
+        where = f"turned {progress.turned_deg:.0f}°, {progress.distance:.2f} m from I_q"
+        if result.revisit:
+            if gone_round(progress, p.revisit_turn_deg, p.revisit_radius):
+                return True, f"REVISIT ({where})"
+            return False, f"ORB revisit refused: {where}"
+        if closed_by_geometry(progress, p.fallback_turn_deg, p.fallback_radius, p.revisit_radius):
+            return True, f"REVISIT (loop closed on geometry: {where})"
+        state = "featureless" if result.featureless else ("departed" if result.departed else "near start")
+        return False, f"{state}, {where}"

@@ -17,12 +17,17 @@ from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
+from flie_bt.planning.routes import extend_trail
+
+_AIRBORNE = (FlightState.TAKING_OFF, FlightState.FLYING)
 
 
 class GatherPose(FlieBehaviour):
     """Copy the vehicle state ξ onto the blackboard.
 
-    Writes: ``/flie/pose`` (VehicleState); ``/flie/outcome`` when the vehicle has failed.
+    Writes: ``/flie/pose`` (VehicleState); ``/flie/trail`` (the flown path: a point every
+    ``trail_spacing`` metres while taking off or flying; routes back follow it); ``/flie/outcome`` when
+    the vehicle has failed.
 
     Status: SUCCESS every tick; FAILURE when the backend reports FlightState.FAILED (crash, lost link)
     and ``fail_on_vehicle_failure`` is set, so the mission stops; FAILURE if the backend raises.
@@ -35,14 +40,30 @@ class GatherPose(FlieBehaviour):
             True,
             doc="Return FAILURE when the vehicle reports FAILED (stops the tree).",
         ),
+        Parameter(
+            "trail_spacing",
+            float,
+            0.25,
+            "m",
+            0.0,
+            100.0,
+            doc="Record the flown path (/flie/trail) a point every this many metres; 0 = off.",
+        ),
     )
-    WRITES = (keys.POSE, keys.OUTCOME)
+    READS = (keys.TRAIL,)
+    WRITES = (keys.POSE, keys.TRAIL, keys.OUTCOME)
 
     def update(self) -> Status:
         """Read the backend's state and publish it."""
         assert self.backend is not None
         state = self.backend.state()
         self.write(keys.POSE, state)
+        if self.params.trail_spacing > 0 and state.flight_state in _AIRBORNE:
+            trail = self.read(keys.TRAIL, None)
+            trail = np.zeros((0, 3)) if trail is None else trail
+            longer = extend_trail(trail, state.position, self.params.trail_spacing)
+            if longer is not trail:
+                self.write(keys.TRAIL, longer)
         if state.flight_state == FlightState.FAILED and self.params.fail_on_vehicle_failure:
             self.write(keys.OUTCOME, "vehicle failed")
             self.feedback_message = "vehicle reports FAILED"

@@ -111,5 +111,5 @@ subtrees:
               children:
                 - TakeOff
                 - FLIE
-                - ReturnToBase: {name: ReturnHome}
+                - ReturnToBase: {name: ReturnHome, goal: home, along_trail: true}
                 - Land

@@ -1,0 +1,84 @@
+"""Levels of an inspection: where the lowest loop flies, and when the last loop is done (pure functions).
+
+Algorithm 1 ends the inspection when the highest point of P_c is below the next commanded altitude. Judged
+on every frame, that ends the inspection of a structure lower than the flight altitude on its first
+view (nothing of P_c is above the current altitude), and it ended the mock-up's second loop on its first
+frame. Here the test is judged once per loop, when the loop is complete (the revisit), on what the
+loop's frames saw of the structure (:class:`LevelState`).
+
+Does the structure continue above what was seen? A frame whose P_c reaches within ``top_margin_deg`` of
+the view's top edge may be cut off there. The loop counts such frames; the structure continues above
+when at least ``top_fraction`` of the loop's frames were cut off. One frame is not evidence for a whole
+level: a view near a corner or a notch sees some top edge from close by, at a steep angle, while
+everywhere else the loop saw the top with free space above it (the mock-up's second loop, flown at
+1.27 m round its 1.5 m top, climbed once more on "some frame reached the top edge").
+
+The foot of the structure: from altitude h at standoff d the view reaches down to h - d·tan(β/2). At the
+1.0 m take-off altitude and d = 1 m that is 0.46 m: the lowest ~0.45 m of every face was never seen
+(issue 13: a 1.2 m body, side coverage 0.73). :func:`foot_altitude` is the altitude of a lowest level
+whose view, with a margin below its bottom edge, reaches down to ``foot_height`` (the filter's ground
+mask: P_c has nothing lower), so side coverage does not depend on the take-off altitude.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LevelState:
+    """What the frames of the loop in progress saw of the structure (world z in metres).
+
+    ``top_z``: the highest point seen; ``cut_off``: frames whose P_c reached the top edge of the view;
+    ``steps``: frames observed.
+    """
+
+    top_z: float = -math.inf
+    cut_off: int = 0
+    steps: int = 0
+
+
+def reaches_top(cloud: np.ndarray, position: np.ndarray, vfov_deg: float, top_margin_deg: float) -> bool:
+    """Does ``cloud`` reach within ``top_margin_deg`` of the (level) view's top edge?
+
+    With γ_v = 0.5 the next level, O_v = d·tan(β/2) higher, is exactly the top of the view, so without
+    this a face seen square-on would end the inspection on its first climb. ``top_margin_deg`` 0 = never.
+    """
+    points = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    if top_margin_deg <= 0 or len(points) == 0:
+        return False
+    offset = points - np.asarray(position, dtype=float)
+    elevation = np.arctan2(offset[:, 2], np.hypot(offset[:, 0], offset[:, 1]))
+    return bool(np.any(elevation >= math.radians(vfov_deg / 2.0 - top_margin_deg)))
+
+
+def observe(
+    state: LevelState, cloud: np.ndarray, position: np.ndarray, vfov_deg: float, top_margin_deg: float
+) -> LevelState:
+    """``state`` after one more frame of the loop: ``cloud`` (the structure's P_c) seen from ``position``."""
+    points = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    top = float(points[:, 2].max()) if len(points) else -math.inf
+    cut = reaches_top(points, position, vfov_deg, top_margin_deg)
+    return LevelState(top_z=max(state.top_z, top), cut_off=state.cut_off + int(cut), steps=state.steps + 1)
+
+
+def level_finished(state: LevelState, next_altitude: float, top_fraction: float = 0.5) -> bool:
+    """Is the completed loop the last one? Nothing it saw is at or above ``next_altitude``, and fewer
+    than ``top_fraction`` of its frames were cut off by the top of the view."""
+    continues = state.steps > 0 and state.cut_off >= top_fraction * state.steps
+    return state.top_z < float(next_altitude) and not continues
+
+
+def foot_altitude(foot_height: float, d_safety: float, vfov_deg: float, margin_deg: float) -> float:
+    """The altitude (m) from which the view at ``d_safety`` reaches down to ``foot_height``.
+
+    The bottom edge is taken ``margin_deg`` inside the view (the rows at its very edge are few and
+    noisy): h = foot_height + d_safety·tan(β/2 - margin).
+    """
+    half = math.radians(vfov_deg / 2.0 - margin_deg)
+    if not half > 0.0:
+        raise ValueError(f"margin_deg {margin_deg!r} leaves nothing of the {vfov_deg!r}° view below centre")
+    return float(foot_height) + float(d_safety) * math.tan(half)

@@ -1,0 +1,56 @@
+"""planning.levels: the end test judged per loop, and the altitude that puts the foot in view."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe, reaches_top
+
+
+def face(x: float, z_top: float, z_bottom: float = 0.2) -> np.ndarray:
+    """Points of a face at x, from z_bottom to z_top, y -1..1."""
+    y, z = np.meshgrid(np.linspace(-1, 1, 21), np.arange(z_bottom, z_top + 1e-9, 0.05))
+    return np.column_stack([np.full(y.size, x), y.ravel(), z.ravel()])
+
+
+def test_a_low_structure_is_not_finished_before_its_loop_is():
+    """The paper's test on one frame: nothing above the 1.0 m altitude, so finished at once."""
+    low = face(1.0, 0.8)
+    state = observe(LevelState(), low, np.array([0.0, 0.0, 1.0]), 57.0, 5.0)
+    assert state.top_z == pytest.approx(0.8) and state.steps == 1
+    # The loop's verdict is only asked for when the loop is complete: here, what it saw is below 1.54 m.
+    assert level_finished(state, 1.54)
+
+
+def test_any_frame_of_the_loop_above_the_next_level_means_another_level():
+    position = np.array([0.0, 0.0, 1.0])
+    state = LevelState()
+    for top in (1.2, 1.3, 1.7, 1.2):  # one face of the loop reaches 1.7 m
+        state = observe(state, face(1.0, top), position, 57.0, 5.0)
+    assert state.top_z == pytest.approx(1.7) and not level_finished(state, 1.54)
+
+
+def test_cut_off_by_the_top_of_the_view_in_most_frames_means_another_level():
+    position = np.array([0.0, 0.0, 1.0])
+    tall = face(1.0, 1.53)  # up to the view's top edge (28.5° at 1 m is 1.543 m)
+    assert reaches_top(tall, position, 57.0, 5.0) and not reaches_top(face(1.0, 1.3), position, 57.0, 5.0)
+    corner_only = LevelState()
+    most = LevelState()
+    for k in range(10):
+        corner_only = observe(corner_only, tall if k == 3 else face(1.0, 1.3), position, 57.0, 5.0)
+        most = observe(most, tall if k < 6 else face(1.0, 1.3), position, 57.0, 5.0)
+    assert corner_only.cut_off == 1 and level_finished(corner_only, 1.6)
+    assert most.cut_off == 6 and not level_finished(most, 1.6)
+    assert not level_finished(corner_only, 1.6, top_fraction=0.1)
+
+
+def test_the_foot_altitude_puts_the_foot_inside_the_view():
+    h = foot_altitude(0.2, 1.0, 57.0, 5.0)
+    assert h == pytest.approx(0.2 + math.tan(math.radians(23.5)))
+    assert h - 1.0 * math.tan(math.radians(28.5)) < 0.2  # the view's bottom edge is below the foot
+    assert 1.0 - 1.0 * math.tan(math.radians(28.5)) > 0.45  # from the take-off altitude it was not
+    with pytest.raises(ValueError, match="margin_deg"):
+        foot_altitude(0.2, 1.0, 57.0, 30.0)
