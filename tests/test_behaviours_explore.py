@@ -157,7 +157,9 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     e3 = ExploreE3(reanchor=True)
     harness = Harness(e3, b, blackboard={"inspection/poses": drifted})
     harness.tick_until(Status.FAILURE, max_ticks=3000)
-    refs = b.references
+    refs = b.references[len(e3.transits) :]  # after the route from the origin to the stored loop
+    assert len(e3.transits) == 1
+    np.testing.assert_allclose(b.references[0].position, [0.9, 0.0, 1.0])  # joins the loop's nearest pose
     assert len(refs) == 6  # anchor + outward view per pose
     np.testing.assert_allclose(refs[0].position, [0.9, 0.4, 1.0])  # anchor at the stored pose, facing
     assert refs[0].yaw == pytest.approx(0.0)
@@ -170,7 +172,7 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     Harness(ExploreE3(), plain, blackboard={"inspection/poses": drifted}).tick_until(
         Status.FAILURE, max_ticks=3000
     )
-    np.testing.assert_allclose(plain.references[0].position, [0.9, 0.4, 1.0])  # no correction
+    np.testing.assert_allclose(plain.references[1].position, [0.9, 0.4, 1.0])  # no correction
 
 
 def specks(distance: float = 2.0) -> list:

@@ -130,10 +130,11 @@ def test_single_structure_inspects_all_levels_then_lands():
     assert not harness.happened("ExploreE2", Status.FAILURE)  # no spin at the base of a finished structure
     assert backend.min_clearance > 0.6  # the standoff held (d_safety 1 m, corners cut a little)
     assert backend.true_position[2] == 0.0
-    # two levels on a 1.6 m box from 1 m: the base loop and one climb
+    np.testing.assert_allclose(backend.true_position[:2], [0.5, 0.0], atol=0.15)  # landed where it took off
+    # two levels on a 1.6 m box: the base loop low enough to see its foot, and one climb
     assert harness.happened("Inspect", Status.SUCCESS)
     pois = harness.get("inspected/pois")
-    assert pois[:, 2].max() > 1.4  # the upper level was seen
+    assert pois[:, 2].min() < 0.7 and pois[:, 2].max() > 1.1
     assert BOX_A.distance(harness.get("base_pose").position) == pytest.approx(1.0, abs=0.05)
 
 

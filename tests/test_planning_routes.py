@@ -61,12 +61,12 @@ def test_shortcuts_only_between_flown_points_within_the_link_radius():
     assert all(clearance(a, b) >= 0.85 for a, b in itertools.pairwise(legs))
 
 
-def test_no_flown_path_means_straight_and_a_gap_is_an_error():
+def test_no_flown_path_means_straight_and_the_start_joins_the_path_that_reaches_the_goal():
     goal = np.array([1.0, 2.0, 1.0])
     assert [tuple(p) for p in route_along([], np.zeros(3), goal)] == [tuple(goal)]
-    apart = [np.array([[0.0, 0.0, 1.0], [0.3, 0.0, 1.0]]), np.array([[5.0, 0.0, 1.0], [5.3, 0.0, 1.0]])]
-    with pytest.raises(ValueError, match="do not connect"):
-        route_along(apart, np.zeros(3), np.array([5.3, 0.0, 1.0]))
+    apart = [np.array([[0.0, 0.0, 1.0], [0.3, 0.0, 1.0]]), np.array([[5.0, 0.0, 1.0], [5.0, 0.3, 1.0]])]
+    route = route_along(apart, np.zeros(3), np.array([5.0, 0.3, 1.0]))
+    np.testing.assert_allclose(route, [[5.0, 0.0, 1.0], [5.0, 0.3, 1.0]])  # joins where the goal's path is
 
 
 def test_the_trail_grows_every_spacing_metres():

@@ -12,8 +12,9 @@ the flown path instead of a straight line that may cross the structure it has ju
   so with the standoff at 1 m and ``link_radius`` 0.6 m a shortcut keeps ≥ 0.7 m. The shortest route
   in this graph from the point nearest ``start`` to the point nearest ``goal`` is then simplified
   (Douglas-Peucker, ``tolerance``: the simplified route stays that close to the graph's route) into a
-  few waypoints. ``start`` and ``goal`` join the graph at their nearest points, straight: the caller
-  flies from where it is and ends where it must be.
+  few waypoints. ``goal`` joins the graph at its nearest point, and ``start`` at the point nearest
+  to it of the part of the graph that reaches the goal, both straight: the caller flies from where it
+  is and ends where it must be.
 """
 
 from __future__ import annotations
@@ -73,9 +74,9 @@ def route_along(
 ) -> list[np.ndarray]:
     """Waypoints from ``start`` to ``goal`` along the flown ``paths`` ((N_i, 3) polylines), ``goal`` last.
 
-    The first waypoint is where the route joins the flown paths (the point nearest ``start``), the last
-    is ``goal`` itself. With no flown points, or when ``goal``'s nearest flown point is ``start``'s,
-    the route is ``[goal]`` (straight).
+    The first waypoint is where the route joins the flown paths, unless the vehicle is there already
+    (within ``tolerance``); the last is ``goal`` itself. With no flown points, or when ``goal``'s
+    nearest flown point is also the join, the route is ``[goal]`` (straight).
     """
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
@@ -100,19 +101,16 @@ def route_along(
     weights = np.linalg.norm(nodes[r] - nodes[c], axis=1) + 1e-9  # 0 would read as "no edge"
     n = len(nodes)
     graph = coo_matrix((weights, (r, c)), shape=(n, n)).tocsr()
-    tree = cKDTree(nodes)
-    first = int(tree.query(start)[1])
-    last = int(tree.query(goal)[1])
-    if first == last:
-        return [goal]
-    distances, predecessors = dijkstra(graph, directed=False, indices=first, return_predecessors=True)
-    if not np.isfinite(distances[last]):
-        raise ValueError("the flown paths do not connect the start to the goal")
-    chain = [last]
-    while chain[-1] != first:
+    last = int(cKDTree(nodes).query(goal)[1])
+    distances, predecessors = dijkstra(graph, directed=False, indices=last, return_predecessors=True)
+    reachable = np.flatnonzero(np.isfinite(distances))  # the part of the flown paths that reaches goal
+    first = int(reachable[np.argmin(np.linalg.norm(nodes[reachable] - start, axis=1))])
+    chain = [first]
+    while chain[-1] != last:
         chain.append(int(predecessors[chain[-1]]))
-    route = nodes[chain[::-1]]
-    route = _simplify(np.vstack([route, goal]), tolerance)
+    route = _simplify(np.vstack([start, nodes[chain], goal]), tolerance)[1:]
+    if len(route) > 1 and float(np.linalg.norm(route[0] - start)) <= tolerance:
+        route = route[1:]
     return [np.array(p) for p in route]
 
 
