@@ -219,8 +219,8 @@ class SceneRecognizer:
         """Verdict on a candidate that carries no evidence (too few descriptors on it or on I_q).
 
         It never fires and is not recorded: the threshold and the guard stay as they are; the result is
-        marked ``featureless`` so that the caller can apply a fallback rule that needs more than images
-        (SceneRecog's heading-turned-through rule: a full turn of the heading since I_q is a revisit).
+        marked ``featureless`` so that the caller can apply a rule that needs more than images
+        (SceneRecog closes the loop on geometry: the heading turned through a full loop since I_q).
         """
         return SceneResult(
             similarity, self._threshold, False, n_descriptors, n_matches, self._departed, featureless=True
