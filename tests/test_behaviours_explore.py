@@ -243,3 +243,21 @@ def test_a_blocked_view_gives_way_to_the_next_best():
     assert target.position[1] == pytest.approx(-1.3, abs=0.1) and target.yaw == pytest.approx(
         -math.pi / 2, abs=0.3
     )
+
+
+def test_e3_reaches_the_far_side_of_a_loop_cut_short_along_the_flown_path():
+    """Issue 13: a loop cut short half-way round leaves its last pose on the far side of the structure.
+    From the base, E3 flies back along the loop to it, never straight through the structure."""
+    block = box((2.0, 0.0, 1.0), (1.0, 1.0, 2.0))  # faces at x 1.5 / 2.5, y -0.5 / 0.5
+    loop = [ViewPose(np.array([0.5, y, 1.0]), 0.0) for y in (0.0, 0.37)]
+    for a in np.linspace(math.pi, 0.0, 9):  # round the +y side, 1 m off the faces
+        loop.append(ViewPose(np.array([2.0 + 1.5 * math.cos(a), 1.5 * math.sin(a), 1.0]), a + math.pi))
+    pois = [np.array([x, y, 1.0]) for x in (1.5, 2.0, 2.5) for y in (-0.5, 0.0, 0.5)]
+    b = scripted_backend([block], start=(0.5, 0.0, 1.0), flying=True, resolution=(96, 60))
+    e3 = ExploreE3()
+    harness = Harness(e3, b, blackboard={"inspection/poses": loop, "inspection/pois": pois})
+    harness.tick_until(Status.FAILURE, max_ticks=6000)  # nothing else to find
+    assert len(e3.transits) >= 2  # waypoints along the loop before its last pose
+    first_view = b.references[len(e3.transits)]
+    np.testing.assert_allclose(first_view.position, loop[-1].position)
+    assert b.min_clearance > 0.7  # the loop's own (0.79 at the corners); a straight line crosses the block
