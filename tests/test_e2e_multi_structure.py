@@ -65,12 +65,13 @@ def test_standoff_error_while_inspecting(flight: dict) -> None:
 
 
 def test_e1_reengages_the_inspection_across_the_breach_on_every_level(flight: dict) -> None:
-    """Both sides of the breach (front and back), on both levels: E1 succeeded and the inspection resumed
-    on the other side of the gap (its first POI 2 m or more from the edge), within the same inspection."""
+    """Both sides of the breach (front and back), on every level: E1 succeeded and the inspection resumed
+    on the other side of the gap (its first POI 2 m or more from the edge), within the same inspection.
+    Three levels: the base loop flies low enough to see the foot (0.64 m), then 1.2 m and 1.9 m or so."""
     trace = flight["trace"]
     across = [(t, level) for t, level, jump in bridges(trace) if jump > 2.0]
-    assert {level for _, level in across} == {0, 1}, bridges(trace)
-    assert len(across) >= 4, bridges(trace)
+    assert {level for _, level in across} == {0, 1, 2}, bridges(trace)
+    assert len(across) >= 6, bridges(trace)
     wall_done = [t for t, c, _, s in trace.events if c == "Inspect" and s == "SUCCESS"]
     assert wall_done and all(t < wall_done[0] for t, _ in across), (across, wall_done)  # one inspection
 
@@ -87,8 +88,9 @@ def test_e3_finds_the_tower_after_the_wall(flight: dict) -> None:
 
 
 def test_scene_recognition_climbs_on_both_structures(flight: dict) -> None:
-    """Two loops (levels) on the wall, two on the tower; each climb was a scene-recognition revisit."""
-    assert flight["summary"]["loops"] == 4
+    """Three loops (levels) on the 2.1 m wall from its foot up, two on the 1.8 m tower; each climb was a
+    scene-recognition revisit."""
+    assert flight["summary"]["loops"] == 5
     assert flight["trace"].revisits >= 2
 
 

@@ -93,8 +93,10 @@ def test_the_flie_sequence_of_the_paper(flight: dict) -> None:
 
 
 def test_scene_recognition_climbs_one_level_two_loops(flight: dict) -> None:
+    """Each loop is closed by a revisit: the first climbs, the second ends the inspection (the end test
+    is judged when a loop is complete)."""
     trace = flight["trace"]
-    assert trace.revisits == 1
+    assert trace.revisits == 2
     assert max(trace.level) == 1
     assert flight["summary"]["loops"] == 2
 
