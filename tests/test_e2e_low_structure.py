@@ -1,8 +1,9 @@
 """End-to-end: the stock mission on a low body (1.2 m high, turned 35°, off to one side; issue 13).
 
-From the 1.0 m take-off altitude the view at the 1 m standoff reaches down only to ~0.46 m: the base
-loop now flies low enough for its view to reach the foot, the end test waits for the loop to be
-complete, and ReturnHome lands at the take-off point. One flight for the module (~240 s simulated).
+From the 1.0 m take-off altitude the view at the 1 m standoff reaches down only to ~0.46 m (before the
+fix: one loop at 1.0 m, side coverage 0.973, all surfaces 0.699): the base loop now flies low enough for
+its view to reach the foot, the end test waits for the loop to be complete, and ReturnHome lands at the
+take-off point. One flight for the module (~240 s simulated).
 """
 
 from __future__ import annotations
