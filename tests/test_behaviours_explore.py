@@ -163,7 +163,7 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     assert len(refs) == 6  # anchor + outward view per pose
     np.testing.assert_allclose(refs[0].position, [0.9, 0.4, 1.0])  # anchor at the stored pose, facing
     assert refs[0].yaw == pytest.approx(0.0)
-    np.testing.assert_allclose(refs[1].position, [0.5, 0.4, 1.0], atol=0.03)  # corrected, looking away
+    np.testing.assert_allclose(refs[1].position, [0.2, 0.4, 1.0], atol=0.03)  # corrected, 0.3 m out, away
     assert abs(abs(refs[1].yaw) - math.pi) < 1e-9
     np.testing.assert_allclose(refs[2].position, [0.5, 0.0, 1.0], atol=0.03)  # the correction carries on
     assert len(harness.get("explore/gains")) == 3
@@ -259,5 +259,5 @@ def test_e3_reaches_the_far_side_of_a_loop_cut_short_along_the_flown_path():
     harness.tick_until(Status.FAILURE, max_ticks=6000)  # nothing else to find
     assert len(e3.transits) >= 2  # waypoints along the loop before its last pose
     first_view = b.references[len(e3.transits)]
-    np.testing.assert_allclose(first_view.position, loop[-1].position)
+    np.testing.assert_allclose(first_view.position, loop[-1].position + np.array([0.3, 0.0, 0.0]))
     assert b.min_clearance > 0.7  # the loop's own (0.79 at the corners); a straight line crosses the block

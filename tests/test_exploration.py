@@ -218,3 +218,11 @@ def test_best_index_property(gains):
     else:
         assert gains[best] == max(gains)
         assert all(g < gains[best] for g in gains[:best])
+
+
+def test_e3_margin_moves_each_outward_view_away_from_the_structure():
+    loop = [ViewPose(np.array([0.0, y, 1.0]), 0.0) for y in (-0.4, 0.0, 0.4)]  # facing +x
+    out = e3_poses(loop, margin=0.3)
+    expected = [[-0.3, y, 1.0] for y in (0.4, 0.0, -0.4)]
+    np.testing.assert_allclose([p.position for p in out], expected, atol=1e-12)
+    assert all(abs(abs(p.yaw) - math.pi) < 1e-12 for p in out)

@@ -440,6 +440,11 @@ class ExploreE3(_Explore):
     loop cut short that pose is on the far side of the structure. The route's waypoints are flown
     through without scoring.
 
+    Each outward view is flown ``backtrack_margin`` (0.3 m) farther out than the stored pose, along its
+    outward heading: E3 comes after the whole inspection, so the pose estimate may have drifted since the
+    base loop (the target is 0.1 m/min; the shipped single-structure mission reaches E3 after ~2.5 min,
+    and under that drift its closest pass fell to 0.47 m), and an outward view needs no standoff.
+
     With ``reanchor``, each stored pose is first visited facing the structure: the standoff to the nearest
     point is measured and corrected to ``d_safety`` (the correction carries over to the later poses),
     then the view turns outward. This bounds the effect of pose drift accumulated since the base loop
@@ -459,6 +464,17 @@ class ExploreE3(_Explore):
             False,
             doc="Before each outward view, face the structure and correct the standoff (against pose drift).",
         ),
+        Parameter(
+            "backtrack_margin",
+            float,
+            0.3,
+            "m",
+            0.0,
+            5.0,
+            doc="Fly each outward view this much farther from the structure than the stored pose: the "
+            "poses are as old as the inspection (drift since: 0.1 m/min for ~3 min), and looking outward "
+            "needs no standoff.",
+        ),
         *common.ROUTE,
     )
     READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
@@ -476,7 +492,7 @@ class ExploreE3(_Explore):
         """The route along the flown path, then the backtracking poses (each preceded by a re-anchoring
         view facing the structure if asked)."""
         stored = list(self.read(keys.INSPECTION_POSES, []) or [])
-        outward = e3_poses(stored)
+        outward = e3_poses(stored, self.params.backtrack_margin)
         views: list[ViewPose] = []
         if not self.params.reanchor:
             views = outward

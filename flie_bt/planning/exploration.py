@@ -24,7 +24,9 @@ Choices where the paper is silent or inconsistent (each is also a README paragra
   (or use E1's ceil) if that matters. When m = 2 (α ≥ 144°) each step is π, whose turning direction is
   ambiguous for a yaw controller.
 - **E3, backtracking.** ξ_insp (the base loop's inspection poses in flight order) is replayed in reverse,
-  each yaw turned by π so the camera looks away from the inspected structure, wrapped to [-π, π]. After
+  each yaw turned by π so the camera looks away from the inspected structure, wrapped to [-π, π], and
+  optionally moved ``margin`` outward: the stored poses are as old as the whole inspection, and the
+  outward views need no standoff. After
   the return to base (the loop's first pose) the first E3 pose is the loop's last one, which is next to
   the base because the loop closed there.
 - **Best heading.** The largest G > 0; ties go to the first in the policy's order (the least turning
@@ -85,9 +87,15 @@ def e2_headings(yaw: float, hfov_rad: float) -> np.ndarray:
     return wrap_angle(yaw + np.arange(1, m + 1) * (_TWO_PI / m))
 
 
-def e3_poses(inspection_poses: Sequence[ViewPose]) -> list[ViewPose]:
-    """E3: the base loop's inspection poses in reverse order, each turned by π to look away, wrapped."""
-    return [ViewPose(pose.position, wrap_angle(pose.yaw + math.pi)) for pose in reversed(inspection_poses)]
+def e3_poses(inspection_poses: Sequence[ViewPose], margin: float = 0.0) -> list[ViewPose]:
+    """E3: the base loop's inspection poses in reverse order, each turned by π to look away, wrapped,
+    and moved ``margin`` metres (horizontally) along that outward heading, away from the structure."""
+    out = []
+    for pose in reversed(inspection_poses):
+        yaw = wrap_angle(pose.yaw + math.pi)
+        offset = np.array([math.cos(yaw), math.sin(yaw), 0.0]) * float(margin)
+        out.append(ViewPose(np.asarray(pose.position, dtype=float) + offset, yaw))
+    return out
 
 
 def gain(cloud: np.ndarray | None) -> int:
