@@ -40,7 +40,7 @@ TIMEOUT = Parameter(
 )
 MOTION = (POSITION_TOLERANCE, YAW_TOLERANCE, SETTLE_TIME, TIMEOUT)
 
-# --- routes along the flown path (planning.routes) --------------------------------------------------------
+# --- routes along the flown path (planning.trail) --------------------------------------------------------
 LINK_RADIUS = Parameter(
     "link_radius",
     float,

@@ -27,7 +27,7 @@ from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
 from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
 from flie_bt.planning.inspection import ViewPose
-from flie_bt.planning.routes import route_along, route_poses
+from flie_bt.planning.trail import route_along, route_poses
 
 
 class _Explore(FlieBehaviour):
@@ -436,7 +436,7 @@ class ExploreE3(_Explore):
     when done, so a second E3 in the same round has nothing left to backtrack.
 
     The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
-    ξ_insp itself, ``planning.routes.route_along``), not straight from wherever the vehicle is: after a
+    ξ_insp itself, ``planning.trail.route_along``), not straight from wherever the vehicle is: after a
     loop cut short that pose is on the far side of the structure. The route's waypoints are flown
     through without scoring.
 

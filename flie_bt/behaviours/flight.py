@@ -19,7 +19,7 @@ from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.planning.inspection import ViewPose
-from flie_bt.planning.routes import route_along, route_poses
+from flie_bt.planning.trail import route_along, route_poses
 
 
 def _as_pose(value: Any, fallback_yaw: float) -> ViewPose | None:
@@ -197,7 +197,7 @@ class ReturnToBase(FlieBehaviour):
     altitude), where the Land that follows lands.
 
     With ``along_trail`` the route follows the flown path (``/flie/trail``, recorded by GatherPose;
-    ``planning.routes.route_along``): space the vehicle has flown through is free, so the way back never
+    ``planning.trail.route_along``): space the vehicle has flown through is free, so the way back never
     crosses what it flew round. Each leg longer than 0.3 m faces the way it goes. Without a trail the
     rule below applies.
 

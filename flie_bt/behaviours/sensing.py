@@ -17,7 +17,7 @@ from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
-from flie_bt.planning.routes import extend_trail
+from flie_bt.planning.trail import extend_trail
 
 _AIRBORNE = (FlightState.TAKING_OFF, FlightState.FLYING)
 

@@ -1,4 +1,4 @@
-"""planning.routes: routes back along the flown path never cut through what was flown round."""
+"""planning.trail: routes back along the flown path never cut through what was flown round."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from flie_bt.planning.routes import extend_trail, route_along, route_poses
+from flie_bt.planning.trail import extend_trail, route_along, route_poses
 
 BOX_MIN, BOX_MAX = np.array([1.5, -0.6]), np.array([2.7, 0.6])  # a 1.2 m box's footprint
 

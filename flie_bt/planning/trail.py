@@ -1,4 +1,4 @@
-"""Routes back along the flown path (pure functions).
+"""Routes back along the flown path, the trail (pure functions).
 
 Space the vehicle has flown through is free: it was there. When the vehicle must go back somewhere it
 has been (E3 to the first pose of its backtracking, the return to the take-off point), the route follows
