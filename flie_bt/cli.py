@@ -11,6 +11,8 @@
     flie-bt behaviours [NAME...]                  what a mission may use, with parameters
     flie-bt vehicle-sim --world WORLD [--mavlink ADDRESS] [--channel HOST:PORT] [--free-run]
                                                   the loopback MAVLink flight controller (docs/vehicle.md)
+    flie-bt world generate --seed N [--family F ...] [-o FILE]   a generated world (docs/worlds.md)
+    flie-bt campaign CAMPAIGN.yaml [--out DIR] [--jobs N | --ray [ADDRESS]]   docs/campaigns.md
 
 ``run`` exit codes: 0 the mission completed, 1 it failed (or was interrupted, ran out of time, or a
 behaviour raised mid-run), 2 bad input (invalid file, unavailable backend, a non-empty ``--out``).
@@ -148,6 +150,7 @@ BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
     "scripted": _scripted_backend,
     "pybullet": _pybullet_backend,
     "mavlink": _mavlink_backend,
+    "ros2": lambda config: importlib.import_module("flie_bt.ros2.backend").backend_factory(config),
 }
 
 
@@ -328,18 +331,28 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out.mkdir(parents=True, exist_ok=True)
     tree_log = out / "tree.log"
-    try:
-        sink = McapSink(out / MCAP_FILE, live_port=args.live)
-    except Exception as exc:  # the live port is taken, the directory is not writable...
-        print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
+    if args.no_mcap and args.live is not None:
+        print("error: --live serves run.mcap's channels: it cannot go with --no-mcap", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if sink.live_url is not None:
-        print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    subscribers: list[McapSink] = []
+    if not args.no_mcap:
+        try:
+            sink = McapSink(out / MCAP_FILE, live_port=args.live)
+        except Exception as exc:  # the live port is taken, the directory is not writable...
+            print(f"error: cannot start the recording ({out / MCAP_FILE}, --live): {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if sink.live_url is not None:
+            print(f"live: {sink.live_url} (Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+        subscribers.append(sink)
     recorder = BlackboardRecorder(
-        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=[sink]
+        out, _run_info(args, mission, config), plots=not args.no_plots, subscribers=subscribers
     )
     try:
         with _sigterm_as_interrupt():
+            if isinstance(mission.backend.get("ros2"), dict) and mission.backend["ros2"].get("publish"):
+                from flie_bt.ros2.hook import with_mission_out  # mission out on ROS 2 (docs/vehicle.md)
+
+                recorder = with_mission_out(recorder, mission.backend)
             result = run_mission(
                 mission,
                 backend,
@@ -361,7 +374,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         with contextlib.suppress(Exception):
             backend.close()
-        sink.close()  # already closed at the end of the run, unless it failed to start
+        for sink in subscribers:
+            sink.close()  # already closed at the end of the run, unless it failed to start
     for message in result.messages:
         print(message, file=sys.stderr)
     if recorder.summary is not None and args.display != "none":
@@ -492,6 +506,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="mission time limit (s)")
     p.add_argument("--no-plots", action="store_true", help="do not draw plots/*.png at the end")
     p.add_argument(
+        "--no-mcap", action="store_true", help="do not write run.mcap (campaigns: ~30 MB a mission saved)"
+    )
+    p.add_argument(
         "--live",
         type=int,
         nargs="?",
@@ -537,6 +554,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     vehicle_sim_arguments(p)
     p.set_defaults(func=cmd_vehicle_sim)
+
+    from flie_bt.campaign.command import add_campaign_parser
+    from flie_bt.worldgen.command import add_world_parser
+
+    add_world_parser(sub)
+    add_campaign_parser(sub)
     return parser
 
 

@@ -20,9 +20,9 @@ from typing import IO, Any, Protocol, runtime_checkable
 import py_trees
 from py_trees.common import Status
 
-from flie_bt.behaviours.keys import OUTCOME
+from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
-from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
+from flie_bt.safety import FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees.loader import Mission
 
 EXIT_OK = 0
@@ -163,6 +163,20 @@ def _airborne(backend: Any) -> bool:
     return state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
 
 
+def _intervention_sink(messages: list[str]) -> Callable[[Any], None]:
+    """The safety layer's ``on_intervention``: each one a runner message (run.json, the live view, the
+    recording) and the running count on the blackboard (``SAFETY_INTERVENTIONS``), for the tree."""
+    board = py_trees.blackboard.Client(name="SafetyLayer")
+    board.register_key(key=SAFETY_INTERVENTIONS.name, access=py_trees.common.Access.WRITE)
+    board.set(SAFETY_INTERVENTIONS.name, 0)
+
+    def on_intervention(event: Any) -> None:
+        messages.append(str(event))
+        board.set(SAFETY_INTERVENTIONS.name, board.get(SAFETY_INTERVENTIONS.name) + 1)
+
+    return on_intervention
+
+
 def run_mission(
     mission: Mission,
     backend: Any,
@@ -191,17 +205,21 @@ def run_mission(
     py_trees.blackboard.Blackboard.storage.clear()
     tree = mission.behaviour_tree()
     safety = SafetyMonitor(SafetyParams(**mission.safety))
-    tree_backend = FencedBackend(backend, safety) if safety.fence is not None else backend
+    messages: list[str] = _Messages(recorder if isinstance(recorder, MessageListener) else None)
+    tree_backend: Any = backend
+    if safety.params.seen_space:  # the seen-space layer (it checks the geofence too)
+        tree_backend = SafeBackend(backend, safety.params, safety, _intervention_sink(messages))
+    elif safety.fence is not None:
+        tree_backend = FencedBackend(backend, safety)
     status = Status.INVALID
     start_time = backend.time()
     log = tree_log.open("w", encoding="utf-8") if tree_log is not None else None
-    messages: list[str] = _Messages(recorder if isinstance(recorder, MessageListener) else None)
     view = open_display(display, stream, tty, log, max_time=max_time, messages=messages)
 
     def record() -> None:  # a telemetry row for a control step of the safe stop (no tick)
         view.status(tree, backend, ticks)  # the landing stays on the screen
         if recorder is not None and started:
-            recorder.on_tick(tree, backend)
+            recorder.on_tick(tree, tree_backend)
 
     ticks = 0
     interrupted = False
@@ -211,7 +229,7 @@ def run_mission(
     try:
         tree.setup(backend=tree_backend)
         if recorder is not None:
-            recorder.start(mission, backend, tree)
+            recorder.start(mission, tree_backend, tree)
         started = True
         start_time = backend.time()
         last = None
@@ -221,7 +239,7 @@ def run_mission(
                 tree.tick()
                 ticks += 1
                 if recorder is not None:
-                    recorder.on_tick(tree, backend)
+                    recorder.on_tick(tree, tree_backend)
                 signature = _signature(tree.root)
                 if signature != last:
                     view.snapshot(tree, backend, ticks)
@@ -246,7 +264,7 @@ def run_mission(
                     stopped = _stop_tree(tree)
                     _safe_stop(backend, tick_period, messages, on_step=record)
                     break
-                backend.advance(tick_period)
+                tree_backend.advance(tick_period)  # the safety layer's guard runs in its advance
                 if realtime:
                     time.sleep(max(0.0, tick_period - (time.monotonic() - wall)))
         except KeyboardInterrupt:
