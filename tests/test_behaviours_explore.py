@@ -157,11 +157,13 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     e3 = ExploreE3(reanchor=True)
     harness = Harness(e3, b, blackboard={"inspection/poses": drifted})
     harness.tick_until(Status.FAILURE, max_ticks=3000)
-    refs = b.references
+    refs = b.references[len(e3.transits) :]  # after the route from the origin to the stored loop
+    assert len(e3.transits) == 1
+    np.testing.assert_allclose(b.references[0].position, [0.9, 0.0, 1.0])  # joins the loop's nearest pose
     assert len(refs) == 6  # anchor + outward view per pose
     np.testing.assert_allclose(refs[0].position, [0.9, 0.4, 1.0])  # anchor at the stored pose, facing
     assert refs[0].yaw == pytest.approx(0.0)
-    np.testing.assert_allclose(refs[1].position, [0.5, 0.4, 1.0], atol=0.03)  # corrected, looking away
+    np.testing.assert_allclose(refs[1].position, [0.2, 0.4, 1.0], atol=0.03)  # corrected, 0.3 m out, away
     assert abs(abs(refs[1].yaw) - math.pi) < 1e-9
     np.testing.assert_allclose(refs[2].position, [0.5, 0.0, 1.0], atol=0.03)  # the correction carries on
     assert len(harness.get("explore/gains")) == 3
@@ -170,7 +172,7 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     Harness(ExploreE3(), plain, blackboard={"inspection/poses": drifted}).tick_until(
         Status.FAILURE, max_ticks=3000
     )
-    np.testing.assert_allclose(plain.references[0].position, [0.9, 0.4, 1.0])  # no correction
+    np.testing.assert_allclose(plain.references[1].position, [0.9, 0.4, 1.0])  # no correction
 
 
 def specks(distance: float = 2.0) -> list:
@@ -241,3 +243,21 @@ def test_a_blocked_view_gives_way_to_the_next_best():
     assert target.position[1] == pytest.approx(-1.3, abs=0.1) and target.yaw == pytest.approx(
         -math.pi / 2, abs=0.3
     )
+
+
+def test_e3_reaches_the_far_side_of_a_loop_cut_short_along_the_flown_path():
+    """Issue 13: a loop cut short half-way round leaves its last pose on the far side of the structure.
+    From the base, E3 flies back along the loop to it, never straight through the structure."""
+    block = box((2.0, 0.0, 1.0), (1.0, 1.0, 2.0))  # faces at x 1.5 / 2.5, y -0.5 / 0.5
+    loop = [ViewPose(np.array([0.5, y, 1.0]), 0.0) for y in (0.0, 0.37)]
+    for a in np.linspace(math.pi, 0.0, 9):  # round the +y side, 1 m off the faces
+        loop.append(ViewPose(np.array([2.0 + 1.5 * math.cos(a), 1.5 * math.sin(a), 1.0]), a + math.pi))
+    pois = [np.array([x, y, 1.0]) for x in (1.5, 2.0, 2.5) for y in (-0.5, 0.0, 0.5)]
+    b = scripted_backend([block], start=(0.5, 0.0, 1.0), flying=True, resolution=(96, 60))
+    e3 = ExploreE3()
+    harness = Harness(e3, b, blackboard={"inspection/poses": loop, "inspection/pois": pois})
+    harness.tick_until(Status.FAILURE, max_ticks=6000)  # nothing else to find
+    assert len(e3.transits) >= 2  # waypoints along the loop before its last pose
+    first_view = b.references[len(e3.transits)]
+    np.testing.assert_allclose(first_view.position, loop[-1].position + np.array([0.3, 0.0, 0.0]))
+    assert b.min_clearance > 0.7  # the loop's own (0.79 at the corners); a straight line crosses the block
