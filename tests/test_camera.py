@@ -29,3 +29,14 @@ def test_mount_offset_and_downward_pitch():
     forward = transform[:3, 2]
     assert forward[2] < 0  # positive pitch looks down
     assert math.isclose(math.asin(-forward[2]), 0.3, abs_tol=1e-12)
+
+
+@pytest.mark.parametrize("rpy", [(0.0, 0.0, 0.0), (0.1, -0.2, 2.5), (-0.4, 0.3, -3.1), (0.0, 0.0, math.pi)])
+def test_the_quaternion_of_euler_angles_is_their_rotation(rpy):
+    from scipy.spatial.transform import Rotation
+
+    from flie_bt.perception.camera import quaternion_rpy
+
+    q = quaternion_rpy(*rpy)
+    assert math.isclose(sum(c * c for c in q), 1.0)
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rotation_rpy(*rpy), atol=1e-12)

@@ -53,6 +53,19 @@ R_FLU_OPTICAL = np.array(
 )
 
 
+def quaternion_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of the world-from-body rotation of ZYX Euler angles (as :func:`rotation_rpy`)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
 def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """World-from-body rotation for ZYX (yaw, pitch, roll) Euler angles, ENU/FLU convention."""
     cr, sr = math.cos(roll), math.sin(roll)

@@ -71,6 +71,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from flie_bt.perception import camera
 from flie_bt.report.events import Frame, Message, RunEnd, RunStart, Step, TreeChange
 from flie_bt.report.telemetry import COLUMN_SPEC, missing_value
 
@@ -164,16 +165,9 @@ def _stamp(t: float) -> Timestamp:
 
 
 def quaternion_rpy(roll: float, pitch: float, yaw: float) -> Quaternion:
-    """The rotation world-from-body of ZYX Euler angles (as ``perception.camera.rotation_rpy``)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return Quaternion(
-        x=sr * cp * cy - cr * sp * sy,
-        y=cr * sp * cy + sr * cp * sy,
-        z=cr * cp * sy - sr * sp * cy,
-        w=cr * cp * cy + sr * sp * sy,
-    )
+    """The rotation world-from-body of ZYX Euler angles (``perception.camera.quaternion_rpy``)."""
+    x, y, z, w = camera.quaternion_rpy(roll, pitch, yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def quaternion_matrix(r: np.ndarray) -> Quaternion:

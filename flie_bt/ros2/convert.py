@@ -19,7 +19,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
-from flie_bt.perception.camera import CameraIntrinsics
+from flie_bt.perception.camera import CameraIntrinsics, quaternion_rpy
 
 
 def stamp_seconds(stamp: Time) -> float:
@@ -106,16 +106,9 @@ def camera_info(k: CameraIntrinsics, seconds: float, frame_id: str) -> CameraInf
 
 
 def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> Quaternion:
-    """geometry_msgs/Quaternion of ZYX Euler angles (world-from-body)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return Quaternion(
-        x=sr * cp * cy - cr * sp * sy,
-        y=cr * sp * cy + sr * cp * sy,
-        z=cr * cp * sy - sr * sp * cy,
-        w=cr * cp * cy + sr * sp * sy,
-    )
+    """geometry_msgs/Quaternion of ZYX Euler angles, world-from-body (perception.camera.quaternion_rpy)."""
+    x, y, z, w = quaternion_rpy(roll, pitch, yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def rpy_from_quaternion(q: Quaternion) -> tuple[float, float, float]:
