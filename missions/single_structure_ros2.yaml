@@ -64,5 +64,5 @@ tree:
           children:
             - TakeOff: {altitude: 1.0}
             - FLIE
-            - ReturnToBase: {name: ReturnHome}
+            - ReturnToBase: {name: ReturnHome, goal: home, along_trail: true}  # take-off point, along the flown path
             - Land
