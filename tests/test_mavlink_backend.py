@@ -74,13 +74,13 @@ def fly_a_reference(sim, control, autopilot):
         )
         phases = [p for i, p in enumerate(seen) if i == 0 or seen[i - 1] != p]
         if autopilot == "px4":
-            assert phases == [Phase.PRESTREAM, Phase.MODE, Phase.ARM, Phase.ACTIVE]
+            assert phases == [Phase.SENSORS, Phase.PRESTREAM, Phase.MODE, Phase.ARM, Phase.ACTIVE]
             # OFFBOARD was asked for only after more than a second of setpoints
             first_mode_change = sim.counters.modes[0]
             assert first_mode_change[1] == "OFFBOARD" and first_mode_change[0] >= 1.2 - 1e-9
         else:
             takeoff = [Phase.TAKEOFF_CMD] if control == "position" else []
-            assert phases == [Phase.MODE, Phase.ARM, *takeoff, Phase.ACTIVE]
+            assert phases == [Phase.SENSORS, Phase.MODE, Phase.ARM, *takeoff, Phase.ACTIVE]
         backend.set_reference(Reference(np.array([0.5, 0.3, 1.2]), 1.0))
         backend.advance(6.0)
         state = backend.state()

@@ -163,3 +163,42 @@ def test_closing_during_a_safety_hold_finishes_the_hold_then_lands(flying):
     client.step(0.1)
     assert sim.mode == "AUTO.LAND"
     client.close()
+
+
+def test_arming_waits_for_the_camera_and_refuses_without_one():
+    """Pre-arm: no setpoint and no motors until the first frame; none within camera_ready_timeout
+    (backend and wall seconds) fails the vehicle on the ground."""
+    sim = VehicleSim(WORLD, camera=CameraParams(width=64, height=40)).start()
+    sim.stall_camera()
+    params = MavlinkParams(connection=sim.mavlink_address, sim_channel=sim.channel_address, frame_timeout=0.1)
+    backend = MavlinkBackend(params, safety=SafetyParams(camera_ready_timeout=1.0))
+    try:
+        backend.arm()
+        backend.takeoff(1.0)
+        assert backend.phase is Phase.SENSORS
+        assert advance_until(backend, lambda: backend.phase is not Phase.SENSORS, 30.0)
+        assert backend.phase is Phase.IDLE and backend.flight_state is FlightState.FAILED
+        assert "pre-arm: no camera frame" in backend.failure
+        assert backend.events[-1].kind == "camera"
+        assert not sim.armed and sim.mode == "POSCTL"  # never asked for OFFBOARD, never armed
+    finally:
+        backend.close()
+        sim.stop()
+
+
+def test_arming_goes_on_once_a_late_camera_streams():
+    sim = VehicleSim(WORLD, camera=CameraParams(width=64, height=40)).start()
+    sim.stall_camera()
+    params = MavlinkParams(connection=sim.mavlink_address, sim_channel=sim.channel_address, frame_timeout=0.1)
+    backend = MavlinkBackend(params, safety=SafetyParams(camera_ready_timeout=5.0))
+    try:
+        backend.arm()
+        backend.takeoff(1.0)
+        advance_until(backend, lambda: False, 0.5)
+        assert backend.phase is Phase.SENSORS and sim.mode != "OFFBOARD"  # still waiting, nothing sent
+        sim.stall_camera(False)
+        assert advance_until(backend, lambda: backend.flight_state is FlightState.FLYING, 20.0)
+        assert backend.failure is None and "camera streaming" in " ".join(backend.log)
+    finally:
+        backend.close()
+        sim.stop()

@@ -10,7 +10,9 @@ Two control modes, chosen in the mission:
   ``yaw_lead`` (the FC's yaw time constant, so that its P loop turns at ψ̇), body rates ignored, thrust
   (T + the hover-thrust estimator's bias) / g · ``hover_thrust`` clipped to [0, 1].
 
-Start-up follows the autopilot's rules (:mod:`.px4`, :mod:`.ardupilot`): ``arm()`` starts streaming
+Start-up follows the autopilot's rules (:mod:`.px4`, :mod:`.ardupilot`): ``arm()`` first waits for the
+camera's first frame (a pre-arm check: it never takes off blind; ``safety.camera_ready_timeout`` of both
+backend and wall time, so that in lock-step a slow stream start-up is not outrun), then starts streaming
 setpoints that hold the vehicle where it is, after ``prestream_time`` asks for OFFBOARD (GUIDED), then
 arms, each step confirmed by COMMAND_ACK *and* the next HEARTBEAT; ``takeoff()`` sets the climb target
 (it may be called while that is still going on). ``land()`` sends MAV_CMD_NAV_LAND; the vehicle is LANDED
@@ -26,6 +28,7 @@ from __future__ import annotations
 import enum
 import logging
 import math
+import time as wall_time
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -84,6 +87,7 @@ class Phase(enum.Enum):
     """Where the backend is in its own sequence (finer than FlightState)."""
 
     IDLE = "idle"  # disarmed, no setpoints
+    SENSORS = "sensors"  # pre-arm: waiting for the camera's first frame
     PRESTREAM = "prestream"  # streaming hold setpoints before asking for the offboard mode
     MODE = "mode"  # waiting for OFFBOARD / GUIDED
     ARM = "arm"  # waiting for the motors
@@ -164,6 +168,7 @@ class MavlinkBackend:
             self._setpoint = np.zeros(3)
             self._yaw_sp = 0.0
             self._hover_bias = 0.0  # m/s² on T, the hover-thrust estimator (as the PyBullet backend's)
+            self._sensors_wall_since = wall_time.monotonic()  # wall time arming began waiting for the camera
             self._failing_since: float | None = None  # first failed NMPC solve of the current run
             self._sent_at: float | None = None
             self._tries = 0
@@ -186,7 +191,8 @@ class MavlinkBackend:
             self._hold = Reference(state.position.copy(), state.yaw)
             self._setpoint = state.position.copy()
             self._yaw_sp = state.yaw
-            self._enter(Phase.PRESTREAM if self.autopilot.prestream_time > 0 else Phase.MODE)
+            self._sensors_wall_since = wall_time.monotonic()
+            self._enter(Phase.SENSORS if self.camera is not None else self._first_arming_phase())
             self._note(f"arming: {self._phase.value}")
 
     def takeoff(self, altitude: float) -> None:
@@ -365,6 +371,23 @@ class MavlinkBackend:
         self._sent_at = None
         self._tries = 0
 
+    def _first_arming_phase(self) -> Phase:
+        return Phase.PRESTREAM if self.autopilot.prestream_time > 0 else Phase.MODE
+
+    def _await_camera(self, now: float) -> None:
+        """Pre-arm: go on with the first camera frame; fail (stay disarmed) after the timeout."""
+        assert self.camera is not None
+        if self.camera.frame(now) is not None:
+            self._note("camera streaming")
+            self._enter(self._first_arming_phase())
+            return
+        limit = self.safety.params.camera_ready_timeout
+        waited_wall = wall_time.monotonic() - self._sensors_wall_since
+        if now - self._phase_since >= limit and waited_wall >= limit:
+            self.safety.record(now, "camera", f"no camera frame within {limit:g} s of arming")
+            self._fail(f"pre-arm: no camera frame within {limit:g} s")
+            self._enter(Phase.IDLE)
+
     def _airborne(self) -> bool:
         fc = self.link.fc if self.link is not None else None
         return fc is not None and fc.armed and fc.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND
@@ -380,10 +403,8 @@ class MavlinkBackend:
     def _wait_for_flight_controller(self) -> None:
         """Announce ourselves and wait (bounded) for the first heartbeat and pose."""
         assert self.link is not None
-        import time as wall
-
-        deadline = wall.monotonic() + self.params.connect_timeout
-        while wall.monotonic() < deadline:
+        deadline = wall_time.monotonic() + self.params.connect_timeout
+        while wall_time.monotonic() < deadline:
             self.link.tick(self.time())
             t = self.time() + self.period
             self.clock.wait_until(t, self._pump)
@@ -446,7 +467,7 @@ class MavlinkBackend:
                     self._enter(Phase.SAFETY_HOLD)
                     where = np.round(state.position, 2).tolist()
                     self._note(f"holding at {where} for {self.safety.params.hold_time:g} s")
-                elif self._phase in (Phase.PRESTREAM, Phase.MODE, Phase.ARM):
+                elif self._phase in (Phase.SENSORS, Phase.PRESTREAM, Phase.MODE, Phase.ARM):
                     self._enter(Phase.IDLE)
         if fc.system_status == mavlink.MAV_STATE_CRITICAL and self._phase is not Phase.IDLE:
             self._fail("the flight controller reports CRITICAL (crash?)")
@@ -472,6 +493,9 @@ class MavlinkBackend:
         assert self.link is not None
         fc, prm = self.link.fc, self.params
         phase = self._phase
+        if phase is Phase.SENSORS:
+            self._await_camera(now)
+            return
         if phase is Phase.PRESTREAM and now - self._phase_since >= self.autopilot.prestream_time - 1e-9:
             self._enter(Phase.MODE)
             phase = Phase.MODE

@@ -25,6 +25,7 @@ class SafetyParams:
 
     heartbeat_timeout: float = 1.5  # s without a flight-controller HEARTBEAT
     camera_timeout: float = 1.0  # s without a camera frame while one is wanted
+    camera_ready_timeout: float = 10.0  # s (backend and wall) arming waits for the camera's first frame
     hold_time: float = 1.0  # s of position hold before landing
     geofence_min: tuple[float, float, float] | None = None
     geofence_max: tuple[float, float, float] | None = None
