@@ -112,12 +112,16 @@ def _safe_stop(
     messages: list[str],
     budget: float = 60.0,
     on_step: Callable[[], None] | None = None,
+    raw: Any = None,
 ) -> None:
     """Hold the current pose, then land; let backend time pass until landed (bounded).
 
+    ``backend`` is the tree's (the safety layer's: the hold and the landing are checked like any other
+    reference, a blocked landing column flown clear of first). When the layer refuses the landing, the
+    vehicle lands where it is through ``raw``: hovering until the battery is gone is the worse choice.
     ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
     """
-    from flie_bt.backends.base import FlightState, Reference
+    from flie_bt.backends.base import BackendError, FlightState, Reference
 
     def record() -> None:
         nonlocal on_step
@@ -139,7 +143,13 @@ def _safe_stop(
                 messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
             except Exception as exc:
                 messages.append(f"hold refused ({exc}), landing")
-        backend.land()
+        try:
+            backend.land()
+        except BackendError as exc:
+            if raw is None or raw is backend:
+                raise
+            messages.append(f"{exc}: landing where it is")
+            raw.land()
         start = backend.time()
         while backend.time() - start < budget:
             backend.advance(tick_period)
@@ -250,19 +260,19 @@ def run_mission(
                 if violation is not None:
                     messages.append(f"safety: {violation.outcome}")
                     stopped = _stop_tree(tree)
-                    _safe_stop(backend, tick_period, messages, on_step=record)
+                    _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 if tree.root.status != Status.RUNNING:
                     if _airborne(backend):
                         ended = tree.root.status.value
                         messages.append(f"the tree ended ({ended}) with the vehicle in the air")
-                        _safe_stop(backend, tick_period, messages, on_step=record)
+                        _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 if backend.time() - start_time >= max_time:
                     timed_out = True
                     messages.append(f"mission time limit {max_time:g} s reached")
                     stopped = _stop_tree(tree)
-                    _safe_stop(backend, tick_period, messages, on_step=record)
+                    _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 tree_backend.advance(tick_period)  # the safety layer's guard runs in its advance
                 if realtime:
@@ -272,7 +282,7 @@ def run_mission(
             messages.append("interrupted")
             try:
                 stopped = _stop_tree(tree)
-                _safe_stop(backend, tick_period, messages, on_step=record)
+                _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
             except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
                 messages.append("interrupted again: landing not awaited")
         except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
@@ -280,7 +290,7 @@ def run_mission(
             with contextlib.suppress(Exception):
                 _stop_tree(tree)
             with contextlib.suppress(Exception, KeyboardInterrupt):
-                _safe_stop(backend, tick_period, messages, on_step=record)
+                _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
             if recorder is not None and started:
                 _finish_recorder(recorder, "error", False, messages)
             raise

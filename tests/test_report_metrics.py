@@ -11,6 +11,7 @@ from flie_bt.report.metrics import (
     behaviour_mask,
     box_signed_distance,
     coverage,
+    faces_a_gap,
     min_clearance,
     mission_time,
     path_length,
@@ -81,3 +82,24 @@ def test_standoff_path_time_and_counts():
     assert path_length(p) == pytest.approx(7.0)
     assert mission_time(np.array([0.5, 1.0, 10.5])) == 10.0 and mission_time(np.array([1.0])) == 0.0
     assert rising_edges(np.array([1, 1, 0, 0, 1, 1, 1, 0, 1])) == 3 and rising_edges(np.array([])) == 0
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.5])
+def test_sides_facing_a_gap_narrower_than_the_limit_are_left_out_of_coverage(yaw):
+    # two 1 x 3 x 2 m blocks 1.2 m apart (a narrow yard), the pair turned by ``yaw`` about the origin
+    c, s = math.cos(yaw), math.sin(yaw)
+    a = box_truth("a", (0.0, 0.0, 1.0), (1.0, 3.0, 2.0), yaw)
+    b = box_truth("b", (2.2 * c, 2.2 * s, 1.0), (1.0, 3.0, 2.0), yaw)
+    boxes = np.vstack([a.boxes, b.boxes])
+    facing = faces_a_gap(a.surface_points, a.surface_normals, boxes, 2.0)
+    across = np.array([c, s, 0.0])  # a's face towards b: its normal points along ``across``
+    assert np.all(facing == (a.surface_normals @ across > 0.99))
+    assert not faces_a_gap(a.surface_points, a.surface_normals, boxes, 1.1).any()  # the gap is 1.2 m
+    everything = np.vstack([a.surface_points, b.surface_points])  # a cloud that sees all of it
+    full = coverage(everything, [a, b], min_gap=2.0)
+    assert full.mean == pytest.approx(1.0)
+    assert full.gap_fraction == pytest.approx(12.0 / 32.0, abs=0.01)  # two 3 x 2 faces of 32 m² of sides
+    outside = everything[np.abs((everything - [1.1 * c, 1.1 * s, 0]) @ across) > 0.65]  # not the yard
+    assert coverage(outside, [a, b], min_gap=2.0).mean == pytest.approx(1.0)
+    # without the gap rule the yard's faces count (bar the bands within 0.1 m of their edges' neighbours)
+    assert 20.0 / 32.0 < coverage(outside, [a, b]).mean < 20.0 / 32.0 + 0.05

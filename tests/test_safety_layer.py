@@ -94,16 +94,36 @@ def test_the_behaviour_that_sent_the_reference_fails_with_the_block() -> None:
     assert layer.min_clearance >= 0.4  # the scripted backend's own record, through the layer
 
 
-def test_a_landing_onto_something_seen_below_is_refused_a_clear_one_goes_ahead() -> None:
+def test_a_landing_onto_something_seen_below_lands_beside_it() -> None:
     backend = scripted_backend([], start=(0, 0, 2.5), flying=True)
     layer = SafeBackend(backend, SafetyParams())
     top = np.array([[x, y, 1.45] for x in (-0.05, 0.05) for y in (-0.05, 0.05)])  # a roof seen from aside
     layer.seen_space.insert_points(np.array([3.0, 0.0, 2.0]), top)
-    with pytest.raises(BackendError, match=r"safety: the landing passes 0\.00 m from a seen obstacle"):
+    layer.land()  # the column down is blocked: first to the nearest clear column, at this altitude
+    assert layer.interventions[-1].kind == "reroute" and "landing column" in layer.interventions[-1].message
+    assert layer.state().flight_state.value == "flying"
+    fly_until(layer, np.full(3, np.inf), seconds=15.0)
+    state = layer.state()
+    assert state.flight_state.value in ("landed", "disarmed")
+    assert float(np.hypot(*state.position[:2])) >= 0.5  # beside the roof, the clearance kept
+
+
+def test_a_landing_with_no_clear_column_near_is_refused() -> None:
+    backend = scripted_backend([], start=(0, 0, 2.5), flying=True)
+    layer = SafeBackend(backend, SafetyParams())
+    span = np.arange(-4.0, 4.01, 0.1)
+    roof = np.array([[x, y, 1.45] for x in span for y in span])  # a roof wider than the search
+    layer.seen_space.insert_points(np.array([0.0, 0.0, 2.4]), roof)
+    with pytest.raises(BackendError, match=r"safety: the landing passes 0\.\d\d m from a seen obstacle"):
         layer.land()
     assert layer.state().flight_state.value == "flying"
-    layer.set_reference(Reference(np.array([1.5, 0.0, 2.5]), 0.0))
-    fly_until(layer, np.array([1.5, 0.0, 2.5]))
-    layer.land()
-    fly_until(layer, np.full(3, np.inf), seconds=10.0)
-    assert layer.state().flight_state.value in ("landed", "disarmed")
+
+
+def test_a_frame_carries_the_seen_obstacles_near_the_camera() -> None:
+    layer = SafeBackend(scripted_backend([WALL], start=(0, 0, 1), flying=True), SafetyParams())
+    assert layer._backend.frame().obstacles is None  # a backend's own frame has none
+    frame = layer.frame()
+    assert frame.obstacles is not None and len(frame.obstacles) > 100
+    assert np.all(np.abs(frame.obstacles[:, 0] - 2.05) <= 0.1)  # the wall's face voxels, nothing else
+    assert layer.frame() is frame  # the same stamp: not fused again
+    assert layer.map_stats.frames == 1

@@ -57,6 +57,8 @@ class SensorFrame:
     ``depth`` is z-depth in metres along the optical axis (float32, H x W); invalid pixels are 0, NaN
     or Inf. ``rgb`` is H x W x 3 uint8 from the same pose (None when the camera has no colour stream).
     ``T_world_optical`` is the 4x4 camera pose at capture (optical frame: x right, y down, z forward).
+    ``obstacles`` are the safety layer's occupied seen-space voxel centres (K x 3, world) near the camera,
+    this frame fused in (None from a backend itself: the layer adds them, flie_bt.safety.layer).
     """
 
     depth: np.ndarray
@@ -64,6 +66,7 @@ class SensorFrame:
     intrinsics: CameraIntrinsics
     T_world_optical: np.ndarray
     stamp: float
+    obstacles: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

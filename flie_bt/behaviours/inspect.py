@@ -20,6 +20,7 @@ from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
 from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe
+from flie_bt.planning.standoff import pass_narrow_gap
 
 
 class Inspect(FlieBehaviour):
@@ -107,7 +108,28 @@ class Inspect(FlieBehaviour):
             False,
             doc="Correct the next view pose to d_safety from the nearest point of P_c to *it* (the "
             "paper's step holds d_safety only to the current POI: wrapping around an edge it leaves "
-            "the vehicle sqrt(d² + O_h²) away, too far; facing a protrusion, too close).",
+            "the vehicle sqrt(d² + O_h²) away, too far; facing a protrusion, too close), and from the "
+            "safety layer's seen obstacles near it that P_c misses (a concave corner's next wing); "
+            "planning.standoff.",
+        ),
+        Parameter(
+            "gap_tolerance",
+            float,
+            0.15,
+            "m",
+            0.0,
+            10.0,
+            doc="With hold_standoff: when a view pose cannot keep d_safety minus this from what was seen "
+            "(wrapping into a yard narrower than about 2·d_safety), the step turns to cross its mouth.",
+        ),
+        Parameter(
+            "gap_turn_deg",
+            float,
+            90.0,
+            "deg",
+            0.0,
+            180.0,
+            doc="... by at most this angle either way (0: never; the safety layer then refuses the pose).",
         ),
         Parameter(
             "edge_check",
@@ -164,6 +186,7 @@ class Inspect(FlieBehaviour):
     READS = (
         keys.POSE,
         keys.FRAME_SEQ,
+        keys.FRAME,
         keys.CLOUD,
         keys.CAPTURE_POSE,
         keys.VISITED_SCENE,
@@ -297,8 +320,16 @@ class Inspect(FlieBehaviour):
         forced = bool(p.max_loop_steps) and seen_loop.steps >= p.max_loop_steps
         climb = visited or forced
         nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
-        if p.hold_standoff:
-            nxt = self._hold_standoff(nxt, seen)  # finished structures included: they are obstacles
+        if p.hold_standoff:  # finished structures included in ``seen``: they are obstacles
+            frame = self.read(keys.FRAME, None)
+            obstacles = None if frame is None else frame.obstacles
+            held = pass_narrow_gap(
+                position, nxt.position, seen, p.d_safety, obstacles, p.gap_tolerance, p.gap_turn_deg
+            )
+            yaw = nxt.yaw
+            if held.blocker is not None:  # a wing P_c missed decided the pose: follow it from here
+                yaw = math.atan2(held.blocker[1] - held.position[1], held.blocker[0] - held.position[0])
+            nxt = ViewPose(position=held.position, yaw=yaw)
         self.write(keys.INSPECTION_POSES, poses)
         if climb:  # the loop is complete: is it the last?
             last_level = bool(p.max_levels) and level + 1 >= p.max_levels
@@ -349,29 +380,6 @@ class Inspect(FlieBehaviour):
             f"{self.params.foot_height:.2f} m)"
         )
         return Status.RUNNING
-
-    def _hold_standoff(self, pose: ViewPose, cloud: np.ndarray) -> ViewPose:
-        """``pose`` moved horizontally so that the point of ``cloud`` nearest to it is d_safety away.
-
-        On a flat face the planned pose already is (nothing changes); around an edge it is pulled in
-        onto the d_safety circle about the edge; near a protrusion it is pushed out. The vertical
-        offset to that point is kept (the 3-D standoff is what is held), the yaw is the planner's.
-        ``cloud`` is the whole P_c, points near finished structures included: they no longer count as
-        something to inspect, but they are still there to fly into.
-        """
-        target = np.asarray(pose.position, dtype=float)
-        q = nearest_point(cloud, target)
-        if q is None:
-            return pose
-        offset = target - np.asarray(q, dtype=float)
-        horizontal = float(np.hypot(offset[0], offset[1]))
-        d = self.params.d_safety
-        if horizontal < 1e-6 or abs(offset[2]) >= d:
-            return pose
-        wanted = math.sqrt(d * d - offset[2] * offset[2])
-        moved = target.copy()
-        moved[:2] = np.asarray(q, dtype=float)[:2] + offset[:2] * (wanted / horizontal)
-        return ViewPose(position=moved, yaw=pose.yaw)
 
     def _at_new_edge(self, poi: np.ndarray, position: np.ndarray) -> bool:
         """Has the POI just stopped moving along the surface (a convex edge) away from the last edge?

@@ -98,12 +98,38 @@ def min_clearance(
     return float("nan")
 
 
+def faces_a_gap(points: np.ndarray, normals: np.ndarray, boxes: np.ndarray, gap: float) -> np.ndarray:
+    """Samples (N,) whose outward normal ray meets a box within ``gap`` (m): surfaces across a gap so
+    narrow that no pose holds the standoff in front of them (a yard narrower than 2·d_safety). Exact
+    ray–box slab tests; a sample's own face never counts (the ray starts a centimetre out)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    out = np.zeros(len(p), dtype=bool)
+    start = p + 0.01 * n
+    for cx, cy, cz, sx, sy, sz, yaw in np.asarray(boxes, dtype=float).reshape(-1, 7):
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        o = (start - [cx, cy, cz]) @ rot
+        d = n @ rot
+        half = np.array([sx, sy, sz]) / 2.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-half - o) / d, (half - o) / d
+        parallel = np.abs(d) < 1e-12  # inside the slab for all t, or never
+        inside = np.abs(o) <= half
+        lo = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+        hi = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+        t_in, t_out = lo.max(axis=1), hi.min(axis=1)
+        out |= (t_in <= t_out) & (t_out >= 0.0) & (t_in <= gap)
+    return out
+
+
 @dataclass(frozen=True)
 class Coverage:
     """Fraction of each structure's (selected) ground-truth surface within tolerance of the cloud."""
 
     per_structure: dict[str, float]
     mean: float  # over structures (NaN when there is none)
+    gap_fraction: float = 0.0  # area fraction of the selected sides left out as facing a narrow gap
 
 
 def coverage(
@@ -112,22 +138,34 @@ def coverage(
     tolerance: float = 0.1,
     sides_only: bool = True,
     min_z: float | None = None,
+    min_gap: float | None = None,
 ) -> Coverage:
     """Area-weighted fraction of each structure's surface samples that have a cloud point within
     ``tolerance`` (m), and the mean over structures.
 
     ``sides_only`` keeps the near-vertical surfaces (what a level camera can see: a drone flying level
     loops never sees a top); ``min_z`` drops samples below it (the filter's ground mask: nothing under
-    0.2 m is ever in the cloud). A structure with no selected sample is left out of the mean.
+    0.2 m is ever in the cloud); ``min_gap`` drops the samples that face another box nearer than it
+    (:func:`faces_a_gap`; their share is ``gap_fraction``). A structure with no selected sample is left
+    out of the mean.
     """
     c = np.asarray(cloud, dtype=float).reshape(-1, 3)
     c = c[np.all(np.isfinite(c), axis=1)]
     tree = cKDTree(c) if len(c) else None
     out: dict[str, float] = {}
+    all_boxes = [s.boxes for s in structures if len(s.boxes)]
+    boxes = np.vstack(all_boxes) if all_boxes else np.zeros((0, 7))
+    total = dropped = 0.0
     for s in structures:
         sel = s.side_mask() if sides_only else np.ones(len(s.surface_points), dtype=bool)
         if min_z is not None:
             sel &= s.surface_points[:, 2] >= min_z
+        if min_gap is not None and len(boxes):
+            gap = np.zeros_like(sel)
+            gap[sel] = faces_a_gap(s.surface_points[sel], s.surface_normals[sel], boxes, min_gap)
+            total += float(s.weights()[sel].sum())
+            dropped += float(s.weights()[gap].sum())
+            sel &= ~gap
         w = s.weights()[sel]
         if not sel.any() or w.sum() <= 0:
             continue
@@ -137,7 +175,7 @@ def coverage(
         d, _ = tree.query(s.surface_points[sel], distance_upper_bound=tolerance)
         out[s.name] = float(w[np.isfinite(d)].sum() / w.sum())
     mean = float(np.mean(list(out.values()))) if out else float("nan")
-    return Coverage(out, mean)
+    return Coverage(out, mean, dropped / total if total > 0 else 0.0)
 
 
 def rising_edges(flags: np.ndarray) -> int:

@@ -76,6 +76,9 @@ class ReportParams:
     - ``coverage_tolerance``: a truth sample is covered when a cloud point lies within this (m).
     - ``coverage_sides_only`` / ``coverage_min_z``: judge the side surfaces above the filter's ground
       mask, i.e. what a level camera can see.
+    - ``coverage_gap_factor``: side surfaces facing another box nearer than this many times
+      ``desired_standoff`` are left out of the coverage (no pose holds the standoff in front of them:
+      the loop passes such a yard by); their share is ``coverage_gap_fraction``. None: all sides count.
     - ``inspected_coverage``: a structure counts as inspected when its coverage reaches this.
     - ``settled_tolerance``: rows with the vehicle this close (m) to its reference are "at a view pose"
       for ``standoff_error_settled_*``.
@@ -88,6 +91,7 @@ class ReportParams:
     coverage_tolerance: float = 0.1
     coverage_sides_only: bool = True
     coverage_min_z: float | None = 0.2
+    coverage_gap_factor: float | None = 2.0
     inspected_coverage: float = 0.5
     settled_tolerance: float = 0.1
     merge_voxel: float | None = 0.02
@@ -164,8 +168,9 @@ def compute_summary(
     lag = np.linalg.norm(tel.position() - tel.commanded(), axis=1)
     settled = insp & (lag <= params.settled_tolerance)  # NaN lag (no reference) compares False
     st_mean, st_max = metrics.standoff_errors(tel["dist_poi"], params.desired_standoff, settled)
+    gap = None if params.coverage_gap_factor is None else params.coverage_gap_factor * params.desired_standoff
     cov = metrics.coverage(
-        cloud, structures, params.coverage_tolerance, params.coverage_sides_only, params.coverage_min_z
+        cloud, structures, params.coverage_tolerance, params.coverage_sides_only, params.coverage_min_z, gap
     )
     loops = _count_column(tel, "loop")
     if loops == 0 and insp.any():
@@ -217,6 +222,7 @@ def compute_summary(
         "shape_fill": params.shape.fill,
         "shape_ground_z": params.shape.ground_z,
         "coverage_tolerance_m": params.coverage_tolerance,
+        "coverage_gap_fraction": cov.gap_fraction,
         "desired_standoff_m": params.desired_standoff,
     }
     for k in ("mission", "world", "backend", "seed"):

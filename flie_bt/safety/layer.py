@@ -15,7 +15,8 @@ whatever the tree does:
   itself; with no route, :class:`~flie_bt.backends.base.BackendError` with the reason (the behaviour that
   sent it fails with it). The path is checked from the vehicle's estimated position (the governor's set
   point is within its tracking lag of it, which the voxel bound's margin absorbs). Take-off (the climb)
-  and landing (the column down to the ground) are checked the same way.
+  and landing (the column down to the ground) are checked the same way; a landing whose column is
+  blocked flies first to the nearest spot (within ``LANDING_SEARCH``) whose column is clear.
 * **Guard**: every control step, the motion predicted over ``guard_horizon`` (constant velocity, no
   farther than the active waypoint: the controller stops there) is checked against the map; when it comes
   within ``stop_distance`` of an occupied voxel, nearer than the vehicle is now, the layer holds the
@@ -53,6 +54,8 @@ from flie_bt.safety.rules import SafetyMonitor, SafetyParams
 BODY_RADIUS = 0.2  # m: the voxels this close to the vehicle's centre are free (it is there)
 WAYPOINT_TOLERANCE = 0.2  # m: an intermediate waypoint is passed this close (no settling)
 GUARD_PERIOD = 0.05  # s: the guard runs at least this often inside advance()
+LANDING_STEP, LANDING_SEARCH = 0.25, 3.0  # m: rings searched for a clear landing column
+OBSTACLE_RADIUS = 3.0  # m: a frame carries the occupied voxels within this box half-size of the camera
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,8 @@ class SafeBackend:
         self._route: list[Reference] = []  # waypoints still to send after the active one
         self._active: Reference | None = None  # what the backend is flying to now
         self._block: tuple[float, str] | None = None
-        self._last_stamp: float | None = None
+        self._land_at: np.ndarray | None = None  # a landing re-routed to a clear column: land there
+        self._last_frame: SensorFrame | None = None  # the last new frame, its obstacles attached
 
     # ------------------------------------------------------------------ Backend protocol (governed)
     def state(self) -> VehicleState:
@@ -120,15 +124,23 @@ class SafeBackend:
         return dataclasses.replace(state, safety_block=self._block[1], safety_block_since=self._block[0])
 
     def frame(self) -> SensorFrame | None:
-        """The backend's frame; a new one (by stamp) is fused into the seen-space map first."""
+        """The backend's frame; a new one (by stamp) is fused into the seen-space map first, and carries
+        the map's occupied voxels within ``OBSTACLE_RADIUS`` of the camera (``SensorFrame.obstacles``:
+        the view planner keeps its standoff from what this frame's crop misses)."""
         frame = self._backend.frame()
-        if frame is not None and frame.stamp != self._last_stamp:
-            self._last_stamp = frame.stamp
-            t0 = _time.thread_time()
-            self.seen_space.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
-            self.map_stats.frames += 1
-            self.map_stats.insert_time_s += _time.thread_time() - t0
-        return frame
+        if frame is None:
+            return None
+        last = self._last_frame
+        if last is not None and frame.stamp == last.stamp:
+            return last
+        t0 = _time.thread_time()
+        self.seen_space.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
+        eye = np.asarray(frame.T_world_optical, dtype=float)[:3, 3]
+        near = self.seen_space.occupied_in(eye - OBSTACLE_RADIUS, eye + OBSTACLE_RADIUS)
+        self.map_stats.frames += 1
+        self.map_stats.insert_time_s += _time.thread_time() - t0
+        self._last_frame = dataclasses.replace(frame, obstacles=near)
+        return self._last_frame
 
     def set_reference(self, reference: Reference) -> None:
         """Fly ``reference`` straight, or along a re-route; BackendError (nothing sent) when no path
@@ -142,7 +154,7 @@ class SafeBackend:
             self._backend.set_reference(reference)  # the backend refuses or ignores it
             return
         route = self._plan(np.asarray(state.position, dtype=float), goal)
-        self._block = None
+        self._block, self._land_at = None, None
         if route.kind == "direct":
             self._route = []
             self._send(reference)
@@ -165,18 +177,27 @@ class SafeBackend:
             self._monitor.check_reference(Reference(top, float(state.yaw)), self._backend.time())
         self._check_column(np.asarray(state.position, dtype=float), top, "the take-off climb")
         self._block = None
-        self._route, self._active = [], None
+        self._route, self._active, self._land_at = [], None, None
         self._backend.takeoff(altitude)
 
     def land(self) -> None:
-        """Start the landing if the column down to the ground keeps the clearance."""
+        """Start the landing if the column down to the ground keeps the clearance; otherwise fly to the
+        nearest spot whose column does (a route the checks accept) and land there; BackendError when
+        there is none within ``LANDING_SEARCH`` m."""
         state = self._backend.state()
         here = np.asarray(state.position, dtype=float)
-        ground = np.array([here[0], here[1], self.seen_space.params.ground_z])
-        if state.flight_state in (FlightState.FLYING, FlightState.TAKING_OFF) and here[2] > ground[2]:
-            self._check_column(here, ground, "the landing")
         self._block = None
-        self._route, self._active = [], None
+        self._route, self._active, self._land_at = [], None, None
+        airborne = state.flight_state in (FlightState.FLYING, FlightState.TAKING_OFF)
+        if airborne and not self._column_clear(here):
+            spot = self._landing_spot(here)
+            if spot is None:
+                self._check_column(here, self._ground_below(here), "the landing")  # refuses, with the reason
+            else:
+                self._intervene("reroute", f"landing column at {_fmt(here)} blocked; landing at {_fmt(spot)}")
+                self.set_reference(Reference(spot, float(state.yaw)))
+                self._land_at = spot
+                return
         self._backend.land()
 
     def advance(self, duration: float) -> None:
@@ -222,6 +243,36 @@ class SafeBackend:
             self.map_stats.checks += 1
             self.map_stats.check_time_s += _time.thread_time() - t0
 
+    def _ground_below(self, point: np.ndarray) -> np.ndarray:
+        return np.array([point[0], point[1], self.seen_space.params.ground_z])
+
+    def _column_clear(self, top: np.ndarray) -> bool:
+        """The vertical column from ``top`` down to the ground keeps the clearance (or is no column)."""
+        if top[2] <= self.seen_space.params.ground_z:
+            return True
+        need = required_clearance(self.seen_space, top, self.safety_params.clearance)
+        clear, _ = clearance_of(self.seen_space, [top, self._ground_below(top)], self.safety_params.clearance)
+        return clear >= need
+
+    def _landing_spot(self, here: np.ndarray) -> np.ndarray | None:
+        """The nearest point at this altitude (rings of LANDING_STEP m out to LANDING_SEARCH m) whose
+        column down keeps the clearance and which a checked route reaches."""
+        for radius in np.arange(LANDING_STEP, LANDING_SEARCH + 1e-9, LANDING_STEP):
+            for angle in np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False):
+                spot = here + radius * np.array([math.cos(angle), math.sin(angle), 0.0])
+                if self._fence is not None and not (
+                    np.all(spot >= self._fence[0]) and np.all(spot <= self._fence[1])
+                ):
+                    continue
+                if not self._column_clear(spot):
+                    continue
+                try:
+                    plan_route(self.seen_space, here, spot, self.route_params, self._fence)
+                except NoRouteError:
+                    continue
+                return spot
+        return None
+
     def _check_column(self, start: np.ndarray, end: np.ndarray, what: str) -> None:
         need = required_clearance(self.seen_space, start, self.safety_params.clearance)
         clear, where = clearance_of(self.seen_space, [start, end], self.safety_params.clearance)
@@ -255,6 +306,11 @@ class SafeBackend:
         active = self._active
         if active is not None and self._route and _near(position, active.position, WAYPOINT_TOLERANCE):
             self._next_leg(state, position)
+        elif self._land_at is not None and not self._route and _near(position, self._land_at, 0.2):
+            self._land_at = None
+            self._active = None
+            self._backend.land()
+            return
         if self._block is None and self.safety_params.stop_distance > 0:
             self._guard(state, position)
 
@@ -296,7 +352,7 @@ class SafeBackend:
     def _hold(self, state: VehicleState, position: np.ndarray, message: str) -> None:
         """Stop and hold where the vehicle is; report the block until the next accepted reference."""
         self._backend.set_reference(Reference(position.copy(), float(state.yaw)))
-        self._route, self._active = [], None
+        self._route, self._active, self._land_at = [], None, None
         self._block = (self._backend.time(), message)
         self._intervene("stop", message)
 

@@ -1,0 +1,77 @@
+"""planning.standoff: the next view pose keeps d_safety from the seen obstacles P_c misses (a concave
+corner's next wing), and crosses the mouth of a yard too narrow to hold the standoff in."""
+
+import numpy as np
+import pytest
+
+from flie_bt.planning.standoff import clearance, hold_standoff, pass_narrow_gap
+
+D = 1.0
+
+
+def wall(x0, y0, x1, y1, z=(0.3, 2.0), spacing=0.1):
+    """Points on a vertical wall segment from (x0, y0) to (x1, y1)."""
+    n = max(2, round(float(np.hypot(x1 - x0, y1 - y0)) / spacing) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    zs = np.arange(z[0], z[1] + 1e-9, spacing)
+    xy = np.stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0)], axis=1)
+    return np.array([[x, y, zz] for x, y in xy for zz in zs])
+
+
+def voxels(points, size=0.1):
+    """The occupied voxel centres a seen-space map holds for ``points``."""
+    return np.unique((np.floor(points / size) + 0.5) * size, axis=0)
+
+
+def test_a_flat_face_alone_gives_the_paper_correction_unchanged():
+    face = wall(-3, 0, 3, 0)
+    target = np.array([0.2, 1.3, 1.0])
+    alone = hold_standoff(target, face, D)
+    assert alone.position[1] == pytest.approx(1.0, abs=1e-9) and alone.position[0] == pytest.approx(0.2)
+    # the map's voxels of the same face are no nearer than P_c by a voxel: nothing changes
+    same = hold_standoff(target, face, D, voxels(face))
+    assert np.allclose(same.position, alone.position) and same.blocker is None and alone.blocker is None
+
+
+def test_a_concave_corner_keeps_d_safety_from_the_wing_the_crop_misses():
+    wing_a = wall(-4, 0, 0, 0)  # P_c: the face being followed (y = 0, the vehicle at y > 0)
+    wing_b = wall(0, 0, 0, 4)  # the next wing (x = 0): in the seen-space map only
+    seen = voxels(np.vstack([wing_a, wing_b]))
+    target = np.array([-0.4, 1.0, 1.0])  # the paper's step along wing A, 0.4 m from wing B
+    assert clearance(hold_standoff(target, wing_a, D).position, wing_a, seen) < 0.5  # P_c alone: too close
+    held = hold_standoff(target, wing_a, D, seen)
+    assert clearance(held.position, wing_a, seen) >= D - 0.1  # d_safety from both walls (within a voxel)
+    assert held.position[:2] == pytest.approx([-1.0, 1.0], abs=0.1)
+    assert held.position[2] == target[2]
+    assert held.blocker is not None and abs(held.blocker[0]) <= 0.1  # wing B decided: the view turns to it
+
+
+def test_a_narrow_yard_is_crossed_at_its_mouth_not_entered():
+    # a U opening to +y: arms x = 0 and x = 1.2 (inner faces) from y = 0 to 2, base y = 0
+    arm_1, arm_2, base = wall(0, 0, 0, 2), wall(1.2, 0, 1.2, 2), wall(0, 0, 1.2, 0)
+    ends = np.vstack([wall(-0.6, 2, 0, 2), wall(1.2, 2, 1.8, 2)])  # the arms' end faces
+    structure = np.vstack([arm_1, arm_2, base, ends])
+    seen = voxels(structure)
+    here = np.array([0.5, 2.9, 1.0])  # wrapping around arm 1's end, about d_safety from it
+    into = np.array([0.8, 2.0, 1.0])  # where the wrap's step leads: into the 1.2 m yard
+    assert clearance(hold_standoff(into, structure, D, seen).position, structure, seen) < D - 0.15
+    step = pass_narrow_gap(here, into, structure, D, seen, tolerance=0.15).position
+    assert clearance(step, structure, seen) >= D - 0.15
+    assert step[1] > 2.0 + 0.8  # outside the yard: across its mouth
+    assert step[0] > here[0]  # onwards, towards the second arm
+
+
+def test_without_seen_obstacles_the_narrow_gap_pass_is_the_plain_correction():
+    face = wall(-3, 0, 3, 0)
+    here, target = np.array([0.0, 1.0, 1.0]), np.array([0.8, 1.2, 1.0])
+    got = pass_narrow_gap(here, target, face, D, None, 0.15)
+    assert np.allclose(got.position, hold_standoff(target, face, D).position)
+
+
+def test_when_no_turn_keeps_the_standoff_the_held_target_is_returned():
+    # a vehicle in a 1.0 m slot: nowhere keeps 0.85 m from both sides
+    sides = np.vstack([wall(-0.5, -3, -0.5, 3), wall(0.5, -3, 0.5, 3)])
+    seen = voxels(sides)
+    here, target = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.8, 1.0])
+    got = pass_narrow_gap(here, target, sides, D, seen, tolerance=0.15)
+    assert np.allclose(got.position, hold_standoff(target, sides, D).position)  # P_c alone, as without a map
