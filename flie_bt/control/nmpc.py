@@ -55,8 +55,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from flie_bt.control import nmpc_codegen
 from flie_bt.control.hold import HoldGains, hold_command
-from flie_bt.control.model import NU, NX, ModelParams, continuous_dynamics
+from flie_bt.control.model import NU, NX, ModelParams, continuous_dynamics, rk4_step
 
 NZ = NX + NU  # augmented stage state: model state + input applied in the previous step
 
@@ -84,6 +85,17 @@ class NmpcParams:
     time_budget_s: float | None = None  # wall-clock limit per solve; None = off (deterministic sims)
     fallback_steps: int = 5  # failed solves served from the previous plan before the position hold
     hold: HoldGains = field(default_factory=HoldGains)  # the fallback's PD position hold
+
+
+# hpipm's return codes, named as CasADi's conic names them where it has a name
+_HPIPM_STATUS = {
+    -1: "QP data evaluation failed",
+    0: "SOLVER_RET_SUCCESS",
+    1: "SOLVER_RET_LIMITED",
+    2: "hpipm: minimum step length",
+    3: "SOLVER_RET_NAN",
+    4: "hpipm: inconsistent equality constraints",
+}
 
 
 @dataclass(frozen=True)
@@ -158,7 +170,11 @@ class Nmpc:
         params: NmpcParams = NmpcParams(),
         solver: str = "rti",
         solver_options: dict | None = None,
+        codegen: bool = True,
     ) -> None:
+        """``codegen`` (RTI only): run the step compiled to C (:mod:`flie_bt.control.nmpc_codegen`,
+        compiled once per problem and cached on disk); False, or no working C compiler, keeps it in
+        process. ``self.compiled`` says which one runs."""
         if solver not in self.SOLVERS:
             raise ValueError(f"unknown NMPC solver {solver!r}; choose one of {self.SOLVERS}")
         _validate(params)
@@ -167,6 +183,8 @@ class Nmpc:
         self._hover = np.array([params.model.gravity, 0.0, 0.0])
         self._u_lo = np.array([params.thrust_min, -params.tilt_max, -params.tilt_max])
         self._u_hi = np.array([params.thrust_max, params.tilt_max, params.tilt_max])
+        self._codegen = codegen
+        self.compiled: nmpc_codegen.CompiledRti | None = None
         self._build(solver_options or {})
         self.reset()
 
@@ -259,6 +277,11 @@ class Nmpc:
         hess, grad = ca.hessian(f, w)
         hess_val = ca.Function("H", [w, par], [hess])(np.zeros(w.numel()), np.zeros(par.numel()))
         self._rti_hess = ca.DM(hess_val)
+        self._u1_idx = self._z_idx[1, NX:NZ]
+        if self._codegen and not user_options:
+            self.compiled = self._build_compiled(w, par, grad)
+            if self.compiled is not None:
+                return
         # cse: the four RK4 stages share trig and products; merging them cuts ~25% of the instructions
         self._rti_data = ca.Function("rti_data", [w, par], [grad, g, ca.jacobian(g, w)], {"cse": True})
         # hpipm stands in ±"inf" for missing bounds; its default 1e8 wrecks the barrier scaling
@@ -298,6 +321,54 @@ class Nmpc:
         w_new = w0_sym + dx
         u1 = w_new[[int(i) for i in self._z_idx[1, NX:NZ]]]
         self._rti_post = ca.Function("rti_post", [w0_sym, dx], [w_new, u1])
+
+    def _build_compiled(self, w: ca.SX, par: ca.SX, grad: ca.SX) -> nmpc_codegen.CompiledRti | None:
+        """The same RTI step in C: the QP data from one RK4 stage mapped over the horizon, hpipm on
+        the same QP with the fixed initial stage eliminated and only the finite bounds passed."""
+        p = self.params
+        z, du, yaw = ca.SX.sym("z", NZ), ca.SX.sym("du", NU), ca.SX.sym("yaw")
+        u_app = z[NX:NZ] + du
+        f = ca.vertcat(rk4_step(z[:NX], u_app, yaw, p.dt, p.model), u_app)
+        stage = ca.Function(
+            "flie_rti_stage", [z, du, yaw], [f, ca.densify(ca.jacobian(f, ca.vertcat(z, du)))], {"cse": True}
+        )
+        grad_fn = ca.Function("flie_rti_grad", [w, par], [grad], {"cse": True})
+        n_par = int(par.numel())
+        qp_data = nmpc_codegen.qp_data_function(stage, grad_fn, self._z_idx, self._du_idx, n_par, NZ + 6)
+        path = nmpc_codegen.build(nmpc_codegen.source(qp_data))
+        if path is None:
+            return None
+        hess = self._rti_hess.full()
+        q_blocks = np.array([hess[np.ix_(i, i)] for i in self._z_idx[1:]])
+        r_blocks = np.array([hess[np.ix_(i, i)] for i in self._du_idx])
+        blocks = np.zeros_like(hess)
+        for i in (*self._z_idx[1:], *self._du_idx):
+            blocks[np.ix_(i, i)] = hess[np.ix_(i, i)]
+        if not np.array_equal(blocks, hess):  # the driver takes stage-diagonal Hessian blocks (no S, no z_0)
+            raise AssertionError("RTI Hessian is not stage-block diagonal")
+        bounded = np.isfinite(self._lbw) | np.isfinite(self._ubw)
+        bounded_z = [np.zeros(0, int)] + [np.flatnonzero(bounded[i]) for i in self._z_idx[1:]]
+        if bounded[self._z_idx[0]].any():
+            raise AssertionError("the initial stage is fixed by the measured state; it has no bounds")
+        bounded_du = [np.flatnonzero(bounded[i]) for i in self._du_idx] + [np.zeros(0, int)]
+        n_w = self._n_w
+        src = [-1 if j is None else (n_w - 1 - j if j < 0 else j) for j in self._shift_sources()]
+        hpipm_inf = 1e3  # as the in-process path: hpipm takes no infinite bound
+        return nmpc_codegen.CompiledRti(
+            path,
+            horizon=p.horizon,
+            n_par=n_par,
+            src=np.array(src),
+            q_blocks=q_blocks,
+            r_blocks=r_blocks,
+            bounded_z=bounded_z,
+            bounded_du=bounded_du,
+            lbw=np.maximum(self._lbw, -hpipm_inf),
+            ubw=np.minimum(self._ubw, hpipm_inf),
+            iter_max=p.max_iter,
+            tol_stat=1e-4,
+            tol_comp=1e-4,
+        )
 
     def _shift_sources(self) -> list[int | None]:
         """For each warm-start entry: its index in the previous solution, shifted one stage (the last
@@ -417,6 +488,13 @@ class Nmpc:
 
     def _run(self, par: np.ndarray) -> tuple:
         """One call of the underlying solver: (w, lam_g, lam_x, converged, status, iterations, u_0)."""
+        if self.compiled is not None:
+            warm = self._w0 is not None  # the previous step succeeded: its QP solution is a good start
+            w_prev = self._w0 if warm else self._initial_guess(par)
+            w_new = np.empty(self._n_w)
+            code, iterations = self.compiled.step(w_prev, par, w_new, warm)
+            status = _HPIPM_STATUS.get(code, f"hpipm status {code}")
+            return w_new, None, None, code == 0, status, iterations, w_new[self._u1_idx]
         if self.solver_name == "rti":
             # previous solution (a DM, shifted inside rti_prep) or, cold, the shift-invariant hold guess
             w_prev = self._w0 if self._w0 is not None else self._initial_guess(par)
