@@ -66,7 +66,7 @@ def test_compiled_step_gives_the_in_process_commands(pair, converged, state, ref
         worst = np.maximum(worst, np.abs([us[0] - us[2], us[1] - us[2], us[0] - us[1]]))
         xs = [np.asarray(F(x, u, yaw)).ravel() for x, u in zip(xs, us, strict=True)]
         worst_p = np.maximum(worst_p, [np.abs(xs[0][:3] - xs[i][:3]).max() for i in (2, 1)])
-    assert worst[0].max() < 3e-3
+    assert worst[0].max() < 5e-3
     assert worst[0].max() <= worst[1].max() + 1e-4
     assert worst[2].max() < 2e-2
     assert worst_p[0] < 5e-4

@@ -33,8 +33,9 @@ Solvers (all on the same NLP, all built once per :class:`Nmpc` and reused):
 * ``"rti"`` (default): real-time iteration — one Gauss-Newton SQP step per control step from the
   shifted previous solution, the QP solved by hpipm (Riccati interior point on the stage structure).
   The cost is a sum of squares of affine terms, so its Hessian is constant; only the gaps, the gradient
-  and the dynamics Jacobian are evaluated per call. ~0.9 ms at N = 40 here; closed-loop trajectories
-  stay within a few mm of the converged solvers' (tests/test_nmpc.py, benchmarks/nmpc.py).
+  and the dynamics Jacobian are evaluated per call. By default the step runs compiled to C
+  (:mod:`flie_bt.control.nmpc_codegen`, ~3× faster than in process); closed-loop trajectories stay
+  within a few mm of the converged solvers' (tests/test_nmpc.py, tests/test_nmpc_codegen.py).
 * ``"sqp"``: sqpmethod + hpipm iterated to convergence (exact Hessian).
 * ``"fatrop"``: fatrop interior point, stage structure detected (``structure_detection="auto"``).
 * ``"ipopt"``: the baseline (benchmarks/nmpc.py), same warm start.
