@@ -129,3 +129,14 @@ def test_failing_compiler_falls_back(tmp_path, monkeypatch):
     assert ctrl.compiled is None
     assert list(tmp_path.iterdir()) == []
     assert ctrl.solve(*STATES[0][:2]).ok
+
+
+def test_unloadable_library_falls_back(tmp_path, monkeypatch):
+    """A cached file that does not load (truncated, or its hpipm gone) is not fatal either."""
+    bad = tmp_path / "rti_bad.so"
+    bad.write_bytes(b"not a shared library")
+    monkeypatch.setattr(nmpc_codegen, "build", lambda src: bad)
+    monkeypatch.setattr(nmpc_codegen, "_warned", True)
+    ctrl = Nmpc(P, solver="rti")
+    assert ctrl.compiled is None
+    assert ctrl.solve(*STATES[0][:2]).ok

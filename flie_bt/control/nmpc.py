@@ -355,21 +355,25 @@ class Nmpc:
         n_w = self._n_w
         src = [-1 if j is None else (n_w - 1 - j if j < 0 else j) for j in self._shift_sources()]
         hpipm_inf = 1e3  # as the in-process path: hpipm takes no infinite bound
-        return nmpc_codegen.CompiledRti(
-            path,
-            horizon=p.horizon,
-            n_par=n_par,
-            src=np.array(src),
-            q_blocks=q_blocks,
-            r_blocks=r_blocks,
-            bounded_z=bounded_z,
-            bounded_du=bounded_du,
-            lbw=np.maximum(self._lbw, -hpipm_inf),
-            ubw=np.minimum(self._ubw, hpipm_inf),
-            iter_max=p.max_iter,
-            tol_stat=1e-4,
-            tol_comp=1e-4,
-        )
+        try:
+            return nmpc_codegen.CompiledRti(
+                path,
+                horizon=p.horizon,
+                n_par=n_par,
+                src=np.array(src),
+                q_blocks=q_blocks,
+                r_blocks=r_blocks,
+                bounded_z=bounded_z,
+                bounded_du=bounded_du,
+                lbw=np.maximum(self._lbw, -hpipm_inf),
+                ubw=np.minimum(self._ubw, hpipm_inf),
+                iter_max=p.max_iter,
+                tol_stat=1e-4,
+                tol_comp=1e-4,
+            )
+        except OSError as exc:  # e.g. a cached library whose hpipm has gone
+            nmpc_codegen.warn_once(f"loading {path} failed: {exc}")
+            return None
 
     def _shift_sources(self) -> list[int | None]:
         """For each warm-start entry: its index in the previous solution, shifted one stage (the last

@@ -282,15 +282,23 @@ def _compile(src: str, cmd: list[str], target: Path) -> None:
 
 
 def library_path(src: str) -> Path:
-    """The cache entry for this source and compiler command."""
-    key = hashlib.sha256("\0".join([src, *compiler(), *CFLAGS]).encode()).hexdigest()[:20]
+    """The cache entry for this source, compiler command and the hpipm it links (CasADi's, by path)."""
+    parts = [src, *compiler(), *CFLAGS, str(_casadi_lib_dir())]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
     return cache_dir() / f"rti_{key}.so"
+
+
+def warn_once(problem: str) -> None:
+    """Log that the NMPC runs in process, once per process."""
+    global _warned
+    if not _warned:
+        log.warning("%s; the NMPC runs in process (slower)", problem)
+        _warned = True
 
 
 def build(src: str) -> Path | None:
     """The compiled library for ``src``, compiling it on a cache miss; None (one warning per process)
     when the compiler is missing or fails."""
-    global _warned
     target = library_path(src)
     if target.exists():
         return target
@@ -303,9 +311,7 @@ def build(src: str) -> Path | None:
             return target
         except (OSError, subprocess.CalledProcessError) as exc:
             problem = f"compiling the NMPC failed: {getattr(exc, 'stderr', '') or exc}"
-    if not _warned:
-        log.warning("%s; the NMPC runs in process (slower)", problem)
-        _warned = True
+    warn_once(problem)
     return None
 
 
