@@ -93,6 +93,9 @@ def test_failures_still_fall_back(pair):
     assert not new.solve(np.full(8, np.nan), np.zeros(3)).ok
     res = new.solve(STATES[0][0], np.array([np.inf, 0.0, 0.0]))
     assert not res.ok and "hover" in res.status
+    huge = np.array([1e300, 0, 1.0, 1e300, 0, 0, 0, 0])  # finite, but the QP's solution is not
+    res = new.solve(huge, np.zeros(3))
+    assert not res.ok and "NAN" in res.status
     assert new.solve(*STATES[0][:2]).ok  # and recovers from a cold start
 
 

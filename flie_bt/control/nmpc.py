@@ -474,7 +474,12 @@ class Nmpc:
         except Exception as exc:  # casadi raises RuntimeError on evaluation errors
             self._forget_warm_start()
             return self._fallback(t0, f"solver error: {exc}", 0, x, p_ref, float(yaw))
-        finite = w_opt.is_regular() if isinstance(w_opt, ca.DM) else bool(np.all(np.isfinite(w_opt)))
+        if self.compiled is not None:
+            finite = True  # the C step reports a non-finite solution as hpipm's NaN status
+        elif isinstance(w_opt, ca.DM):
+            finite = w_opt.is_regular()
+        else:
+            finite = bool(np.all(np.isfinite(w_opt)))
         if not converged or not finite:
             self._forget_warm_start()  # a bad iterate is a bad warm start
             return self._fallback(t0, f"solve failed: {status}", iterations, x, p_ref, float(yaw))

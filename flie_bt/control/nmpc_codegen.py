@@ -42,6 +42,7 @@ CFLAGS = ("-O2", "-fPIC", "-shared")
 _warned = False
 
 _DRIVER = r"""
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <hpipm_d_ocp_qp_ipm.h>
@@ -201,6 +202,8 @@ CASADI_SYMBOL_EXPORT int rti_solve(rti_t *m, const double *w_prev, const double 
     if (k > 0) { d_ocp_qp_sol_get_x(k, &m->sol, m->step); for (i = 0; i < nz; ++i) wk[i] += m->step[i]; }
     if (k < N) { d_ocp_qp_sol_get_u(k, &m->sol, m->step); for (i = 0; i < nu; ++i) wk[nz + i] += m->step[i]; }
   }
+  for (i = 0; i < m->nw && status == 0; ++i)
+    if (!isfinite(w_new[i])) status = 3; /* hpipm's NAN_SOL: a bad iterate is no warm start */
   info[0] = status; info[1] = iter;
   return status;
 }
