@@ -184,6 +184,7 @@ class Nmpc:
         self._hover = np.array([params.model.gravity, 0.0, 0.0])
         self._u_lo = np.array([params.thrust_min, -params.tilt_max, -params.tilt_max])
         self._u_hi = np.array([params.thrust_max, params.tilt_max, params.tilt_max])
+        self._du_hi = np.array([params.thrust_rate_max, params.tilt_rate_max, params.tilt_rate_max])
         self._codegen = codegen
         self.compiled: nmpc_codegen.CompiledRti | None = None
         self._build(solver_options or {})
@@ -490,7 +491,12 @@ class Nmpc:
             return self._fallback(t0, "late", iterations, x, p_ref, float(yaw))
         self._w0, self._lam_g, self._lam_x = w_opt, lam_g, lam_x
         self._plan_w, self._plan, self._plan_pos, self._failures = w_opt, None, 1, 0
-        u = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
+        # the QP meets its bounds to its tolerance; the command sent meets them exactly
+        last = self._last_input
+        u = np.minimum(
+            np.maximum(u, np.maximum(self._u_lo, last - self._du_hi)),
+            np.minimum(self._u_hi, last + self._du_hi),
+        )
         self._last_input = u
         return NmpcResult(
             float(u[1]), float(u[2]), float(u[0]), True, time.perf_counter() - t0, status, iterations

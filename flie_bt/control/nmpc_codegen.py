@@ -9,8 +9,8 @@ initial-state equality as two of them). Here:
   ``map``-ped over the horizon, so the C stays a few kB whatever N) and the gradient;
 * a small driver (below, plain C) keeps hpipm's memory from call to call, passes only the finite
   bounds (the input box and the rate limits), eliminates the fixed initial stage (``nx_0 = 0``) and
-  starts each QP from the previous one's primal-dual solution: the same QP, solved to the same
-  tolerances by the same Riccati IPM in hpipm's ``speed_abs`` mode;
+  starts each QP from the previous one's primal-dual solution shifted one stage: the same QP, solved
+  to the same tolerances by the same Riccati IPM in hpipm's ``speed_abs`` mode;
 * Python hands it numpy buffers through ctypes: no DM, no per-call allocation besides the result.
 
 The shared library is compiled with the machine's C compiler (``$FLIE_BT_CC``, default ``cc``) into
@@ -49,6 +49,7 @@ _DRIVER = r"""
 #include <hpipm_d_ocp_qp_dim.h>
 #include <hpipm_d_ocp_qp.h>
 #include <hpipm_d_ocp_qp_sol.h>
+#include <blasfeo_d_aux.h>
 
 /* One RTI step for the stage layout of flie_bt.control.nmpc: w = [z_0, du_0, ..., z_{N-1}, du_{N-1}, z_N]. */
 typedef struct {
@@ -134,11 +135,29 @@ CASADI_SYMBOL_EXPORT rti_t *rti_create(int N, int nz, int nu, int npar, const in
   return m;
 }
 
+/* Move the previous QP solution one stage earlier, as the warm start of w is (the last stages repeat). */
+static void shift_solution(rti_t *m) {
+  struct d_ocp_qp_sol *s = &m->sol;
+  int k, nb0 = m->nbu[0], nb1 = m->nbu[1] + m->nbx[1];
+  blasfeo_dveccp(m->nu, &s->ux[1], 0, &s->ux[0], 0);
+  blasfeo_dveccp(nb0, &s->lam[1], 0, &s->lam[0], 0);
+  blasfeo_dveccp(nb0, &s->lam[1], nb1, &s->lam[0], nb0);
+  blasfeo_dveccp(nb0, &s->t[1], 0, &s->t[0], 0);
+  blasfeo_dveccp(nb0, &s->t[1], nb1, &s->t[0], nb0);
+  for (k = 0; k < m->N - 1; ++k) blasfeo_dveccp(m->nz, &s->pi[k + 1], 0, &s->pi[k], 0);
+  for (k = 1; k < m->N - 1; ++k) {
+    int nb = 2 * (m->nbu[k] + m->nbx[k]);
+    blasfeo_dveccp(m->nz + m->nu, &s->ux[k + 1], 0, &s->ux[k], 0);
+    blasfeo_dveccp(nb, &s->lam[k + 1], 0, &s->lam[k], 0);
+    blasfeo_dveccp(nb, &s->t[k + 1], 0, &s->t[k], 0);
+  }
+}
+
 /* w_prev, par in; w_new out (w0 + QP step); info = [hpipm status, iterations]. Returns the status.
-   warm: start the IPM from the previous QP's primal-dual solution (hpipm's warm_start 2), which the
-   caller asks for only after a successful step; else hpipm's cold start. Shifting that solution one
-   stage first saves another ~35% of the iterations but leaves the IPM's slacks inconsistent with the
-   new bounds: the rate limits came out up to 3e-4 rad over. */
+   warm: start the IPM from the previous QP's primal-dual solution shifted one stage (hpipm's
+   warm_start 2, which floors slacks and multipliers at 0.1), asked for only after a successful step;
+   else hpipm's cold start. hpipm's speed_abs mode exits on complementarity alone, so from such a start
+   the bounds can come out slightly violated (<1e-3): the caller clips the command. */
 CASADI_SYMBOL_EXPORT int rti_solve(rti_t *m, const double *w_prev, const double *par, double *w_new,
     int *info, int warm) {
   int k, i, N = m->N, nz = m->nz, nu = m->nu, stride = nz + nu, status, iter, ws = warm ? 2 : 0;
@@ -174,6 +193,7 @@ CASADI_SYMBOL_EXPORT int rti_solve(rti_t *m, const double *w_prev, const double 
     }
     ix += m->nbx[k]; iu += m->nbu[k];
   }
+  if (warm) shift_solution(m);
   d_ocp_qp_ipm_arg_set_warm_start(&ws, &m->ipm_arg);
   d_ocp_qp_ipm_solve(&m->qp, &m->sol, &m->ipm_arg, &m->ws);
   d_ocp_qp_ipm_get_status(&m->ws, &status);
@@ -378,8 +398,8 @@ class CompiledRti:
 
     def step(self, w_prev: np.ndarray, par: np.ndarray, w_new: np.ndarray, warm: bool) -> tuple[int, int]:
         """Shift ``w_prev`` (float64, C-contiguous) one stage, solve the QP, write ``w0 + step`` into
-        ``w_new``; ``warm`` starts hpipm from the previous QP's primal-dual solution (~2.2 instead of
-        ~2.9 iterations). Returns hpipm's (status, iterations)."""
+        ``w_new``; ``warm`` starts hpipm from the previous QP's primal-dual solution shifted one stage
+        (~1.4 instead of ~2.9 iterations). Returns hpipm's (status, iterations)."""
         self._solve(
             self._handle, w_prev.ctypes.data, par.ctypes.data, w_new.ctypes.data, self._info_ptr, warm
         )
