@@ -2,8 +2,10 @@
 commands from several states and in closed loop, one compile per cache key, and the in-process path
 (with a warning) when there is no compiler. Every test uses its own cache directory."""
 
+import ctypes
 import logging
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -143,3 +145,19 @@ def test_unloadable_library_falls_back(tmp_path, monkeypatch):
     ctrl = Nmpc(P, solver="rti")
     assert ctrl.compiled is None
     assert ctrl.solve(*STATES[0][:2]).ok
+
+
+def test_concurrent_builds_of_one_key_each_get_a_whole_library(tmp_path, monkeypatch):
+    """Campaign workers compiling the same key at once: each compiles to its own temporary file and
+    renames it into place, so every caller gets a loadable library and no temporary file is left."""
+    monkeypatch.setenv("FLIE_BT_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("FLIE_BT_CC", raising=False)
+    src = "int flie_probe(void) { return 42; }\n"
+    if nmpc_codegen.build(src) is None:
+        pytest.skip("no working C compiler on this machine")
+    nmpc_codegen.library_path(src).unlink()
+    with ThreadPoolExecutor(4) as pool:
+        paths = list(pool.map(nmpc_codegen.build, [src] * 4))
+    assert len(set(paths)) == 1 and paths[0] is not None
+    assert ctypes.CDLL(str(paths[0])).flie_probe() == 42
+    assert [p.name for p in tmp_path.iterdir()] == [paths[0].name]
