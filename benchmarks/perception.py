@@ -27,13 +27,22 @@ test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (
 precomputed, as the recogniser stores them). The figure's target is the absolute 15 ms per frame; the
 baseline only shows what the recogniser's matcher saves.
 
+Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
+from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
+the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame needs (the sums
+of x, y and z; the count rides with z); three sums of 24-bit reals per voxel do not fit one float64, and
+``np.add.at``, ``scipy.sparse`` products and a plain C loop were no faster on the flickering face.
+ORB: ``cv2.ORB.detectAndCompute`` alone plus the 1000 x 1000 x 256 Hamming matrix as one float32 ``sgemm``
+(BLAS near the core's peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower). The
+figures print ``floor_ms`` next to ``median_ms``.
+
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
 to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load
 from other processes on a shared machine hits both alike; medians are taken after warm-up.
 
 Usage: python benchmarks/perception.py [--repeats 200] [--baseline-repeats 30]
 The last lines are one JSON object per figure:
-{"name": ..., "median_ms": ..., "baseline_median_ms": ..., "ratio": baseline / median}.
+{"name": ..., "median_ms": ..., "baseline_median_ms": ..., "ratio": baseline / median[, "floor_ms": ...]}.
 """
 
 from __future__ import annotations
@@ -180,6 +189,31 @@ def literal_step(
     return next_view_pose(frame.position, poi, planner), poi
 
 
+def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
+    """The three scatter-adds of an exact voxel-centroid filter of ``frame``, inputs prepared here."""
+    z = frame.depth.astype(np.float64)
+    a = (np.arange(CAMERA.width) - CAMERA.cx) / CAMERA.fx
+    b = (np.arange(CAMERA.height) - CAMERA.cy) / CAMERA.fy
+    xyz = np.stack((a[None, :] * z, b[:, None] * z, z), axis=-1).reshape(-1, 3)
+    world_z = xyz @ frame.transform[2, :3] + frame.transform[2, 3]
+    with np.errstate(invalid="ignore"):
+        valid = (  # the filter's bounds: rejected pixels go to spread-out trash bins, as in filter_frame
+            (xyz[:, 2] >= params.min_range)
+            & (xyz[:, 2] <= params.max_range)
+            & (np.abs(xyz[:, 0]) <= params.lateral_limit)
+            & (world_z > params.ground_mask)
+        )
+    keys = np.floor(np.where(valid[:, None], xyz, 0.0) / params.voxel_size).astype(np.intp)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    bins = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    trash = np.arange(len(bins)) % 4096 + int(span.prod())
+    bins = np.where(valid, bins, trash)
+    n = int(bins.max()) + 1
+    weights = [np.ascontiguousarray(np.where(valid, xyz[:, i], 0.0)) for i in range(3)]
+    return lambda: [np.bincount(bins, weights=w, minlength=n) for w in weights]
+
+
 # --------------------------------------------------------------------------------------- ORB pair
 
 
@@ -288,13 +322,16 @@ def interleaved(
     return Timing(*np.median(f, axis=0), *np.median(b, axis=0))
 
 
-def figure(name: str, timing: Timing) -> dict[str, object]:
-    return {
+def figure(name: str, timing: Timing, floor_ms: float | None = None) -> dict[str, object]:
+    result: dict[str, object] = {
         "name": name,
         "median_ms": round(timing.wall_ms, 3),
         "baseline_median_ms": round(timing.base_wall_ms, 3),
         "ratio": round(timing.base_wall_ms / timing.wall_ms, 2),
     }
+    if floor_ms is not None:
+        result["floor_ms"] = round(floor_ms, 3)
+    return result
 
 
 def main() -> None:
@@ -326,8 +363,15 @@ def main() -> None:
             args.repeats,
             args.baseline_repeats,
         )
-        figures.append(figure(f"planning_step_{frame.name}_848x480", timing))
+        floor = interleaved(
+            scatter_floor(frame, params),
+            lambda f=frame: fast_step(f, params, planner),
+            args.repeats // 2,
+            args.repeats // 4,
+        )
+        figures.append(figure(f"planning_step_{frame.name}_848x480", timing, floor.wall_ms))
         print(f"  planning step: fast {timing.text()} (literal)")
+        print(f"  floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} (the fast step)")
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]
@@ -358,8 +402,22 @@ def main() -> None:
         max(30, args.repeats // 4),
         max(10, args.baseline_repeats),
     )
-    figures.append(figure("orb_score_848x480", timing))
+    orb = cv2.ORB_create(nfeatures=recognizer.n_features)
+    gray = cv2.cvtColor(candidate, cv2.COLOR_RGB2GRAY)
+    _, desc_c = orb.detectAndCompute(gray, None)
+    _, desc_q = orb.detectAndCompute(cv2.cvtColor(query, cv2.COLOR_RGB2GRAY), None)
+    signs_c, signs_q = (2.0 * np.unpackbits(d, axis=1).astype(np.float32) - 1.0 for d in (desc_c, desc_q))
+    score = lambda: recognizer.score(candidate)  # noqa: E731
+    detect = interleaved(lambda: orb.detectAndCompute(gray, None), score, 40, 10)
+    gemm = interleaved(lambda: signs_c @ signs_q.T, score, 40, 10)
+    gflops = 2.0 * len(signs_c) * len(signs_q) * signs_c.shape[1] / gemm.cpu_ms * 1e-6
+    figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
     print(f"  ORB score: recogniser {timing.text()} (textbook OpenCV)")
+    print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
+    print(
+        f"  floor, {len(signs_c)}x{len(signs_q)}x{signs_c.shape[1]} Hamming matrix as sgemm "
+        f"({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
+    )
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
     print(f"load average during the run: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
