@@ -29,10 +29,10 @@ import numpy as np
 import pybullet as p
 
 from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
-from flie_bt.backends.pybullet.camera import CameraParams, D455Camera
+from flie_bt.backends.pybullet.camera import BoxDepth, CameraParams, D455Camera
 from flie_bt.backends.pybullet.flight_controller import FlightController, FlightControllerParams
 from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
-from flie_bt.backends.pybullet.scene import build_scene
+from flie_bt.backends.pybullet.scene import build_scene, scene_boxes
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import World
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
@@ -113,6 +113,10 @@ class PybulletBackend:
             raise BackendError(f"the NMPC's dt ({nmpc_params.dt}) must be 1 / control_rate")
         if sim.renderer not in ("tiny", "egl"):
             raise BackendError(f"renderer must be 'tiny' or 'egl', got {sim.renderer!r}")
+        if camera.depth_source not in ("geometry", "raster"):
+            raise BackendError(
+                f"camera depth_source must be 'geometry' or 'raster', got {camera.depth_source!r}"
+            )
         self.world = world
         self.sim = sim
         self.seed = seed
@@ -146,7 +150,8 @@ class PybulletBackend:
             start[2] = self._ground_z + self.vehicle.half_height + 1e-3
             self.vehicle.reset(start, world.start.yaw)
             self.fc = FlightController(vehicle, flight_controller)
-            self.camera = D455Camera(self.client, camera, seed=seed)
+            geometry = BoxDepth(camera, *scene_boxes(world)) if camera.depth_source == "geometry" else None
+            self.camera = D455Camera(self.client, camera, seed=seed, geometry=geometry)
             if self.renderer == "egl" or sim.gui:
                 self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
             self.pose_source = PoseSource(pose, seed=seed + 1)

@@ -37,6 +37,9 @@ class CameraParams:
     near: float = 0.05  # m, renderer clip planes
     far: float = 12.0
     rgb: bool = True
+    # Depth of frames without RGB: "geometry" ray-casts the world's boxes (BoxDepth), "raster" renders
+    # (the previous path, ~7x the cost). Frames with RGB always rasterise: one pass gives both.
+    depth_source: str = "geometry"
     mount_translation: tuple[float, float, float] = (0.12, 0.0, 0.0)  # m, camera centre in the body (FLU)
     mount_pitch_deg: float = 0.0  # downward tilt
 
@@ -86,11 +89,20 @@ def buffer_to_depth(buffer: np.ndarray, near: float, far: float) -> np.ndarray:
 class D455Camera:
     """Renders depth and RGB frames of the scene in one PyBullet client."""
 
-    def __init__(self, client: int, params: CameraParams = CameraParams(), seed: int = 0) -> None:
+    def __init__(
+        self,
+        client: int,
+        params: CameraParams = CameraParams(),
+        seed: int = 0,
+        geometry: BoxDepth | None = None,
+    ) -> None:
         self.client = client
         self.params = params
         self.intrinsics = params.intrinsics
         self._rng = np.random.default_rng(seed)
+        self._noise: np.ndarray | None = None  # the noise buffer, reused frame after frame
+        #: The scene's boxes for depth without the rasteriser (frames without RGB); None: rasterise.
+        self.geometry = geometry
         self.renderer = p.ER_TINY_RENDERER
 
     @property
@@ -105,8 +117,14 @@ class D455Camera:
         self._projection = projection_matrix(self.params, half_pixel_shift=tiny).T.ravel().tolist()
 
     def render(self, t_world_optical: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """(depth float32 H x W in metres, 0 = invalid; rgb uint8 H x W x 3 or None) at the true pose."""
+        """(depth float32 H x W in metres, 0 = invalid; rgb uint8 H x W x 3 or None) at the true pose.
+
+        Without RGB and with the scene's boxes given, the depth is ray-cast from them (:class:`BoxDepth`,
+        ~7x cheaper than the rasteriser at 848 x 480); with RGB, the rasteriser's one pass gives both.
+        """
         prm = self.params
+        if not prm.rgb and self.geometry is not None:
+            return self.corrupt(self.geometry.depth(t_world_optical)), None
         _, _, rgba, buffer, _ = p.getCameraImage(
             prm.width,
             prm.height,
@@ -118,20 +136,114 @@ class D455Camera:
             physicsClientId=self.client,
         )
         buffer = np.asarray(buffer, dtype=np.float32).reshape(prm.height, prm.width)
-        depth = buffer_to_depth(buffer, prm.near, prm.far).astype(np.float32)
-        depth = self.corrupt(depth)
+        depth = self.corrupt(buffer_to_depth(buffer, prm.near, prm.far))
         rgb = None
         if prm.rgb:
             rgb = np.asarray(rgba, dtype=np.uint8).reshape(prm.height, prm.width, 4)[:, :, :3].copy()
         return depth, rgb
 
     def corrupt(self, depth: np.ndarray) -> np.ndarray:
-        """The sensor's errors on a perfect z-depth image: Z² noise, range limits, dropouts (seeded)."""
+        """The sensor's errors on a perfect z-depth image: Z² noise, range limits, dropouts (seeded).
+
+        The noise is drawn into a buffer kept between frames and combined in place (the same numbers,
+        in the same order, as a fresh array would get); only the returned image is new.
+        """
         prm = self.params
+        depth = np.asarray(depth, dtype=np.float32)
         valid = (depth >= prm.min_range) & (depth <= prm.max_range)
+        out = np.empty_like(depth)
         if prm.noise > 0:
-            noise = self._rng.standard_normal(depth.shape, dtype=np.float32)
-            depth = depth + noise * np.float32(prm.noise) * depth * depth
+            if self._noise is None or self._noise.shape != depth.shape:
+                self._noise = np.empty(depth.shape, dtype=np.float32)
+            noise = self._rng.standard_normal(dtype=np.float32, out=self._noise)
+            np.multiply(noise, np.float32(prm.noise), out=out)
+            out *= depth
+            out *= depth
+            out += depth
+        else:
+            out[...] = depth
         if prm.dropout > 0:
             valid &= self._rng.random(depth.shape, dtype=np.float32) >= prm.dropout
-        return np.where(valid, depth, np.float32(0.0)).astype(np.float32)
+        out[~valid] = 0.0
+        return out
+
+
+class BoxDepth:
+    """Exact z-depth of a scene of boxes (yaw only), ray-cast in numpy: the rasteriser's depth without it.
+
+    Every body the generated worlds hold is a box. A box is convex, so a ray hits it, if at all, on one
+    of the (at most three) faces that face the camera; each such face is intersected analytically over
+    the image rectangle it projects into. The ray of pixel (u, v) is ((u - cx)/fx, (v - cy)/fy, 1) in
+    the optical frame, so its parameter at a hit is the z-depth itself, and each of its components in a
+    box's frame is a sum of a column term and a row term (no per-pixel matrix product). As the
+    rasteriser does: a hit counts from ``near`` on (nearer geometry is clipped; nearer than
+    ``min_range`` is invalid anyway), faces seen from behind are not hit (culled), and pixels with no
+    hit or beyond ``far`` get ``far`` (a cleared depth buffer).
+    """
+
+    def __init__(self, params: CameraParams, centers: np.ndarray, half_sizes: np.ndarray, yaws: np.ndarray):
+        self.params = params
+        self._k = k = params.intrinsics
+        self._centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+        self._half = np.asarray(half_sizes, dtype=float).reshape(-1, 3)
+        c, s = np.cos(yaws), np.sin(yaws)
+        self._rot = np.zeros((len(self._centers), 3, 3))  # world-from-box
+        self._rot[:, 0, 0], self._rot[:, 0, 1], self._rot[:, 1, 0], self._rot[:, 1, 1] = c, -s, s, c
+        self._rot[:, 2, 2] = 1.0
+        self._u = ((np.arange(params.width) - k.cx) / k.fx).astype(np.float32)
+        self._v = ((np.arange(params.height) - k.cy) / k.fy).astype(np.float32)
+
+    def depth(self, t_world_optical: np.ndarray) -> np.ndarray:
+        """float32 H x W z-depth (m) at the camera pose ``t_world_optical``; ``far`` where nothing is hit."""
+        prm = self.params
+        rot_wo, origin = t_world_optical[:3, :3], t_world_optical[:3, 3]
+        z = np.full((prm.height, prm.width), np.inf, dtype=np.float32)
+        for center, half, rot in zip(self._centers, self._half, self._rot, strict=True):
+            o = (origin - center) @ rot  # camera centre in the box frame
+            rot_ob = rot_wo.T @ rot  # optical-from-box: row i of it maps ray component i
+            for axis in range(3):
+                if abs(o[axis]) <= half[axis]:
+                    continue  # both faces on this axis are seen from behind (or edge-on)
+                sign = 1.0 if o[axis] > 0 else -1.0
+                self._face(z, o, rot_ob, half, axis, sign)
+        z[z > prm.far] = prm.far
+        return z
+
+    def _face(
+        self, z: np.ndarray, o: np.ndarray, rot_ob: np.ndarray, half: np.ndarray, axis: int, sign: float
+    ) -> None:
+        """Min into ``z`` the hits on one face (x_axis = sign * half_axis, box frame) in its image rectangle.
+
+        ``o`` is the camera centre in the box frame, ``rot_ob`` the optical-from-box rotation.
+        """
+        prm, k = self.params, self._k
+        others = [j for j in range(3) if j != axis]
+        quad = np.zeros((4, 3))
+        quad[:, axis] = sign * half[axis]
+        quad[:, others[0]] = np.array([-1, 1, 1, -1]) * half[others[0]]
+        quad[:, others[1]] = np.array([-1, -1, 1, 1]) * half[others[1]]
+        cam = (quad - o) @ rot_ob.T  # corners in the optical frame
+        if np.all(cam[:, 2] <= prm.near) or np.all(cam[:, 2] > prm.far):
+            return
+        if np.all(cam[:, 2] > prm.near):
+            us = k.fx * cam[:, 0] / cam[:, 2] + k.cx
+            vs = k.fy * cam[:, 1] / cam[:, 2] + k.cy
+            u0, u1 = max(int(np.floor(us.min())), 0), min(int(np.ceil(us.max())) + 1, prm.width)
+            v0, v1 = max(int(np.floor(vs.min())), 0), min(int(np.ceil(vs.max())) + 1, prm.height)
+            if u0 >= u1 or v0 >= v1:
+                return
+        else:  # the face reaches behind the camera: its projection is unbounded
+            u0, u1, v0, v1 = 0, prm.width, 0, prm.height
+        u, v = self._u[None, u0:u1], self._v[v0:v1, None]
+        f32 = np.float32
+
+        def component(j: int) -> np.ndarray:
+            return f32(rot_ob[0, j]) * u + (f32(rot_ob[1, j]) * v + f32(rot_ob[2, j]))
+
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = f32(sign * half[axis] - o[axis]) / component(axis)
+        hit = t >= prm.near
+        for j in others:
+            hit &= np.abs(f32(o[j]) + t * component(j)) <= f32(half[j])
+        sub = z[v0:v1, u0:u1]
+        np.minimum(sub, np.where(hit, t, f32(np.inf)), out=sub)

@@ -138,3 +138,16 @@ def _block_body(client: int, box: Box) -> int:
     return p.createMultiBody(
         0.0, col, vis, box.center.tolist(), _quaternion_yaw(box.yaw), physicsClientId=client
     )
+
+
+def scene_boxes(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centres, half sizes, yaws) of every box :func:`build_scene` creates: the ground, then the blocks."""
+    gx, gy = world.ground_size
+    centers = [np.array([0.0, 0.0, -0.05])]
+    halves = [np.array([gx / 2, gy / 2, 0.05])]
+    yaws = [0.0]
+    for _, box in world.boxes:
+        centers.append(np.asarray(box.center, dtype=float))
+        halves.append(np.asarray(box.size, dtype=float) / 2.0)
+        yaws.append(float(box.yaw))
+    return np.array(centers), np.array(halves), np.array(yaws)
