@@ -222,18 +222,15 @@ class BoxDepth:
         quad[:, axis] = sign * half[axis]
         quad[:, others[0]] = np.array([-1, 1, 1, -1]) * half[others[0]]
         quad[:, others[1]] = np.array([-1, -1, 1, 1]) * half[others[1]]
-        cam = (quad - o) @ rot_ob.T  # corners in the optical frame
-        if np.all(cam[:, 2] <= prm.near) or np.all(cam[:, 2] > prm.far):
+        cam = _clip_near((quad - o) @ rot_ob.T, prm.near)  # corners in the optical frame, z >= near
+        if len(cam) == 0 or np.all(cam[:, 2] > prm.far):
             return
-        if np.all(cam[:, 2] > prm.near):
-            us = k.fx * cam[:, 0] / cam[:, 2] + k.cx
-            vs = k.fy * cam[:, 1] / cam[:, 2] + k.cy
-            u0, u1 = max(int(np.floor(us.min())), 0), min(int(np.ceil(us.max())) + 1, prm.width)
-            v0, v1 = max(int(np.floor(vs.min())), 0), min(int(np.ceil(vs.max())) + 1, prm.height)
-            if u0 >= u1 or v0 >= v1:
-                return
-        else:  # the face reaches behind the camera: its projection is unbounded
-            u0, u1, v0, v1 = 0, prm.width, 0, prm.height
+        us = k.fx * cam[:, 0] / cam[:, 2] + k.cx
+        vs = k.fy * cam[:, 1] / cam[:, 2] + k.cy
+        u0, u1 = max(int(np.floor(us.min())), 0), min(int(np.ceil(us.max())) + 1, prm.width)
+        v0, v1 = max(int(np.floor(vs.min())), 0), min(int(np.ceil(vs.max())) + 1, prm.height)
+        if u0 >= u1 or v0 >= v1:
+            return
         u, v = self._u[None, u0:u1], self._v[v0:v1, None]
         f32 = np.float32
 
@@ -247,3 +244,18 @@ class BoxDepth:
             hit &= np.abs(f32(o[j]) + t * component(j)) <= f32(half[j])
         sub = z[v0:v1, u0:u1]
         np.minimum(sub, np.where(hit, t, f32(np.inf)), out=sub)
+
+
+def _clip_near(polygon: np.ndarray, near: float) -> np.ndarray:
+    """The part of a convex polygon (N x 3, optical frame, in order) with z >= near (Sutherland-Hodgman)."""
+    inside = polygon[:, 2] >= near
+    if inside.all() or not inside.any():
+        return polygon if inside.all() else polygon[:0]
+    out = []
+    for i in range(len(polygon)):
+        a, b = polygon[i], polygon[(i + 1) % len(polygon)]
+        if inside[i]:
+            out.append(a)
+        if inside[i] != inside[(i + 1) % len(polygon)]:
+            out.append(a + (near - a[2]) / (b[2] - a[2]) * (b - a))
+    return np.array(out)
