@@ -257,3 +257,27 @@ def test_gui_without_a_display_is_a_clear_error(monkeypatch):
     monkeypatch.setattr("sys.platform", "linux")
     with pytest.raises(BackendError, match="display"):
         PybulletBackend(WORLD, sim=SimulationParams(gui=True))
+
+
+def _depth_without_rgb(depth_source: str) -> tuple[object, np.ndarray]:
+    camera = CameraParams(212, 120, noise=0.0, rgb=False, depth_source=depth_source)
+    b = PybulletBackend(WORLD, camera=camera)
+    try:
+        b.vehicle.reset(np.array([0.5, 0.0, 0.75]), 0.0)
+        b.advance(1 / 240)
+        frame = b.frame()
+        assert frame.rgb is None
+        return b.camera.geometry, frame.depth
+    finally:
+        b.close()
+
+
+def test_frames_without_rgb_ray_cast_the_worlds_boxes_unless_told_to_rasterise():
+    """``camera: {rgb: false}``: depth from the world's geometry; ``depth_source: raster``: the old path."""
+    geometry, cast = _depth_without_rgb("geometry")
+    none, raster = _depth_without_rgb("raster")
+    assert geometry is not None and none is None
+    valid = (raster > 0) | (cast > 0)
+    assert valid.mean() > 0.5 and np.mean(np.abs(cast - raster)[valid] > 1e-3) < 0.02  # edges only
+    with pytest.raises(BackendError, match="depth_source"):
+        PybulletBackend(WORLD, camera=CameraParams(212, 120, depth_source="sonar"))

@@ -178,7 +178,11 @@ class BoxDepth:
     box's frame is a sum of a column term and a row term (no per-pixel matrix product). As the
     rasteriser does: a hit counts from ``near`` on (nearer geometry is clipped; nearer than
     ``min_range`` is invalid anyway), faces seen from behind are not hit (culled), and pixels with no
-    hit or beyond ``far`` get ``far`` (a cleared depth buffer).
+    hit or beyond ``far`` get ``far`` (a cleared depth buffer). The boxes are the world's (ground and
+    blocks, :func:`~flie_bt.backends.pybullet.scene.scene_boxes`); the vehicle is left out, as its own
+    camera sits inside its box and the rasteriser culls those faces too. Measured on the shipped worlds
+    (``benchmarks/rendering.py``): within the depth buffer's quantisation (p99 < 0.1 mm) but for pixel
+    centres either side of a silhouette, at ~1/6 of TinyRenderer's CPU time.
     """
 
     def __init__(self, params: CameraParams, centers: np.ndarray, half_sizes: np.ndarray, yaws: np.ndarray):
