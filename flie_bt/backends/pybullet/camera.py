@@ -5,8 +5,9 @@ square, exactly like :meth:`CameraIntrinsics.from_fov`; PyBullet's ``computeProj
 take the vertical FOV and an aspect, and the aspect that keeps both FOVs is tan(α/2)/tan(β/2), not
 width/height. Depth comes from the OpenGL buffer d ∈ [0, 1] as z = far·near/(far − (far − near)·d).
 Pixels nearer than ``min_range`` (the D455's minimum depth, ~0.4 m) or beyond ``max_range`` are invalid
-(0), as the SDK reports them. Rendering costs tens of milliseconds at 848 x 480 with TinyRenderer, so the
-backend renders only when a frame is asked for.
+(0), as the SDK reports them. Rendering costs ~0.1 s of CPU at 848 x 480 with TinyRenderer (as much with
+the EGL plugin on Mesa's llvmpipe), so the backend renders only when a frame is asked for, and a frame
+without RGB takes its depth from the world's boxes instead (:class:`BoxDepth`, ~1/6 of the cost).
 """
 
 from __future__ import annotations
