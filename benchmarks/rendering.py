@@ -46,7 +46,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def ring(world: World, n: int = 8) -> list[np.ndarray]:
-    """Camera poses round the first structure at 1 m beyond its widest half, looking at its centre."""
+    """Camera poses round the first structure at 1 m beyond its widest half, looking at its centre.
+
+    Poses nearer than 0.5 m to any structure (the mission's clearance) are left out: a face at the
+    near plane is where the rasteriser and the ray-cast may disagree, and no flight goes there.
+    """
     lo, hi = world.structures[0].bounds
     centre = (lo + hi) / 2.0
     radius = 1.0 + float(np.max(hi[:2] - lo[:2])) / 2.0
@@ -54,7 +58,8 @@ def ring(world: World, n: int = 8) -> list[np.ndarray]:
     for i, yaw in enumerate(np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)):
         position = centre + radius * np.array([math.cos(yaw), math.sin(yaw), 0.0])
         position[2] = (0.6, 1.2)[i % 2]
-        poses.append(optical_pose(position, rotation_rpy(0.0, 0.1 * (i % 2), yaw + math.pi)))
+        if world.distance(position[None])[0] >= 0.5:  # not inside or against another structure
+            poses.append(optical_pose(position, rotation_rpy(0.0, 0.1 * (i % 2), yaw + math.pi)))
     return poses
 
 
