@@ -2,9 +2,10 @@
 
 The loop runs along wing B's inner face into the inner corner, where wing A stands across its path beside
 the camera: without the seen-space layer the stock mission passes 0.35 m from wing A there (measured on
-this world with ``safety: {seen_space: false}``); with it, the references into the corner are refused and
-the vehicle keeps its clearance all the way. One flight for the module (the planner's own concave-corner
-fix is not assumed: the test asks for no collision and the clearance, not for completion).
+this world with ``safety: {seen_space: false}``); with the layer alone its references into the corner were
+refused again and again until the time limit. Now the view pose keeps d_safety from the seen wing A too
+(``SensorFrame.obstacles``, planning.standoff), the view turns to it, and the loop follows wing A round
+the building: the mission completes. One flight for the module.
 """
 
 from __future__ import annotations
@@ -76,18 +77,27 @@ def test_the_l_building_is_flown_without_touching_it(flight: dict) -> None:
     assert flight["summary"]["min_clearance_m"] >= 0.5  # the issue's true clearance
 
 
-def test_the_layer_intervened_at_the_inner_corner_and_said_so(flight: dict) -> None:
+def test_the_loop_turns_into_the_inner_corner_and_completes(flight: dict) -> None:
+    summary, tel = flight["summary"], flight["telemetry"]
+    assert flight["result"].outcome == "complete"
+    assert summary["coverage"] >= 0.95  # the issue's side coverage
+    inspecting = np.array(["Inspect" in str(b) for b in tel["behaviour"]])
+    positions = np.stack([tel["x"], tel["y"]], axis=1)[inspecting]
+    # d_safety off both walls of the inner corner (wing B's inner face x = 2.8, wing A's face y = 0.3) ...
+    corner = positions[(positions[:, 0] > 3.4) & (positions[:, 0] < 4.2) & (positions[:, 1] > 0.9)]
+    corner = corner[corner[:, 1] < 1.7]
+    assert len(corner) > 0
+    # ... then along wing A's face, beyond the corner, at the standoff (1.3: d_safety from y = 0.3)
+    along_a = positions[(positions[:, 0] > 4.4) & (positions[:, 0] < 5.0) & (positions[:, 1] > 0.3)]
+    assert len(along_a) > 0 and np.all(np.abs(along_a[:, 1] - 1.3) < 0.2)
+
+
+def test_every_intervention_is_said_in_the_messages_and_the_telemetry(flight: dict) -> None:
     summary, info, tel = flight["summary"], flight["info"], flight["telemetry"]
-    assert summary["safety_interventions"] >= 1
     lines = [m for m in info.get("messages", []) if m.startswith("safety t=")]
     assert len(lines) == summary["safety_interventions"]
     marks = [m for v in tel["safety"] for m in str(v).split(";") if m]
     assert len(marks) == summary["safety_interventions"]
-    # The first intervention is about wing A's face at the inner corner (y = 0.3, x beyond 2.8).
-    first = lines[0]
-    where = first[first.index("obstacle at (") + len("obstacle at (") :].split(")")[0]
-    x, y, _ = (float(v) for v in where.split(","))
-    assert 2.8 <= x <= 5.2 and 0.3 <= y <= 0.5, first
 
 
 def test_the_vehicle_kept_off_every_block_all_the_way(flight: dict) -> None:
