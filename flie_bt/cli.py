@@ -35,14 +35,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from flie_bt.config.backends import backend_type
 from flie_bt.live_view import render_tree
 from flie_bt.runner import EXIT_FAILED, EXIT_OK, run_mission
 from flie_bt.trees import MissionErrors, check_mission
@@ -78,82 +78,6 @@ class BackendUnavailableError(RuntimeError):
     """The named backend cannot be built here (not installed, failed to import, bad options)."""
 
 
-def _scripted_backend(config: BackendConfig) -> Any:
-    from flie_bt.backends.scripted import Box, ScriptedBackend, World
-    from flie_bt.perception.camera import CameraIntrinsics
-
-    opts, cam, veh = config.options, config.camera, config.vehicle
-    world = World(
-        boxes=tuple(Box(**box) for box in opts.get("boxes", [])),
-        ground=bool(opts.get("ground", True)),
-    )
-    intrinsics = CameraIntrinsics.from_fov(
-        int(cam.get("width", 160)),
-        int(cam.get("height", 100)),
-        float(cam.get("hfov_deg", 86.0)),
-        float(cam.get("vfov_deg", 57.0)),
-    )
-    return ScriptedBackend(
-        world,
-        intrinsics=intrinsics,
-        start=tuple(opts.get("start_position", (0.0, 0.0, 0.0))),
-        start_yaw=float(opts.get("start_yaw", 0.0)),
-        flying=bool(opts.get("flying", False)),
-        max_speed=float(veh.get("max_speed", 1.0)),
-        max_yaw_rate=float(veh.get("max_yaw_rate", 1.0)),
-        climb_speed=float(opts.get("climb_speed", 0.5)),
-        step=float(opts.get("step", 0.05)),
-        radius=float(veh.get("radius", 0.15)),
-        max_depth=float(cam.get("far", 10.0)),
-        min_depth=float(cam.get("min_depth", 0.4)),
-        depth_noise=float(cam.get("noise", 0.0)),
-        drift=tuple(opts.get("drift", (0.0, 0.0, 0.0))),
-        seed=config.seed,
-    )
-
-
-def _pybullet_backend(config: BackendConfig) -> Any:
-    from flie_bt.backends.pybullet import make_backend as make_pybullet
-    from flie_bt.trees.yaml_loader import MarkedDict
-
-    raw = config.raw.get("backend")
-    section = MarkedDict()
-    if isinstance(raw, MarkedDict):  # keep the marks: the backend's own errors then point at the file
-        section.mark = raw.mark
-        for key, value in raw.items():
-            if key in ("type", "tick_period", "seed", "max_time"):
-                continue
-            section[key] = value
-            section.key_marks[key] = raw.key_marks.get(key, raw.mark)
-            section.value_marks[key] = raw.value_marks.get(key, raw.mark)
-    for name in ("vehicle", "camera"):
-        given = config.raw.get(name)
-        if isinstance(given, dict) and name not in section:
-            section[name] = given
-    if config.gui:
-        section["gui"] = True
-    if config.realtime:
-        section["realtime"] = True
-    from flie_bt.faults import faults_from_config
-
-    faults = faults_from_config(config.faults, run_seed=config.seed)
-    return make_pybullet(section, config.base_dir, seed=config.seed, faults=faults)
-
-
-def _mavlink_backend(config: BackendConfig) -> Any:
-    from flie_bt.backends.mavlink import backend_factory
-
-    return backend_factory(config)
-
-
-BACKEND_FACTORIES: dict[str, Callable[[BackendConfig], Any]] = {
-    "scripted": _scripted_backend,
-    "pybullet": _pybullet_backend,
-    "mavlink": _mavlink_backend,
-    "ros2": lambda config: importlib.import_module("flie_bt.ros2.backend").backend_factory(config),
-}
-
-
 def backend_config(
     mission: Mission, seed: int | None = None, gui: bool | None = None, realtime: bool | None = None
 ) -> BackendConfig:
@@ -176,19 +100,17 @@ def backend_config(
 
 
 def make_backend(config: BackendConfig) -> Any:
-    """Build the backend ``config.type`` names; imported only now, so validate/tree never need it.
+    """Build the backend ``config.type`` names (its type's factory, flie_bt.config.backends); imported
+    only now, so tree never needs it.
 
     Raises:
         BackendUnavailableError: with the reason (``backend 'pybullet' is not available: ...``).
     """
-    factory = BACKEND_FACTORIES.get(config.type)
     try:
-        if factory is None:
-            module_name, _, attr = config.type.partition(":")
-            if not attr:
-                raise BackendUnavailableError(f"no backend called '{config.type}'")
-            factory = getattr(importlib.import_module(module_name), attr)
-        return factory(config)  # type: ignore[misc]
+        kind = backend_type(config.type)
+        if kind is None:
+            raise BackendUnavailableError(f"no backend called '{config.type}'")
+        return kind.factory(config)
     except BackendUnavailableError as exc:
         raise BackendUnavailableError(f"backend '{config.type}' is not available: {exc}") from exc
     except MissionErrors:

@@ -9,7 +9,7 @@ import pytest
 from flie_bt.campaign.matrix import build_tasks
 from flie_bt.campaign.spec import check_campaign
 from flie_bt.cli import main
-from flie_bt.trees.yaml_loader import load_yaml_text
+from flie_bt.config.marked_yaml import load_yaml_text
 
 DATA = Path(__file__).resolve().parent / "data"
 MISSION = DATA / "campaign_mission.yaml"

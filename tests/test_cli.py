@@ -15,6 +15,7 @@ DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
 
 from flie_bt import cli  # noqa: E402
+from flie_bt.config import backends  # noqa: E402
 
 
 def flie_bt(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -185,7 +186,13 @@ def test_a_backend_that_fails_to_import_is_named(monkeypatch):
     def broken(config):
         raise ImportError("No module named 'pybullet'")
 
-    monkeypatch.setitem(cli.BACKEND_FACTORIES, "pybullet", broken)
+    monkeypatch.setitem(sys.modules, "flie_bt.backends.pybullet", None)  # its package cannot be imported
     config = cli.BackendConfig(type="pybullet", options={}, vehicle={}, camera={}, base_dir=ROOT)
+    with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ModuleNotF"):
+        cli.make_backend(config)
+    schema = backends.BackendSchema(None)
+    monkeypatch.setitem(
+        backends._registered, "pybullet", backends.BackendType("pybullet", lambda: schema, broken)
+    )
     with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ImportError"):
         cli.make_backend(config)

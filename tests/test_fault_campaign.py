@@ -52,7 +52,7 @@ def test_a_controller_that_fails_for_good_holds_and_lands(tmp_path: Path) -> Non
 def test_the_campaign_flies_the_shipped_mission_on_its_world_with_each_fault(tmp_path: Path) -> None:
     from flie_bt.campaign.matrix import build_tasks
     from flie_bt.campaign.spec import load_campaign
-    from flie_bt.trees.yaml_loader import load_yaml_text
+    from flie_bt.config.marked_yaml import load_yaml_text
 
     path = tmp_path / "c.yaml"
     path.write_text(campaign.campaign_text(["none", "depth_dropout"], [0, 1]))

@@ -7,7 +7,7 @@ pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 from flie_bt.backends.mavlink import SECTIONS, MavlinkBackend, backend_factory, make_backend, parse_config
 from flie_bt.backends.mavlink.camera import SimCamera
 from flie_bt.backends.pybullet import CameraParams
-from flie_bt.trees.errors import MissionErrors
+from flie_bt.config.errors import MissionErrors
 from flie_bt.vehicle_sim.sim import VehicleSim
 
 WORLD = "missions/worlds/single_structure.yaml"

@@ -18,7 +18,7 @@ from flie_bt.backends.pybullet import (
     world_from_text,
 )
 from flie_bt.backends.pybullet import backend as pybullet_backend
-from flie_bt.trees.errors import MissionErrors
+from flie_bt.config.errors import MissionErrors
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 SMALL_CAMERA = CameraParams(width=212, height=120)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flie_bt.backends.pybullet.world import Box, boxes_overlap, load_world, world_from_text
-from flie_bt.trees.errors import MissionErrors
+from flie_bt.config.errors import MissionErrors
 
 WORLDS = Path(__file__).resolve().parents[1] / "missions" / "worlds"
 

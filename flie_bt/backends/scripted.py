@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +34,11 @@ from flie_bt.backends.base import (
     SensorFrame,
     VehicleState,
 )
+from flie_bt.config.backends import BackendSchema, BackendType
+from flie_bt.config.errors import Mark, MissionError
+from flie_bt.config.fields import Field, check_fields, dataclass_fields, value_mark
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
+from flie_bt.ros2.params import Ros2Params
 
 SKY_RGB = (170, 200, 235)
 GROUND_RGB = (110, 110, 100)
@@ -412,3 +418,92 @@ class ScriptedBackend:
     def true_position(self) -> np.ndarray:
         """The true (undrifted) position, for assertions."""
         return self._p.copy()
+
+
+# ---------------------------------------------------------------------------- the ``type: scripted`` section
+BOX_FIELDS = (
+    Field("center", list, unit="m", length=3, doc="box centre, world"),
+    Field("size", list, unit="m", length=3, doc="full extents along the box's axes"),
+    Field("yaw", float, 0.0, "rad", -2 * math.pi, 2 * math.pi),
+    Field("texture", int, 0, minimum=0, doc="seed of the face colours"),
+)
+#: The ``backend:`` keys of ``type: scripted`` (besides the run loop's) and the mission's vehicle/camera.
+SCRIPTED_FIELDS = (
+    Field("boxes", list, [], doc="the world: [{center: [x,y,z], size: [sx,sy,sz], yaw: rad, texture: int}]"),
+    Field("ground", bool, True, doc="the camera sees the ground plane z = 0"),
+    Field("start_position", list, [0.0, 0.0, 0.0], "m", length=3),
+    Field("start_yaw", float, 0.0, "rad", -math.pi, math.pi),
+    Field("flying", bool, False, doc="start hovering at start_position instead of disarmed on the ground"),
+    Field("climb_speed", float, 0.5, "m/s", 0.01, 20.0),
+    Field("step", float, 0.05, "s", 1e-4, 1.0, doc="integration step of advance()"),
+    Field("drift", list, [0.0, 0.0, 0.0], "m/s", length=3, doc="drift of the estimated position"),
+)
+VEHICLE_FIELDS = (
+    Field("max_speed", float, 1.0, "m/s", 0.01, 50.0),
+    Field("max_yaw_rate", float, 1.0, "rad/s", 0.01, 20.0),
+    Field("radius", float, 0.15, "m", 0.01, 5.0, doc="closer than this to a box is a crash"),
+)
+CAMERA_FIELDS = (
+    Field("width", int, 160, "px", 1, 4000),
+    Field("height", int, 100, "px", 1, 4000),
+    Field("hfov_deg", float, 86.0, "deg", 1.0, 179.0),
+    Field("vfov_deg", float, 57.0, "deg", 1.0, 179.0),
+    Field("min_depth", float, 0.4, "m", 0.0, 100.0, doc="nearer returns are invalid"),
+    Field("far", float, 10.0, "m", 0.01, 1000.0, doc="farther returns are invalid"),
+    Field("noise", float, 0.0, "1/m", 0.0, 1.0, doc="depth noise sigma = noise * Z^2"),
+)
+
+
+def _schema() -> BackendSchema:
+    nested = {"ros2": dataclass_fields(Ros2Params)}  # mission out on ROS 2 (flie_bt.ros2.hook)
+    return BackendSchema(SCRIPTED_FIELDS, nested, VEHICLE_FIELDS, CAMERA_FIELDS)
+
+
+def _check_boxes(checked: dict, raw: Any, mark: Mark, base_dir: Path, errors: list[MissionError]) -> None:
+    """Each box of ``boxes`` against :data:`BOX_FIELDS`, with a positive size."""
+    boxes = raw.get("boxes")
+    if not isinstance(boxes, list):
+        return
+    bmark = value_mark(raw, "boxes", mark)
+    for i, box in enumerate(boxes):
+        item_mark = getattr(box, "mark", bmark)
+        path = f"backend.boxes[{i}]"
+        size = check_fields(box, BOX_FIELDS, path, item_mark, errors).get("size")
+        if size is not None and min(size) <= 0:
+            smark = value_mark(box, "size", item_mark)
+            errors.append(MissionError(f"bad box size {size}", smark, f"{path}.size", "> 0 m"))
+
+
+def _defaults(fields: tuple[Field, ...], given: dict[str, Any]) -> dict[str, Any]:
+    return {**{f.name: f.default for f in fields}, **given}
+
+
+def backend_factory(config: Any) -> ScriptedBackend:
+    """The ``type: scripted`` factory: the checked sections of the CLI's BackendConfig, defaults filled
+    from the fields above."""
+    opts = _defaults(SCRIPTED_FIELDS, config.options)
+    cam, veh = _defaults(CAMERA_FIELDS, config.camera), _defaults(VEHICLE_FIELDS, config.vehicle)
+    world = World(boxes=tuple(Box(**box) for box in opts["boxes"]), ground=bool(opts["ground"]))
+    intrinsics = CameraIntrinsics.from_fov(
+        int(cam["width"]), int(cam["height"]), float(cam["hfov_deg"]), float(cam["vfov_deg"])
+    )
+    return ScriptedBackend(
+        world,
+        intrinsics=intrinsics,
+        start=tuple(opts["start_position"]),
+        start_yaw=float(opts["start_yaw"]),
+        flying=bool(opts["flying"]),
+        max_speed=float(veh["max_speed"]),
+        max_yaw_rate=float(veh["max_yaw_rate"]),
+        climb_speed=float(opts["climb_speed"]),
+        step=float(opts["step"]),
+        radius=float(veh["radius"]),
+        max_depth=float(cam["far"]),
+        min_depth=float(cam["min_depth"]),
+        depth_noise=float(cam["noise"]),
+        drift=tuple(opts["drift"]),
+        seed=config.seed,
+    )
+
+
+BACKEND = BackendType("scripted", _schema, backend_factory, _check_boxes)

@@ -19,8 +19,8 @@ from typing import Any
 import yaml
 
 from flie_bt.campaign.spec import CampaignSpec, WorldSource
-from flie_bt.trees.loader import library_names, plain
-from flie_bt.trees.yaml_loader import load_yaml
+from flie_bt.config.marked_yaml import load_yaml, plain
+from flie_bt.trees.loader import library_names
 
 
 @dataclass(frozen=True)

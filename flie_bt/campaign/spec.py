@@ -19,7 +19,7 @@
     mcap: false                      # write each run's run.mcap (default false: ~30 MB a mission)
 
 Errors are located like a mission file's (``file:line:col: error: key: ...; did you mean ...``): the
-same marks (flie_bt.trees.yaml_loader) and errors (flie_bt.trees.errors); each mission is checked by the
+same marks (flie_bt.config.marked_yaml) and errors (flie_bt.config.errors); each mission is checked by the
 mission loader and each ``faults:`` entry by its fault checks.
 """
 
@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
-from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml
 
 VERSION = 1
 _TOP = ("version", "name", "missions", "worlds", "seeds", "faults", "max_time", "geofence", "plots", "mcap")

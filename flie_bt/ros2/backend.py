@@ -146,13 +146,17 @@ class Ros2Backend:
 
 def backend_factory(config: Any) -> Ros2Backend:
     """The ``type: ros2`` factory (``flie-bt run``): the section checked key by key like the others."""
-    from flie_bt.backends.mavlink import _RUN_LOOP_KEYS, _build
-    from flie_bt.trees.errors import MissionErrors
+    from flie_bt.config.backends import RUN_LOOP_KEYS
+    from flie_bt.config.errors import MissionErrors
+    from flie_bt.config.fields import build, value_mark
 
     raw = config.raw.get("backend") if hasattr(config, "raw") else None
     section = raw if isinstance(raw, Mapping) else getattr(config, "options", config)
-    params, errors = _build(Ros2BackendParams, section, "backend", skip=(*_RUN_LOOP_KEYS, "ros2"))
-    ros2, more = _build(Ros2Params, section.get("ros2"), "backend.ros2")
-    if errors or more:
-        raise MissionErrors([*errors, *more])
+    errors: list = []
+    mark = getattr(section, "mark", None)
+    ignore = (*RUN_LOOP_KEYS, "name", "ros2")
+    params = build(Ros2BackendParams, section, "backend", mark, errors, ignore=ignore)
+    ros2 = build(Ros2Params, section.get("ros2"), "backend.ros2", value_mark(section, "ros2", mark), errors)
+    if errors:
+        raise MissionErrors(errors)
     return Ros2Backend(ros2, params)

@@ -9,7 +9,7 @@ Public API::
 The format is documented in docs/missions.md.
 """
 
-from flie_bt.trees.errors import Mark, MissionError, MissionErrors
+from flie_bt.config.errors import Mark, MissionError, MissionErrors
 from flie_bt.trees.loader import Mission, check_mission, library_names, load_mission, load_mission_text
 from flie_bt.trees.registry import NodeType, Registry, default_registry
 

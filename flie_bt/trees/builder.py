@@ -13,7 +13,7 @@ The :class:`TreeBuilder` walks such nodes, resolves each behaviour parameter (th
 innermost enclosing subtree override, outer overrides, include-level overrides, the mission-wide
 ``parameters:``, the declared default), validates it against the behaviour's declaration, composes
 blackboard remappings through subtrees, and builds the py_trees node. It records every problem as a
-:class:`~flie_bt.trees.errors.MissionError` and carries on, so one run reports a file's errors together.
+:class:`~flie_bt.config.errors.MissionError` and carries on, so one run reports a file's errors together.
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ from typing import Any
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
-from flie_bt.trees.errors import Mark, MissionError, suggest
+from flie_bt.config.errors import Mark, MissionError, suggest
+from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.trees.registry import OPERATORS, STATUS_NAMES, NodeType, Registry, is_required
-from flie_bt.trees.yaml_loader import MarkedDict
 
 NAMESPACE = "/flie"
 

@@ -1,14 +1,14 @@
 """Load a mission file: sections, includes, subtrees and the tree, with every error located.
 
 :func:`load_mission` returns a :class:`Mission` (the built py_trees root plus the checked backend,
-vehicle, camera and parameter sections) or raises :class:`~flie_bt.trees.errors.MissionErrors` listing
+vehicle, camera and parameter sections) or raises :class:`~flie_bt.config.errors.MissionErrors` listing
 everything wrong with the file and the files it includes. :func:`check_mission` returns the errors
-instead of raising. Nothing here imports a backend: ``backend:`` is checked structurally.
+instead of raising. ``backend:`` is checked by its backend type (flie_bt.config.backends), looked up by
+name; nothing here imports a backend.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -17,7 +17,12 @@ from typing import Any
 
 import py_trees
 
+from flie_bt.config import backends
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.fields import Field, check_fields, dataclass_fields
+from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text, plain
 from flie_bt.faults import FAULT_TYPES
+from flie_bt.quiet import quiet_c_output
 from flie_bt.safety import SafetyParams
 from flie_bt.trees import schema
 from flie_bt.trees.builder import (
@@ -29,9 +34,7 @@ from flie_bt.trees.builder import (
     SubtreeDef,
     TreeBuilder,
 )
-from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
 from flie_bt.trees.registry import Registry, default_registry
-from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml, load_yaml_text
 
 LIBRARY_DIR = Path(__file__).parent / "library"
 
@@ -39,15 +42,6 @@ LIBRARY_DIR = Path(__file__).parent / "library"
 def library_names() -> list[str]:
     """Names of the subtree libraries shipped in the package (``include: [flie]``)."""
     return sorted(p.stem for p in LIBRARY_DIR.glob("*.yaml"))
-
-
-def plain(value: Any) -> Any:
-    """MarkedDict/MarkedList -> dict/list, recursively (what the backend factory receives)."""
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [plain(v) for v in value]
-    return value
 
 
 @dataclass
@@ -126,64 +120,37 @@ class _Loader:
     def check_fields(
         self,
         raw: Any,
-        fields: tuple[schema.Field, ...],
+        fields: tuple[Field, ...],
         path: str,
         mark: Mark,
         open_keys: bool = False,
         fill_defaults: bool = True,
+        ignore: tuple[str, ...] = (),
     ) -> dict[str, Any]:
-        """Check a section mapping against its fields; returns the values with defaults filled."""
-        if raw is None:
-            raw = MarkedDict()
-        if not isinstance(raw, dict):
-            self.error(f"'{path}' must be a mapping, got {raw!r}", mark, path, "a mapping of keys")
-            return {}
-        by_name = {f.name: f for f in fields}
-        out: dict[str, Any] = {}
-        for key, value in raw.items():
-            spec = by_name.get(key)
-            if spec is None:
-                if open_keys:
-                    out[key] = plain(value)
-                    continue
-                self.error(
-                    f"unknown key '{key}' in {path}",
-                    _kmark(raw, key, mark),
-                    f"{path}.{key}",
-                    expected="one of " + ", ".join(by_name),
-                    suggestion=suggest(str(key), by_name),
-                )
-                continue
-            if spec.type is float and isinstance(value, str):
-                with contextlib.suppress(ValueError):
-                    value = float(value)
-            converted, problem = schema.check_value(plain(value), spec)
-            if problem is not None:
-                self.error(
-                    f"bad value for '{key}': {problem}",
-                    _vmark(raw, key, mark),
-                    f"{path}.{key}",
-                    spec.expected,
-                )
-                continue
-            out[key] = converted
-        for spec in fields:
-            if spec.name not in out and spec.name not in raw:
-                if spec.required:
-                    self.error(
-                        f"missing '{spec.name}' in {path}", mark, path, f"{spec.name}: {spec.expected}"
-                    )
-                elif fill_defaults:
-                    out[spec.name] = spec.default
-        return out
+        """Check a section mapping against its fields (flie_bt.config.fields); the values, defaults
+        filled when ``fill_defaults``."""
+        return check_fields(
+            raw,
+            fields,
+            path,
+            mark,
+            self.errors,
+            open_keys=open_keys,
+            fill_defaults=fill_defaults,
+            ignore=ignore,
+        )
 
     def check_backend(
         self, raw: Any, mark: Mark, base_dir: Path
-    ) -> tuple[dict[str, Any], schema.BackendSchema | None]:
-        """The checked ``backend:`` section (defaults filled) and its backend's schema."""
+    ) -> tuple[dict[str, Any], backends.BackendSchema | None]:
+        """The checked ``backend:`` section (run-loop and top-level defaults filled) and its schema."""
+        names = backends.backend_names()
         if raw is None:
             self.error(
-                "missing 'backend' section", mark, "backend", "backend: {type: scripted | pybullet, ...}"
+                "missing 'backend' section",
+                mark,
+                "backend",
+                "backend: {type: " + " | ".join(names) + ", ...}",
             )
             return {}, None
         if not isinstance(raw, dict):
@@ -192,21 +159,17 @@ class _Loader:
         kind = raw.get("type")
         tmark = _vmark(raw, "type", mark)
         if not isinstance(kind, str) or not kind:
-            self.error(
-                "missing backend 'type'",
-                mark,
-                "backend.type",
-                "type: " + " | ".join(schema.KNOWN_BACKENDS),
-            )
+            self.error("missing backend 'type'", mark, "backend.type", "type: " + " | ".join(names))
             return {}, None
-        spec = schema.backend_schema(kind)
+        with quiet_c_output():  # pybullet's C module prints its build time (to stderr) on import
+            spec = backends.schema_or_note(kind)
         if spec is None:
             self.error(
                 f"unknown backend type '{kind}'",
                 tmark,
                 "backend.type",
-                expected="one of " + ", ".join(schema.KNOWN_BACKENDS) + ", or package.module:factory",
-                suggestion=suggest(kind, schema.KNOWN_BACKENDS),
+                expected="one of " + ", ".join(names) + ", or package.module:factory",
+                suggestion=suggest(kind, names),
             )
             return {}, None
         if spec.note:
@@ -219,41 +182,18 @@ class _Loader:
                 )
             )
         if spec.backend is None:
-            out = self.check_fields(raw, schema.BACKEND_COMMON, "backend", mark, open_keys=True)
+            out = self.check_fields(raw, backends.RUN_LOOP_FIELDS, "backend", mark, open_keys=True)
         else:
-            top_fields = tuple(f for f in spec.backend if f.name not in spec.nested)
-            nested_names = tuple(spec.nested)
-            known = (*top_fields, *(schema.Field(n, dict, None) for n in nested_names))
-            flat = MarkedDict({k: v for k, v in raw.items() if k not in spec.nested})
-            flat.mark, flat.key_marks, flat.value_marks = raw.mark, raw.key_marks, raw.value_marks
-            out = self.check_fields(flat, known, "backend", mark)
-            for name in nested_names:
-                out.pop(name, None)
+            top = (*backends.RUN_LOOP_FIELDS, *(f for f in spec.backend if f.name not in spec.nested))
+            out = self.check_fields(raw, top, "backend", mark, ignore=tuple(spec.nested))
+            for name, fields in spec.nested.items():
                 if name in raw:
                     out[name] = self.check_fields(
-                        raw[name],
-                        spec.nested[name],
-                        f"backend.{name}",
-                        _vmark(raw, name, mark),
-                        fill_defaults=False,
-                    )
-        boxes = raw.get("boxes")
-        if isinstance(boxes, list):
-            bmark = _vmark(raw, "boxes", mark)
-            for i, box in enumerate(boxes):
-                item_mark = box.mark if isinstance(box, MarkedDict) else bmark
-                checked = self.check_fields(box, schema.BOX_FIELDS, f"backend.boxes[{i}]", item_mark)
-                size = checked.get("size")
-                if size is not None and min(size) <= 0:
-                    self.error(
-                        f"bad box size {size}",
-                        _vmark(box, "size", item_mark),
-                        f"backend.boxes[{i}].size",
-                        "> 0 m",
+                        raw[name], fields, f"backend.{name}", _vmark(raw, name, mark), fill_defaults=False
                     )
         world = out.get("world")
         if isinstance(world, str):
-            world_path, why = _existing_file(base_dir, world)
+            _, why = _existing_file(base_dir, world)
             if why:
                 self.error(
                     f"world file {world!r:.200} {why}",
@@ -261,20 +201,11 @@ class _Loader:
                     "backend.world",
                     expected="an existing world file, relative to the mission file",
                 )
-            elif kind == "pybullet" and spec.backend is not None and world_path is not None:
-                self.check_world(world_path)
+                return out, spec
+        kind_type = backends.backend_type(kind) if spec.backend is not None else None
+        if kind_type is not None and kind_type.check is not None:
+            kind_type.check(out, raw, mark, base_dir, self.errors)
         return out, spec
-
-    def check_world(self, path: Path) -> None:
-        """The world file's own errors (located in it): ``validate`` then catches a broken world too."""
-        try:
-            from flie_bt.backends.pybullet.world import load_world
-        except Exception:  # pragma: no cover - the backend schema import already warned
-            return
-        try:
-            load_world(path, display_name=_display(path))
-        except MissionErrors as exc:
-            self.errors.extend(exc.errors)
 
     def check_faults(self, raw: Any, mark: Mark) -> dict[str, Any]:
         """The checked ``faults:`` section: ``{name: {field: value}}`` (defaults not filled), plus an
@@ -309,7 +240,7 @@ class _Loader:
                     suggestion=suggest(str(name), [*names, "seed"]),
                 )
                 continue
-            fields = schema.dataclass_fields(cls)
+            fields = dataclass_fields(cls)
             out[name] = self.check_fields(values, fields, f"faults.{name}", vmark, fill_defaults=False)
         return out
 

@@ -23,7 +23,8 @@ from typing import Any
 import py_trees
 
 from flie_bt.behaviours.checks import CheckBlackboardVariableValue, WaitForBlackboardVariableValue
-from flie_bt.trees.schema import _NO_DEFAULT, Field
+from flie_bt.config.fields import NO_DEFAULT as _NO_DEFAULT
+from flie_bt.config.fields import Field
 
 try:
     from flie_bt.behaviours.parameters import REQUIRED

@@ -14,7 +14,7 @@ EXIT_OK, EXIT_BAD_INPUT = 0, 2
 def cmd_world_generate(args: argparse.Namespace) -> int:
     """Generate, check with the world loader, write to ``-o`` (or stdout)."""
     from flie_bt.backends.pybullet.world import world_from_text
-    from flie_bt.trees.errors import MissionErrors
+    from flie_bt.config.errors import MissionErrors
     from flie_bt.worldgen.generate import UnknownFamilyError, generate_world, world_yaml
 
     try:

@@ -44,7 +44,7 @@ class UnknownFamilyError(ValueError):
 
 def check_families(families: Sequence[str] | None) -> list[str]:
     """The family names (all when None), or UnknownFamilyError naming the nearest valid one."""
-    from flie_bt.trees.errors import suggest
+    from flie_bt.config.errors import suggest
 
     if not families:
         return list(FAMILIES)

@@ -24,19 +24,21 @@ commands and ACKs), :mod:`.px4` / :mod:`.ardupilot` (modes), :mod:`.clock` (wall
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyParams
 from flie_bt.backends.realsense.source import RealSenseParams
+from flie_bt.config.backends import RUN_LOOP_KEYS, BackendSchema, BackendType
+from flie_bt.config.errors import MissionError, MissionErrors
+from flie_bt.config.fields import build, dataclass_fields, value_mark
 from flie_bt.control.nmpc import NmpcParams
 from flie_bt.ros2.params import Ros2Params
 
 __all__ = [
+    "BACKEND",
     "SECTIONS",
     "MavlinkBackend",
     "MavlinkParams",
@@ -68,94 +70,7 @@ SECTIONS: dict[str, type] = {
     "nmpc": NmpcParams,
     "ros2": Ros2Params,
 }
-_RUN_LOOP_KEYS = ("type", "name", "tick_period", "seed", "max_time")
-
-
-def _errors() -> tuple[type, type, Any]:
-    from flie_bt.trees.errors import MissionError, MissionErrors, suggest
-
-    return MissionError, MissionErrors, suggest
-
-
-def _mark(config: Any, key: str, value: bool = True) -> Any:
-    marks = getattr(config, "value_marks" if value else "key_marks", None)
-    return marks.get(key) if isinstance(marks, dict) else None
-
-
-def _value(value: Any, hint: Any, path: str) -> Any:
-    """``value`` checked against a dataclass field's type (numbers, bools, strings, tuples, None)."""
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
-        if value is None and type(None) in args:
-            return None
-        return _value(value, next(a for a in args if a is not type(None)), path)
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise ValueError(f"expected a list of {len(args)} numbers, got {value!r}")
-        return tuple(_value(v, a, path) for v, a in zip(value, args, strict=True))
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"expected true or false, got {value!r}")
-        return value
-    if hint in (int, float):
-        if isinstance(value, str):
-            with contextlib.suppress(ValueError):
-                value = float(value)  # PyYAML reads 1e-3 as a string
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"expected a number, got {value!r}")
-        if hint is int and int(value) != value:
-            raise ValueError(f"expected a whole number, got {value!r}")
-        return int(value) if hint is int else float(value)
-    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
-        built, errors = _build(hint, value, path)
-        if errors:
-            raise ValueError("; ".join(e.message for e in errors))
-        return built
-    if hint is str:
-        if not isinstance(value, str):
-            raise ValueError(f"expected a string, got {value!r}")
-        return value
-    return value
-
-
-def _build(cls: type, config: Any, path: str, skip: tuple[str, ...] = ()) -> tuple[Any, list[Any]]:
-    """(instance of ``cls``, errors) from a mapping of its field names; unknown keys are errors."""
-    mission_error, _, suggest = _errors()
-    if config is None:
-        return cls(), []
-    if not isinstance(config, Mapping):
-        return None, [
-            mission_error(f"expected a mapping, got {config!r}", getattr(config, "mark", None), path)
-        ]
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    values, errors = {}, []
-    for key, value in config.items():
-        if key in skip:
-            continue
-        kpath = f"{path}.{key}"
-        if key not in names:
-            known = [*names, *skip]
-            errors.append(
-                mission_error(
-                    f"unknown key '{key}'",
-                    _mark(config, key, value=False),
-                    kpath,
-                    "one of " + ", ".join(sorted(known)),
-                    suggest(str(key), known),
-                )
-            )
-            continue
-        try:
-            values[key] = _value(value, hints[key], kpath)
-        except ValueError as exc:
-            errors.append(mission_error(str(exc), _mark(config, key), kpath))
-    if errors:
-        return None, errors
-    try:
-        return cls(**values), []
-    except (TypeError, ValueError) as exc:
-        return None, [mission_error(str(exc), getattr(config, "mark", None), path)]
+_RUN_LOOP_KEYS = (*RUN_LOOP_KEYS, "name")
 
 
 def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSenseParams, NmpcParams | None]:
@@ -163,14 +78,13 @@ def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSens
     MissionErrors naming every bad key."""
     from flie_bt.backends.mavlink.backend import MavlinkParams
 
-    mission_error, mission_errors, _ = _errors()
-    errors: list[Any] = []
-    params, errs = _build(MavlinkParams, config, "backend", skip=(*_RUN_LOOP_KEYS, *SECTIONS))
-    errors += errs
-    parts: dict[str, Any] = {}
-    for name, cls in SECTIONS.items():
-        parts[name], errs = _build(cls, config.get(name), f"backend.{name}")
-        errors += errs
+    errors: list[MissionError] = []
+    mark = getattr(config, "mark", None)
+    params = build(MavlinkParams, config, "backend", mark, errors, ignore=(*_RUN_LOOP_KEYS, *SECTIONS))
+    parts = {
+        name: build(cls, config.get(name), f"backend.{name}", value_mark(config, name, mark), errors)
+        for name, cls in SECTIONS.items()
+    }
     if params is not None:
         for key, allowed in (
             ("control", ("position", "attitude")),
@@ -179,9 +93,9 @@ def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSens
         ):
             if getattr(params, key) not in allowed:
                 errors.append(
-                    mission_error(
+                    MissionError(
                         f"'{getattr(params, key)}' is not a {key}",
-                        _mark(config, key),
+                        value_mark(config, key, mark),
                         f"backend.{key}",
                         " or ".join(allowed),
                     )
@@ -189,15 +103,15 @@ def parse_config(config: Mapping[str, Any]) -> tuple[Any, SafetyParams, RealSens
         sources = ("auto", "sim", "realsense", "ros2", "none")
         if params.camera_source not in sources:
             errors.append(
-                mission_error(
+                MissionError(
                     f"unknown camera_source '{params.camera_source}'",
-                    _mark(config, "camera_source"),
+                    value_mark(config, "camera_source", mark),
                     "backend.camera_source",
                     ", ".join(sources),
                 )
             )
     if errors:
-        raise mission_errors(errors)
+        raise MissionErrors(errors)
     nmpc = parts["nmpc"] if config.get("nmpc") is not None else None
     if nmpc is not None and "dt" not in config["nmpc"]:
         nmpc = dataclasses.replace(nmpc, dt=1.0 / params.control_rate)
@@ -224,8 +138,7 @@ def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: 
     )
     if "ros2" in (source, params.pose_source):
         try:
-            _attach_ros2(backend, _build(Ros2Params, config.get("ros2"), "backend.ros2")[0], source == "ros2",
-                         params.pose_source == "ros2")  # fmt: skip
+            _attach_ros2(backend, _ros2_params(config), source == "ros2", params.pose_source == "ros2")
         except BaseException:
             backend.close()
             raise
@@ -240,6 +153,15 @@ def make_backend(config: Mapping[str, Any], base_dir: Path | None = None, seed: 
             backend.close()
             raise
     return backend
+
+
+def _ros2_params(config: Mapping[str, Any]) -> Ros2Params:
+    """The ``ros2`` sub-section (already checked by :func:`parse_config`)."""
+    errors: list[MissionError] = []
+    built = build(Ros2Params, config.get("ros2"), "backend.ros2", None, errors)
+    if errors:
+        raise MissionErrors(errors)
+    return built
 
 
 def _attach_ros2(backend: Any, ros2: Ros2Params, camera: bool, pose: bool) -> None:
@@ -271,3 +193,14 @@ def backend_factory(config: Any) -> Any:
     raw = config.raw.get("backend") if hasattr(config, "raw") else None
     section = raw if isinstance(raw, Mapping) else getattr(config, "options", config)
     return make_backend(section, getattr(config, "base_dir", None), getattr(config, "seed", 0))
+
+
+def _schema() -> BackendSchema:
+    """The ``type: mavlink`` keys (MavlinkParams needs pymavlink: without it, a note and no checks)."""
+    from flie_bt.backends.mavlink.backend import MavlinkParams
+
+    nested = {name: dataclass_fields(cls) for name, cls in SECTIONS.items()}
+    return BackendSchema(dataclass_fields(MavlinkParams), nested)
+
+
+BACKEND = BackendType("mavlink", _schema, backend_factory)

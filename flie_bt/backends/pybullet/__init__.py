@@ -21,7 +21,7 @@ Parts, one job each: :mod:`.world` (world files and ground truth), :mod:`.scene`
 from __future__ import annotations
 
 import dataclasses
-import typing
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -32,12 +32,16 @@ from flie_bt.backends.pybullet.flight_controller import FlightController, Flight
 from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import Box, Structure, World, load_world, world_from_text
+from flie_bt.config.backends import RUN_LOOP_KEYS, BackendSchema, BackendType
+from flie_bt.config.errors import Mark, MissionError, MissionErrors
+from flie_bt.config.fields import Field, build, dataclass_fields, value_mark
+from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.control.nmpc import NmpcParams
 from flie_bt.faults import Faults
 from flie_bt.ros2.params import Ros2Params
-from flie_bt.trees.errors import MissionError, MissionErrors, suggest
 
 __all__ = [
+    "BACKEND",
     "SECTIONS",
     "BackendStats",
     "Box",
@@ -67,82 +71,36 @@ SECTIONS: dict[str, type] = {
     "nmpc": NmpcParams,
     "ros2": Ros2Params,  # mission out on ROS 2 only (flie_bt.ros2.hook); the simulation ignores it
 }
-_TOP_LEVEL = {"name", "world", *SECTIONS, *(f.name for f in dataclasses.fields(SimulationParams))}
+_OWN_KEYS = ("name", "world")  # besides SimulationParams' fields and SECTIONS
 
 
-def _mark(config: Any, key: str, value: bool = True) -> Any:
-    marks = getattr(config, "value_marks" if value else "key_marks", None)
-    return marks.get(key) if isinstance(marks, dict) else None
+def _schema() -> BackendSchema:
+    """The ``type: pybullet`` keys, read from the parameter dataclasses so they cannot drift."""
+    nested = {name: dataclass_fields(cls) for name, cls in SECTIONS.items()}
+    world = Field("world", str, doc="world file, relative to the mission file")
+    top = (world, *dataclass_fields(SimulationParams))
+    return BackendSchema(top, nested, nested["vehicle"], nested["camera"])
 
 
-def _coerce(value: Any, hint: Any, path: str, mark: Any) -> Any:
-    """Check one value against a dataclass field's type hint (numbers, bools, strings, tuples)."""
-    origin = typing.get_origin(hint)
-    args = typing.get_args(hint)
-    if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
-        if value is None and type(None) in args:
-            return None
-        hint = next(a for a in args if a is not type(None))
-        return _coerce(value, hint, path, mark)
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise MissionError(f"expected a list of {len(args)} numbers, got {value!r}", mark, path)
-        return tuple(
-            _coerce(v, a, f"{path}[{i}]", mark) for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
-    if hint is bool:
-        if not isinstance(value, bool):
-            raise MissionError(f"expected true or false, got {value!r}", mark, path)
-        return value
-    if hint is float or hint is int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise MissionError(f"expected a number, got {value!r}", mark, path)
-        if hint is int:
-            if int(value) != value:
-                raise MissionError(f"expected a whole number, got {value!r}", mark, path)
-            return int(value)
-        return float(value)
-    if hint is str:
-        if not isinstance(value, str):
-            raise MissionError(f"expected a string, got {value!r}", mark, path)
-        return value
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):  # nmpc.model, nmpc.hold
-        return _build(hint, value, path, mark)
-    return value
-
-
-def _build(cls: type, config: Any, path: str, mark: Any = None) -> Any:
-    """An instance of dataclass ``cls`` from a mapping of its field names (errors name the key)."""
-    if config is None:
-        return cls()
-    if not isinstance(config, Mapping):
-        raise MissionErrors([MissionError(f"expected a mapping, got {config!r}", mark, path)])
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    errors: list[MissionError] = []
-    values = {}
-    for key, value in config.items():
-        kpath = f"{path}.{key}" if path else str(key)
-        if key not in names:
-            errors.append(
-                MissionError(
-                    f"unknown key '{key}'",
-                    _mark(config, key, value=False),
-                    kpath,
-                    "one of " + ", ".join(names),
-                    suggest(str(key), names),
-                )
-            )
-            continue
+def _check_world(checked: dict, raw: Any, mark: Mark, base_dir: Path, errors: list[MissionError]) -> None:
+    """The world file's own errors, located in it: ``validate`` then catches a broken world too."""
+    world = checked.get("world")
+    if not isinstance(world, str):
+        return
+    path = (Path(base_dir) / world).resolve()
+    if path.is_file():
         try:
-            values[key] = _coerce(value, hints[key], kpath, _mark(config, key))
-        except MissionError as exc:
-            errors.append(exc)
+            load_world(path, display_name=_display(path))
         except MissionErrors as exc:
             errors.extend(exc.errors)
-    if errors:
-        raise MissionErrors(errors)
-    return cls(**values)
+
+
+def _display(path: Path) -> str:
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # pragma: no cover - other drive on Windows
+        return str(path)
+    return rel if not rel.startswith(".." + os.sep + "..") else str(path)
 
 
 def make_backend(
@@ -151,60 +109,40 @@ def make_backend(
     """Build a :class:`PybulletBackend` from a mission's ``backend`` section.
 
     ``world`` (required) is a world file path, relative to ``base_dir`` (the mission file's directory)
-    unless absolute. Raises :class:`~flie_bt.trees.errors.MissionErrors` naming every bad key.
+    unless absolute. Raises :class:`~flie_bt.config.errors.MissionErrors` naming every bad key.
     """
     errors: list[MissionError] = []
-    for key in config:
-        if key not in _TOP_LEVEL:
-            errors.append(
-                MissionError(
-                    f"unknown key '{key}'",
-                    _mark(config, key, value=False),
-                    f"backend.{key}",
-                    "one of " + ", ".join(sorted(_TOP_LEVEL)),
-                    suggest(str(key), _TOP_LEVEL),
-                )
-            )
+    mark = getattr(config, "mark", None)
     name = config.get("name", "pybullet")
     if name != "pybullet":
         errors.append(
-            MissionError(f"this is the pybullet backend, not '{name}'", _mark(config, "name"), "backend.name")
+            MissionError(
+                f"this is the pybullet backend, not '{name}'",
+                value_mark(config, "name", mark),
+                "backend.name",
+            )
         )
     world_value = config.get("world")
     if not isinstance(world_value, str):
         errors.append(
             MissionError(
                 "missing world file" if world_value is None else f"expected a file path, got {world_value!r}",
-                _mark(config, "world") or getattr(config, "mark", None),
+                value_mark(config, "world", mark),
                 "backend.world",
                 "a world YAML path relative to the mission file",
             )
         )
-    sim_cfg = {
-        k: v
-        for k, v in config.items()
-        if k not in SECTIONS and k not in ("name", "world") and k in _TOP_LEVEL
-    }
-    parts: dict[str, Any] = {}
-    for section, cls in [("sim", SimulationParams), *SECTIONS.items()]:
-        try:
-            if section == "sim":
-                parts[section] = _build(cls, sim_cfg, "backend")
-            else:
-                parts[section] = _build(
-                    cls, config.get(section), f"backend.{section}", _mark(config, section)
-                )
-        except MissionErrors as exc:
-            errors.extend(exc.errors)
+    parts = {"sim": build(SimulationParams, config, "backend", mark, errors, ignore=(*_OWN_KEYS, *SECTIONS))}
+    for section, cls in SECTIONS.items():
+        smark = value_mark(config, section, mark)
+        parts[section] = build(cls, config.get(section), f"backend.{section}", smark, errors)
     if errors:
         raise MissionErrors(errors)
-    world_path = Path(world_value)
+    world_path, wmark = Path(world_value), value_mark(config, "world", mark)
     if not world_path.is_absolute():
         world_path = Path(base_dir) / world_path
     if not world_path.exists():
-        raise MissionErrors(
-            [MissionError(f"world file not found: {world_path}", _mark(config, "world"), "backend.world")]
-        )
+        raise MissionErrors([MissionError(f"world file not found: {world_path}", wmark, "backend.world")])
     world = load_world(world_path)
     nmpc = parts["nmpc"]
     if config.get("nmpc") is None or "dt" not in config.get("nmpc", {}):
@@ -220,3 +158,34 @@ def make_backend(
         seed=seed,
         faults=faults if faults is not None else Faults(),
     )
+
+
+def backend_factory(config: Any) -> PybulletBackend:
+    """The ``type: pybullet`` factory: the CLI's BackendConfig -> :func:`make_backend`, with the
+    section as written (its marks: the backend's errors point at the file), the mission's top-level
+    vehicle/camera sections, the command line's ``--gui``/``--realtime`` and the mission's faults."""
+    from flie_bt.faults import faults_from_config
+
+    raw = config.raw.get("backend")
+    section = MarkedDict()
+    if isinstance(raw, MarkedDict):
+        section.mark = raw.mark
+        for key, value in raw.items():
+            if key in RUN_LOOP_KEYS:
+                continue
+            section[key] = value
+            section.key_marks[key] = raw.key_marks.get(key, raw.mark)
+            section.value_marks[key] = raw.value_marks.get(key, raw.mark)
+    for name in ("vehicle", "camera"):
+        given = config.raw.get(name)
+        if isinstance(given, dict) and name not in section:
+            section[name] = given
+    if config.gui:
+        section["gui"] = True
+    if config.realtime:
+        section["realtime"] = True
+    faults = faults_from_config(config.faults, run_seed=config.seed)
+    return make_backend(section, config.base_dir, seed=config.seed, faults=faults)
+
+
+BACKEND = BackendType("pybullet", _schema, backend_factory, _check_world)

@@ -5,7 +5,7 @@ by one (``blocks``) or with compact primitives (``walls`` of blocks with missing
 loader expands the primitives into boxes and computes each structure's ground truth for the metrics:
 its volume (exact: blocks may touch but not overlap, which the loader checks) and samples of its exposed
 surface. Bad files get the mission loader's errors (file, line, column, key path, nearest valid key),
-reusing :mod:`flie_bt.trees.errors` and :mod:`flie_bt.trees.yaml_loader`.
+reusing :mod:`flie_bt.config.errors` and :mod:`flie_bt.config.marked_yaml`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
-from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml, load_yaml_text
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text
 
 #: The default block: a 0.6 x 0.3 x 0.3 m brick (EverBlock's 2-ft block, rounded to metric).
 DEFAULT_BLOCK = (0.6, 0.3, 0.3)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from flie_bt.trees.errors import Mark
-from flie_bt.trees.yaml_loader import MarkedDict, MarkedList, load_yaml, load_yaml_text
+from flie_bt.config.errors import Mark
+from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text
 
 TEXT = """\
 a: 1

@@ -92,7 +92,7 @@ class MissionError(Exception):
         if self.path:
             parts.append(f"{self.path}: ")
         parts.append(self.message)
-        if self.expected:
+        if self.expected and f"expected {self.expected}" not in self.message:  # said once
             parts.append(f"; expected {self.expected}")
         if self.suggestion:
             parts.append(f"; did you mean '{self.suggestion}'?")

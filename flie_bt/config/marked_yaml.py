@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from flie_bt.trees.errors import Mark, MissionError
+from flie_bt.config.errors import Mark, MissionError
 
 try:  # the C parser is ~10x faster and gives the same marks
     _Base = yaml.CSafeLoader  # type: ignore[attr-defined]
@@ -52,6 +52,15 @@ class MarkedList(list):
         super().__init__(*args)
         self.mark = Mark("<unknown>", 0, 0)
         self.item_marks = []
+
+
+def plain(value: Any) -> Any:
+    """MarkedDict/MarkedList -> dict/list, recursively (what a backend factory receives)."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value
 
 
 #: Nodes a document may expand to once every alias is followed (the shipped mission has ~300).

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flie_bt.trees.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
 
 
 def test_format_is_editor_clickable():

@@ -1,0 +1,320 @@
+"""One way to turn a YAML mapping into checked values or a dataclass: the fields of a section.
+
+A :class:`Field` is one key: its type, unit, range or choices, default and meaning. :func:`check_fields`
+checks a mapping against fields (unknown keys with the nearest valid name, missing required keys, each
+value converted and range-checked, defaults filled), collecting every :class:`MissionError` instead of
+stopping at the first. :func:`dataclass_fields` reads the fields of a parameter dataclass (its ``metadata``
+may declare ``unit``, ``minimum``, ``maximum``, ``choices`` and ``doc``), and :func:`build` makes the
+dataclass itself, nested parameter dataclasses included, so a backend's parameters, the ``safety:`` and
+``faults:`` sections and a world's options are checked by the same code and say the same things.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from flie_bt.config.errors import Mark, MissionError, suggest
+from flie_bt.config.marked_yaml import plain
+
+NO_DEFAULT: Any = object()
+"""Default of a field that must be given."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a section: its type, unit, range and meaning."""
+
+    name: str
+    type: Any
+    default: Any = NO_DEFAULT
+    unit: str = ""
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[Any, ...] | None = None
+    doc: str = ""
+    length: int | None = None  # for list fields: the number of numbers (e.g. 3 for a position)
+    nullable: bool = False  # null (None) is a valid value: "not set"
+
+    @property
+    def required(self) -> bool:
+        """True when the key must be given."""
+        return self.default is NO_DEFAULT
+
+    @property
+    def expected(self) -> str:
+        """What a valid value looks like, for messages."""
+        return describe(self)
+
+    def validate(self, value: Any) -> Any:
+        """``value`` converted, or ValueError saying why not (the same contract as behaviour Parameters)."""
+        converted, problem = check_value(value, self)
+        if problem is not None:
+            raise ValueError(problem)
+        return converted
+
+
+def _type_name(t: Any) -> str:
+    names = {float: "a number", int: "an integer", bool: "true or false", str: "a string", list: "a list"}
+    if t in names:
+        return names[t]
+    if t is tuple:
+        return "a list"
+    if t is dict or dataclasses.is_dataclass(t):
+        return "a mapping"
+    if t is object or t is Any:
+        return "any value"
+    return f"a {getattr(t, '__name__', str(t))}"
+
+
+def describe(spec: Any) -> str:
+    """What a valid value looks like: ``a number in [0.1, 5] m``."""
+    choices = getattr(spec, "choices", None)
+    if choices:
+        return "one of " + ", ".join(repr(c) for c in choices)
+    text = _type_name(getattr(spec, "type", object))
+    length = getattr(spec, "length", None)
+    if length:
+        text = f"a list of {length} numbers"
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    if lo is not None and hi is not None:
+        text += f" in [{lo:g}, {hi:g}]"
+    elif lo is not None:
+        text += f" >= {lo:g}"
+    elif hi is not None:
+        text += f" <= {hi:g}"
+    unit = getattr(spec, "unit", "")
+    if unit:
+        text += f" {unit}"
+    if getattr(spec, "nullable", False):
+        text += " (or null)"
+    return text
+
+
+def _as_number(value: Any) -> float | None:
+    """A YAML number (PyYAML reads ``1e-3`` as a string, so accept numeric strings too)."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int | float):
+        return value
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None."""
+    num = _as_number(value)
+    if num is None:
+        return None
+    try:
+        num = float(num)
+    except OverflowError:
+        return None
+    return num if math.isfinite(num) else None
+
+
+def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
+    """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem)."""
+    t = getattr(spec, "type", object)
+    if value is None and getattr(spec, "nullable", False):
+        return value, None
+    problem = f"got {value!r}"
+    if t is float:
+        num = _as_number(value)
+        if num is None:
+            return value, problem
+        try:
+            value = float(num)
+        except OverflowError:
+            return value, f"{problem} (too large)"
+        if not math.isfinite(value):
+            return value, f"got {value!r} (not finite)"
+    elif t is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            return value, problem
+    elif t is bool:
+        if not isinstance(value, bool):
+            return value, problem
+    elif t is str:
+        if not isinstance(value, str):
+            return value, problem
+    elif t in (list, tuple):
+        if not isinstance(value, list | tuple):
+            return value, problem
+        length = getattr(spec, "length", None)
+        if length is not None:
+            nums = [_finite(v) for v in value]
+            if len(value) != length or any(n is None for n in nums):
+                return value, f"{problem} (needs {length} finite numbers)"
+            value = nums
+        value = tuple(value) if t is tuple else list(value)
+    elif t is dict:
+        if not isinstance(value, Mapping):
+            return value, problem
+    elif t is object or t is Any:
+        pass
+    elif isinstance(t, type) and not isinstance(value, t):
+        try:
+            value = t(value)  # e.g. an enum from its value
+        except Exception:
+            return value, problem
+    choices = getattr(spec, "choices", None)
+    if choices and value not in choices:
+        return value, problem
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    numeric = isinstance(value, int | float) and not isinstance(value, bool)
+    if numeric and ((lo is not None and value < lo) or (hi is not None and value > hi)):
+        return value, f"got {value!r} (out of range)"
+    return value, None
+
+
+def dataclass_fields(cls: type) -> tuple[Field, ...]:
+    """Fields of a parameter dataclass: numbers, bools, strings, fixed-length tuples of numbers, ``X |
+    None`` (nullable) and nested parameter dataclasses (checked as a sub-mapping).
+
+    A field's ``metadata`` may declare ``unit``, ``minimum``, ``maximum``, ``doc`` and ``choices``.
+    """
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        hint = hints.get(f.name, object)
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+        nullable = origin in (typing.Union, types.UnionType) and type(None) in args
+        if nullable:  # X | None: check X, accept null
+            rest = tuple(a for a in args if a is not type(None))
+            hint = rest[0] if len(rest) == 1 else object
+            origin, args = typing.get_origin(hint), typing.get_args(hint)
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = NO_DEFAULT
+        meta = {k: f.metadata[k] for k in ("unit", "minimum", "maximum", "doc", "choices") if k in f.metadata}
+        meta = {k: v for k, v in meta.items() if v is not None}  # declared bounds, units, choices
+        meta["nullable"] = nullable
+        if hint in (float, int, bool, str) or (isinstance(hint, type) and dataclasses.is_dataclass(hint)):
+            out.append(Field(f.name, hint, default, **meta))
+        elif origin is tuple and args and Ellipsis not in args:
+            out.append(Field(f.name, list, default, length=len(args), **meta))
+        else:
+            out.append(Field(f.name, object, default, **meta))
+    return tuple(out)
+
+
+def value_mark(node: Any, key: Any, fallback: Mark | None) -> Mark | None:
+    """Where the value of ``key`` is written in ``node`` (a MarkedDict), else ``fallback``."""
+    return getattr(node, "value_marks", {}).get(key, getattr(node, "mark", fallback))
+
+
+def key_mark(node: Any, key: Any, fallback: Mark | None) -> Mark | None:
+    """Where ``key`` itself is written in ``node``, else ``fallback``."""
+    return getattr(node, "key_marks", {}).get(key, getattr(node, "mark", fallback))
+
+
+def check_fields(
+    raw: Any,
+    fields: tuple[Field, ...],
+    path: str,
+    mark: Mark | None,
+    errors: list[MissionError],
+    *,
+    open_keys: bool = False,
+    fill_defaults: bool = True,
+    ignore: tuple[str, ...] = (),
+) -> dict[str, Any]:
+    """Check a section mapping against its fields; returns the converted values (defaults filled when
+    ``fill_defaults``), appending one located error per problem to ``errors``.
+
+    ``open_keys`` passes unknown keys through unchecked; keys in ``ignore`` belong to someone else (the run
+    loop, a nested section) and are skipped, but named in the list of valid keys.
+    """
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, Mapping):
+        errors.append(
+            MissionError(f"'{path}' must be a mapping, got {raw!r}", mark, path, "a mapping of keys")
+        )
+        return {}
+    by_name = {f.name: f for f in fields}
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key in ignore:
+            continue
+        kpath = f"{path}.{key}" if path else str(key)
+        spec = by_name.get(key)
+        if spec is None:
+            if open_keys:
+                out[key] = plain(value)
+                continue
+            known = [*by_name, *ignore]
+            errors.append(
+                MissionError(
+                    f"unknown key '{key}' in {path}" if path else f"unknown key '{key}'",
+                    key_mark(raw, key, mark),
+                    kpath,
+                    "one of " + ", ".join(known),
+                    suggest(str(key), known),
+                )
+            )
+            continue
+        vmark = value_mark(raw, key, mark)
+        if isinstance(spec.type, type) and dataclasses.is_dataclass(spec.type):
+            if value is None and spec.nullable:
+                out[key] = None
+            else:
+                built = build(spec.type, value, kpath, vmark, errors)
+                if built is not None:
+                    out[key] = built
+            continue
+        converted, problem = check_value(plain(value), spec)
+        if problem is not None:
+            errors.append(MissionError(f"expected {spec.expected}, {problem}", vmark, kpath, spec.expected))
+            continue
+        out[key] = converted
+    for spec in fields:
+        if spec.name not in out and spec.name not in raw:
+            if spec.required:
+                errors.append(
+                    MissionError(
+                        f"missing '{spec.name}' in {path}", mark, path, f"{spec.name}: {spec.expected}"
+                    )
+                )
+            elif fill_defaults:
+                out[spec.name] = spec.default
+    return out
+
+
+def build(
+    cls: type,
+    raw: Any,
+    path: str,
+    mark: Mark | None,
+    errors: list[MissionError],
+    ignore: tuple[str, ...] = (),
+) -> Any:
+    """An instance of parameter dataclass ``cls`` from a mapping of its field names (null or absent:
+    the defaults), or None with the problems appended to ``errors``; the dataclass's own checks
+    (``__post_init__``) are reported at the mapping."""
+    if raw is None:
+        return cls()
+    found = len(errors)
+    values = check_fields(raw, dataclass_fields(cls), path, mark, errors, fill_defaults=False, ignore=ignore)
+    if len(errors) > found:
+        return None
+    vectors = {f.name for f in dataclass_fields(cls) if f.length is not None}
+    values = {k: tuple(v) if k in vectors and isinstance(v, list) else v for k, v in values.items()}
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as exc:
+        errors.append(MissionError(str(exc), getattr(raw, "mark", mark), path))
+        return None
