@@ -167,3 +167,12 @@ def test_without_the_pybullet_package_its_section_is_accepted_with_a_warning(mon
     mission, errors, warnings = check_mission(mission_file)
     assert mission is not None and not errors
     assert "cannot be imported here" in warnings[0].message
+
+
+def test_a_nested_sections_own_checks_fail_at_validation(tmp_path):
+    from flie_bt.trees import check_mission
+
+    (tmp_path / "m.yaml").write_text("backend: {type: scripted, ros2: {pose_type: tf}}\ntree: Success\n")
+    _, errors, _ = check_mission(tmp_path / "m.yaml")
+    (error,) = errors
+    assert error.path == "backend.ros2" and "pose_type 'tf'" in error.message and error.line == 1

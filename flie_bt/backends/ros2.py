@@ -15,7 +15,7 @@ from flie_bt.ros2.params import Ros2BackendParams, Ros2Params
 
 
 def _schema() -> BackendSchema:
-    return BackendSchema(dataclass_fields(Ros2BackendParams), {"ros2": dataclass_fields(Ros2Params)})
+    return BackendSchema.of(dataclass_fields(Ros2BackendParams), {"ros2": Ros2Params})
 
 
 def _factory(config: Any) -> Any:

@@ -36,7 +36,7 @@ from flie_bt.backends.base import (
 )
 from flie_bt.config.backends import BackendSchema, BackendType
 from flie_bt.config.errors import Mark, MissionError
-from flie_bt.config.fields import Field, check_fields, dataclass_fields, value_mark
+from flie_bt.config.fields import Field, check_fields, value_mark
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 from flie_bt.ros2.params import Ros2Params
 
@@ -455,8 +455,8 @@ CAMERA_FIELDS = (
 
 
 def _schema() -> BackendSchema:
-    nested = {"ros2": dataclass_fields(Ros2Params)}  # mission out on ROS 2 (flie_bt.ros2.hook)
-    return BackendSchema(SCRIPTED_FIELDS, nested, VEHICLE_FIELDS, CAMERA_FIELDS)
+    sections = {"ros2": Ros2Params}  # mission out on ROS 2 (flie_bt.ros2.hook)
+    return BackendSchema.of(SCRIPTED_FIELDS, sections, vehicle=VEHICLE_FIELDS, camera=CAMERA_FIELDS)
 
 
 def _check_boxes(checked: dict, raw: Any, mark: Mark, base_dir: Path, errors: list[MissionError]) -> None:

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from flie_bt.config.errors import Mark, MissionError
-from flie_bt.config.fields import Field
+from flie_bt.config.fields import Field, dataclass_fields
 
 #: Keys every backend accepts: they drive the run loop, not the vehicle.
 RUN_LOOP_FIELDS = (
@@ -40,7 +40,9 @@ class BackendSchema:
     """The keys one backend type accepts: in ``backend:``, in nested sub-sections, in vehicle/camera.
 
     ``None`` for a part means "not checked here" (the backend checks it when it is built); ``backend``
-    holds the type's own top-level keys (the run-loop keys are added by the loader).
+    holds the type's own top-level keys (the run-loop keys are added by the loader). ``sections`` names
+    the parameter dataclass a nested section fills: validation builds it, so the dataclass's own checks
+    (``__post_init__``) fail at ``flie-bt validate``, not at take-off.
     """
 
     backend: tuple[Field, ...] | None
@@ -48,6 +50,13 @@ class BackendSchema:
     vehicle: tuple[Field, ...] | None = None
     camera: tuple[Field, ...] | None = None
     note: str = ""
+    sections: dict[str, type] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, backend: tuple[Field, ...], sections: dict[str, type], **parts: Any) -> BackendSchema:
+        """A schema whose nested sections are the fields of the parameter dataclasses ``sections``."""
+        nested = {name: dataclass_fields(section) for name, section in sections.items()}
+        return cls(backend, nested, sections=dict(sections), **parts)
 
 
 #: ``check(checked, raw, mark, base_dir, errors)``: the checked section, the section as written, its

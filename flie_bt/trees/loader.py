@@ -19,7 +19,7 @@ import py_trees
 
 from flie_bt.config import backends
 from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
-from flie_bt.config.fields import Field, check_fields, dataclass_fields
+from flie_bt.config.fields import Field, build, check_fields, dataclass_fields
 from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text, plain
 from flie_bt.faults import FAULT_TYPES
 from flie_bt.quiet import quiet_c_output
@@ -188,9 +188,12 @@ class _Loader:
             out = self.check_fields(raw, top, "backend", mark, ignore=tuple(spec.nested))
             for name, fields in spec.nested.items():
                 if name in raw:
+                    nmark, found = _vmark(raw, name, mark), len(self.errors)
                     out[name] = self.check_fields(
-                        raw[name], fields, f"backend.{name}", _vmark(raw, name, mark), fill_defaults=False
+                        raw[name], fields, f"backend.{name}", nmark, fill_defaults=False
                     )
+                    if name in spec.sections and len(self.errors) == found:  # its own checks, too
+                        build(spec.sections[name], raw[name], f"backend.{name}", nmark, self.errors)
         world = out.get("world")
         if isinstance(world, str):
             _, why = _existing_file(base_dir, world)

@@ -199,8 +199,7 @@ def _schema() -> BackendSchema:
     """The ``type: mavlink`` keys (MavlinkParams needs pymavlink: without it, a note and no checks)."""
     from flie_bt.backends.mavlink.backend import MavlinkParams
 
-    nested = {name: dataclass_fields(cls) for name, cls in SECTIONS.items()}
-    return BackendSchema(dataclass_fields(MavlinkParams), nested)
+    return BackendSchema.of(dataclass_fields(MavlinkParams), SECTIONS)
 
 
 BACKEND = BackendType("mavlink", _schema, backend_factory)

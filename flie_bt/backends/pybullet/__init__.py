@@ -76,10 +76,11 @@ _OWN_KEYS = ("name", "world")  # besides SimulationParams' fields and SECTIONS
 
 def _schema() -> BackendSchema:
     """The ``type: pybullet`` keys, read from the parameter dataclasses so they cannot drift."""
-    nested = {name: dataclass_fields(cls) for name, cls in SECTIONS.items()}
     world = Field("world", str, doc="world file, relative to the mission file")
-    top = (world, *dataclass_fields(SimulationParams))
-    return BackendSchema(top, nested, nested["vehicle"], nested["camera"])
+    vehicle, camera = dataclass_fields(VehicleParams), dataclass_fields(CameraParams)
+    return BackendSchema.of(
+        (world, *dataclass_fields(SimulationParams)), SECTIONS, vehicle=vehicle, camera=camera
+    )
 
 
 def _check_world(checked: dict, raw: Any, mark: Mark, base_dir: Path, errors: list[MissionError]) -> None:
