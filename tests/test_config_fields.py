@@ -67,7 +67,7 @@ def test_describe_says_type_range_and_unit():
 def test_field_validate_follows_the_parameter_contract():
     spec = Field("x", float, 1.0, minimum=0.0)
     assert spec.validate(3) == 3.0 and not spec.required
-    with pytest.raises(ValueError, match="out of range"):
+    with pytest.raises(ValueError, match="below minimum 0"):
         spec.validate(-1)
     assert Field("y", str).required
 

@@ -5,21 +5,25 @@ Every FLIE behaviour lists what it can be configured with in a class attribute
 
 - the constructor (``Cls(name, remappings, **parameters)``), which fills defaults and rejects bad values,
 - the YAML loader (``flie_bt.trees``), which validates a mission file before building anything and can name
-  the nearest valid parameter for a misspelt one (:func:`suggest`),
+  the nearest valid parameter for a misspelt one (:func:`flie_bt.config.errors.suggest`),
 - the documentation (:func:`markdown_table`), so the reference cannot drift from the code.
 
 Supported types: ``float`` (ints are accepted and converted), ``int`` (bools are rejected), ``bool``,
 ``str``, and ``tuple`` for fixed-length numeric vectors (``length`` elements, each converted to float), e.g.
-a position. A parameter whose default is ``None`` is optional: ``None`` means "not given".
+a position. A parameter whose default is ``None`` is optional: ``None`` means "not given". Values are
+checked by :func:`flie_bt.config.fields.check_value`, the check mission sections and backend parameters use.
 """
 
 from __future__ import annotations
 
-import difflib
-import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
+
+from flie_bt.config.errors import suggest
+from flie_bt.config.fields import check_value
+
+__all__ = ["REQUIRED", "Parameter", "ParameterError", "markdown_table", "resolve", "suggest"]
 
 
 class _Required:
@@ -120,64 +124,26 @@ class Parameter:
             text += " (or null)"
         return text
 
-    def _error(self, value: Any, why: str = "") -> ParameterError:
-        detail = f" ({why})" if why else ""
-        return ParameterError(
-            f"parameter '{self.name}': expected {self.expected}, got {value!r}{detail}",
-            parameter=self.name,
-            expected=self.expected,
-        )
+    #: How a behaviour parameter reads numbers (flie_bt.config.fields.check_value): 3.0 is the integer
+    #: 3; a string is never a number here (the mission loader converts YAML's ``1e-3`` before).
+    integral_floats: ClassVar[bool] = True
+    numeric_strings: ClassVar[bool] = False
 
-    def _number(self, value: Any, kind: type) -> float | int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self._error(value)
-        if kind is int:
-            if isinstance(value, float):
-                if not value.is_integer():
-                    raise self._error(value, "not an integer")
-                value = int(value)
-        else:
-            value = float(value)
-            if not math.isfinite(value):
-                raise self._error(value, "not finite")
-        if self.minimum is not None and value < self.minimum:
-            raise self._error(value, f"below minimum {self.minimum:g}")
-        if self.maximum is not None and value > self.maximum:
-            raise self._error(value, f"above maximum {self.maximum:g}")
-        return value
+    @property
+    def nullable(self) -> bool:
+        """True when ``None`` ("not given") is a valid value: the default is None."""
+        return self.default is None
 
     def validate(self, value: Any) -> Any:
         """Return ``value`` converted to the declared type, or raise :class:`ParameterError`."""
-        if value is None:
-            if self.default is None:
-                return None
-            raise self._error(value)
-        if self.type is bool:
-            if not isinstance(value, bool):
-                raise self._error(value)
-            result: Any = value
-        elif self.type is str:
-            if not isinstance(value, str):
-                raise self._error(value)
-            result = value
-        elif self.type is tuple:
-            if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-                raise self._error(value)
-            items = list(value)
-            if len(items) != self.length:
-                raise self._error(value, f"needs {self.length} elements")
-            result = tuple(float(self._number(v, float)) for v in items)
-        else:
-            result = self._number(value, self.type)
-        if self.choices is not None and result not in self.choices:
-            raise self._error(value, "not an allowed choice")
-        return result
-
-
-def suggest(name: str, candidates: Iterable[str]) -> str | None:
-    """The candidate closest to a misspelt ``name``, or None when nothing is close."""
-    matches = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
-    return matches[0] if matches else None
+        converted, problem = check_value(value, self)
+        if problem is not None:
+            raise ParameterError(
+                f"parameter '{self.name}': expected {self.expected}, {problem}",
+                parameter=self.name,
+                expected=self.expected,
+            )
+        return converted
 
 
 def resolve(

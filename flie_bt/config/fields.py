@@ -15,7 +15,7 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -96,85 +96,101 @@ def describe(spec: Any) -> str:
     return text
 
 
-def _as_number(value: Any) -> float | None:
-    """A YAML number (PyYAML reads ``1e-3`` as a string, so accept numeric strings too)."""
+def _number(value: Any, kind: type, strings: bool, integral_floats: bool) -> tuple[Any, str | None]:
+    """(``value`` as ``kind``, None) or (``value``, why: "" for the wrong type, else the reason).
+
+    ``strings``: a numeric string is a number (PyYAML reads ``1e-3`` as one); ``integral_floats``: 3.0
+    is the integer 3."""
     if isinstance(value, bool):
-        return None
-    if isinstance(value, int | float):
-        return value
-    if isinstance(value, str):
+        return value, ""
+    if strings and kind is float and isinstance(value, str):
         try:
-            return float(value)
+            value = float(value)
         except ValueError:
-            return None
+            return value, ""
+    if not isinstance(value, int | float):
+        return value, ""
+    if kind is int:
+        if isinstance(value, float):
+            if not integral_floats:
+                return value, ""
+            if not value.is_integer():
+                return value, "not an integer"
+            value = int(value)
+        return value, None
+    try:
+        value = float(value)
+    except OverflowError:  # 10**400
+        return value, "too large"
+    return (value, None) if math.isfinite(value) else (value, "not finite")
+
+
+def _outside(value: float, spec: Any) -> str | None:
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    if lo is not None and value < lo:
+        return f"below minimum {lo:g}"
+    if hi is not None and value > hi:
+        return f"above maximum {hi:g}"
     return None
 
 
-def _finite(value: Any) -> float | None:
-    """``value`` as a finite float, or None."""
-    num = _as_number(value)
-    if num is None:
-        return None
-    try:
-        num = float(num)
-    except OverflowError:
-        return None
-    return num if math.isfinite(num) else None
-
-
 def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
-    """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem)."""
+    """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem).
+
+    ``spec`` is anything with ``type`` and optionally ``minimum``, ``maximum``, ``choices``, ``length``
+    (a vector of numbers, bounds applying to each), ``nullable``, ``numeric_strings`` (default true) and
+    ``integral_floats`` (default false): a :class:`Field` or a behaviour's Parameter.
+    """
     t = getattr(spec, "type", object)
     if value is None and getattr(spec, "nullable", False):
         return value, None
-    problem = f"got {value!r}"
-    if t is float:
-        num = _as_number(value)
-        if num is None:
-            return value, problem
-        try:
-            value = float(num)
-        except OverflowError:
-            return value, f"{problem} (too large)"
-        if not math.isfinite(value):
-            return value, f"got {value!r} (not finite)"
-    elif t is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            return value, problem
-    elif t is bool:
-        if not isinstance(value, bool):
-            return value, problem
-    elif t is str:
-        if not isinstance(value, str):
-            return value, problem
+    strings = getattr(spec, "numeric_strings", True)
+    integral = getattr(spec, "integral_floats", False)
+
+    def problem(why: str = "") -> tuple[Any, str]:
+        return value, f"got {value!r}" + (f" ({why})" if why else "")
+
+    result: Any = value
+    if t in (float, int):
+        result, why = _number(value, t, strings, integral)
+        if why is not None:
+            return problem(why)
+        why = _outside(result, spec)
+        if why is not None:
+            return value, f"got {result!r} ({why})"  # as converted: 0 -> 0.0 for a number
+    elif t is bool or t is str:
+        if not isinstance(value, t):
+            return problem()
     elif t in (list, tuple):
-        if not isinstance(value, list | tuple):
-            return value, problem
+        if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
+            return problem()
+        items = list(value)
         length = getattr(spec, "length", None)
         if length is not None:
-            nums = [_finite(v) for v in value]
-            if len(value) != length or any(n is None for n in nums):
-                return value, f"{problem} (needs {length} finite numbers)"
-            value = nums
-        value = tuple(value) if t is tuple else list(value)
+            if len(items) != length:
+                return problem(f"needs {length} finite numbers")
+            for i, item in enumerate(items):
+                items[i], why = _number(item, float, strings, False)
+                if why is not None:
+                    return problem(f"needs {length} finite numbers")
+                why = _outside(items[i], spec)
+                if why is not None:
+                    return problem(f"element {i} {why}")
+        result = tuple(items) if t is tuple else items
     elif t is dict:
         if not isinstance(value, Mapping):
-            return value, problem
+            return problem()
     elif t is object or t is Any:
         pass
     elif isinstance(t, type) and not isinstance(value, t):
         try:
-            value = t(value)  # e.g. an enum from its value
+            result = t(value)  # e.g. an enum from its value
         except Exception:
-            return value, problem
+            return problem()
     choices = getattr(spec, "choices", None)
-    if choices and value not in choices:
-        return value, problem
-    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
-    numeric = isinstance(value, int | float) and not isinstance(value, bool)
-    if numeric and ((lo is not None and value < lo) or (hi is not None and value > hi)):
-        return value, f"got {value!r} (out of range)"
-    return value, None
+    if choices is not None and result not in choices:
+        return problem("not an allowed choice")
+    return result, None
 
 
 def dataclass_fields(cls: type) -> tuple[Field, ...]:
