@@ -40,6 +40,8 @@ class Field:
     doc: str = ""
     length: int | None = None  # for list fields: the number of numbers (e.g. 3 for a position)
     nullable: bool = False  # null (None) is a valid value: "not set"
+    numeric_strings: bool = True  # "1e-3" is a number (YAML 1.1 reads exponents without a dot as strings)
+    integral_floats: bool = False  # 3.0 is the integer 3
 
     @property
     def required(self) -> bool:

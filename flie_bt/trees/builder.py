@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
 from flie_bt.config.errors import Mark, MissionError, suggest
+from flie_bt.config.fields import Field, check_value
 from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.trees.registry import OPERATORS, STATUS_NAMES, NodeType, Registry, is_required
 
@@ -42,6 +42,47 @@ COMPOSITE_ALIASES = {"fallback": "selector", "reactive_sequence": "sequence", "r
 MEMORY_DEFAULT = {"sequence": True, "selector": False}
 PARALLEL_POLICIES = ("success_on_all", "success_on_one", "success_on_selected")
 ONESHOT_POLICIES = ("on_completion", "on_successful_completion")
+
+
+@dataclass(frozen=True)
+class DecoratorArg:
+    """One decorator argument: its field (type, default; flie_bt.config.fields), what the message says
+    a valid value is, the py_trees keyword, a test a range cannot say, and the conversion to py_trees'."""
+
+    field: Field
+    expected: str
+    keyword: str
+    accept: Callable[[Any], bool] = lambda value: True
+    convert: Callable[[Any], Any] = lambda value: value
+    missing: str = ""  # the expected text when a required argument is absent
+
+
+DECORATOR_ARGS: dict[str, DecoratorArg] = {
+    "num_success": DecoratorArg(
+        Field("num_success", int, -1),
+        "an integer >= 1, or -1 for forever",
+        "num_success",
+        lambda n: n >= 1 or n == -1,
+    ),
+    "num_failures": DecoratorArg(Field("num_failures", int, 3, minimum=1), "an integer >= 1", "num_failures"),
+    "duration": DecoratorArg(
+        Field("duration", float, unit="s", numeric_strings=False),
+        "a finite number > 0 s",
+        "duration",
+        lambda seconds: seconds > 0,
+        missing="duration: seconds (backend clock)",
+    ),
+    "status": DecoratorArg(
+        Field("status", str, "SUCCESS"),
+        "one of " + ", ".join(STATUS_NAMES),
+        "status",
+        lambda name: name.upper() in STATUS_NAMES,
+        lambda name: Status[name.upper()],
+    ),
+    "variable": DecoratorArg(
+        Field("variable", str, None), "a blackboard variable name", "variable_name", lambda name: bool(name)
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -510,34 +551,17 @@ class TreeBuilder:
         vmark = _value_mark(body, key, mark)
         kpath = f"{node_path}.{key}"
         value = body.get(key)
-        if key == "num_success":
-            value = body.get(key, -1)
-            if isinstance(value, bool) or not isinstance(value, int) or (value < 1 and value != -1):
-                self.error(f"bad num_success {value!r}", vmark, kpath, "an integer >= 1, or -1 for forever")
+        arg = DECORATOR_ARGS.get(key)
+        if arg is not None:
+            if key not in body and arg.field.required:
+                self.error(f"missing '{key}' of {type_name}", mark, node_path, arg.missing)
                 return {}, False
-            return {key: value}, True
-        if key == "num_failures":
-            value = body.get(key, 3)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                self.error(f"bad num_failures {value!r}", vmark, kpath, "an integer >= 1")
+            given = body.get(key, arg.field.default)
+            converted, problem = check_value(given, arg.field)
+            if problem is not None or not arg.accept(converted):
+                self.error(f"bad {key} {given!r}", vmark, kpath, arg.expected)
                 return {}, False
-            return {key: value}, True
-        if key == "duration":
-            if key not in body:
-                self.error(
-                    "missing 'duration' of timeout", mark, node_path, "duration: seconds (backend clock)"
-                )
-                return {}, False
-            seconds = math.nan
-            if isinstance(value, int | float) and not isinstance(value, bool):
-                try:
-                    seconds = float(value)
-                except OverflowError:  # 10**400
-                    seconds = math.inf
-            if not (seconds > 0 and math.isfinite(seconds)):
-                self.error(f"bad duration {value!r}", vmark, kpath, "a finite number > 0 s")
-                return {}, False
-            return {key: seconds}, True
+            return {arg.keyword: arg.convert(converted)}, True
         if key == "policy":
             value = body.get(key, "on_completion")
             name = {_norm(p): p for p in ONESHOT_POLICIES}.get(_norm(str(value)))
