@@ -9,7 +9,7 @@ commands and ACKs), :mod:`.px4` / :mod:`.ardupilot` (modes), :mod:`.clock` (wall
 :func:`make_backend` builds one from a mission's ``backend`` section::
 
     backend:
-      type: mavlink                         # (until registered: flie_bt.backends.mavlink:backend_factory)
+      type: mavlink                         # its BACKEND type (flie_bt.config.backends)
       connection: udpout:127.0.0.1:14540    # pymavlink connection string
       autopilot: px4                        # or ardupilot
       control: position                     # or attitude (NMPC on the companion)
