@@ -222,3 +222,24 @@ def test_textured_frames_that_never_score_a_revisit_close_the_loop_on_geometry()
     assert not harness.get("scene/result").featureless
     feed_posed(feed, NEAR, poses[-1])
     assert harness.get("visited_scene") is True and "loop closed on geometry" in scene.feedback_message
+
+
+def test_a_loop_circling_away_from_its_start_is_complete_after_two_turns():
+    """A wall's far section, circled alone after E1 crossed to it: never back at I_q's position."""
+    away = np.array([6.0, 0.0, 0.0])
+    lap = loop_poses(12)
+    poses = [lap[0]] + [dataclasses.replace(p, position=p.position + away) for p in lap[1:] + lap[1:]]
+    scene = SceneRecog()
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness)
+    for where in poses[:-1]:
+        feed_posed(feed, DARK, where)
+        assert harness.get("visited_scene") is False  # 360° turned, but far from I_q: not closed
+    feed_posed(feed, DARK, poses[-1])  # 720°
+    assert harness.get("visited_scene") is True and "without coming back to I_q" in scene.feedback_message
+    off = SceneRecog(max_turn_deg=0.0)
+    harness = Harness(off, gather=False)
+    feed = Feed(harness)
+    for where in poses:
+        feed_posed(feed, DARK, where)
+    assert harness.get("visited_scene") is False

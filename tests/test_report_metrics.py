@@ -103,3 +103,15 @@ def test_sides_facing_a_gap_narrower_than_the_limit_are_left_out_of_coverage(yaw
     assert coverage(outside, [a, b], min_gap=2.0).mean == pytest.approx(1.0)
     # without the gap rule the yard's faces count (bar the bands within 0.1 m of their edges' neighbours)
     assert 20.0 / 32.0 < coverage(outside, [a, b]).mean < 20.0 / 32.0 + 0.05
+
+
+def test_a_narrow_yards_far_end_faces_a_gap_a_concave_corner_does_not():
+    base = box_truth("base", (0.6, -0.25, 1.0), (2.2, 0.5, 2.0))  # its +y face, y = 0, is the yard's end
+    arm_1 = box_truth("arm_1", (-0.25, 1.0, 1.0), (0.5, 2.0, 2.0))  # inner face x = 0
+    arm_2 = box_truth("arm_2", (1.45, 1.0, 1.0), (0.5, 2.0, 2.0))  # inner face x = 1.2: a 1.2 m yard
+    end = (base.surface_normals[:, 1] > 0.99) & (base.surface_points[:, 0] > 0.05)
+    end &= base.surface_points[:, 0] < 1.15  # the yard's end face, off its edges
+    u = np.vstack([base.boxes, arm_1.boxes, arm_2.boxes])
+    assert faces_a_gap(base.surface_points[end], base.surface_normals[end], u, 2.0).all()
+    l_shape = np.vstack([base.boxes, arm_1.boxes])  # the same corner with one arm: an L's inner corner
+    assert not faces_a_gap(base.surface_points[end], base.surface_normals[end], l_shape, 2.0).any()

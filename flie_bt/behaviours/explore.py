@@ -257,7 +257,9 @@ class _Explore(FlieBehaviour):
             self._view_cloud = np.zeros((0, 3))
             return np.zeros((0, 3)), position
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
-        self._view_cloud = cloud  # everything seen, excluded or not: the approach must clear it all
+        # everything seen, excluded or not, and what the safety layer saw near: the approach clears it all
+        obstacles = frame.obstacles if frame.obstacles is not None else np.zeros((0, 3))
+        self._view_cloud = np.vstack([cloud, np.asarray(obstacles, dtype=float).reshape(-1, 3)])
         cloud = common.exclude_near(cloud, self.excluded(), self.params.exclude_radius)
         return cloud, position
 

@@ -36,7 +36,10 @@ class SceneRecog(FlieBehaviour):
       start) and the vehicle back within ``fallback_radius`` (0.5 m) of I_q's position, or just past it.
       So featureless frames (a dark or blurred camera, a blank wall) and untextured structures, whose
       scores never reach the threshold, still complete full loops. ``fallback_turn_deg`` 0 switches
-      this off.
+      this off;
+    - a loop that has turned through ``max_turn_deg`` (720°: twice round) without coming back to I_q
+      is complete all the same: after E1 crossed a breach to a wall's far section, the loop circles that
+      section alone and would never reach I_q again (a livelock until the time limit).
 
     Place it just before Inspect in a non-memory sequence, so it processes a frame before Inspect plans on
     it: ``Sequence(memory=False)[SceneRecog, Inspect]``.
@@ -106,6 +109,16 @@ class SceneRecog(FlieBehaviour):
             100.0,
             doc="... and the capture position is this close (horizontal) to I_q's, or just past it "
             "(the previous frame within revisit_radius); 0 = heading alone.",
+        ),
+        Parameter(
+            "max_turn_deg",
+            float,
+            720.0,
+            "deg",
+            0.0,
+            36000.0,
+            doc="The loop is complete once the heading turned this far since I_q without coming back to "
+            "it (a broken structure's far section, circled on its own after E1 crossed to it); 0 = off.",
         ),
     )
     READS = (keys.FRAME_SEQ, keys.RGB, keys.CAPTURE_POSE)
@@ -192,5 +205,7 @@ class SceneRecog(FlieBehaviour):
             return False, f"ORB revisit refused: {where}"
         if closed_by_geometry(progress, p.fallback_turn_deg, p.fallback_radius, p.revisit_radius):
             return True, f"REVISIT (loop closed on geometry: {where})"
+        if p.max_turn_deg and progress.turned_deg >= p.max_turn_deg - 1e-6:
+            return True, f"REVISIT (turned {progress.turned_deg:.0f}° without coming back to I_q: {where})"
         state = "featureless" if result.featureless else ("departed" if result.departed else "near start")
         return False, f"{state}, {where}"

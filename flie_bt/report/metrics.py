@@ -98,29 +98,45 @@ def min_clearance(
     return float("nan")
 
 
-def faces_a_gap(points: np.ndarray, normals: np.ndarray, boxes: np.ndarray, gap: float) -> np.ndarray:
-    """Samples (N,) whose outward normal ray meets a box within ``gap`` (m): surfaces across a gap so
-    narrow that no pose holds the standoff in front of them (a yard narrower than 2·d_safety). Exact
-    ray–box slab tests; a sample's own face never counts (the ray starts a centimetre out)."""
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    n = np.asarray(normals, dtype=float).reshape(-1, 3)
-    out = np.zeros(len(p), dtype=bool)
-    start = p + 0.01 * n
+def ray_distance(origins: np.ndarray, directions: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Distance (N,) along each ray from ``origins`` in unit ``directions`` to the first box (K,7) it
+    meets (inf: none; 0 from inside a box). Exact slab tests."""
+    o_world = np.asarray(origins, dtype=float).reshape(-1, 3)
+    d_world = np.asarray(directions, dtype=float).reshape(-1, 3)
+    out = np.full(len(o_world), np.inf)
     for cx, cy, cz, sx, sy, sz, yaw in np.asarray(boxes, dtype=float).reshape(-1, 7):
         c, s = np.cos(yaw), np.sin(yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        o = (start - [cx, cy, cz]) @ rot
-        d = n @ rot
+        o = (o_world - [cx, cy, cz]) @ rot
+        d = d_world @ rot
         half = np.array([sx, sy, sz]) / 2.0
         with np.errstate(divide="ignore", invalid="ignore"):
             t1, t2 = (-half - o) / d, (half - o) / d
-        parallel = np.abs(d) < 1e-12  # inside the slab for all t, or never
+        parallel = np.abs(d) < 1e-12  # inside the slab for every t, or never
         inside = np.abs(o) <= half
         lo = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
         hi = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
         t_in, t_out = lo.max(axis=1), hi.min(axis=1)
-        out |= (t_in <= t_out) & (t_out >= 0.0) & (t_in <= gap)
+        met = (t_in <= t_out) & (t_out >= 0.0)
+        out = np.where(met, np.minimum(out, np.maximum(t_in, 0.0)), out)
     return out
+
+
+def faces_a_gap(points: np.ndarray, normals: np.ndarray, boxes: np.ndarray, gap: float) -> np.ndarray:
+    """Samples (N,) in front of which no pose holds a standoff of ``gap``/2: their outward normal meets
+    a box within ``gap`` (the face across a yard narrower than 2·d_safety), or, ``gap``/2 out from
+    them, the free width across (boxes on both sides, horizontally) is less than ``gap`` (the far end
+    of such a yard). A concave corner's faces have the other wing on one side only and count. The rays
+    start a centimetre out, so a sample's own face never counts."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    ahead = ray_distance(p + 0.01 * n, n, boxes) <= gap
+    side = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=1)
+    length = np.linalg.norm(side, axis=1, keepdims=True)
+    side = np.divide(side, length, out=np.zeros_like(side), where=length > 1e-9)
+    standoff = p + 0.5 * gap * n
+    across = ray_distance(standoff, side, boxes) + ray_distance(standoff, -side, boxes)
+    return ahead | ((across < gap) & (length[:, 0] > 1e-9))
 
 
 @dataclass(frozen=True)
