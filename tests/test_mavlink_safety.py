@@ -165,13 +165,18 @@ def test_closing_during_a_safety_hold_finishes_the_hold_then_lands(flying):
     client.close()
 
 
-def test_arming_waits_for_the_camera_and_refuses_without_one():
-    """Pre-arm: no setpoint and no motors until the first frame; none within camera_ready_timeout
-    (backend and wall seconds) fails the vehicle on the ground."""
+def stalled_camera(ready_timeout):
+    """A loopback vehicle whose camera sends nothing, and a backend connected to it."""
     sim = VehicleSim(WORLD, camera=CameraParams(width=64, height=40)).start()
     sim.stall_camera()
     params = MavlinkParams(connection=sim.mavlink_address, sim_channel=sim.channel_address, frame_timeout=0.1)
-    backend = MavlinkBackend(params, safety=SafetyParams(camera_ready_timeout=1.0))
+    return sim, MavlinkBackend(params, safety=SafetyParams(camera_ready_timeout=ready_timeout))
+
+
+def test_arming_waits_for_the_camera_and_refuses_without_one():
+    """Pre-arm: no setpoint and no motors until the first frame; none within camera_ready_timeout
+    (backend and wall seconds) fails the vehicle on the ground."""
+    sim, backend = stalled_camera(1.0)
     try:
         backend.arm()
         backend.takeoff(1.0)
@@ -187,10 +192,7 @@ def test_arming_waits_for_the_camera_and_refuses_without_one():
 
 
 def test_arming_goes_on_once_a_late_camera_streams():
-    sim = VehicleSim(WORLD, camera=CameraParams(width=64, height=40)).start()
-    sim.stall_camera()
-    params = MavlinkParams(connection=sim.mavlink_address, sim_channel=sim.channel_address, frame_timeout=0.1)
-    backend = MavlinkBackend(params, safety=SafetyParams(camera_ready_timeout=5.0))
+    sim, backend = stalled_camera(5.0)
     try:
         backend.arm()
         backend.takeoff(1.0)

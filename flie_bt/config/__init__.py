@@ -3,7 +3,7 @@ the backend types. Missions, worlds, backends, behaviour parameters and campaign
 imports nothing else of flie_bt.
 
 - :mod:`.errors`: :class:`Mark`, :class:`MissionError` (file:line:col, key path, expected, did you mean),
-  :class:`MissionErrors`, :func:`suggest`
+  :class:`MissionErrors`, :func:`suggest`, :func:`display_path`
 - :mod:`.marked_yaml`: :func:`load_yaml` / :func:`load_yaml_text` -> :class:`MarkedDict` /
   :class:`MarkedList`
 - :mod:`.fields`: :class:`Field`, :func:`check_value`, :func:`check_fields`, :func:`dataclass_fields`,
@@ -11,7 +11,7 @@ imports nothing else of flie_bt.
 - :mod:`.backends`: :class:`BackendType`, :func:`backend_type`, the run-loop keys
 """
 
-from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, display_path, suggest
 from flie_bt.config.fields import Field, build, check_fields, check_value, dataclass_fields, describe
 from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text, plain
 
@@ -27,6 +27,7 @@ __all__ = [
     "check_value",
     "dataclass_fields",
     "describe",
+    "display_path",
     "load_yaml",
     "load_yaml_text",
     "plain",

@@ -11,6 +11,7 @@ CI logs turn into links. The loader collects several errors per file before it g
 from __future__ import annotations
 
 import difflib
+import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -25,6 +26,16 @@ class Mark:
 
     def __str__(self) -> str:
         return f"{self.file}:{self.line}:{self.column}"
+
+
+def display_path(path: os.PathLike[str] | str) -> str:
+    """``path`` as an error message names it: relative to the working directory when it is below or
+    beside it, else absolute."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # pragma: no cover - other drive on Windows
+        return str(path)
+    return rel if not rel.startswith(".." + os.sep + "..") else str(path)
 
 
 def suggest(word: str, candidates: Iterable[str]) -> str | None:

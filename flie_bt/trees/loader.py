@@ -9,7 +9,6 @@ name; nothing here imports a backend.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 import py_trees
 
 from flie_bt.config import backends
-from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, display_path, suggest
 from flie_bt.config.fields import Field, build, check_fields, dataclass_fields
 from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text, plain
 from flie_bt.faults import FAULT_TYPES
@@ -71,14 +70,6 @@ class Mission:
         return py_trees.trees.BehaviourTree(root=self.root)
 
 
-def _display(path: Path) -> str:
-    try:
-        rel = os.path.relpath(path)
-    except ValueError:  # pragma: no cover - other drive on Windows
-        return str(path)
-    return rel if not rel.startswith(".." + os.sep + "..") else str(path)
-
-
 def _existing_file(base: Path, name: str) -> tuple[Path | None, str]:
     """(resolved path, "") of an existing file ``name`` relative to ``base``, or (None or the path, why
     not). A name with a NUL byte, or too long for the file system, is "not found", not an exception."""
@@ -91,7 +82,7 @@ def _existing_file(base: Path, name: str) -> tuple[Path | None, str]:
             return target, ""
     except (OSError, ValueError) as exc:  # ENAMETOOLONG, EACCES
         return None, f"not a usable path ({exc.strerror if isinstance(exc, OSError) else exc})"
-    return target, f"not found (looked for {_display(target)})"
+    return target, f"not found (looked for {display_path(target)})"
 
 
 def _vmark(d: Any, key: Any, fallback: Mark) -> Mark:
@@ -334,7 +325,7 @@ class _Loader:
         is_mission: bool,
     ) -> None:
         """Check a file's sections, follow its includes, register its subtrees."""
-        name = _display(file)
+        name = display_path(file)
         top = Mark(name, 1, 1)
         if data is None:
             data = MarkedDict()
@@ -392,7 +383,7 @@ class _Loader:
                 continue
             target, is_lib = resolved
             if target in stack:
-                chain = " -> ".join(_display(p) for p in (*stack[stack.index(target) :], target))
+                chain = " -> ".join(display_path(p) for p in (*stack[stack.index(target) :], target))
                 self.error(
                     f"include cycle: {chain}", mark, ipath, expected="includes that do not include back"
                 )
@@ -400,7 +391,7 @@ class _Loader:
             if target in self.loaded:
                 if isinstance(item, dict) and ("parameters" in item or "remap" in item):
                     self.error(
-                        f"{_display(target)} is already included: these overrides would be ignored",
+                        f"{display_path(target)} is already included: these overrides would be ignored",
                         mark,
                         ipath,
                         expected="one include of each file, carrying its overrides",
@@ -409,7 +400,7 @@ class _Loader:
             self.loaded.add(target)
             sub_params, sub_remaps = params, remaps
             if isinstance(item, dict):
-                label = f"include {_display(target)}"
+                label = f"include {display_path(target)}"
                 if "parameters" in item:
                     values = item["parameters"]
                     if isinstance(values, MarkedDict):
@@ -430,7 +421,7 @@ class _Loader:
                     if rl is not None:
                         self.include_layers.append((rl, True))
                         sub_remaps = (*remaps, rl)
-            sub_data, problems = load_yaml(target, _display(target))
+            sub_data, problems = load_yaml(target, display_path(target))
             self.errors.extend(problems)
             if sub_data is None and problems:
                 continue
@@ -642,7 +633,7 @@ def check_mission(
     file = Path(path)
     try:
         exists = file.is_file()
-        display = _display(file.resolve()) if exists else str(path)
+        display = display_path(file.resolve()) if exists else str(path)
     except (OSError, ValueError) as exc:
         display = str(path)
         reason = exc.strerror if isinstance(exc, OSError) else str(exc)

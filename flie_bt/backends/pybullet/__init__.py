@@ -21,7 +21,6 @@ Parts, one job each: :mod:`.world` (world files and ground truth), :mod:`.scene`
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import Box, Structure, World, load_world, world_from_text
 from flie_bt.config.backends import RUN_LOOP_KEYS, BackendSchema, BackendType
-from flie_bt.config.errors import Mark, MissionError, MissionErrors
+from flie_bt.config.errors import Mark, MissionError, MissionErrors, display_path
 from flie_bt.config.fields import Field, build, dataclass_fields, value_mark
 from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.control.nmpc import NmpcParams
@@ -91,17 +90,9 @@ def _check_world(checked: dict, raw: Any, mark: Mark, base_dir: Path, errors: li
     path = (Path(base_dir) / world).resolve()
     if path.is_file():
         try:
-            load_world(path, display_name=_display(path))
+            load_world(path, display_name=display_path(path))
         except MissionErrors as exc:
             errors.extend(exc.errors)
-
-
-def _display(path: Path) -> str:
-    try:
-        rel = os.path.relpath(path)
-    except ValueError:  # pragma: no cover - other drive on Windows
-        return str(path)
-    return rel if not rel.startswith(".." + os.sep + "..") else str(path)
 
 
 def make_backend(
