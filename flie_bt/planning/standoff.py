@@ -78,14 +78,16 @@ def hold_standoff(
     pose = np.asarray(target, dtype=float).reshape(3).copy()
     q, dist = _nearest(cloud, pose)
     blocker = None
+    clear = clearance(pose, cloud, obstacles)
     for _ in range(PUSHES):
         o, o_dist = _nearest(obstacles, pose)
         if o is None or o_dist >= min(dist - resolution, d_safety - resolution):
             break
         pushed = _push(pose, o, d_safety)
-        if clearance(pushed, cloud, obstacles) <= clearance(pose, cloud, obstacles):
+        pushed_clear = clearance(pushed, cloud, obstacles)
+        if pushed_clear <= clear:
             break
-        pose, blocker = pushed, o
+        pose, blocker, clear = pushed, o, pushed_clear
         q = None
         _, dist = _nearest(cloud, pose)
     if q is not None:  # no seen obstacle nearer than P_c: the paper's correction, from P_c
@@ -131,8 +133,7 @@ def pass_narrow_gap(
             turned = start + np.array([c * step[0] - s * step[1], s * step[0] + c * step[1], step[2]])
             candidate = hold_standoff(turned, cloud, d_safety, obstacles)
             clear = clearance(candidate.position, cloud, obstacles)
-            passable = _passable(start, candidate.position, cloud, obstacles, 0.5 * d_safety)
-            if clear >= best_clear and passable:
+            if clear >= best_clear and _passable(start, candidate.position, cloud, obstacles, 0.5 * d_safety):
                 best, best_clear = candidate, clear
         if best is not None:
             return Standoff(best.position)  # across a mouth: the view stays on the face it follows

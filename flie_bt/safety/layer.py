@@ -250,9 +250,16 @@ class SafeBackend:
         """The vertical column from ``top`` down to the ground keeps the clearance (or is no column)."""
         if top[2] <= self.seen_space.params.ground_z:
             return True
-        need = required_clearance(self.seen_space, top, self.safety_params.clearance)
-        clear, _ = clearance_of(self.seen_space, [top, self._ground_below(top)], self.safety_params.clearance)
+        clear, need, _ = self._segment_clearance(top, self._ground_below(top))
         return clear >= need
+
+    def _segment_clearance(
+        self, start: np.ndarray, end: np.ndarray
+    ) -> tuple[float, float, np.ndarray | None]:
+        """(clearance of the segment, the clearance it must keep from ``start``, the nearest voxel)."""
+        need = required_clearance(self.seen_space, start, self.safety_params.clearance)
+        clear, where = clearance_of(self.seen_space, [start, end], self.safety_params.clearance)
+        return clear, need, where
 
     def _landing_spot(self, here: np.ndarray) -> np.ndarray | None:
         """The nearest point at this altitude (rings of LANDING_STEP m out to LANDING_SEARCH m) whose
@@ -274,8 +281,7 @@ class SafeBackend:
         return None
 
     def _check_column(self, start: np.ndarray, end: np.ndarray, what: str) -> None:
-        need = required_clearance(self.seen_space, start, self.safety_params.clearance)
-        clear, where = clearance_of(self.seen_space, [start, end], self.safety_params.clearance)
+        clear, need, where = self._segment_clearance(start, end)
         if clear < need:
             message = f"{what} passes {clear:.2f} m from a seen obstacle at {_fmt(where)}"
             self._intervene("refused", message)
@@ -306,7 +312,11 @@ class SafeBackend:
         active = self._active
         if active is not None and self._route and _near(position, active.position, WAYPOINT_TOLERANCE):
             self._next_leg(state, position)
-        elif self._land_at is not None and not self._route and _near(position, self._land_at, 0.2):
+        elif (
+            self._land_at is not None
+            and not self._route
+            and _near(position, self._land_at, WAYPOINT_TOLERANCE)
+        ):
             self._land_at = None
             self._active = None
             self._backend.land()
