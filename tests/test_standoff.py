@@ -4,7 +4,9 @@ corner's next wing), and crosses the mouth of a yard too narrow to hold the stan
 import numpy as np
 import pytest
 
-from flie_bt.planning.standoff import clearance, hold_standoff, pass_narrow_gap
+import math
+
+from flie_bt.planning.standoff import clearance, corner_turn, hold_standoff, pass_narrow_gap
 
 D = 1.0
 
@@ -30,7 +32,10 @@ def test_a_flat_face_alone_gives_the_paper_correction_unchanged():
     assert alone.position[1] == pytest.approx(1.0, abs=1e-9) and alone.position[0] == pytest.approx(0.2)
     # the map's voxels of the same face are no nearer than P_c by a voxel: nothing changes
     same = hold_standoff(target, face, D, voxels(face))
-    assert np.allclose(same.position, alone.position) and same.blocker is None and alone.blocker is None
+    assert np.allclose(same.position, alone.position)
+    # both corrected from P_c's point straight ahead: no turn
+    assert same.decided_by == pytest.approx([0.2, 0.0, 1.0], abs=0.06)
+    assert corner_turn(same, math.radians(-90.0), 60.0) is None
 
 
 def test_a_concave_corner_keeps_d_safety_from_the_wing_the_crop_misses():
@@ -43,7 +48,24 @@ def test_a_concave_corner_keeps_d_safety_from_the_wing_the_crop_misses():
     assert clearance(held.position, wing_a, seen) >= D - 0.1  # d_safety from both walls (within a voxel)
     assert held.position[:2] == pytest.approx([-1.0, 1.0], abs=0.1)
     assert held.position[2] == target[2]
-    assert held.blocker is not None and abs(held.blocker[0]) <= 0.1  # wing B decided: the view turns to it
+    assert held.decided_by is not None and abs(held.decided_by[0]) <= 0.1  # wing B decided the pose
+    # the view faced wing A (-y); wing B lies 90° off it, at +x: the view turns to face it
+    assert corner_turn(held, math.radians(-90.0), 60.0) == pytest.approx(0.0, abs=math.radians(10.0))
+
+
+def test_a_corner_both_walls_of_which_are_in_p_c_turns_the_view_to_the_next_wing():
+    cloud = np.vstack([wall(-4, 0, 0, 0), wall(0, 0, 0, 4)])  # both wings in the frame's crop
+    held = hold_standoff(np.array([-0.6, 1.0, 1.0]), cloud, D)  # the step along A, 0.6 m from B
+    assert held.position[:2] == pytest.approx([-1.0, 1.0], abs=0.02)  # pushed back off wing B
+    assert corner_turn(held, math.radians(-90.0), 60.0) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_wrapping_round_a_convex_edge_keeps_the_view_on_the_edge():
+    face = wall(-4, 0, 0, 0)  # wing A ends at x = 0: a convex edge
+    o_h = 2.0 * math.tan(math.radians(43.0)) * D * 0.2  # the paper's overlap step at d = 1 m
+    held = hold_standoff(np.array([o_h, 1.0, 1.0]), face, D)  # the step past the edge
+    assert clearance(held.position, face) == pytest.approx(D, abs=1e-6)  # pulled in to the edge
+    assert corner_turn(held, math.radians(-90.0), 60.0) is None  # ~20° off: no turn
 
 
 def test_a_narrow_yard_is_crossed_at_its_mouth_not_entered():

@@ -18,9 +18,10 @@ from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
+from flie_bt.planning.exploration import wrap_angle
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
 from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe
-from flie_bt.planning.standoff import pass_narrow_gap
+from flie_bt.planning.standoff import corner_turn, pass_narrow_gap
 
 
 class Inspect(FlieBehaviour):
@@ -132,6 +133,24 @@ class Inspect(FlieBehaviour):
             doc="... by at most this angle either way (0: never; the safety layer then refuses the pose).",
         ),
         Parameter(
+            "corner_turn_deg",
+            float,
+            60.0,
+            "deg",
+            1.0,
+            180.0,
+            doc="With hold_standoff: when the point the standoff was corrected from lies more than this "
+            "off the view direction (a concave corner's next wing: ~90°; wrapping round a convex edge "
+            "turns ~20° a step), the view turns to it and the loop follows that wing.",
+        ),
+        Parameter(
+            "corner_view",
+            bool,
+            True,
+            doc="... turning in two views: first into the corner (halfway), then to the wing. From "
+            "either wall's last pose the strip next to the corner lies outside the view.",
+        ),
+        Parameter(
             "edge_check",
             bool,
             False,
@@ -234,6 +253,7 @@ class Inspect(FlieBehaviour):
         self._steps = 0
         self._sent_at = 0.0
         self.target: ViewPose | None = None
+        self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -251,6 +271,7 @@ class Inspect(FlieBehaviour):
         self._moving = False
         self._steps = 0
         self.target = None
+        self._after_corner_view = None
         self.request_frame()
 
     def update(self) -> Status:
@@ -319,24 +340,21 @@ class Inspect(FlieBehaviour):
         visited = bool(self.read(keys.VISITED_SCENE, False))
         forced = bool(p.max_loop_steps) and seen_loop.steps >= p.max_loop_steps
         climb = visited or forced
-        nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
-        if p.hold_standoff:  # finished structures included in ``seen``: they are obstacles
-            frame = self.read(keys.FRAME, None)
-            obstacles = None if frame is None else frame.obstacles
-            held = pass_narrow_gap(
-                position, nxt.position, seen, p.d_safety, obstacles, p.gap_tolerance, p.gap_turn_deg
-            )
-            yaw = nxt.yaw
-            if held.blocker is not None:  # a wing P_c missed decided the pose: follow it from here
-                yaw = math.atan2(held.blocker[1] - held.position[1], held.blocker[0] - held.position[0])
-            nxt = ViewPose(position=held.position, yaw=yaw)
+        queued, self._after_corner_view = self._after_corner_view, None
+        turning = queued is not None and not climb  # this frame is a corner's view: on to the wing's
+        if turning:
+            nxt = queued
+        else:
+            nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
+            if p.hold_standoff:
+                nxt = self._held(position, nxt, seen)
         self.write(keys.INSPECTION_POSES, poses)
         if climb:  # the loop is complete: is it the last?
             last_level = bool(p.max_levels) and level + 1 >= p.max_levels
             if last_level or level_finished(seen_loop, float(nxt.position[2]), p.top_fraction):
                 return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
-        if not climb and self._at_new_edge(np.asarray(poi, dtype=float), position):
+        if not (climb or turning) and self._at_new_edge(np.asarray(poi, dtype=float), position):
             self.write(keys.INSPECTION_EDGE, here)
             self.feedback_message = (
                 f"step {self._steps}: convex edge at {common.fmt_xyz(poi)}; looking for a continuation (E1)"
@@ -360,6 +378,25 @@ class Inspect(FlieBehaviour):
             f"yaw {math.degrees(nxt.yaw):.0f}°"
         )
         return Status.RUNNING
+
+    def _held(self, position: np.ndarray, planned: ViewPose, seen: np.ndarray) -> ViewPose:
+        """The planned pose at d_safety from what was seen (finished structures included: they are
+        obstacles), turned to a concave corner's next wing; with ``corner_view`` the corner's view
+        comes first and the wing's is queued."""
+        p = self.params
+        frame = self.read(keys.FRAME, None)
+        obstacles = None if frame is None else frame.obstacles
+        held = pass_narrow_gap(
+            position, planned.position, seen, p.d_safety, obstacles, p.gap_tolerance, p.gap_turn_deg
+        )
+        wing = corner_turn(held, planned.yaw, p.corner_turn_deg)
+        if wing is None:
+            return ViewPose(position=held.position, yaw=planned.yaw)
+        if not p.corner_view:
+            return ViewPose(position=held.position, yaw=wing)
+        self._after_corner_view = ViewPose(position=held.position, yaw=wing)
+        halfway = planned.yaw + 0.5 * float(wrap_angle(wing - planned.yaw))
+        return ViewPose(position=held.position, yaw=float(wrap_angle(halfway)))
 
     def _fly_to(self, pose: ViewPose) -> None:
         assert self.backend is not None

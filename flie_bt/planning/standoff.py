@@ -23,16 +23,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from flie_bt.perception.cloud import nearest_point
+from flie_bt.planning.exploration import wrap_angle
 
 
 @dataclass(frozen=True)
 class Standoff:
-    """A view pose's position after the standoff correction, and the seen obstacle (not in P_c) that
-    decided it, if one did: the view should turn to it (a concave corner's next wing is the face to
-    follow from here on)."""
+    """A view pose's position after the standoff correction, and the seen point (of P_c or a seen
+    obstacle) the last correction was taken from, if one was: when it lies well off the view direction
+    it is a concave corner's next wing, the face to follow from here on (:func:`corner_turn`)."""
 
     position: np.ndarray
-    blocker: np.ndarray | None = None
+    decided_by: np.ndarray | None = None
 
 
 PUSHES = 4  # pushes off seen obstacles at most (a corner settles in two)
@@ -77,7 +78,7 @@ def hold_standoff(
     into a narrower place)."""
     pose = np.asarray(target, dtype=float).reshape(3).copy()
     q, dist = _nearest(cloud, pose)
-    blocker = None
+    decided_by = None
     clear = clearance(pose, cloud, obstacles)
     for _ in range(PUSHES):
         o, o_dist = _nearest(obstacles, pose)
@@ -87,12 +88,12 @@ def hold_standoff(
         pushed_clear = clearance(pushed, cloud, obstacles)
         if pushed_clear <= clear:
             break
-        pose, blocker, clear = pushed, o, pushed_clear
+        pose, decided_by, clear = pushed, o, pushed_clear
         q = None
         _, dist = _nearest(cloud, pose)
     if q is not None:  # no seen obstacle nearer than P_c: the paper's correction, from P_c
-        pose = _push(pose, q, d_safety)
-    return Standoff(pose, blocker)
+        pose, decided_by = _push(pose, q, d_safety), q
+    return Standoff(pose, decided_by)
 
 
 def clearance(point: np.ndarray, cloud: np.ndarray, obstacles: np.ndarray | None = None) -> float:
@@ -138,6 +139,26 @@ def pass_narrow_gap(
         if best is not None:
             return Standoff(best.position)  # across a mouth: the view stays on the face it follows
     return hold_standoff(goal, cloud, d_safety)
+
+
+def corner_turn(standoff: Standoff, yaw: float, min_turn_deg: float) -> float | None:
+    """The yaw facing the point that decided ``standoff`` when it lies more than ``min_turn_deg`` off
+    the planned view ``yaw``, else None.
+
+    Along a face the correction's point is straight ahead, and wrapping around a convex edge it turns
+    by atan(O_h/d) ≈ 20° a step; at a concave corner it is the next wing, about 90° off. Without the
+    turn the next step again leads into that wing, is pushed back, and the loop stands still.
+    """
+    point = standoff.decided_by
+    if point is None:
+        return None
+    dx, dy = float(point[0] - standoff.position[0]), float(point[1] - standoff.position[1])
+    if math.hypot(dx, dy) < 1e-6:
+        return None
+    facing = math.atan2(dy, dx)
+    if abs(float(wrap_angle(facing - yaw))) <= math.radians(min_turn_deg):
+        return None
+    return facing
 
 
 def _passable(

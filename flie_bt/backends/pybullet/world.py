@@ -692,9 +692,7 @@ def parse_world(data: Any, file: str = "<string>") -> World:
             c.error("a block reaches below the ground (z < 0)", mark, p, "blocks at z >= 0")
     if c.errors:
         raise MissionErrors(c.errors)
-    return World(
-        name, tuple(structures), start, ground_size, ground_texture, seed, file, metadata, geofence
-    )
+    return World(name, tuple(structures), start, ground_size, ground_texture, seed, file, metadata, geofence)
 
 
 def _parse_geofence(c: _Checker, data: Any, start: StartPose) -> Any:
