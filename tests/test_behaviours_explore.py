@@ -9,7 +9,7 @@ import pytest
 from py_trees.common import Status
 
 from flie_bt.backends.base import Reference
-from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3
+from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3, RejectTarget
 from flie_bt.planning.exploration import e1_headings, e2_headings
 from flie_bt.planning.inspection import ViewPose
 from flie_bt.testing import Harness, box, scripted_backend
@@ -261,3 +261,30 @@ def test_e3_reaches_the_far_side_of_a_loop_cut_short_along_the_flown_path():
     first_view = b.references[len(e3.transits)]
     np.testing.assert_allclose(first_view.position, loop[-1].position + np.array([0.3, 0.0, 0.0]))
     assert b.min_clearance > 0.7  # the loop's own (0.79 at the corners); a straight line crosses the block
+
+
+def test_a_view_whose_target_was_rejected_gives_way_to_the_next_best():
+    """After a failed approach (RejectTarget), exploration from the same spot chooses another view."""
+    ahead = box((2.0, 0.0, 1.0), (0.2, 1.0, 2.0))  # a narrow wall ahead (+x)
+    side = box((0.0, 2.8, 1.0), (2.0, 0.3, 2.0))  # a wide wall to the left (+y): the best view
+    first = Harness(ExploreE2(), at_origin(ahead, side))
+    first.tick_until(Status.SUCCESS, max_ticks=1000)
+    rejected = first.get("explore/target")
+    assert rejected.yaw == pytest.approx(math.pi / 2, abs=0.3)
+    again = Harness(ExploreE2(), at_origin(ahead, side), blackboard={"explore/rejected": [rejected]})
+    again.tick_until(Status.SUCCESS, max_ticks=1000)
+    target = again.get("explore/target")
+    assert abs(target.yaw) < 0.3 and target.position[0] == pytest.approx(0.9, abs=0.1)  # the wall ahead
+    assert again.feedback.startswith("E2: G = ")
+
+
+def test_reject_target_remembers_the_failed_target_and_gives_up_after_max_rejections():
+    target = ViewPose(np.array([1.0, 0.0, 1.0]), 0.0)
+    harness = Harness(RejectTarget(max_rejections=2), gather=False, blackboard={"explore/target": target})
+    assert harness.tick() == Status.SUCCESS
+    assert harness.get("explore/target") is None and harness.get("explore/rejected") == [target]
+    assert harness.tick() == Status.FAILURE and harness.feedback == "no target to reject"
+    harness.set("explore/target", target)
+    assert harness.tick() == Status.SUCCESS and len(harness.get("explore/rejected")) == 2
+    harness.set("explore/target", target)
+    assert harness.tick() == Status.FAILURE and harness.feedback == "2 targets rejected already: giving up"

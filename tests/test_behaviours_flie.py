@@ -15,7 +15,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
+from flie_bt.backends.base import BackendError, FlightState
 from flie_bt.behaviours import (
     ExploreE1,
     ExploreE2,
@@ -26,6 +26,7 @@ from flie_bt.behaviours import (
     Inspect,
     InspectionEngaged,
     Land,
+    RejectTarget,
     ReturnToBase,
     SceneRecog,
     StructureInView,
@@ -71,7 +72,11 @@ def flie_tree(altitude: float = 1.0) -> py_trees.behaviour.Behaviour:
         children=[
             Selector("InspectOrSearch", memory=True, children=[inspection, exploration]),
             target_found,
-            GoTo(name="Approach", key="/flie/explore/target"),
+            Selector(
+                "ApproachOrReject",
+                memory=True,
+                children=[GoTo(name="Approach", key="/flie/explore/target"), RejectTarget()],
+            ),
         ],
     )
     flie = py_trees.decorators.FailureIsSuccess(
@@ -197,6 +202,44 @@ def test_e1_re_engages_after_the_structure_is_lost():
     # re-engaged: the same structure's inspection continued (one structure, base loop kept growing)
     assert harness.get("inspected/count") == 1
     assert len(harness.get("inspected/pois")) > 20
+
+
+class RefusesTheFirstApproach:
+    """A test double of the safety layer's refusal: the first reference sent to the exploration target
+    raises BackendError, as SafeBackend does when no route keeps the clearance."""
+
+    def __init__(self, backend) -> None:
+        self._backend = backend
+        self.refused: np.ndarray | None = None
+
+    def set_reference(self, reference) -> None:
+        target = py_trees.blackboard.Blackboard.storage.get("/flie/explore/target")
+        if self.refused is None and target is not None and np.allclose(reference.position, target.position):
+            self.refused = np.asarray(target.position, dtype=float)
+            raise BackendError("safety: no route keeps 0.50 m from what was seen (test double)")
+        self._backend.set_reference(reference)
+
+    def __getattr__(self, name):
+        return getattr(self._backend, name)
+
+
+@pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])
+def test_a_refused_approach_explores_again_and_takes_the_next_structure(tree):
+    side = box((0.0, 2.8, 0.8), (1.0, 1.0, 1.6), texture=2)  # left (+y), 2.3 m away
+    backend = RefusesTheFirstApproach(scripted_backend([BOX_B, side], start=(0.0, 0.0, 0.0)))
+    harness = run_mission(backend, max_ticks=40000, tree=tree)
+    assert backend.refused is not None
+    assert harness.happened_in_order(
+        ("ExploreE2", Status.SUCCESS),
+        ("Approach", Status.FAILURE),
+        ("RejectTarget", Status.SUCCESS),
+        ("ExploreE2", Status.SUCCESS),
+        ("Approach", Status.SUCCESS),
+        ("Inspect", Status.SUCCESS),
+    )
+    rejected = harness.get("explore/rejected")
+    assert len(rejected) == 1 and np.allclose(rejected[0].position, backend.refused)
+    assert harness.get("outcome") == "complete" and harness.get("inspected/count") >= 1
 
 
 @pytest.mark.parametrize("tree", [flie_tree, shipped_tree], ids=["python", "yaml"])

@@ -1,10 +1,10 @@
 """planning.standoff: the next view pose keeps d_safety from the seen obstacles P_c misses (a concave
 corner's next wing), and crosses the mouth of a yard too narrow to hold the standoff in."""
 
+import math
+
 import numpy as np
 import pytest
-
-import math
 
 from flie_bt.planning.standoff import clearance, corner_turn, hold_standoff, pass_narrow_gap
 

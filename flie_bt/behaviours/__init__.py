@@ -9,7 +9,7 @@ from __future__ import annotations
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.conditions import InspectionEngaged, StructureInView
-from flie_bt.behaviours.explore import ExploreE1, ExploreE2, ExploreE3
+from flie_bt.behaviours.explore import ExploreE1, ExploreE2, ExploreE3, RejectTarget
 from flie_bt.behaviours.flight import GoTo, Land, ReturnToBase, TakeOff
 from flie_bt.behaviours.inspect import Inspect
 from flie_bt.behaviours.parameters import REQUIRED, Parameter, ParameterError
@@ -30,6 +30,7 @@ BEHAVIOURS: dict[str, type[FlieBehaviour]] = {
         ExploreE1,
         ExploreE2,
         ExploreE3,
+        RejectTarget,
         StructureInView,
         InspectionEngaged,
     )
@@ -51,6 +52,7 @@ __all__ = [
     "Land",
     "Parameter",
     "ParameterError",
+    "RejectTarget",
     "ReturnToBase",
     "SceneRecog",
     "StructureInView",

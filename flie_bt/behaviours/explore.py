@@ -92,7 +92,7 @@ class _Explore(FlieBehaviour):
         common.EXCLUDE_RADIUS,
         *common.MOTION,
     )
-    READS = (keys.POSE, keys.FRAME_SEQ, keys.FRAME, keys.CAPTURE_POSE, keys.INSPECTED_POIS)
+    READS = (keys.POSE, keys.FRAME_SEQ, keys.FRAME, keys.CAPTURE_POSE, keys.INSPECTED_POIS, keys.REJECTED)
     WRITES = (keys.FRAME_REQUEST, keys.GAINS, keys.TARGET, keys.PHASE, keys.REFERENCE)
 
     def __init__(
@@ -245,6 +245,14 @@ class _Explore(FlieBehaviour):
         self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}"
         return Status.FAILURE
 
+    def _rejected(self, target: ViewPose) -> bool:
+        """Was an approach to about ``target`` tried and failed (``/flie/explore/rejected``)?"""
+        here = np.asarray(target.position, dtype=float)
+        return any(
+            float(np.linalg.norm(np.asarray(r.position, dtype=float) - here)) < self.params.d_safety
+            for r in self.read(keys.REJECTED, None) or []
+        )
+
     def excluded(self) -> np.ndarray | None:
         """POIs whose surroundings do not count for G (finished structures)."""
         return self.read(keys.INSPECTED_POIS, None)
@@ -264,7 +272,8 @@ class _Explore(FlieBehaviour):
         return cloud, position
 
     def _choose(self, index: int) -> Status | None:
-        """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked).
+        """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked)
+        or was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``).
 
         Blocked: the approach pose, backed off until d_safety from everything seen, is within
         ``position_tolerance`` of the vehicle while the point is farther than d_safety. Flying there
@@ -281,6 +290,9 @@ class _Explore(FlieBehaviour):
         moved = float(np.linalg.norm(np.asarray(target.position) - position))
         reach = float(np.linalg.norm(np.asarray(poi)[:2] - position[:2]))
         if self.params.skip_blocked and moved < tolerance and reach > self.params.d_safety + tolerance:
+            self.blocked.add(index)
+            return None
+        if self._rejected(target):
             self.blocked.add(index)
             return None
         self.write(keys.TARGET, target)
@@ -520,3 +532,52 @@ class ExploreE3(_Explore):
     def finished(self, found: bool) -> None:
         """The base loop has been backtracked: forget it."""
         self.write(keys.INSPECTION_POSES, [])
+
+
+class RejectTarget(FlieBehaviour):
+    """After a failed approach: remember its target so that exploration chooses another, and go on.
+
+    The FLIE round is explore, then approach (``GoTo`` on ``/flie/explore/target``). When the approach
+    fails (the safety layer finds no route, a reactive stop, a timeout), ending the round would end the
+    mission as if nothing were left to find. This behaviour, the approach's fallback, appends the target
+    to ``/flie/explore/rejected`` and clears it: the next round explores again from where the vehicle is,
+    and every policy skips views whose target is within d_safety of a rejected one.
+
+    Reads/writes: ``/flie/explore/target``, ``/flie/explore/rejected``.
+
+    Status: SUCCESS when a target was rejected (the round ends; the next explores again); FAILURE when
+    there is no target, or after ``max_rejections`` (the mission then ends as when nothing is found).
+    """
+
+    PARAMETERS = (
+        Parameter(
+            "max_rejections",
+            int,
+            6,
+            "targets",
+            0,
+            1000,
+            doc="Give up (FAILURE) once this many targets were rejected in the mission; 0 = never reject.",
+        ),
+    )
+    READS = (keys.TARGET, keys.REJECTED)
+    WRITES = (keys.TARGET, keys.REJECTED)
+    NEEDS_BACKEND = False
+
+    def update(self) -> Status:
+        """Reject the target, or fail."""
+        target = self.read(keys.TARGET, None)
+        rejected = list(self.read(keys.REJECTED, None) or [])
+        if target is None:
+            self.feedback_message = "no target to reject"
+            return Status.FAILURE
+        if len(rejected) >= self.params.max_rejections:
+            self.feedback_message = f"{len(rejected)} targets rejected already: giving up"
+            return Status.FAILURE
+        self.write(keys.REJECTED, [*rejected, target])
+        self.write(keys.TARGET, None)
+        self.feedback_message = (
+            f"approach to {common.fmt_xyz(target.position)} failed; target {len(rejected) + 1} of at most "
+            f"{self.params.max_rejections} rejected: exploring again"
+        )
+        return Status.SUCCESS

@@ -178,6 +178,13 @@ TARGET = _k(
     "view's cloud, facing it. GoTo(key='/flie/explore/target') flies there.",
     "ExploreE1, ExploreE2, ExploreE3",
 )
+REJECTED = _k(
+    "explore/rejected",
+    "list[ViewPose]",
+    "Exploration targets whose approach failed (refused by the safety layer, blocked, not reached): "
+    "exploration does not choose a view whose target is within d_safety of one of them.",
+    "RejectTarget",
+)
 PHASE = _k("explore/phase", "str", "Last exploration policy run ('E1', 'E2', 'E3').", "ExploreE1/E2/E3")
 
 # --- mission ------------------------------------------------------------------------------------------

@@ -32,8 +32,10 @@ subtrees:
   FlieRound:
     doc: >-
       One round: inspect the structure in view (Algorithm 1), or search for one (Algorithm 2), then fly
-      to what was found. SUCCESS after approaching a structure (the next round inspects it); FAILURE when
-      nothing was found (E3 found nothing after a finished inspection, or E1/E2/E3 all found nothing).
+      to what was found. SUCCESS after approaching a structure (the next round inspects it), or after
+      an approach failed (refused, blocked: RejectTarget remembers the target and the next round explores
+      again, choosing another); FAILURE when nothing was found (E3 found nothing after a finished
+      inspection, or E1/E2/E3 all found nothing) or RejectTarget gave up.
     tree:
       sequence:
         memory: true
@@ -49,9 +51,14 @@ subtrees:
               variable: /flie/explore/target
               operator: "!="
               value: null
-          - GoTo:
-              name: Approach
-              key: /flie/explore/target
+          - selector:
+              name: ApproachOrReject
+              memory: true
+              children:
+                - GoTo:
+                    name: Approach
+                    key: /flie/explore/target
+                - RejectTarget
 
   Inspection:
     doc: >-
