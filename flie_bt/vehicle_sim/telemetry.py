@@ -151,8 +151,7 @@ class Telemetry:
     def tick(self, dt: float) -> None:
         """One control period: drain the battery, send what is due."""
         sim = self.sim
-        cmd = getattr(sim.airframe, "_command", None)
-        thrust = (cmd[3] / 9.81) if cmd is not None else 0.0
+        thrust = sim.airframe.command[3] / 9.81
         self.battery.drain(thrust, sim.armed, dt)
         due = self.streams.take_due(sim.time)
         if due:

@@ -2,10 +2,11 @@
 behind :class:`flie_bt.backends.base.Backend`.
 
 Time passes only in :meth:`PybulletBackend.advance`: it steps physics at ``physics_rate`` (240 Hz by
-default) and, every ``1 / control_rate`` seconds (0.05 s), runs the position loop on the *estimated*
-state — a reference governor that moves a set point towards the latest reference at ``max_speed``, the
-NMPC for [φ, θ, T] and the yaw loop for ψ̇ — and hands u = [φ, θ, ψ̇, T] to the flight controller, which
-runs at the physics rate on the true attitude (as a PixHawk does on its IMU). Contacts with a structure
+default) and, every ``1 / control_rate`` seconds (0.05 s), runs the position loop
+(:mod:`flie_bt.control.position_loop`: reference governor, NMPC, yaw loop, hover-thrust estimator) on the
+*estimated* state — or flies an external attitude command (``attitude_source``, the loopback flight
+controller's attitude mode) — and hands u = [φ, θ, ψ̇, T] to the flight controller, which runs at the
+physics rate on the true attitude (as a PixHawk does on its IMU). Contacts with a structure
 (or with the ground while flying) end the flight: FlightState.FAILED, with :attr:`failure` saying what
 was hit, where and when. Frames are rendered only when :meth:`frame` is called, at the true camera pose,
 and stamped with the pose the vehicle *believes* it had (so drift misplaces the cloud, as on a real MAV).
@@ -22,6 +23,7 @@ import sys
 import tempfile
 import time as _time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,11 +38,15 @@ from flie_bt.backends.pybullet.scene import build_scene, scene_boxes
 from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
 from flie_bt.backends.pybullet.world import World
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
+from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
 from flie_bt.faults import FaultInjector, Faults
 from flie_bt.perception.camera import optical_pose, rotation_rpy
 from flie_bt.quiet import quiet_c_output
 
 GRAVITY = 9.81
+CLIMB_OUT = 0.3  # m above the ground: a take-off on an attitude command is airborne (ground contact: a crash)
+# An external attitude command for the current estimate: u = [φ, θ, ψ̇, T], or None to fly the position loop.
+AttitudeSource = Callable[[VehicleState], tuple[float, float, float, float] | None]
 
 
 @dataclass(frozen=True)
@@ -54,11 +60,8 @@ class SimulationParams:
     land_speed: float = 0.4  # m/s descent set-point speed while LANDING
     yaw_gain: float = 1.5  # 1/s, yaw loop P gain
     yaw_max_rate: float = 0.8  # rad/s
-    # Hover-thrust estimation (as PX4's): the NMPC has no integral action, so a hover thrust that
-    # differs from the model's g (motor spread, lag, the mixer's nominal coefficients) leaves a steady
-    # altitude offset (4 cm here). The altitude error (set point − estimate) is integrated into a
-    # thrust offset added to the NMPC's T, at this gain (m/s² per m·s), bounded by hover_bias_max;
-    # only while the set point holds its altitude (a climb's tracking lag would wind it up).
+    # Hover-thrust estimation (flie_bt.control.position_loop): without it the NMPC, which has no integral
+    # action, leaves a steady altitude offset (4 cm here). Gain in m/s² per m·s, bounded by hover_bias_max.
     hover_gain: float = 1.5
     hover_bias_max: float = 2.0  # m/s²
     solver: str = "rti"  # NMPC solver (see flie_bt.control.nmpc.Nmpc.SOLVERS; rti is its default)
@@ -101,7 +104,10 @@ class PybulletBackend:
         seed: int = 0,
         texture_dir: Path | None = None,
         faults: Faults = Faults(),  # noqa: B008
+        attitude_source: AttitudeSource | None = None,
     ) -> None:
+        """``attitude_source``, asked every control step while taking off or flying, replaces the
+        position loop whenever it returns a command (a take-off on it is airborne at ``CLIMB_OUT``)."""
         steps = sim.physics_rate / sim.control_rate
         if sim.physics_rate < 240 or abs(steps - round(steps)) > 1e-9:
             raise BackendError(
@@ -157,8 +163,13 @@ class PybulletBackend:
             self.pose_source = PoseSource(pose, seed=seed + 1)
             self.fault_injector = FaultInjector(faults, run_seed=seed)  # before _measure(): pose faults
             self._last_frame: SensorFrame | None = None  # what a stalled camera hands out again
-            self.nmpc = Nmpc(nmpc_params, solver=sim.solver)
-            self.yaw_loop = YawController(sim.yaw_gain, sim.yaw_max_rate)
+            self.loop = PositionLoop(
+                Nmpc(nmpc_params, solver=sim.solver),
+                YawController(sim.yaw_gain, sim.yaw_max_rate),
+                PositionLoopParams(sim.control_rate, sim.max_speed, sim.hover_gain, sim.hover_bias_max),
+            )
+            self.loop.idle(start)
+            self.attitude_source = attitude_source
             self.stats = BackendStats()
             self.last_nmpc: NmpcResult | None = None  # the last solve (telemetry: ok, solve time, status)
             self.failure: str | None = None
@@ -166,15 +177,12 @@ class PybulletBackend:
             self._step_count = 0
             self._pending = 0.0
             self._target: Reference | None = None  # the latest reference (set_reference, takeoff, land)
-            self._setpoint = start.copy()  # the governor's set point, moving towards the target
             self._command = (0.0, 0.0, 0.0, 0.0)  # last u = [φ, θ, ψ̇, T]
-            self._hover_bias = 0.0  # m/s², the hover-thrust estimator's offset on T
-            self._failing_since: float | None = None  # first failed NMPC solve of the current run
             self._touchdown_time = 0.0
             self._wall_start: float | None = None
             self._frame_cache: tuple[int, SensorFrame] | None = None
             self._truth = self.vehicle.read()
-            self._estimate = self._measure()
+            self._estimate = self.measure()
         except BaseException:
             self.close()  # do not leak the physics client or the textures when building fails
             raise
@@ -190,18 +198,28 @@ class PybulletBackend:
 
     def takeoff(self, altitude: float) -> None:
         """Climb to ``altitude`` metres above the ground at the take-off point, holding x, y and yaw."""
+        if not (math.isfinite(altitude) and altitude > 0):
+            raise BackendError(f"take-off altitude must be > 0 m, got {altitude}")
+        est = self._estimate
+        self.takeoff_to(
+            Reference(np.array([est.position[0], est.position[1], self._ground_z + altitude]), est.yaw)
+        )
+
+    def takeoff_to(self, reference: Reference) -> None:
+        """Take off towards ``reference`` (TAKING_OFF until within ``takeoff_tolerance`` of it); while
+        taking off, a new take-off target (a reference through :meth:`set_reference` ends the take-off)."""
         if self._flight_state is FlightState.DISARMED:
             raise BackendError("cannot take off: the vehicle is not armed (call arm() first)")
         if self._flight_state is FlightState.FAILED:
             raise BackendError(f"cannot take off: {self.failure}")
-        if not (math.isfinite(altitude) and altitude > 0):
-            raise BackendError(f"take-off altitude must be > 0 m, got {altitude}")
-        est = self._estimate
+        position = np.asarray(reference.position, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(position)) and math.isfinite(reference.yaw)):
+            raise BackendError(
+                f"take-off target must be finite, got {position.tolist()}, yaw {reference.yaw}"
+            )
         if self._flight_state is FlightState.LANDED:
-            self.nmpc.reset()
-            self._setpoint = est.position.copy()
-        target = np.array([est.position[0], est.position[1], self._ground_z + altitude])
-        self._target = Reference(target, est.yaw)
+            self.loop.restart(self._estimate.position)
+        self._target = Reference(position.copy(), reference.yaw)
         self._flight_state = FlightState.TAKING_OFF
 
     def land(self) -> None:
@@ -224,7 +242,7 @@ class PybulletBackend:
             est.roll,
             est.pitch,
             self._flight_state,
-            self._failing_since,
+            self.loop.failing_since,
         )
 
     def frame(self) -> SensorFrame | None:
@@ -263,6 +281,13 @@ class PybulletBackend:
         self._target = Reference(position.copy(), math.remainder(float(reference.yaw), 2.0 * math.pi))
         if self._flight_state in (FlightState.TAKING_OFF, FlightState.LANDING):
             self._flight_state = FlightState.FLYING
+
+    def disarm(self) -> None:
+        """Motors off, wherever the vehicle is (the flight controller's disarm); a failure stays FAILED."""
+        self._target = None
+        if self._flight_state is not FlightState.FAILED:
+            self._flight_state = FlightState.DISARMED
+        self.fc.command(0.0, 0.0, 0.0, 0.0)
 
     def time(self) -> float:
         """Simulated seconds since the start."""
@@ -315,6 +340,26 @@ class PybulletBackend:
             s.position.copy(), yaw, self.time(), s.velocity.copy(), roll, pitch, self._flight_state
         )
 
+    def measure(self) -> VehicleState:
+        """The pose source's estimate *now* (:meth:`state` is the one of the last control step, up to a
+        period old): what a flight controller's estimator streams."""
+        s = self._truth
+        roll, pitch, yaw = s.rpy
+        pos, yaw_est, vel = self.pose_source.estimate(s.position, yaw, s.velocity)
+        dp, dyaw = self.fault_injector.pose_offset(self.time())  # mocap noise, drift, jump (once per sample)
+        pos, yaw_est = pos + dp, math.remainder(yaw_est + dyaw, 2.0 * math.pi)
+        return VehicleState(pos, yaw_est, self.time(), vel, roll, pitch, self._flight_state)
+
+    @property
+    def ground_z(self) -> float:
+        """Ground height at the start (take-off altitudes are above it)."""
+        return self._ground_z
+
+    @property
+    def body_rates(self) -> np.ndarray:
+        """True body rates (FLU, rad/s), what the flight controller's gyro measures."""
+        return self._truth.body_rates.copy()
+
     @property
     def flight_state(self) -> FlightState:
         """The current flight state."""
@@ -328,7 +373,7 @@ class PybulletBackend:
     @property
     def setpoint(self) -> np.ndarray:
         """The governor's current position set point (what the NMPC tracks this step)."""
-        return self._setpoint.copy()
+        return self.loop.setpoint.copy()
 
     @property
     def command(self) -> tuple[float, float, float, float]:
@@ -336,56 +381,45 @@ class PybulletBackend:
         return self._command
 
     # ------------------------------------------------------------------ internals
-    def _measure(self) -> VehicleState:
-        s = self._truth
-        roll, pitch, yaw = s.rpy
-        pos, yaw_est, vel = self.pose_source.estimate(s.position, yaw, s.velocity)
-        dp, dyaw = self.fault_injector.pose_offset(self.time())  # mocap noise, drift, jump (once per sample)
-        pos, yaw_est = pos + dp, math.remainder(yaw_est + dyaw, 2.0 * math.pi)
-        return VehicleState(pos, yaw_est, self.time(), vel, roll, pitch, self._flight_state)
-
     def _control_step(self) -> None:
-        """20 Hz: measure, move the set point, solve the NMPC, command the flight controller."""
+        """20 Hz: measure, then the position loop (or the attitude source) commands the flight controller."""
         t0 = _time.perf_counter()
         self.pose_source.advance(1.0 / self.sim.control_rate)
-        self._estimate = est = self._measure()
+        self._estimate = est = self.measure()
         state = self._flight_state
         if state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED) or self._target is None:
             self._command = (0.0, 0.0, 0.0, 0.0)
             self.fc.command(*self._command)
-            self._failing_since = None  # no controller runs on the ground
+            self.loop.idle(est.position)  # no controller runs on the ground
+            return
+        attitude = None
+        if self.attitude_source is not None and state in (FlightState.TAKING_OFF, FlightState.FLYING):
+            attitude = self.attitude_source(est)
+        if attitude is not None:
+            self._command = attitude
+            self.fc.command(*attitude)
+            if state is FlightState.TAKING_OFF and est.position[2] - self._ground_z > CLIMB_OUT:
+                self._flight_state = FlightState.FLYING
             return
         target = self._target
-        speed = self.sim.land_speed if state is FlightState.LANDING else self.sim.max_speed
-        step = target.position - self._setpoint
-        dist = float(np.linalg.norm(step))
-        max_step = speed / self.sim.control_rate
-        self._setpoint = (
-            target.position.copy() if dist <= max_step else self._setpoint + step * (max_step / dist)
-        )
-        yaw_rate = self.yaw_loop.rate(est.yaw, target.yaw)
         x = np.concatenate([est.position, est.velocity, [est.roll, est.pitch]])
-        if self.fault_injector.nmpc_fails(self.time()):  # injected: the NMPC's own fallback, no solve
-            result = self.nmpc.fallback("injected failure", x, self._setpoint, est.yaw)
-        else:
-            result = self.nmpc.solve(x, self._setpoint, None, yaw=est.yaw, yaw_rate=yaw_rate)
-        self.last_nmpc = result
+        injected = self.fault_injector.nmpc_fails(self.time())  # the NMPC's own fallback, no solve
+        u = self.loop.step(
+            x,
+            est.yaw,
+            target.position,
+            target.yaw,
+            self.time(),
+            speed=self.sim.land_speed if state is FlightState.LANDING else None,
+            estimate_hover=state is FlightState.FLYING,
+            fail="injected failure" if injected else None,
+        )
+        self.last_nmpc = result = u.result
         self.stats.control_steps += 1
         self.stats.nmpc_solve_times.append(result.solve_time_s)
         self.stats.last_nmpc_status = result.status
-        if result.ok:
-            self._failing_since = None
-        else:
-            self.stats.nmpc_failures += 1
-            if self._failing_since is None:
-                self._failing_since = self.time()
-        settled = abs(float(target.position[2] - self._setpoint[2])) < 1e-9  # not in a climb/descent
-        if state is FlightState.FLYING and self.sim.hover_gain > 0 and settled:
-            dt = 1.0 / self.sim.control_rate
-            bound = self.sim.hover_bias_max
-            error = float(self._setpoint[2] - est.position[2])
-            self._hover_bias = min(bound, max(-bound, self._hover_bias + self.sim.hover_gain * error * dt))
-        self._command = (result.roll_cmd, result.pitch_cmd, yaw_rate, result.thrust + self._hover_bias)
+        self.stats.nmpc_failures += int(not result.ok)
+        self._command = (u.roll, u.pitch, u.yaw_rate, u.thrust)
         self.fc.command(*self._command)
         reached = float(np.linalg.norm(est.position - target.position)) < self.sim.takeoff_tolerance
         if state is FlightState.TAKING_OFF and reached:
