@@ -6,8 +6,8 @@ import threading
 
 import pytest
 
+from flie_bt.backends.mavlink import channel
 from flie_bt.backends.mavlink.clock import LockstepClock, WallClock
-from flie_bt.vehicle_sim import channel
 
 
 def test_wall_clock_waits_and_pumps():

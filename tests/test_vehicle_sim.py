@@ -144,7 +144,7 @@ def test_frames_over_the_side_channel(fc):
     _, client = fc
     reply = client.channel.call("frame", 5.0)
     assert reply is not None
-    from flie_bt.vehicle_sim.channel import decode_frame
+    from flie_bt.backends.mavlink.channel import decode_frame
 
     frame = decode_frame(*reply)
     assert frame.depth.shape == (40, 64) and frame.rgb.shape == (40, 64, 3)

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from flie_bt.backends.mavlink.channel import ChannelClient
 from flie_bt.backends.mavlink.link import mavlink, mavutil
-from flie_bt.vehicle_sim.channel import ChannelClient
 
 
 class RawClient:

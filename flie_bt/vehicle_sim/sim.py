@@ -23,7 +23,8 @@ What it emulates (and tests hold it to):
   parameter protocol over the parameters it implements (:mod:`.params`). Auto-disarm COM_DISARM_LAND
   (DISARM_DELAY) s after landing.
 * **Time**: in lock-step (default) the simulation advances only when the client asks on the side channel
-  (:mod:`.channel`), in control periods (0.05 s); in free-run it follows the wall clock x ``time_scale``.
+  (:mod:`flie_bt.backends.mavlink.channel`), in control periods (0.05 s); in free-run it follows the wall
+  clock x ``time_scale``.
 * **ArduCopter flavour** (``autopilot="ardupilot"``): ArduCopter mode numbers, boots in STABILIZE;
   GUIDED / GUIDED_NOGPS need no prior stream; in GUIDED, MAV_CMD_NAV_TAKEOFF (param7 = altitude above
   home) takes off and position or velocity targets are ignored on the ground; LAND lands; BRAKE, LOITER
@@ -55,11 +56,10 @@ from typing import Any
 import numpy as np
 
 from flie_bt.backends.base import FlightState, Reference
-from flie_bt.backends.mavlink import ardupilot, frames, px4
+from flie_bt.backends.mavlink import ardupilot, channel, frames, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
-from flie_bt.vehicle_sim import channel
 from flie_bt.vehicle_sim.airframe import Airframe
 from flie_bt.vehicle_sim.params import ParamTable, ardupilot_params, param_name, px4_params
 from flie_bt.vehicle_sim.telemetry import ONBOARD_RATES, ORIGIN_ALT, Telemetry, message_id

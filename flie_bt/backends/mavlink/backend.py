@@ -4,8 +4,8 @@ Two control modes, chosen in the mission:
 
 * ``position``: SET_POSITION_TARGET_LOCAL_NED (position + yaw, MAV_FRAME_LOCAL_NED) every control
   period; the flight controller's own position loop flies it.
-* ``attitude``: the project's NMPC runs here, on the companion, as in the PyBullet backend (a reference
-  governor moving the set point at ``max_speed``, the NMPC for [φ, θ, T], the yaw loop for ψ̇) and sends
+* ``attitude``: the project's NMPC runs here, on the companion, in the PyBullet backend's position loop
+  (:mod:`flie_bt.control.position_loop`: reference governor, NMPC, yaw loop, hover-thrust estimator) and sends
   SET_ATTITUDE_TARGET: the quaternion of (φ, θ, ψ_sp), ψ_sp = the measured yaw plus ψ̇ integrated over
   ``yaw_lead`` (the FC's yaw time constant, so that its P loop turns at ψ̇), body rates ignored, thrust
   (T + the hover-thrust estimator's bias) / g · ``hover_thrust`` clipped to [0, 1].
@@ -38,12 +38,13 @@ from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFr
 from flie_bt.backends.mavlink import frames
 from flie_bt.backends.mavlink.ardupilot import ArduPilot
 from flie_bt.backends.mavlink.camera import CameraSource, SimCamera
+from flie_bt.backends.mavlink.channel import ChannelClient
 from flie_bt.backends.mavlink.clock import LockstepClock, WallClock
 from flie_bt.backends.mavlink.link import MavlinkLink, mavlink
 from flie_bt.backends.mavlink.px4 import MAV_CMD_DO_SET_MODE, Px4
 from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyMonitor, SafetyParams
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
-from flie_bt.vehicle_sim.channel import ChannelClient
+from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
 
 LOG = logging.getLogger("flie_bt.mavlink")
 GRAVITY = 9.81
@@ -156,8 +157,13 @@ class MavlinkBackend:
                 source_component=params.source_component,
                 baud=params.baud,
             )
-            self.nmpc = Nmpc(nmpc or NmpcParams(dt=self.period), solver=params.solver)
-            self.yaw_loop = YawController(params.yaw_gain, params.yaw_max_rate)
+            self.loop = PositionLoop(
+                Nmpc(nmpc or NmpcParams(dt=self.period), solver=params.solver),
+                YawController(params.yaw_gain, params.yaw_max_rate),
+                PositionLoopParams(
+                    params.control_rate, params.max_speed, params.hover_gain, params.hover_bias_max
+                ),
+            )
             self.last_nmpc: NmpcResult | None = None
             self._phase = Phase.IDLE
             self._phase_since = self.clock.now()
@@ -165,11 +171,8 @@ class MavlinkBackend:
             self._target: Reference | None = None
             self._takeoff_target: Reference | None = None
             self._hold: Reference | None = None
-            self._setpoint = np.zeros(3)
             self._yaw_sp = 0.0
-            self._hover_bias = 0.0  # m/s² on T, the hover-thrust estimator (as the PyBullet backend's)
             self._sensors_wall_since = wall_time.monotonic()  # wall time arming began waiting for the camera
-            self._failing_since: float | None = None  # first failed NMPC solve of the current run
             self._sent_at: float | None = None
             self._tries = 0
             self._expected_mode: str | None = None
@@ -189,7 +192,7 @@ class MavlinkBackend:
         if self._phase is Phase.IDLE:
             state = self.state()
             self._hold = Reference(state.position.copy(), state.yaw)
-            self._setpoint = state.position.copy()
+            self.loop.idle(state.position)
             self._yaw_sp = state.yaw
             self._sensors_wall_since = wall_time.monotonic()
             self._enter(Phase.SENSORS if self.camera is not None else self._first_arming_phase())
@@ -246,7 +249,7 @@ class MavlinkBackend:
             a = fc.attitude
             roll, pitch, yaw = frames.euler_ned_to_enu(a.roll, a.pitch, a.yaw)
         return VehicleState(
-            position, yaw, now, velocity, roll, pitch, self._flight_state, self._failing_since
+            position, yaw, now, velocity, roll, pitch, self._flight_state, self.loop.failing_since
         )
 
     def frame(self) -> SensorFrame | None:
@@ -536,9 +539,7 @@ class MavlinkBackend:
         if self._phase is Phase.ACTIVE and self._flight_state is not FlightState.FAILED:
             if self._flight_state is FlightState.LANDED and self._takeoff_target is not None:
                 self._flight_state = FlightState.TAKING_OFF
-                self.nmpc.reset()
-                self._hover_bias = 0.0
-                self._setpoint = state.position.copy()
+                self.loop.restart(state.position)
             if (
                 self._flight_state is FlightState.TAKING_OFF
                 and self._target is not None
@@ -622,35 +623,25 @@ class MavlinkBackend:
         if not flying:
             roll = pitch = 0.0
             thrust = 0.0
-            self._failing_since = None
+            self.loop.idle(state.position)
             self._yaw_sp = state.yaw
-            self._setpoint = state.position.copy()
         else:
-            step = target.position - self._setpoint
-            dist = float(np.linalg.norm(step))
-            max_step = self.params.max_speed * self.period
-            self._setpoint = (
-                target.position.copy() if dist <= max_step else self._setpoint + step * (max_step / dist)
+            x = np.concatenate([state.position, state.velocity, [state.roll, state.pitch]])
+            u = self.loop.step(
+                x,
+                state.yaw,
+                target.position,
+                target.yaw,
+                self.time(),
+                estimate_hover=self._flight_state is FlightState.FLYING,
             )
+            self.last_nmpc = u.result
+            roll, pitch = u.roll, u.pitch
+            thrust = u.thrust / GRAVITY * self.params.hover_thrust
             # ψ_sp: the measured yaw plus ψ̇ integrated over the FC's yaw time constant (yaw_lead = 1 /
             # MC_YAW_P), so that the FC's P loop on ψ_sp turns at the commanded ψ̇ — the same yaw dynamics
             # as the simulation's rate command. Kept within 0.5 rad of the measured yaw.
-            rate = self.yaw_loop.rate(state.yaw, target.yaw)
-            x = np.concatenate([state.position, state.velocity, [state.roll, state.pitch]])
-            result = self.nmpc.solve(x, self._setpoint, None, yaw=state.yaw, yaw_rate=rate)
-            self.last_nmpc = result
-            if result.ok:
-                self._failing_since = None
-            elif self._failing_since is None:
-                self._failing_since = self.time()
-            roll, pitch = result.roll_cmd, result.pitch_cmd
-            if self._flight_state is FlightState.FLYING and self.params.hover_gain > 0:
-                bound, error = self.params.hover_bias_max, float(self._setpoint[2] - state.position[2])
-                self._hover_bias = min(
-                    bound, max(-bound, self._hover_bias + self.params.hover_gain * error * self.period)
-                )
-            thrust = (result.thrust + self._hover_bias) / GRAVITY * self.params.hover_thrust
-            ahead = max(-0.5, min(0.5, rate * self.params.yaw_lead))
+            ahead = max(-0.5, min(0.5, u.yaw_rate * self.params.yaw_lead))
             self._yaw_sp = frames.wrap(state.yaw + ahead)
         q = frames.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
         self.link.mav.set_attitude_target_send(

@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from flie_bt.backends.base import SensorFrame
-from flie_bt.vehicle_sim.channel import ChannelClient, decode_frame
+from flie_bt.backends.mavlink.channel import ChannelClient, decode_frame
 
 
 class CameraSource(Protocol):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from flie_bt.vehicle_sim.channel import ChannelClient
+from flie_bt.backends.mavlink.channel import ChannelClient
 
 
 class WallClock:

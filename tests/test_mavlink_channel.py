@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from flie_bt.backends.mavlink import channel
 from flie_bt.perception.camera import CameraIntrinsics
-from flie_bt.vehicle_sim import channel
 
 
 def test_messages_reassemble_from_any_split():

@@ -2,7 +2,8 @@
 
 A real vehicle has no such channel: its camera is a RealSense on the companion and time is the wall
 clock. The loopback flight controller serves both over one TCP connection so that the mission runs the
-same code path behind them. The protocol is deliberately small:
+same code path behind them. It lives with its client, the MAVLink backend; the simulator
+(:mod:`flie_bt.vehicle_sim`) imports it to serve it. The protocol is deliberately small:
 
 * every message is ``[4-byte big-endian n][n bytes of UTF-8 JSON header][blob 0][blob 1]...``, the
   header's ``"blobs"`` listing the byte length of each binary blob (absent: none);
