@@ -161,7 +161,7 @@ class PybulletBackend:
             if self.renderer == "egl" or sim.gui:
                 self.camera.renderer = p.ER_BULLET_HARDWARE_OPENGL
             self.pose_source = PoseSource(pose, seed=seed + 1)
-            self.fault_injector = FaultInjector(faults, run_seed=seed)  # before _measure(): pose faults
+            self.fault_injector = FaultInjector(faults, run_seed=seed)  # before measure(): pose faults
             self._last_frame: SensorFrame | None = None  # what a stalled camera hands out again
             self.loop = PositionLoop(
                 Nmpc(nmpc_params, solver=sim.solver),
