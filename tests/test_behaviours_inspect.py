@@ -236,3 +236,26 @@ def test_the_standoff_is_held_from_finished_structures_too():
     assert 1.0 - planned.position[0] < 0.5 and -0.2 < planned.position[1] < 1.5  # before the finished wall
     sent = backend.references[-1].position
     assert 1.0 - sent[0] == pytest.approx(1.0, abs=0.05)  # d_safety from the finished wall's face
+
+
+def test_edge_check_stops_at_both_ends_of_a_short_thin_section_not_at_an_end_s_second_corner():
+    """A broken wall's 0.6 m section, 0.15 m thick: the loop stops at one end (E1 then looks across),
+    resumes there, wraps that end's second corner ~90° later without stopping, and stops at the other
+    end, only 0.6 m from the first but 180° further round (issue 13: a distance rule skipped it)."""
+    piece = box((1.575, 0.0, 1.0), (0.15, 0.6, 2.0))  # near face x = 1.5, from y = -0.3 to 0.3
+    backend = facing(piece, x=0.5)
+    inspect = Inspect(edge_check=True, hold_standoff=True, max_loop_steps=200)
+    harness = Harness(inspect, backend)
+    harness.tick_until(Status.FAILURE, max_ticks=3000)
+    first = harness.get("inspection/edge")
+    assert first is not None and "convex edge" in inspect.feedback_message
+    first_poi = harness.get("poi").copy()
+    assert abs(first_poi[1]) == pytest.approx(0.3, abs=0.06)  # at one end of the near face
+    # E1 found nothing beyond: the inspection resumes where it stopped (engaged, at the edge pose)
+    harness.tick_until(Status.FAILURE, max_ticks=3000)
+    second = harness.get("inspection/edge")
+    second_poi = harness.get("poi")
+    assert second is not None and harness.get("inspection/level") == 0  # on the same loop
+    assert second_poi[1] * first_poi[1] < 0  # the other end
+    turned = abs(float(np.angle(np.exp(1j * (second.yaw - first.yaw)))))
+    assert turned > math.radians(135.0)  # from the far face: not the first end's second corner

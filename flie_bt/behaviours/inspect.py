@@ -158,14 +158,16 @@ class Inspect(FlieBehaviour):
             "continuation beyond it (a gap in a broken wall) before the planner wraps around the edge.",
         ),
         Parameter(
-            "edge_spacing",
+            "edge_turn_deg",
             float,
-            1.2,
-            "m",
+            135.0,
+            "deg",
             0.0,
-            100.0,
-            doc="With edge_check: an edge within this horizontal distance of the last one checked on "
-            "the same level is wrapped without stopping (the second corner of a wall's end).",
+            720.0,
+            doc="With edge_check: stop at an edge only once the view has turned this far (net) since "
+            "the last edge stopped at on this level, or after E1 crossed to a continuation: a wall "
+            "end's second corner comes ~90° after its first, the next end ≥ 180°, however short the "
+            "section between them.",
         ),
         Parameter(
             "inspect_foot",
@@ -247,7 +249,9 @@ class Inspect(FlieBehaviour):
             if p.inspect_foot
             else None
         )
-        self._last_edge: np.ndarray | None = None  # horizontal POI of the last edge stopped at (level)
+        self._last_edge: ViewPose | None = None  # capture pose of the last edge stopped at (this level)
+        self._turned = 0.0  # rad, the view's net turn since then
+        self._prev_yaw: float | None = None  # capture yaw of the previous step
         self._prev_poi: np.ndarray | None = None  # horizontal POI of the previous step (edge check)
         self._moving = False  # the POI moved along the surface at the previous step
         self._steps = 0
@@ -266,8 +270,11 @@ class Inspect(FlieBehaviour):
             self.write(keys.SCENE_NEW_LOOP, True)
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self._last_edge = None
+        elif self._last_edge is not None and not self._at(self._last_edge):
+            self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
         self.write(keys.INSPECTION_EDGE, None)
         self._prev_poi = None
+        self._prev_yaw = None
         self._moving = False
         self._steps = 0
         self.target = None
@@ -354,7 +361,10 @@ class Inspect(FlieBehaviour):
             if last_level or level_finished(seen_loop, float(nxt.position[2]), p.top_fraction):
                 return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
-        if not (climb or turning) and self._at_new_edge(np.asarray(poi, dtype=float), position):
+        if self._prev_yaw is not None:
+            self._turned += float(wrap_angle(capture.yaw - self._prev_yaw))
+        self._prev_yaw = float(capture.yaw)
+        if not (climb or turning) and self._at_new_edge(np.asarray(poi, dtype=float), here):
             self.write(keys.INSPECTION_EDGE, here)
             self.feedback_message = (
                 f"step {self._steps}: convex edge at {common.fmt_xyz(poi)}; looking for a continuation (E1)"
@@ -363,6 +373,7 @@ class Inspect(FlieBehaviour):
         if climb:
             level += 1
             self._last_edge = None
+            self._turned = 0.0
             self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.VISITED_SCENE, False)
@@ -418,12 +429,13 @@ class Inspect(FlieBehaviour):
         )
         return Status.RUNNING
 
-    def _at_new_edge(self, poi: np.ndarray, position: np.ndarray) -> bool:
-        """Has the POI just stopped moving along the surface (a convex edge) away from the last edge?
+    def _at_new_edge(self, poi: np.ndarray, capture: ViewPose) -> bool:
+        """Has the POI just stopped moving along the surface (a convex edge) at a new end?
 
         On a face the nearest point advances about O_h a step; around a convex edge (a wall's end, the
         side of a gap) it stays on the edge while the planner wraps around it. Only the step where it
-        *stops* counts, and not within ``edge_spacing`` of the last edge stopped at on this level.
+        *stops* counts, and only once the view has turned ``edge_turn_deg`` since the last edge
+        stopped at on this level (a wall end's second corner is the same end).
         """
         if not self.params.edge_check:
             return False
@@ -431,16 +443,20 @@ class Inspect(FlieBehaviour):
         prev, self._prev_poi = self._prev_poi, here
         if prev is None:
             return False
-        o_h, _ = overlaps(float(np.linalg.norm(poi - position)), self.planner)
+        o_h, _ = overlaps(float(np.linalg.norm(poi - capture.position)), self.planner)
         stuck = float(np.linalg.norm(here - prev)) < 0.5 * o_h
         was_moving, self._moving = self._moving, not stuck
-        last = self._last_edge
         if not (stuck and was_moving):
             return False
-        if last is not None and float(np.linalg.norm(here - last)) <= self.params.edge_spacing:
+        if self._last_edge is not None and abs(self._turned) < math.radians(self.params.edge_turn_deg):
             return False
-        self._last_edge = here
+        self._last_edge, self._turned = capture, 0.0
         return True
+
+    def _at(self, pose: ViewPose) -> bool:
+        """Is the vehicle within d_safety of ``pose`` (back where it stopped, after E1 found nothing)?"""
+        here = np.asarray(self.pose().position, dtype=float)
+        return float(np.linalg.norm(here - np.asarray(pose.position, dtype=float))) < self.params.d_safety
 
     def _finish(self, pois: list[np.ndarray], level: int) -> Status:
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
