@@ -288,3 +288,27 @@ def test_reject_target_remembers_the_failed_target_and_gives_up_after_max_reject
     assert harness.tick() == Status.SUCCESS and len(harness.get("explore/rejected")) == 2
     harness.set("explore/target", target)
     assert harness.tick() == Status.FAILURE and harness.feedback == "2 targets rejected already: giving up"
+
+
+def test_e1_exclude_level_counts_the_far_side_of_a_thin_wall_seen_from_behind_the_loop_s_face():
+    """Issue 13: the loop's POIs on a 0.15 m wall's near face lie within level_exclude_radius (0.25 m)
+    of its far face too. Seen from the far side, those POIs' face is turned away (their views are on
+    the other side), so the far face counts; from the near side the face just inspected does not."""
+    wall = box((1.575, 0.0, 1.0), (0.15, 4.0, 2.0))  # near face x = 1.5, far face x = 1.65
+    ys = np.linspace(-2.0, 2.0, 17)
+    pois = [np.array([1.5, y, 1.0]) for y in ys]
+    views = [np.array([0.5, y, 1.0]) for y in ys]  # seen from the near side, d_safety out
+    loop = {"engaged": True, "inspection/level_pois": pois, "inspection/level_views": views}
+    far_side = scripted_backend(
+        [wall], start=(2.65, 0.0, 1.0), start_yaw=math.pi, flying=True, resolution=(96, 60)
+    )
+    harness = Harness(ExploreE1(exclude_level=True), far_side, blackboard=loop)
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    target = harness.get("explore/target")
+    assert target.position[0] == pytest.approx(2.65, abs=0.1)  # d_safety off the far face
+    near_side = scripted_backend(
+        [wall], start=(0.5, 0.0, 1.0), start_yaw=0.0, flying=True, resolution=(96, 60)
+    )
+    harness = Harness(ExploreE1(exclude_level=True), near_side, blackboard=loop)
+    harness.tick_until(Status.FAILURE, max_ticks=1000)  # only the face just inspected is in view
+    assert all(g == 0 for _, g in harness.get("explore/gains"))

@@ -119,6 +119,22 @@ def exclude_near(cloud: np.ndarray, pois: np.ndarray | None, radius: float) -> n
     return points[keep]
 
 
+def facing_pois(pois: np.ndarray, views: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """The POIs whose face ``position`` is in front of: those seen (from ``views``, one per POI) on the
+    same side of their face as ``position`` is now.
+
+    The direction from a POI to where it was seen from is its face's outward normal (the POI is the
+    point nearest the camera). Seen from behind that face, what lies around the POI is another face:
+    the far side of a wall thinner than any exclusion radius around it.
+    """
+    q = np.asarray(pois, dtype=float).reshape(-1, 3)
+    if len(q) == 0:
+        return q
+    normals = np.asarray(views, dtype=float).reshape(-1, 3)[:, :2] - q[:, :2]
+    here = np.asarray(position, dtype=float).reshape(3)[:2] - q[:, :2]
+    return q[(normals * here).sum(axis=1) > 0.0]
+
+
 def approach_pose(position: np.ndarray, poi: np.ndarray, d_safety: float, fallback_yaw: float) -> ViewPose:
     """The pose ``d_safety`` (horizontally) short of ``poi`` on the line from ``position``, facing it.
 

@@ -348,8 +348,9 @@ class ExploreE1(_Explore):
             "m",
             0.0,
             20.0,
-            doc="With exclude_level: horizontal radius around this loop's POIs; below a wall's "
-            "thickness, so the wall's other face still counts.",
+            doc="With exclude_level: horizontal radius around this loop's POIs. A POI seen from the "
+            "other side of its face than this view is not excluded: the far side of a wall thinner "
+            "than this radius still counts.",
         ),
         Parameter(
             "max_gap",
@@ -363,7 +364,7 @@ class ExploreE1(_Explore):
             "0 = no limit.",
         ),
     )
-    READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS)
+    READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS, keys.INSPECTION_LEVEL_VIEWS)
     WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE)
 
     def initialise(self) -> None:
@@ -399,7 +400,9 @@ class ExploreE1(_Explore):
         cloud, position = super()._score()
         level = np.asarray(self.read(keys.INSPECTION_LEVEL_POIS, []) or [], dtype=float).reshape(-1, 3)
         if self.params.exclude_level:
-            cloud = common.exclude_near(cloud, level, self.params.level_exclude_radius)
+            views = np.asarray(self.read(keys.INSPECTION_LEVEL_VIEWS, []) or [], dtype=float).reshape(-1, 3)
+            faced = common.facing_pois(level, views, position) if len(views) == len(level) else level
+            cloud = common.exclude_near(cloud, faced, self.params.level_exclude_radius)
         if self.params.max_gap > 0 and len(level) and len(cloud):
             reach = np.linalg.norm(cloud[:, :2] - level[-1, :2], axis=1)
             cloud = cloud[reach <= self.params.max_gap]

@@ -33,7 +33,8 @@ class Inspect(FlieBehaviour):
     Writes: ``/flie/frame/request``, ``/flie/poi``, ``/flie/engaged``, ``/flie/inspection/poses`` (ξ_insp:
     the capture poses of the base loop, as flown, the start first), ``/flie/inspection/level``,
     ``/flie/inspection/loop`` (what this loop's frames saw, for the end test),
-    ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's), ``/flie/inspection/edge``,
+    ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's) and ``level_views`` (seen
+    from), ``/flie/inspection/edge``,
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
@@ -221,6 +222,7 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_LOOP,
         keys.INSPECTION_POIS,
         keys.INSPECTION_LEVEL_POIS,
+        keys.INSPECTION_LEVEL_VIEWS,
         keys.INSPECTION_EDGE,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
@@ -269,6 +271,7 @@ class Inspect(FlieBehaviour):
             self.write(keys.BASE_POSE, None)
             self.write(keys.SCENE_NEW_LOOP, True)
             self.write(keys.INSPECTION_LEVEL_POIS, [])
+            self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self._last_edge = None
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
@@ -340,6 +343,7 @@ class Inspect(FlieBehaviour):
             poses.append(here)  # ξ_insp: the poses flown on the base loop
         level_pois = [*self.read(keys.INSPECTION_LEVEL_POIS, []), np.asarray(poi, dtype=float)]
         self.write(keys.INSPECTION_LEVEL_POIS, level_pois)
+        self.write(keys.INSPECTION_LEVEL_VIEWS, [*self.read(keys.INSPECTION_LEVEL_VIEWS, []), position])
 
         p = self.params
         seen_loop = self.read(keys.INSPECTION_LOOP, LevelState())
@@ -376,6 +380,7 @@ class Inspect(FlieBehaviour):
             self._turned = 0.0
             self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
+            self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
             why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"

@@ -141,6 +141,13 @@ INSPECTION_LEVEL_POIS = _k(
     "surface around them, so its sweep finds the continuation rather than the face just inspected.",
     "Inspect",
 )
+INSPECTION_LEVEL_VIEWS = _k(
+    "inspection/level_views",
+    "list[np.ndarray (3,)]",
+    "Where each of the current loop's POIs was seen from (capture positions, in the same order): the "
+    "side of the face each POI is on, for ExploreE1's `exclude_level`.",
+    "Inspect",
+)
 INSPECTION_EDGE = _k(
     "inspection/edge",
     "ViewPose | None",
