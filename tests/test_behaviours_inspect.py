@@ -259,3 +259,20 @@ def test_edge_check_stops_at_both_ends_of_a_short_thin_section_not_at_an_end_s_s
     assert second_poi[1] * first_poi[1] < 0  # the other end
     turned = abs(float(np.angle(np.exp(1j * (second.yaw - first.yaw)))))
     assert turned > math.radians(135.0)  # from the far face: not the first end's second corner
+
+
+def test_a_loop_that_stands_still_takes_the_paper_s_step_after_stall_steps():
+    """Issue 13 (gen900): beside a pillar 0.47 m off a block every corrected pose was the capture pose,
+    and the loop stood still until the time limit. After ``stall_steps`` such steps in a row the paper's
+    uncorrected step is flown once (the safety layer checks its path)."""
+    inspect = Inspect(hold_standoff=True, stall_steps=3)
+    here = ViewPose(np.array([0.0, 0.0, 1.0]), 0.5)
+    planned = ViewPose(np.array([0.0, 0.37, 1.0]), 0.5)  # O_h along the face
+    still = ViewPose(np.array([0.02, 0.01, 1.0]), 0.52)  # pushed back to where the vehicle is
+    assert [inspect._unless_stalled(here, planned, still) for _ in range(3)] == [still, still, planned]
+    assert inspect._unless_stalled(here, planned, still) is still  # the count starts afresh
+    moving = ViewPose(np.array([0.0, 0.3, 1.0]), 0.5)
+    assert inspect._unless_stalled(here, planned, moving) is moving
+    assert [inspect._unless_stalled(here, planned, still) for _ in range(2)] == [still, still]
+    off = Inspect(hold_standoff=True, stall_steps=0)
+    assert all(off._unless_stalled(here, planned, still) is still for _ in range(5))

@@ -152,6 +152,17 @@ class Inspect(FlieBehaviour):
             "either wall's last pose the strip next to the corner lies outside the view.",
         ),
         Parameter(
+            "stall_steps",
+            int,
+            3,
+            "steps",
+            0,
+            1000,
+            doc="With hold_standoff: after this many steps in a row whose corrected pose is where the "
+            "vehicle already is (a step pushed back by what lies beside it: the loop stands still), "
+            "fly the paper's uncorrected step once; the safety layer keeps its clearance. 0 = off.",
+        ),
+        Parameter(
             "edge_check",
             bool,
             False,
@@ -260,6 +271,7 @@ class Inspect(FlieBehaviour):
         self._sent_at = 0.0
         self.target: ViewPose | None = None
         self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
+        self._stalled = 0  # steps in a row whose corrected pose was the capture pose
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -282,6 +294,7 @@ class Inspect(FlieBehaviour):
         self._steps = 0
         self.target = None
         self._after_corner_view = None
+        self._stalled = 0
         self.request_frame()
 
     def update(self) -> Status:
@@ -358,7 +371,7 @@ class Inspect(FlieBehaviour):
         else:
             nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
             if p.hold_standoff:
-                nxt = self._held(position, nxt, seen)
+                nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)
         if climb:  # the loop is complete: is it the last?
             last_level = bool(p.max_levels) and level + 1 >= p.max_levels
@@ -413,6 +426,21 @@ class Inspect(FlieBehaviour):
         self._after_corner_view = ViewPose(position=held.position, yaw=wing)
         halfway = planned.yaw + 0.5 * float(wrap_angle(wing - planned.yaw))
         return ViewPose(position=held.position, yaw=float(wrap_angle(halfway)))
+
+    def _unless_stalled(self, here: ViewPose, planned: ViewPose, held: ViewPose) -> ViewPose:
+        """``held``, unless it has been where the vehicle is for ``stall_steps`` steps in a row: then the
+        paper's ``planned`` step, once (it moves O_h along the face; the safety layer checks its path)."""
+        p = self.params
+        moved = float(np.linalg.norm(held.position - here.position))
+        turned = abs(float(wrap_angle(held.yaw - here.yaw)))
+        still = moved < p.position_tolerance and turned < p.yaw_tolerance
+        self._stalled = self._stalled + 1 if still else 0
+        if not p.stall_steps or self._stalled < p.stall_steps:
+            return held
+        self._stalled = 0
+        self._after_corner_view = None
+        self.logger.warning(f"the loop stood still {p.stall_steps} steps at {common.fmt_xyz(here.position)}")
+        return planned
 
     def _fly_to(self, pose: ViewPose) -> None:
         assert self.backend is not None
