@@ -220,7 +220,14 @@ def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
     dil = ndimage.distance_transform_edt(~occ) <= r + 1e-9
     closed = ndimage.distance_transform_edt(dil) > max(r - 1.0, 0.0) + 1e-9
     filled = ndimage.binary_fill_holes(closed) | enclosed_in_slices(closed)
-    return _Grid(origin=origin, voxel=voxel, filled=filled)
+    # The closing grows every surface outward by a voxel (its erosion radius is one voxel short of its
+    # dilation's). That skin seals the walls for the fills above but is not solid: a tetrahedron spanning
+    # a concave corner (a notch, a step's tread, the space under a ledge, a narrow gap) has its centroid
+    # there, and the mock-up read +6.4 %. So the closing's voxels that hold no point and touch the
+    # unfilled space are taken off; cells the fills added are kept (the rim of a lens at an unseen
+    # corner is inside the solid).
+    skin = closed & ~occ & ndimage.binary_dilation(~filled)
+    return _Grid(origin=origin, voxel=voxel, filled=filled & ~skin)
 
 
 def enclosed_in_slices(
@@ -388,11 +395,7 @@ def _alpha_shape_one(pts: np.ndarray, p: ShapeParams) -> AlphaShape:
     grid = filled_grid(pts, p.voxel, p.alpha) if p.fill in ("hybrid", "voxel") else None
     if p.fill == "voxel":
         assert grid is not None
-        # Without the closing's outer bulge; a voxel count still overshoots by ~half a voxel of skin.
-        occ = _Grid(grid.origin, grid.voxel, np.zeros_like(grid.filled)).filled
-        idx = np.floor((pts - grid.origin) / grid.voxel).astype(np.int64)
-        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-        grid = _Grid(grid.origin, grid.voxel, ndimage.binary_erosion(grid.filled) | occ)
+        # A voxel count overshoots by ~half a voxel of skin (the occupied voxels straddle the surface).
         v, f = _voxel_mesh(grid)
         vol = float(grid.filled.sum()) * p.voxel**3
         return AlphaShape(v, f, vol, vol, len(pts), 0, 0, 0, p)
