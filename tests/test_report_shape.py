@@ -57,6 +57,36 @@ def test_volume_within_5_percent(name, make, truth, seed):
     assert mesh_volume(shape.vertices, shape.faces) == pytest.approx(shape.volume, rel=1e-9)
 
 
+
+def _cells_surface(cells: list[tuple[float, float, float]], edge: float) -> np.ndarray:
+    """Samples on the exposed faces of a union of cubes (centres ``cells``): shared faces dropped."""
+    out = []
+    for i, c in enumerate(cells):
+        p = box_surface(c, (edge, edge, edge), 0.0, 0.05)[0]
+        keep = np.ones(len(p), dtype=bool)
+        for j, other in enumerate(cells):
+            if j != i:
+                keep &= ~np.all(np.abs(p - np.array(other)) <= edge / 2 + 1e-9, axis=1)
+        out.append(p[keep])
+    return np.vstack(out)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("yaw", [0.0, 0.3])
+def test_the_closing_skin_does_not_fill_concave_corners(seed, yaw):
+    """A 1.2 m cube of eight 0.6 m cells with one top corner cell missing (a notch where three concave
+    faces meet, like the mock-up's step), every exposed face sampled: 7 × 0.216 m³; and the closed L.
+    The closing grows each surface outward by a voxel; while the fill test accepted tetrahedra whose
+    centroids lay in that skin, those spanning the notch and the L's inner edge passed: +2.3 % and
+    +1.9 % (the mock-up flown: +6.4 %). Without the skin both read within 1 %."""
+    cells = [(x, y, z) for x in (0.3, 0.9) for y in (0.3, 0.9) for z in (0.3, 0.9)][:-1]
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    notched = _noisy(_cells_surface(cells, 0.6), seed) @ turn.T
+    assert alpha_shape(notched).volume == pytest.approx(7 * 0.6**3, rel=0.012)
+    assert alpha_shape(_l_prism(seed, True) @ turn.T).volume == pytest.approx(L_TRUTH, rel=0.012)
+
+
 def test_flood_fill_alone_fills_a_closed_scan_but_not_an_open_top():
     closed = alpha_shape(_box(0), fill="flood")
     assert closed.volume == pytest.approx(BOX_TRUTH, rel=0.05)
