@@ -57,7 +57,6 @@ def test_volume_within_5_percent(name, make, truth, seed):
     assert mesh_volume(shape.vertices, shape.faces) == pytest.approx(shape.volume, rel=1e-9)
 
 
-
 def _cells_surface(cells: list[tuple[float, float, float]], edge: float) -> np.ndarray:
     """Samples on the exposed faces of a union of cubes (centres ``cells``): shared faces dropped."""
     out = []

@@ -18,7 +18,8 @@ tetrahedra the shell encloses are added. Two ways of deciding "enclosed" are off
   nothing at those heights (the mock-up read −29 %). So a slice's cell counts as inside when most rays
   cast from it in the slice hit a wall (:func:`enclosed_in_slices`, 14 of 16): a gap lets only the rays
   aimed through it escape. A tetrahedron whose centroid (and the points halfway to its vertices) fall
-  in the filled voxels is enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel
+  in the filled voxels — less the closing's outward skin, which is not solid (:func:`filled_grid`) —
+  is enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel
   bias: the surface passes through the measured points), and the boundary mesh is the set of faces
   between solid and exterior.
   The open top is therefore capped at the highest seen level, flat (by the top ring's own outline, not
@@ -204,7 +205,7 @@ class _Grid:
 
 
 def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
-    """Voxelise, close with a ball of radius ``alpha``, fill holes in 3-D and in every z slice."""
+    """Voxelise, close with a ball of radius ``alpha``, fill in 3-D and in every z slice, drop the skin."""
     pad = int(np.ceil(alpha / voxel)) + 2
     origin = np.floor(points.min(axis=0) / voxel) * voxel - pad * voxel
     idx = np.floor((points - origin) / voxel).astype(np.int64)
