@@ -165,7 +165,8 @@ def _without_strip(points: np.ndarray, corner: tuple[float, float], width: float
 def test_an_outline_gap_wider_than_two_alpha_is_still_filled(seed):
     """A corner never seen (0.3 m > 2·alpha of wall missing at every height) leaves each z slice's
     outline open; filling the slice's holes then failed (−42 to −58 %). The ray vote fills it but a
-    lens at the gap (measured −3.6 to −4.1 % for the box, −0.4 to −1.3 % for the L's inner corner)."""
+    lens at the gap (measured −5.8 % for the box, −1.8 to −2.5 % for the L's inner corner; −3.6 to −4.1
+    and −0.4 to −1.3 % while the closing's skin, which also lines the lens, counted as solid)."""
     box = box_surface((0.0, 0.0, 0.75), (1.0, 0.8, 1.5), 0.0, 0.05, SIDES)[0]
     shape = alpha_shape(_noisy(_without_strip(box, (-0.5, -0.4), 0.3), seed))
     assert shape.volume == pytest.approx(BOX_TRUTH, rel=0.06)
