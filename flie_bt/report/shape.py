@@ -18,7 +18,8 @@ tetrahedra the shell encloses are added. Two ways of deciding "enclosed" are off
   nothing at those heights (the mock-up read −29 %). So a slice's cell counts as inside when most rays
   cast from it in the slice hit a wall (:func:`enclosed_in_slices`, 14 of 16): a gap lets only the rays
   aimed through it escape. A tetrahedron whose centroid (and the points halfway to its vertices) fall
-  in the filled voxels is enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel
+  in the filled voxels — less the closing's outward skin, which is not solid (:func:`filled_grid`) —
+  is enclosed. The volume is then the sum of tetrahedron volumes (no half-voxel
   bias: the surface passes through the measured points), and the boundary mesh is the set of faces
   between solid and exterior.
   The open top is therefore capped at the highest seen level, flat (by the top ring's own outline, not
@@ -204,7 +205,7 @@ class _Grid:
 
 
 def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
-    """Voxelise, close with a ball of radius ``alpha``, fill holes in 3-D and in every z slice."""
+    """Voxelise, close with a ball of radius ``alpha``, fill in 3-D and in every z slice, drop the skin."""
     pad = int(np.ceil(alpha / voxel)) + 2
     origin = np.floor(points.min(axis=0) / voxel) * voxel - pad * voxel
     idx = np.floor((points - origin) / voxel).astype(np.int64)
@@ -220,7 +221,14 @@ def filled_grid(points: np.ndarray, voxel: float, alpha: float) -> _Grid:
     dil = ndimage.distance_transform_edt(~occ) <= r + 1e-9
     closed = ndimage.distance_transform_edt(dil) > max(r - 1.0, 0.0) + 1e-9
     filled = ndimage.binary_fill_holes(closed) | enclosed_in_slices(closed)
-    return _Grid(origin=origin, voxel=voxel, filled=filled)
+    # The closing grows every surface outward by a voxel (its erosion radius is one voxel short of its
+    # dilation's). That skin seals the walls for the fills above but is not solid: a tetrahedron spanning
+    # a concave corner (a notch, a step's tread, the space under a ledge, a narrow gap) has its centroid
+    # there, and the mock-up read +6.4 %. So the closing's voxels that hold no point and touch the
+    # unfilled space are taken off; cells the fills added are kept (the rim of a lens at an unseen
+    # corner is inside the solid).
+    skin = closed & ~occ & ndimage.binary_dilation(~filled)
+    return _Grid(origin=origin, voxel=voxel, filled=filled & ~skin)
 
 
 def enclosed_in_slices(
@@ -388,11 +396,7 @@ def _alpha_shape_one(pts: np.ndarray, p: ShapeParams) -> AlphaShape:
     grid = filled_grid(pts, p.voxel, p.alpha) if p.fill in ("hybrid", "voxel") else None
     if p.fill == "voxel":
         assert grid is not None
-        # Without the closing's outer bulge; a voxel count still overshoots by ~half a voxel of skin.
-        occ = _Grid(grid.origin, grid.voxel, np.zeros_like(grid.filled)).filled
-        idx = np.floor((pts - grid.origin) / grid.voxel).astype(np.int64)
-        occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-        grid = _Grid(grid.origin, grid.voxel, ndimage.binary_erosion(grid.filled) | occ)
+        # A voxel count overshoots by ~half a voxel of skin (the occupied voxels straddle the surface).
         v, f = _voxel_mesh(grid)
         vol = float(grid.filled.sum()) * p.voxel**3
         return AlphaShape(v, f, vol, vol, len(pts), 0, 0, 0, p)
