@@ -132,7 +132,7 @@ def test_the_screen_fits_the_terminal_shows_the_running_leaf_and_holds_its_place
     tree, view, ticks = fly_with_view(terminal, style, check=frame_checker(terminal, seen))
     assert tree.root.status == Status.SUCCESS
     assert ticks / 4 <= view.draws <= ticks / 4 + 2  # at most 5 Hz, and the last frame
-    if height == 24:  # 27 nodes and 7 status lines do not fit in 24 rows
+    if height == 24:  # 29 nodes and 7 status lines do not fit in 24 rows
         assert seen["collapsed"] > 0 and seen["whole"] == 0
     else:
         assert seen["whole"] > 0 and seen["collapsed"] == 0
@@ -333,6 +333,6 @@ def test_the_shipped_mission_tree_collapses_in_a_small_terminal():
     nodes, _ = nodes_of(root)
     inspect = next(i for i, n in enumerate(nodes) if n.name == "Inspect")
     rows = layout(nodes, inspect, 24 - 7)
-    assert len(nodes) == 27 and len(rows) <= 17 and inspect in rows
+    assert len(nodes) == 29 and len(rows) <= 17 and inspect in rows
     names = {nodes[r].name for r in rows if isinstance(r, int)}
     assert {"SingleStructure", "Mission", "FLIE", "Inspection", "InspectionStep", "SceneRecog"} <= names
