@@ -160,8 +160,7 @@ class Inspect(FlieBehaviour):
             1000,
             doc="With hold_standoff: after this many steps in a row whose corrected pose is where the "
             "vehicle already is (a step pushed back by what lies beside it: the loop stands still), "
-            "fly the paper's uncorrected step once (the safety layer keeps its clearance); standing "
-            "still again within d_safety of there, the loop is complete as far as it can go. 0 = off.",
+            "fly the paper's uncorrected step once; the safety layer keeps its clearance. 0 = off.",
         ),
         Parameter(
             "edge_check",
@@ -273,8 +272,6 @@ class Inspect(FlieBehaviour):
         self.target: ViewPose | None = None
         self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
         self._stalled = 0  # steps in a row whose corrected pose was the capture pose
-        self._stalled_at: np.ndarray | None = None  # where the loop last stood still (this level)
-        self._boxed_in = False  # it stood still there again: the loop cannot get past, it is complete
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -288,7 +285,6 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self._last_edge = None
-            self._stalled_at, self._boxed_in = None, False
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
         self.write(keys.INSPECTION_EDGE, None)
@@ -367,8 +363,7 @@ class Inspect(FlieBehaviour):
         seen_loop = observe(seen_loop, cloud, position, p.vfov_deg, p.top_margin_deg)
         visited = bool(self.read(keys.VISITED_SCENE, False))
         forced = bool(p.max_loop_steps) and seen_loop.steps >= p.max_loop_steps
-        boxed_in, self._boxed_in = self._boxed_in, False
-        climb = visited or forced or boxed_in
+        climb = visited or forced
         queued, self._after_corner_view = self._after_corner_view, None
         turning = queued is not None and not climb  # this frame is a corner's view: on to the wing's
         if turning:
@@ -401,14 +396,7 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
-            why = (
-                "revisit"
-                if visited
-                else f"{p.max_loop_steps} steps in the loop"
-                if forced
-                else "the loop cannot get past where it stood still twice"
-            )
-            self._stalled_at = None
+            why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"
             note = f"climbing to level {level} ({why})"
         else:
             note = f"level {level}"
@@ -451,15 +439,7 @@ class Inspect(FlieBehaviour):
             return held
         self._stalled = 0
         self._after_corner_view = None
-        again = (
-            self._stalled_at is not None
-            and float(np.linalg.norm(here.position - self._stalled_at)) < p.d_safety
-        )
-        self._boxed_in, self._stalled_at = again, here.position.copy()
-        self.logger.warning(
-            f"the loop stood still {p.stall_steps} steps at {common.fmt_xyz(here.position)}"
-            + (", again: it is complete as far as it can go" if again else "")
-        )
+        self.logger.warning(f"the loop stood still {p.stall_steps} steps at {common.fmt_xyz(here.position)}")
         return planned
 
     def _fly_to(self, pose: ViewPose) -> None:
