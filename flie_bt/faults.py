@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -270,16 +270,30 @@ class FrameInjector(Injector):
         if isinstance(prm, RgbDegrade):
             if rgb is None or (prm.blur <= 0 and prm.darkness <= 0):
                 return depth, rgb, False
-            img = rgb
-            if prm.blur > 0:
-                import cv2
-
-                img = cv2.GaussianBlur(img, (0, 0), sigmaX=prm.blur, sigmaY=prm.blur)
-            if prm.darkness > 0:
-                img = np.clip(img.astype(np.float32) * (1.0 - prm.darkness), 0, 255).astype(np.uint8)
             self.fired += 1
-            return depth, img, True
+            return depth, degrade_rgb(rgb, prm), True
         raise TypeError(f"{prm.name} is not a frame fault")  # pragma: no cover
+
+    def rgb_fault(self, t: float) -> RgbDegrade | None:
+        """For a frame whose RGB is rendered later: the degradation to apply to it then (None: none),
+        judged now, at the frame's time ``t`` (and counted now, as :meth:`corrupt_frame` counts it)."""
+        prm = self.params
+        if not isinstance(prm, RgbDegrade) or not self.active(t) or (prm.blur <= 0 and prm.darkness <= 0):
+            return None
+        self.fired += 1
+        return prm
+
+
+def degrade_rgb(rgb: np.ndarray, prm: RgbDegrade) -> np.ndarray:
+    """``rgb`` blurred and darkened by ``prm`` (a new image; deterministic: no random draw)."""
+    img = rgb
+    if prm.blur > 0:
+        import cv2
+
+        img = cv2.GaussianBlur(img, (0, 0), sigmaX=prm.blur, sigmaY=prm.blur)
+    if prm.darkness > 0:
+        img = np.clip(img.astype(np.float32) * (1.0 - prm.darkness), 0, 255).astype(np.uint8)
+    return img
 
 
 class StallInjector(Injector):
@@ -427,6 +441,31 @@ class FaultInjector:
             depth, rgb, hit = injector.corrupt_frame(depth, rgb, t)
             fired = fired or hit
         return depth, rgb, fired
+
+    def corrupt_frame_deferred(
+        self, depth: np.ndarray, t: float
+    ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray], bool]:
+        """:meth:`corrupt_frame` for a frame whose RGB is rendered later (or never): (depth, the function
+        that corrupts its RGB once rendered, fired). The RGB faults' windows are judged now, at the
+        frame's time; they draw nothing at random, so the RGB comes out as :meth:`corrupt_frame` makes it.
+        """
+        fired, degrades = False, []
+        for injector in self._frame:
+            if isinstance(injector.params, RgbDegrade):
+                prm = injector.rgb_fault(t)
+                if prm is not None:
+                    degrades.append(prm)
+                    fired = True
+                continue
+            depth, _, hit = injector.corrupt_frame(depth, None, t)
+            fired = fired or hit
+
+        def corrupt_rgb(rgb: np.ndarray) -> np.ndarray:
+            for prm in degrades:
+                rgb = degrade_rgb(rgb, prm)
+            return rgb
+
+        return depth, corrupt_rgb, fired
 
     def camera_stalled(self, t: float) -> bool:
         """True while a camera stall is active."""

@@ -112,7 +112,7 @@ class RunEvents:
         matrix = np.array([[k.fx, 0.0, k.cx], [0.0, k.fy, k.cy], [0.0, 0.0, 1.0]])
         base = body_pose(capture) if capture is not None else None
         self.hub.frame(
-            Frame(float(raw.stamp), np.asarray(cloud, dtype=float), raw.depth, raw.rgb, matrix,
+            Frame(float(raw.stamp), np.asarray(cloud, dtype=float), raw.depth, raw.rendered_rgb, matrix,
                   np.asarray(raw.T_world_optical, dtype=float), base)
         )  # fmt: skip
 

@@ -6,9 +6,12 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from py_trees.common import Status
 
+from flie_bt.backends.base import DeferredImage, SensorFrame
 from flie_bt.behaviours import SceneRecog
+from flie_bt.perception.camera import CameraIntrinsics
 from flie_bt.testing import Harness, box, scripted_backend
 
 BOX = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))
@@ -26,17 +29,29 @@ BACK = view(0.5, -0.05, 0.0)
 
 
 class Feed:
-    """Publishes images as if GatherFrame had captured them."""
+    """Publishes images as if GatherFrame had captured them; with ``deferred``, as a simulated camera
+    does (the image made on the frame's first read of ``rgb``; ``renders`` counts those reads)."""
 
-    def __init__(self, harness: Harness) -> None:
+    def __init__(self, harness: Harness, deferred: bool = False) -> None:
         self.harness = harness
         self.seq = 0
+        self.deferred = deferred
+        self.renders = 0
 
     def __call__(self, image) -> Status:
         self.seq += 1
+        colour = image
+        if self.deferred and image is not None:
+            colour = DeferredImage(lambda: self._render(image))
+        k = CameraIntrinsics(1, 1, 1.0, 1.0, 0.5, 0.5)
+        frame = SensorFrame(np.ones((1, 1), np.float32), colour, k, np.eye(4), 0.05 * self.seq)
         self.harness.set("frame/seq", self.seq)
-        self.harness.set("rgb", image)
+        self.harness.set("frame/raw", frame)
         return self.harness.tick()
+
+    def _render(self, image):
+        self.renders += 1
+        return image
 
 
 def pose(x: float, y: float, yaw: float):
@@ -52,7 +67,7 @@ HALF_WAY = list(zip([START, NEAR, *AWAY[:2]], [START_POSE, NEAR_POSE, *AWAY_POSE
 
 
 def test_a_loop_query_departure_revisit_and_next_loop():
-    scene = SceneRecog(horizon=3)
+    scene = SceneRecog(horizon=3, score_frames="all")  # the paper's: every frame scored
     harness = Harness(scene, gather=False)
     feed = Feed(harness)
     assert feed_posed(feed, START, START_POSE) == Status.SUCCESS
@@ -74,8 +89,9 @@ def test_a_loop_query_departure_revisit_and_next_loop():
 
 
 def test_a_revisit_from_orb_alone_is_refused():
-    """The start's image seen half-way round (as on plain blocks, whose scores are noise): no revisit."""
-    scene = SceneRecog(horizon=3)
+    """The start's image seen half-way round (as on plain blocks, whose scores are noise): no revisit.
+    (With every frame scored: ``gated`` does not even score it, test_gated_scoring_...)"""
+    scene = SceneRecog(horizon=3, score_frames="all")
     harness = Harness(scene, gather=False)
     feed = Feed(harness)
     for image, where in HALF_WAY:
@@ -90,12 +106,18 @@ def test_a_revisit_from_orb_alone_is_refused():
 
 
 def test_without_capture_poses_no_revisit_counts():
-    scene = SceneRecog(horizon=3)
+    scene = SceneRecog(horizon=3, score_frames="all")
     harness = Harness(scene, gather=False)
     feed = Feed(harness)
     for image in [START, NEAR, *AWAY, BACK]:
         feed(image)
     assert harness.get("visited_scene") is False and "no capture pose: no revisit" in scene.feedback_message
+    gated = SceneRecog(horizon=3)  # nothing can count: once the guard is open, nothing is scored
+    harness = Harness(gated, gather=False)
+    feed = Feed(harness)
+    for image in [START, NEAR, *AWAY, BACK]:
+        feed(image)
+    assert harness.get("visited_scene") is False and "not scored, no capture pose" in gated.feedback_message
 
 
 def test_the_gate_is_a_parameter():
@@ -160,19 +182,26 @@ def feed_posed(feed: Feed, image, pose) -> Status:
     return feed(image)
 
 
-def test_featureless_frames_fire_once_the_heading_turned_a_full_loop_back_at_the_start():
-    scene = SceneRecog()
+@pytest.mark.parametrize("score_frames", ["all", "gated"])
+def test_featureless_frames_fire_once_the_heading_turned_a_full_loop_back_at_the_start(score_frames):
+    scene = SceneRecog(score_frames=score_frames)
     harness = Harness(scene, gather=False)
-    feed = Feed(harness)
+    feed = Feed(harness, deferred=True)
     poses = loop_poses(12)
     feed_posed(feed, DARK, poses[0])  # I_q: featureless too
     for where in poses[1:-1]:
         feed_posed(feed, DARK, where)
         assert harness.get("visited_scene") is False
-        assert harness.get("scene/result").featureless and "featureless, turned" in scene.feedback_message
+        if score_frames == "all":
+            assert harness.get("scene/result").featureless and "featureless, turned" in scene.feedback_message
+        else:  # nothing can be scored against a featureless I_q: not even rendered
+            assert harness.get("scene/result") is None and "not scored, turned" in scene.feedback_message
+    assert feed.renders == (len(poses) - 1 if score_frames == "all" else 1)
+    renders = feed.renders
     feed_posed(feed, DARK, poses[-1])  # 360° turned, back at the start
     assert harness.get("visited_scene") is True and "loop closed on geometry" in scene.feedback_message
-    assert harness.get("scene/result").revisit
+    assert harness.get("scene/result").revisit  # scored (for telemetry) even when gated
+    assert feed.renders == renders + 1
     feed_posed(feed, DARK, poses[-1])  # the next frame starts the next loop
     assert "new query image" in scene.feedback_message
 
@@ -243,3 +272,41 @@ def test_a_loop_circling_away_from_its_start_is_complete_after_two_turns():
     for where in poses:
         feed_posed(feed, DARK, where)
     assert harness.get("visited_scene") is False
+
+
+# -- gated scoring: only the frames whose score can change a decision ---------------------------------
+
+
+def test_gated_scoring_skips_the_frames_between_departure_and_going_round():
+    """The same revisit as with every frame scored; the frames in between are judged on geometry and
+    their RGB is never read (a simulated camera never renders it)."""
+    lap = loop_poses(12)[:12]  # every 30° round BOX, the last at 330°
+    images = [START, NEAR, *AWAY, *AWAY, *AWAY, NEAR]
+    outcome = {}
+    for mode in ("all", "gated"):
+        scene = SceneRecog(horizon=3, score_frames=mode)
+        harness = Harness(scene, gather=False)
+        feed = Feed(harness, deferred=True)
+        visits, scored = [], []
+        for image, where in zip(images, lap, strict=True):
+            feed_posed(feed, image, where)
+            visits.append(harness.get("visited_scene"))
+            scored.append(harness.get("scene/result") is not None)
+        outcome[mode] = (visits, scored, feed.renders, scene.feedback_message)
+    visits, scored, renders, message = outcome["gated"]
+    assert visits == outcome["all"][0] and visits[-1] is True and "REVISIT (turned 330°" in message
+    assert outcome["all"][2] == len(images)
+    # I_q, then 3 frames to settle the threshold (the guard opens with the third), then none until
+    # turned >= 300° (the last two poses: 300° and 330°, back near the start)
+    assert scored == [False, True, True, True] + [False] * 6 + [True, True]
+    assert renders == 1 + 3 + 2
+
+
+def test_gated_scoring_keeps_scoring_until_the_guard_opens():
+    """Frames that all look like I_q never open the guard: each is scored (the guard may still open)."""
+    scene = SceneRecog(horizon=3)
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness, deferred=True)
+    for where in loop_poses(12)[:-1]:
+        feed_posed(feed, NEAR, where)
+    assert feed.renders == 12 and harness.get("scene/result") is not None

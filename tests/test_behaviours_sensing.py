@@ -49,7 +49,7 @@ def test_gather_frame_is_idle_until_requested():
     harness = Harness(g, b)
     harness.tick(3)
     assert b.frames_rendered == 0 and harness.get("frame/seq") == 0
-    assert harness.get("cloud").shape == (0, 3) and harness.get("rgb") is None
+    assert harness.get("cloud").shape == (0, 3) and harness.get("frame/raw") is None
     assert g.feedback_message == "idle (no frame requested)"
 
 
@@ -64,7 +64,7 @@ def test_a_request_yields_one_filtered_frame():
     assert len(cloud) > 0
     np.testing.assert_allclose(cloud[:, 0], 1.9, atol=0.03)  # the wall face, 0.9 m ahead
     assert (np.abs(cloud[:, 1]) <= 0.9 * np.tan(np.radians(43)) + 0.05).all()
-    assert harness.get("rgb").shape == (40, 64, 3)
+    assert harness.get("frame/raw").rgb.shape == (40, 64, 3)
     assert harness.get("frame/pose").stamp == harness.get("frame/stamp") == 0.0
     harness.tick(2)
     assert b.frames_rendered == 1  # the request was consumed

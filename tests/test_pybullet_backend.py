@@ -281,3 +281,59 @@ def test_frames_without_rgb_ray_cast_the_worlds_boxes_unless_told_to_rasterise()
     assert valid.mean() > 0.5 and np.mean(np.abs(cast - raster)[valid] > 1e-3) < 0.02  # edges only
     with pytest.raises(BackendError, match="depth_source"):
         PybulletBackend(WORLD, camera=CameraParams(212, 120, depth_source="sonar"))
+
+
+def _flying_pair(faults=()):
+    """Two backends flown alike: RGB deferred (``depth_source: geometry``) and rasterised with the depth."""
+    from flie_bt.faults import Faults
+
+    pair = [
+        PybulletBackend(WORLD, camera=CameraParams(212, 120, depth_source=s), seed=1, faults=Faults(faults))
+        for s in ("geometry", "raster")
+    ]
+    for b in pair:
+        b.arm()
+        b.takeoff(0.75)
+        fly(b, 6.0, until=lambda b: b.state().flight_state is FlightState.FLYING)
+    return pair
+
+
+@pytest.mark.parametrize("degrade", [False, True])
+def test_a_deferred_rgb_is_the_image_the_raster_pass_gives_at_capture(degrade):
+    """Rendered on first read, in the capture's step or after the vehicle flew on (its box then in the
+    old view), the image is the one-pass raster's at capture, faults included; physics is untouched."""
+    from flie_bt.faults import RgbDegrade
+
+    deferred, eager = _flying_pair((RgbDegrade(blur=1.5, darkness=0.4),) if degrade else ())
+    try:
+        late, now = deferred.frame(), eager.frame()
+        assert late.has_rgb and late.rendered_rgb is None and deferred.stats.rgb_frames == 0
+        assert eager.stats.rgb_frames == 1 and now.rendered_rgb is now.rgb
+        for b in (deferred, eager):  # on towards the block: the old view now holds the vehicle's box
+            b.set_reference(Reference(b.state().position + np.array([0.6, 0.0, 0.0]), 0.0))
+            fly(b, 3.0)
+        assert deferred.true_state().position[0] > late.T_world_optical[0, 3] + 0.3
+        np.testing.assert_array_equal(late.rgb, now.rgb)  # rendered now, as it was at capture
+        assert deferred.stats.rgb_frames == 1 and late.rendered_rgb is late.rgb  # once
+        same = deferred.frame()
+        np.testing.assert_array_equal(same.rgb, eager.frame().rgb)  # in the capture's step
+        fly(deferred, 1.0)
+        fly(eager, 1.0)
+        truth = [b.true_state() for b in (deferred, eager)]
+        np.testing.assert_array_equal(truth[0].position, truth[1].position)  # the late pass left no trace
+        np.testing.assert_array_equal(truth[0].velocity, truth[1].velocity)
+        assert bool(late.rgb.max() <= 0.6 * 255) is degrade  # darkened by 0.4 (the fault at capture)
+        seen_now = deferred.camera.colour(late.T_world_optical)  # the box is in that view now
+        assert np.mean(np.any(seen_now != eager.camera.colour(late.T_world_optical), axis=2)) == 0.0
+        assert np.mean(np.abs(seen_now.astype(int) - late.rgb).max(axis=2) > 40) > 0.05
+    finally:
+        for b in (deferred, eager):
+            b.close()
+
+
+def test_a_deferred_rgb_read_after_close_is_a_clear_error():
+    b = PybulletBackend(WORLD, camera=SMALL_CAMERA, seed=1)
+    frame = b.frame()
+    b.close()
+    with pytest.raises(BackendError, match="closed"):
+        _ = frame.rgb

@@ -59,7 +59,10 @@ def test_a_flie_mission_is_recorded_with_derived_counters(flie_run):
     tel = read_telemetry(recorder.run_dir / "telemetry.csv")
     assert len(tel) == result.ticks  # one row per control step
     assert np.all(np.diff(tel["t"]) > 0)
-    assert np.isfinite(tel["similarity"]).sum() >= s["view_poses"] // 2  # scored candidates only
+    # scored candidates only: SceneRecog's gated scoring scores each loop's first horizon (6) frames,
+    # which settle the threshold, and those after it has gone round
+    scored = np.isfinite(tel["similarity"]).sum()
+    assert 6 * s["loops"] <= scored < s["view_poses"]
     assert np.isfinite(tel["threshold"]).sum() > np.isfinite(tel["similarity"]).sum()
     assert tel["revisit"].sum() >= 1  # the climb came from a revisit
     assert "Inspect" in tel["behaviour"] and "TakeOff" in tel["behaviour"]

@@ -8,6 +8,7 @@ Every call is non-blocking; time passes only through :meth:`Backend.advance`. Fr
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -50,23 +51,70 @@ class VehicleState:
     safety_block_since: float | None = None
 
 
+class DeferredImage:
+    """A colour image made on first use, once: a simulated camera's RGB, which few frames' decisions read.
+
+    In simulation the colour image costs most of a frame (PyBullet rasterises it; the depth can come from
+    the world's geometry, flie_bt.backends.pybullet.camera), and only scene recognition looks at it, on
+    a few frames a loop. ``render`` must give the image the camera saw at capture whenever it is called
+    (the simulated scene is static, and the backend renders from the capture's camera matrices).
+    """
+
+    def __init__(self, render: Callable[[], np.ndarray]) -> None:
+        self._render: Callable[[], np.ndarray] | None = render
+        self._image: np.ndarray | None = None
+
+    @property
+    def ready(self) -> bool:
+        """Whether the image exists already (reading it costs nothing)."""
+        return self._render is None
+
+    def image(self) -> np.ndarray:
+        """The image, rendered now if it has not been yet."""
+        if self._render is not None:
+            self._image, self._render = self._render(), None
+        assert self._image is not None
+        return self._image
+
+
 @dataclass(frozen=True)
 class SensorFrame:
     """One depth+RGB capture.
 
     ``depth`` is z-depth in metres along the optical axis (float32, H x W); invalid pixels are 0, NaN
-    or Inf. ``rgb`` is H x W x 3 uint8 from the same pose (None when the camera has no colour stream).
+    or Inf. ``colour`` is the RGB image, H x W x 3 uint8 from the same pose: an array, a
+    :class:`DeferredImage` (a simulated camera renders it on the first read of :attr:`rgb`) or None
+    (the camera has no colour stream); read it through :attr:`rgb`.
     ``T_world_optical`` is the 4x4 camera pose at capture (optical frame: x right, y down, z forward).
     ``obstacles`` are the safety layer's occupied seen-space voxel centres (K x 3, world) near the camera,
     this frame fused in (None from a backend itself: the layer adds them, flie_bt.safety.layer).
     """
 
     depth: np.ndarray
-    rgb: np.ndarray | None
+    colour: np.ndarray | DeferredImage | None
     intrinsics: CameraIntrinsics
     T_world_optical: np.ndarray
     stamp: float
     obstacles: np.ndarray | None = None
+
+    @property
+    def rgb(self) -> np.ndarray | None:
+        """The RGB image (rendered now if it was deferred), or None without a colour stream."""
+        colour = self.colour
+        return colour.image() if isinstance(colour, DeferredImage) else colour
+
+    @property
+    def has_rgb(self) -> bool:
+        """Whether the frame has a colour image (rendered or not): :attr:`rgb` is not None."""
+        return self.colour is not None
+
+    @property
+    def rendered_rgb(self) -> np.ndarray | None:
+        """The RGB image if it exists without rendering (what a recorder saves), else None."""
+        colour = self.colour
+        if isinstance(colour, DeferredImage):
+            return colour.image() if colour.ready else None
+        return colour
 
 
 @dataclass(frozen=True)

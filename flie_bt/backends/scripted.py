@@ -350,7 +350,7 @@ class ScriptedBackend:
         t_est = optical_pose(self._p + self.drift * self._t, r_body)
         return SensorFrame(
             depth=depth.reshape(k.height, k.width).astype(np.float32),
-            rgb=rgb.reshape(k.height, k.width, 3),
+            colour=rgb.reshape(k.height, k.width, 3),
             intrinsics=k,
             T_world_optical=t_est,
             stamp=self._t,

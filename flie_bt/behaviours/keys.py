@@ -66,8 +66,9 @@ FRAME_STAMP = _k("frame/stamp", "float", "Backend time (s) of the latest gathere
 FRAME = _k(
     "frame/raw",
     "SensorFrame | None",
-    "The latest raw frame (depth, rgb, intrinsics, T_world_optical), for behaviours that filter "
-    "differently (exploration's longer range).",
+    "The latest raw frame (depth, RGB, intrinsics, T_world_optical), for behaviours that filter "
+    "differently (exploration's longer range) and for scene recognition's RGB image (`frame.rgb`: a "
+    "simulated frame renders it on this first read; `frame.has_rgb` asks without rendering).",
     "GatherFrame",
 )
 CAPTURE_POSE = _k(
@@ -79,7 +80,6 @@ CLOUD = _k(
     "P_c: the latest frame filtered (range, lateral, ground mask, voxel grid), world frame, metres.",
     "GatherFrame",
 )
-RGB = _k("rgb", "np.ndarray (H,W,3) uint8 | None", "RGB image of the latest frame.", "GatherFrame")
 
 # --- inspection ---------------------------------------------------------------------------------------
 POI = _k(

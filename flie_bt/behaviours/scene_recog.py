@@ -41,13 +41,26 @@ class SceneRecog(FlieBehaviour):
       is complete all the same: after E1 crossed a breach to a wall's far section, the loop circles that
       section alone and would never reach I_q again (a livelock until the time limit).
 
+    Which frames are scored (``score_frames``): ``all`` scores every frame, as the paper does; ``gated``
+    (the default) scores only the frames whose score can still change a decision: from I_q until the
+    threshold has settled and the departure guard is open, then none until the vehicle has gone round
+    (the ORB gate above), then each. In between, an ORB revisit could only be refused (its one effect was
+    to close the guard again, which the gate makes moot), so those frames are judged on geometry alone and
+    their RGB is never read: a simulated camera then never renders it (issue 15: rendering was half a
+    simulated mission's wall time). The same holds once the query image is featureless: no candidate can
+    be scored against it. A frame that closes the loop on geometry is scored all the same (telemetry's
+    row has its score, as with ``all``). On the shipped missions both give the same revisits
+    (docs/scene-recognition.md).
+
     Place it just before Inspect in a non-memory sequence, so it processes a frame before Inspect plans on
     it: ``Sequence(memory=False)[SceneRecog, Inspect]``.
 
-    Reads: ``/flie/frame/seq``, ``/flie/rgb``, ``/flie/frame/pose`` (heading rule), ``/flie/scene/new_loop``.
+    Reads: ``/flie/frame/seq``, ``/flie/frame/raw`` (its RGB), ``/flie/frame/pose`` (heading rule),
+    ``/flie/scene/new_loop``.
     Writes: ``/flie/visited_scene``, ``/flie/scene/result``, ``/flie/scene/seq``, ``/flie/scene/new_loop``.
 
-    Status: SUCCESS every tick (also with no new frame, or a frame without RGB: visited_scene False);
+    Status: SUCCESS every tick (also with no new frame, or a frame without RGB: visited_scene False; an
+    unscored frame writes ``/flie/scene/result`` None);
     FAILURE only on an error.
     """
 
@@ -120,8 +133,16 @@ class SceneRecog(FlieBehaviour):
             doc="The loop is complete once the heading turned this far since I_q without coming back to "
             "it (a broken structure's far section, circled on its own after E1 crossed to it); 0 = off.",
         ),
+        Parameter(
+            "score_frames",
+            str,
+            "gated",
+            choices=("gated", "all"),
+            doc="gated: score only frames that can change a decision (the RGB of the others is never "
+            "read, nor rendered in simulation); all: every frame, as the paper.",
+        ),
     )
-    READS = (keys.FRAME_SEQ, keys.RGB, keys.CAPTURE_POSE)
+    READS = (keys.FRAME_SEQ, keys.FRAME, keys.CAPTURE_POSE)
     WRITES = (keys.VISITED_SCENE, keys.SCENE, keys.SCENE_SEQ, keys.SCENE_NEW_LOOP)
     NEEDS_BACKEND = False
 
@@ -160,14 +181,14 @@ class SceneRecog(FlieBehaviour):
             return Status.SUCCESS
         self._seen = seq
         self.write(keys.SCENE_SEQ, seq)
-        rgb = self.read(keys.RGB, None)
-        if rgb is None:
+        frame = self.read(keys.FRAME, None)
+        if frame is None or not frame.has_rgb:
             self.write(keys.VISITED_SCENE, False)
             self.feedback_message = f"frame {seq} has no RGB image"
             return Status.SUCCESS
         capture = self.read(keys.CAPTURE_POSE, None)
         if self._new_loop or not self.recognizer.has_query:
-            self.recognizer.set_query(rgb)
+            self.recognizer.set_query(frame.rgb)
             self._new_loop = False
             self.progress = None if capture is None else start_loop(capture.position, capture.yaw)
             self.write(keys.VISITED_SCENE, False)
@@ -178,28 +199,47 @@ class SceneRecog(FlieBehaviour):
             self.progress = None  # the way round is unknown from here on: nothing can be judged
         elif self.progress is not None:
             self.progress = advance(self.progress, capture.position, capture.yaw)
-        result = self.recognizer.update(rgb)
+        result = self.recognizer.update(frame.rgb) if self._worth_scoring() else None
         revisit, verdict = self._judge(result)
-        if revisit != bool(result.revisit):  # the result says what counted (telemetry's revisit column)
+        if revisit and result is None:  # closed on geometry: scored all the same, for telemetry's row
+            result = self.recognizer.update(frame.rgb)
+        if result is not None and revisit != bool(result.revisit):  # what counted (telemetry's column)
             result = dataclasses.replace(result, revisit=revisit)
         self.write(keys.SCENE, result)
         self.write(keys.VISITED_SCENE, revisit)
         if revisit:
             self._new_loop = True
-        self.feedback_message = (
-            f"frame {seq}: similarity {result.similarity:.3f} vs threshold {result.threshold:.3f} "
-            f"({result.n_matches}/{result.n_descriptors}) {verdict}"
-        )
+        if result is None:
+            self.feedback_message = f"frame {seq}: not scored, {verdict}"
+        else:
+            self.feedback_message = (
+                f"frame {seq}: similarity {result.similarity:.3f} vs threshold {result.threshold:.3f} "
+                f"({result.n_matches}/{result.n_descriptors}) {verdict}"
+            )
         return Status.SUCCESS
 
+    def _worth_scoring(self) -> bool:
+        """Whether this frame's score can change a decision (``score_frames: gated``; always with all)."""
+        p, rec = self.params, self.recognizer
+        if p.score_frames == "all":
+            return True
+        if rec.n_query_descriptors < rec.min_descriptors:
+            return False  # a featureless I_q: every candidate is featureless, nothing is recorded
+        if not rec.departed or len(rec.scores) < rec.horizon:
+            return True  # the threshold or the departure guard still moves
+        progress = self.progress
+        return progress is not None and gone_round(progress, p.revisit_turn_deg, p.revisit_radius)
+
     def _judge(self, result: Any) -> tuple[bool, str]:
-        """(revisit, verdict): ORB gated by having gone round, else the loop closed on geometry."""
+        """(revisit, verdict): ORB gated by having gone round, else the loop closed on geometry (alone
+        for a frame that was not scored: ``result`` None)."""
         p = self.params
         progress = self.progress
+        orb = result is not None and bool(result.revisit)
         if progress is None:
-            return False, "no capture pose: no revisit" if result.revisit else "no capture pose"
+            return False, "no capture pose: no revisit" if orb else "no capture pose"
         where = f"turned {progress.turned_deg:.0f}°, {progress.distance:.2f} m from I_q"
-        if result.revisit:
+        if orb:
             if gone_round(progress, p.revisit_turn_deg, p.revisit_radius):
                 return True, f"REVISIT ({where})"
             return False, f"ORB revisit refused: {where}"
@@ -207,5 +247,7 @@ class SceneRecog(FlieBehaviour):
             return True, f"REVISIT (loop closed on geometry: {where})"
         if p.max_turn_deg and progress.turned_deg >= p.max_turn_deg - 1e-6:
             return True, f"REVISIT (turned {progress.turned_deg:.0f}° without coming back to I_q: {where})"
+        if result is None:
+            return False, where
         state = "featureless" if result.featureless else ("departed" if result.departed else "near start")
         return False, f"{state}, {where}"

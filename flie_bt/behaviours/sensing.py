@@ -73,12 +73,13 @@ class GatherPose(FlieBehaviour):
 
 
 class GatherFrame(FlieBehaviour):
-    """Capture and filter a frame when one was requested; publish P_c, the RGB image and the capture pose.
+    """Capture and filter a frame when one was requested; publish the frame, P_c and the capture pose.
 
     Reads: ``/flie/frame/request``.
     Writes: ``/flie/frame/request`` (cleared on capture), ``/flie/frame/seq`` (+1 per capture),
-    ``/flie/frame/stamp``, ``/flie/frame/raw``, ``/flie/frame/pose``, ``/flie/cloud`` (P_c, (M,3) world),
-    ``/flie/rgb``; ``/flie/outcome`` and ``/flie/reference`` when the camera has failed (below).
+    ``/flie/frame/stamp``, ``/flie/frame/raw`` (its RGB is read from there, by SceneRecog: a simulated
+    frame renders it only then), ``/flie/frame/pose``, ``/flie/cloud`` (P_c, (M,3) world);
+    ``/flie/outcome`` and ``/flie/reference`` when the camera has failed (below).
 
     Bad frames are never published (with ``reject_invalid``): a frame without a single valid depth pixel
     (all 0 or NaN: a dead or blinded sensor) or whose stamp is not newer than the previous frame's (a
@@ -126,7 +127,6 @@ class GatherFrame(FlieBehaviour):
         keys.FRAME,
         keys.CAPTURE_POSE,
         keys.CLOUD,
-        keys.RGB,
         keys.OUTCOME,
         keys.REFERENCE,
     )
@@ -146,7 +146,6 @@ class GatherFrame(FlieBehaviour):
         self.blackboard.set(keys.FRAME_SEQ.name, 0, overwrite=False)
         self.blackboard.set(keys.FRAME.name, None, overwrite=False)
         self.blackboard.set(keys.CLOUD.name, np.zeros((0, 3)), overwrite=False)
-        self.blackboard.set(keys.RGB.name, None, overwrite=False)
         self._last_stamp: float | None = None  # stamp of the last frame handed out (accepted or not)
         self._pending_since: float | None = None  # backend time the pending request started waiting
         self._failed: str | None = None  # set once the camera has failed: landing
@@ -177,7 +176,6 @@ class GatherFrame(FlieBehaviour):
         seq = int(self.read(keys.FRAME_SEQ, 0)) + 1
         self.write(keys.FRAME, frame)
         self.write(keys.CLOUD, cloud)
-        self.write(keys.RGB, frame.rgb)
         self.write(keys.CAPTURE_POSE, self.backend.state())
         self.write(keys.FRAME_STAMP, frame.stamp)
         self.write(keys.FRAME_SEQ, seq)

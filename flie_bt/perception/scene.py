@@ -161,6 +161,11 @@ class SceneRecognizer:
         return self._threshold
 
     @property
+    def departed(self) -> bool:
+        """Whether the departure guard is open: the view left the start since I_q (or the last revisit)."""
+        return self._departed
+
+    @property
     def scores(self) -> tuple[float, ...]:
         """The similarities recorded in this loop, oldest first (featureless candidates are not recorded)."""
         return tuple(self._scores)

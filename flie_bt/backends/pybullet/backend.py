@@ -15,6 +15,7 @@ and stamped with the pose the vehicle *believes* it had (so drift misplaces the 
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
 import math
 import os
@@ -30,7 +31,14 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
+from flie_bt.backends.base import (
+    BackendError,
+    DeferredImage,
+    FlightState,
+    Reference,
+    SensorFrame,
+    VehicleState,
+)
 from flie_bt.backends.pybullet.camera import BoxDepth, CameraParams, D455Camera
 from flie_bt.backends.pybullet.flight_controller import FlightController, FlightControllerParams
 from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
@@ -84,7 +92,8 @@ class BackendStats:
     nmpc_failures: int = 0  # solves that returned ok=False (a safe command was flown instead)
     nmpc_solve_times: list[float] = field(default_factory=list)
     frames: int = 0
-    render_time_s: float = 0.0
+    rgb_frames: int = 0  # frames whose RGB was rasterised (deferred ones: only those read)
+    render_time_s: float = 0.0  # wall time capturing frames and rendering deferred RGB
     last_nmpc_status: str = ""
 
 
@@ -246,7 +255,12 @@ class PybulletBackend:
         )
 
     def frame(self) -> SensorFrame | None:
-        """Render a depth + RGB frame now (cached until time moves on)."""
+        """Capture a depth + RGB frame now (cached until time moves on).
+
+        With ``depth_source: geometry`` (the default) the depth is ray-cast at once and the RGB is
+        deferred: rasterised on the frame's first read of ``rgb``, at the capture's camera pose, with the
+        frame faults judged at capture (:meth:`_render_rgb`). With ``raster``, one pass renders both now.
+        """
         if self._frame_cache is not None and self._frame_cache[0] == self._step_count:
             return self._frame_cache[1]
         if self.fault_injector.camera_stalled(self.time()):  # no new frame: the last one again (or none yet)
@@ -258,16 +272,57 @@ class PybulletBackend:
         pitch = math.radians(prm.mount_pitch_deg)
         t_true = optical_pose(truth.position, truth.rotation, mount, pitch)
         t_est = optical_pose(est.position, rotation_rpy(est.roll, est.pitch, est.yaw), mount, pitch)
-        quiet = self.renderer == "egl"  # the EGL plugin prints its GL vendor on some renders
-        with quiet_c_output() if quiet else contextlib.nullcontext():
-            depth, rgb = self.camera.render(t_true)
-        depth, rgb, _ = self.fault_injector.corrupt_frame(depth, rgb, self.time())  # once per rendered frame
-        frame = SensorFrame(depth, rgb, self.camera.intrinsics, t_est, self.time())
+        now = self.time()
+        colour: np.ndarray | DeferredImage | None
+        if self.camera.geometry is not None and prm.rgb:
+            depth, corrupt_rgb, _ = self.fault_injector.corrupt_frame_deferred(self.camera.depth(t_true), now)
+            render = functools.partial(self._render_rgb, t_true, self._step_count, corrupt_rgb)
+            colour = DeferredImage(render)
+        else:
+            with self._quiet():
+                depth, rgb = self.camera.render(t_true)
+            depth, colour, _ = self.fault_injector.corrupt_frame(depth, rgb, now)  # once per rendered frame
+            self.stats.rgb_frames += colour is not None
+        frame = SensorFrame(depth, colour, self.camera.intrinsics, t_est, now)
         self._last_frame = frame
         self.stats.frames += 1
         self.stats.render_time_s += _time.perf_counter() - t0
         self._frame_cache = (self._step_count, frame)
         return frame
+
+    def _render_rgb(
+        self, t_true: np.ndarray, step: int, corrupt: Callable[[np.ndarray], np.ndarray]
+    ) -> np.ndarray:
+        """A deferred frame's RGB: rasterised from its camera pose ``t_true`` and corrupted as at capture.
+
+        The world is static; only the vehicle's own box moves, and at capture the camera sits inside it
+        (its faces are culled: it is not in the image). Rendered in the step of its capture (as scene
+        recognition reads it) the scene is the capture's; later, the box may have flown into the old
+        view, so it is made transparent for the pass (which both renderers then skip: measured, as the
+        images in tests/test_pybullet_backend.py), touching nothing physics sees.
+        """
+        if self._closed:
+            raise BackendError("a frame's RGB was read after the PyBullet backend closed")
+        t0 = _time.perf_counter()
+        hide = step != self._step_count
+        vid, cid = self.vehicle.body, self.client
+        colour = p.getVisualShapeData(vid, physicsClientId=cid)[0][7] if hide else None
+        if colour is not None:
+            p.changeVisualShape(vid, -1, rgbaColor=[*colour[:3], 0.0], physicsClientId=cid)
+        try:
+            with self._quiet():
+                rgb = self.camera.colour(t_true)
+        finally:
+            if colour is not None:
+                p.changeVisualShape(vid, -1, rgbaColor=list(colour), physicsClientId=cid)
+        rgb = corrupt(rgb)
+        self.stats.rgb_frames += 1
+        self.stats.render_time_s += _time.perf_counter() - t0
+        return rgb
+
+    def _quiet(self) -> contextlib.AbstractContextManager[object]:
+        """The EGL plugin prints its GL vendor on some renders: silence C output around one."""
+        return quiet_c_output() if self.renderer == "egl" else contextlib.nullcontext()
 
     def set_reference(self, reference: Reference) -> None:
         """Fly to and hold ``reference`` (position + yaw). A reference during take-off ends the take-off."""

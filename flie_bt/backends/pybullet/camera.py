@@ -6,8 +6,10 @@ take the vertical FOV and an aspect, and the aspect that keeps both FOVs is tan(
 width/height. Depth comes from the OpenGL buffer d ∈ [0, 1] as z = far·near/(far − (far − near)·d).
 Pixels nearer than ``min_range`` (the D455's minimum depth, ~0.4 m) or beyond ``max_range`` are invalid
 (0), as the SDK reports them. Rendering costs ~0.1 s of CPU at 848 x 480 with TinyRenderer (as much with
-the EGL plugin on Mesa's llvmpipe), so the backend renders only when a frame is asked for, and a frame
-without RGB takes its depth from the world's boxes instead (:class:`BoxDepth`, ~1/6 of the cost).
+the EGL plugin on Mesa's llvmpipe), so the backend renders only when a frame is asked for, takes the
+frame's depth from the world's boxes (:class:`BoxDepth`, ~1/7 of the cost) and rasterises its RGB only
+when something reads it (:meth:`D455Camera.colour`, from the capture's matrices: scene recognition's
+frames, a few a loop).
 """
 
 from __future__ import annotations
@@ -38,8 +40,9 @@ class CameraParams:
     near: float = 0.05  # m, renderer clip planes
     far: float = 12.0
     rgb: bool = True
-    # Depth of frames without RGB: "geometry" ray-casts the world's boxes (BoxDepth), "raster" renders
-    # (the previous path, ~7x the cost). Frames with RGB always rasterise: one pass gives both.
+    # "geometry": the depth is ray-cast from the world's boxes (BoxDepth) at capture and the RGB is
+    # rasterised on its first read (SensorFrame.rgb: scene recognition's frames); "raster": one
+    # rasteriser pass gives both at capture, for every frame (the previous path, ~7x the depth's cost).
     depth_source: str = "geometry"
     mount_translation: tuple[float, float, float] = (0.12, 0.0, 0.0)  # m, camera centre in the body (FLU)
     mount_pitch_deg: float = 0.0  # downward tilt
@@ -120,12 +123,30 @@ class D455Camera:
     def render(self, t_world_optical: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(depth float32 H x W in metres, 0 = invalid; rgb uint8 H x W x 3 or None) at the true pose.
 
-        Without RGB and with the scene's boxes given, the depth is ray-cast from them (:class:`BoxDepth`,
-        ~7x cheaper than the rasteriser at 848 x 480); with RGB, the rasteriser's one pass gives both.
+        Without RGB and with the scene's boxes given, the depth is ray-cast from them (:meth:`depth`);
+        otherwise the rasteriser's one pass gives both (``depth_source: raster``, the previous path).
         """
         prm = self.params
         if not prm.rgb and self.geometry is not None:
-            return self.corrupt(self.geometry.depth(t_world_optical)), None
+            return self.depth(t_world_optical), None
+        rgba, buffer = self._raster(t_world_optical)
+        depth = self.corrupt(buffer_to_depth(buffer, prm.near, prm.far))
+        return depth, (_rgb(rgba, prm) if prm.rgb else None)
+
+    def depth(self, t_world_optical: np.ndarray) -> np.ndarray:
+        """The noisy depth ray-cast from the scene's boxes (:class:`BoxDepth`, ~1/7 of the rasteriser)."""
+        if self.geometry is None:
+            raise ValueError("D455Camera.depth needs the scene's boxes (geometry)")
+        return self.corrupt(self.geometry.depth(t_world_optical))
+
+    def colour(self, t_world_optical: np.ndarray) -> np.ndarray:
+        """The RGB image alone (one rasteriser pass; draws no noise): :meth:`render`'s image, bit for bit,
+        whenever the scene is as it was (the same pass, the same matrices)."""
+        return _rgb(self._raster(t_world_optical)[0], self.params)
+
+    def _raster(self, t_world_optical: np.ndarray) -> tuple[object, np.ndarray]:
+        """(RGBA buffer as PyBullet returns it, depth buffer H x W float32) of one rasteriser pass."""
+        prm = self.params
         _, _, rgba, buffer, _ = p.getCameraImage(
             prm.width,
             prm.height,
@@ -136,12 +157,7 @@ class D455Camera:
             shadow=0,
             physicsClientId=self.client,
         )
-        buffer = np.asarray(buffer, dtype=np.float32).reshape(prm.height, prm.width)
-        depth = self.corrupt(buffer_to_depth(buffer, prm.near, prm.far))
-        rgb = None
-        if prm.rgb:
-            rgb = np.asarray(rgba, dtype=np.uint8).reshape(prm.height, prm.width, 4)[:, :, :3].copy()
-        return depth, rgb
+        return rgba, np.asarray(buffer, dtype=np.float32).reshape(prm.height, prm.width)
 
     def corrupt(self, depth: np.ndarray) -> np.ndarray:
         """The sensor's errors on a perfect z-depth image: Z² noise, range limits, dropouts (seeded).
@@ -249,6 +265,11 @@ class BoxDepth:
             hit &= np.abs(f32(o[j]) + t * component(j)) <= f32(half[j])
         sub = z[v0:v1, u0:u1]
         np.minimum(sub, np.where(hit, t, f32(np.inf)), out=sub)
+
+
+def _rgb(rgba: object, params: CameraParams) -> np.ndarray:
+    """uint8 H x W x 3 from PyBullet's RGBA buffer."""
+    return np.asarray(rgba, dtype=np.uint8).reshape(params.height, params.width, 4)[:, :, :3].copy()
 
 
 def _clip_near(polygon: np.ndarray, near: float) -> np.ndarray:
