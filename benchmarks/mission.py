@@ -8,8 +8,8 @@ around the existing calls (no print or timer inside a hot path):
   own ``stats.physics_time_s``);
 - ``nmpc``: the 20 Hz control step: pose source, set-point governor, NMPC solve, yaw loop
   (``stats.nmpc_time_s``);
-- ``rendering``: ``PybulletBackend.frame`` (the D455 render plus depth conversion and noise,
-  ``stats.render_time_s``);
+- ``rendering``: ``PybulletBackend.frame`` (the D455's depth and noise, and the RGB of the frames that
+  rasterise it; ``stats.render_time_s``, deferred RGB renders included);
 - ``perception``: the cloud filter and nearest-point search called by GatherFrame, Inspect and the
   exploration policies;
 - ``scene``: ORB scene recognition (SceneRecognizer.set_query / update);
@@ -19,10 +19,21 @@ around the existing calls (no print or timer inside a hot path):
 No run directory is recorded (``flie-bt run`` also writes telemetry every tick and, at the end, the
 cloud, shape and summary: the recorder's cost is not the simulation's).
 
-Baseline: the same mission with TinyRenderer (the portable default) in the same run; the figure's
-ratio is the real-time factor against it, and ``target_ratio`` against the issue's 10x real time.
+Frame paths (``--paths``; issue 15), each flown in the same run:
 
-Usage: python benchmarks/mission.py [--renderers tiny,egl] [--mission missions/single_structure.yaml]
+- ``eager``: the previous path, the baseline: every frame rasterised for depth and RGB in one pass
+  (``camera.depth_source: raster``) and every frame scored by SceneRecog (``score_frames: all``);
+- ``deferred``: the shipped default: the depth ray-cast from the world's boxes at capture, the RGB
+  rasterised on its first read (``depth_source: geometry``), and SceneRecog scoring only the frames
+  whose score can change a decision (``score_frames: gated``), so few frames' RGB is ever read;
+- ``eager_gated``: ``raster`` with ``gated``: what the scoring alone saves (every frame still rasterised).
+
+Baseline: the ``eager`` path with TinyRenderer (the portable default) in the same run, or the first
+run when it is not asked for; the figure's ratio is the real-time factor against it, and
+``target_ratio`` against the issue's 20x real time.
+
+Usage: python benchmarks/mission.py [--renderers tiny,egl] [--paths eager,deferred]
+       [--mission missions/single_structure.yaml]
 The last lines are one JSON object per figure.
 """
 
@@ -41,6 +52,8 @@ from collections.abc import Callable, Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+import yaml  # noqa: E402
+
 import flie_bt.behaviours.conditions as conditions_mod  # noqa: E402
 import flie_bt.behaviours.explore as explore_mod  # noqa: E402
 import flie_bt.behaviours.inspect as inspect_mod  # noqa: E402
@@ -48,10 +61,12 @@ import flie_bt.behaviours.sensing as sensing_mod  # noqa: E402
 from flie_bt.cli import backend_config, make_backend  # noqa: E402
 from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
 from flie_bt.runner import run_mission  # noqa: E402
-from flie_bt.trees import load_mission  # noqa: E402
+from flie_bt.trees import load_mission_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_RTF = 10.0
+TARGET_RTF = 20.0
+# path -> (camera.depth_source, SceneRecog's score_frames): see the module docstring
+PATHS = {"eager": ("raster", "all"), "deferred": ("geometry", "gated"), "eager_gated": ("raster", "gated")}
 
 
 class Timers:
@@ -121,9 +136,18 @@ class TickTimer:
         """Nothing to save."""
 
 
-def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
+def load_with_path(mission_path: Path, path: str) -> Any:
+    """The mission with the frame path's camera ``depth_source`` and SceneRecog ``score_frames`` set."""
+    depth_source, score_frames = PATHS[path]
+    data = yaml.safe_load(mission_path.read_text())
+    data.setdefault("camera", {})["depth_source"] = depth_source
+    data.setdefault("parameters", {})["score_frames"] = score_frames
+    return load_mission_text(yaml.safe_dump(data), file=mission_path.name, base_dir=mission_path.parent)
+
+
+def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[str, Any]:
     """Fly the mission once; the real-time factor and the wall-time breakdown."""
-    mission = load_mission(mission_path)
+    mission = load_with_path(mission_path, path)
     config = backend_config(mission, seed=seed)
     config.raw["backend"]["renderer"] = renderer  # what the pybullet factory reads (the mission's section)
     backend = make_backend(config)
@@ -152,11 +176,13 @@ def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
     parts["other"] = wall - tick - stats.physics_time_s - stats.nmpc_time_s
     return {
         "renderer": used,
+        "path": path,
         "outcome": result.outcome,
         "sim_s": sim,
         "wall_s": wall,
         "rtf": sim / wall,
         "frames": stats.frames,
+        "rgb_frames": stats.rgb_frames,
         "ms_per_frame": 1e3 * stats.render_time_s / max(stats.frames, 1),
         "parts": parts,
     }
@@ -167,35 +193,45 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", default=str(ROOT / "missions" / "single_structure.yaml"))
     parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
+    parser.add_argument("--paths", default="eager,deferred", help=f"comma-separated: {', '.join(PATHS)}")
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args()
+    paths = args.paths.split(",")
+    unknown = sorted(set(paths) - set(PATHS))
+    if unknown:
+        parser.error(f"unknown path(s) {', '.join(unknown)}: choose from {', '.join(PATHS)}")
     load_before = os.getloadavg()[0]
-    runs = {r: run(Path(args.mission), r, args.seed) for r in args.renderers.split(",")}
+    runs = {
+        f"{r}_{q}": run(Path(args.mission), r, q, args.seed) for r in args.renderers.split(",") for q in paths
+    }
     load_after = os.getloadavg()[0]
     print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {os.cpu_count()} cores")
     for name, r in runs.items():
         shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
         print(
-            f"{name:5s} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
-            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames at "
-            f"{r['ms_per_frame']:.0f} ms\n      {shares}"
+            f"{name} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
+            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames "
+            f"({r['rgb_frames']} with RGB rasterised) at {r['ms_per_frame']:.0f} ms\n      {shares}"
         )
-    base = runs.get("tiny", next(iter(runs.values())))
+    base_name = "tiny_eager" if "tiny_eager" in runs else next(iter(runs))
+    base = runs[base_name]
     mission_name = Path(args.mission).stem
     for name, r in runs.items():
         figure = {
             "name": f"mission_{mission_name}_rtf_{name}",
             "value": round(r["rtf"], 3),
             "baseline_value": round(base["rtf"], 3),
-            "baseline": "tiny",
+            "baseline": base_name,
             "ratio": round(r["rtf"] / base["rtf"], 3),
             "target_ratio": round(r["rtf"] / TARGET_RTF, 3),
             "renderer": r["renderer"],
+            "path": r["path"],
             "outcome": r["outcome"],
             "sim_s": round(r["sim_s"], 2),
             "wall_s": round(r["wall_s"], 2),
             "ms_per_frame": round(r["ms_per_frame"], 1),
             "frames": r["frames"],
+            "rgb_frames": r["rgb_frames"],
             "breakdown_s": {k: round(v, 3) for k, v in r["parts"].items()},
             "loadavg": round(max(load_before, load_after), 2),
         }

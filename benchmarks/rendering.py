@@ -1,10 +1,13 @@
 """Per-frame cost of the simulated D455 at 848x480 in PyBullet: the paths a frame can take, in one run.
 
 - ``raster_rgbd``: TinyRenderer's one pass for depth and RGB, then the depth conversion and the noise
-  model (what every frame of the shipped missions costs: they all use RGB; ``camera.rgb: true``);
-- ``raster_depth``: the same pass for a frame without RGB, the previous path (``depth_source: raster``);
-- ``geometry_depth``: the depth of a frame without RGB ray-cast from the world's boxes
-  (``BoxDepth``, ``depth_source: geometry``, the default), then the same noise model.
+  model: what every frame cost before issue 15, and still costs with ``depth_source: raster``;
+- ``raster_depth``: the same pass for a frame without RGB (``rgb: false``, ``depth_source: raster``);
+- ``geometry_depth``: the depth ray-cast from the world's boxes (``BoxDepth``, ``depth_source:
+  geometry``, the default), then the same noise model: what a frame costs at capture, and all it costs
+  when its RGB is never read;
+- ``raster_rgb``: the RGB pass alone (``D455Camera.colour``), what a deferred frame's RGB costs on its
+  first read (scene recognition's frames: 23 of single_structure's 119).
 
 The camera circles each world's first structure (standoff 1 m from its widest half, two heights, a
 slight pitch), as an inspection does; every round runs the three paths one after the other on the same
@@ -79,19 +82,20 @@ def bench_world(name: str, rounds: int) -> dict[str, object]:
             build_scene(client, world, Path(textures))
             prm = CameraParams()
             geometry = BoxDepth(dataclasses.replace(prm, rgb=False), *scene_boxes(world))
-            cameras = {
-                "raster_rgbd": D455Camera(client, prm),
-                "raster_depth": D455Camera(client, dataclasses.replace(prm, rgb=False)),
-                "geometry_depth": D455Camera(client, dataclasses.replace(prm, rgb=False), geometry=geometry),
+            paths: dict[str, Callable[[np.ndarray], object]] = {
+                "raster_rgbd": D455Camera(client, prm).render,
+                "raster_depth": D455Camera(client, dataclasses.replace(prm, rgb=False)).render,
+                "geometry_depth": D455Camera(client, prm, geometry=geometry).depth,
+                "raster_rgb": D455Camera(client, prm).colour,
             }
             poses = ring(world)
-            for cam in cameras.values():
-                cam.render(poses[0])  # warm-up
-            times: dict[str, list[tuple[float, float]]] = {k: [] for k in cameras}
+            for path in paths.values():
+                path(poses[0])  # warm-up
+            times: dict[str, list[tuple[float, float]]] = {k: [] for k in paths}
             for _ in range(rounds):
                 for pose in poses:
-                    for key, cam in cameras.items():
-                        times[key].append(timed(lambda cam=cam, pose=pose: cam.render(pose)))
+                    for key, path in paths.items():
+                        times[key].append(timed(lambda path=path, pose=pose: path(pose)))
             exact = D455Camera(client, dataclasses.replace(prm, noise=0.0, rgb=False))
             errors = []
             for pose in poses:
@@ -131,7 +135,13 @@ def main() -> None:
             f"p99 {r['dz_p99_m']:.1e} m, {100 * r['dz_over_1mm']:.2f} % of valid pixels > 1 mm (edges)"
         )
     for r in results:
-        for key, base in (("geometry_depth", "raster_depth"), ("raster_depth", "raster_rgbd")):
+        pairs = (
+            ("geometry_depth", "raster_rgbd"),  # a frame whose RGB is never read, before and after
+            ("raster_rgb", "raster_rgbd"),  # the deferred RGB pass against the one-pass frame
+            ("geometry_depth", "raster_depth"),
+            ("raster_depth", "raster_rgbd"),
+        )
+        for key, base in pairs:
             figure = {
                 "name": f"render_{key}_{r['world']}",
                 "median_ms": round(r["cpu_ms"][key], 2),
