@@ -42,15 +42,15 @@ def flown(tmp_path_factory) -> Path:
 
 def test_the_d455_frames_are_recorded_with_the_camera_on_the_body(flown):
     rec = read_mcap(flown / "run.mcap")
-    rgb = rec.on("/flie/camera/rgb")
-    assert len(rgb) >= 3 and len(rec.on("/flie/camera/depth")) == len(rgb)
+    rgb, frames = rec.on("/flie/camera/rgb"), len(rec.on("/flie/camera/depth"))
+    assert len(rgb) >= 3 and frames > len(rgb)  # RGB only where rendered: scene recognition's frames
     image = cv2.imdecode(np.frombuffer(decode(rgb[-1]).data, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (480, 848, 3) and image.std() > 5  # a rendered scene, not a blank
     depth = decode(rec.on("/flie/camera/depth")[-1])
     mm = np.frombuffer(depth.data, "<u2").reshape(480, 848)
     assert (depth.width, depth.height, depth.encoding) == (848, 480, "16UC1") and (mm > 0).mean() > 0.3
     mounts = [decode(m) for m in rec.on("/tf") if decode(m).child_frame_id == "camera"]
-    assert len(mounts) == len(rgb)
+    assert len(mounts) == frames
     offsets = np.array([[t.translation.x, t.translation.y, t.translation.z] for t in mounts])
     assert np.ptp(offsets, axis=0).max() < 1e-6  # a fixed mount: base -> camera does not change
     q = mounts[0].rotation  # optical z (forward) along body x: the camera looks ahead
