@@ -18,7 +18,9 @@ percentile of |dz| over pixels valid in either, and the share differing by more 
 centres either side of a silhouette).
 
 Usage: python benchmarks/rendering.py [--rounds 3] [--worlds single_structure,multi_structure]
-The last lines are one JSON object per figure: {"name", "median_ms", "baseline_median_ms", "ratio"}.
+The last lines are one JSON object per figure: {"name", "path", "median_ms", "baseline",
+"baseline_median_ms", "ratio"}; ``unread_rgb_frame`` is a frame whose RGB is never read (the deferred
+path's capture) against the one-pass frame, ``deferred_rgb`` the RGB pass on a read against the same.
 """
 
 from __future__ import annotations
@@ -135,15 +137,16 @@ def main() -> None:
             f"p99 {r['dz_p99_m']:.1e} m, {100 * r['dz_over_1mm']:.2f} % of valid pixels > 1 mm (edges)"
         )
     for r in results:
-        pairs = (
-            ("geometry_depth", "raster_rgbd"),  # a frame whose RGB is never read, before and after
-            ("raster_rgb", "raster_rgbd"),  # the deferred RGB pass against the one-pass frame
-            ("geometry_depth", "raster_depth"),
-            ("raster_depth", "raster_rgbd"),
+        pairs = (  # (figure name, path, baseline)
+            ("unread_rgb_frame", "geometry_depth", "raster_rgbd"),  # a frame whose RGB is never read
+            ("deferred_rgb", "raster_rgb", "raster_rgbd"),  # its RGB pass, when read, vs the one-pass frame
+            ("geometry_depth", "geometry_depth", "raster_depth"),
+            ("raster_depth", "raster_depth", "raster_rgbd"),
         )
-        for key, base in pairs:
+        for label, key, base in pairs:
             figure = {
-                "name": f"render_{key}_{r['world']}",
+                "name": f"render_{label}_{r['world']}",
+                "path": key,
                 "median_ms": round(r["cpu_ms"][key], 2),
                 "baseline": base,
                 "baseline_median_ms": round(r["cpu_ms"][base], 2),
