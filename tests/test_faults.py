@@ -123,6 +123,26 @@ def test_rgb_darkness_and_blur_change_the_image_not_the_depth():
     )
 
 
+def test_a_deferred_rgb_is_corrupted_as_corrupt_frame_corrupts_it():
+    """corrupt_frame_deferred: the same depth, fired count and events; its function gives the same RGB."""
+    faults = (
+        DepthNoise(scale=0.01),
+        BadFrames(probability=0.3),
+        RgbDegrade(blur=1.0, darkness=0.5, start=0.2),
+    )
+    eager, deferred = injector(*faults, seed=4), injector(*faults, seed=4)
+    for k in range(8):
+        depth, rgb = frame()
+        t = 0.1 * k
+        d1, rgb1, fired1 = eager.corrupt_frame(depth, rgb, t)
+        d2, corrupt, fired2 = deferred.corrupt_frame_deferred(depth, t)
+        np.testing.assert_array_equal(d1, d2)
+        np.testing.assert_array_equal(rgb1, corrupt(rgb))
+        assert fired1 == fired2 and (rgb1 is not rgb) is (t >= 0.2)
+    assert eager.events == deferred.events
+    assert [i.fired for i in eager.injectors] == [i.fired for i in deferred.injectors]
+
+
 def test_a_camera_stall_lasts_its_window_and_logs_start_and_end():
     inj = injector(CameraStall(start=10.0, duration=2.0))
     stalled = {t: inj.camera_stalled(t) for t in (9.9, 10.0, 11.9, 12.0)}
