@@ -310,3 +310,15 @@ def test_gated_scoring_keeps_scoring_until_the_guard_opens():
     for where in loop_poses(12)[:-1]:
         feed_posed(feed, NEAR, where)
     assert feed.renders == 12 and harness.get("scene/result") is not None
+
+
+def test_a_query_image_replaced_before_any_candidate_is_never_rendered():
+    scene = SceneRecog()
+    harness = Harness(scene, gather=False)
+    feed = Feed(harness, deferred=True)
+    feed(START)
+    harness.set("scene/new_loop", True)  # Inspect starts the loop again at once
+    feed(AWAY[0])
+    assert feed.renders == 0 and "new query image" in scene.feedback_message
+    feed(AWAY[0])
+    assert feed.renders == 2 and harness.get("scene/result").similarity == 1.0  # against AWAY[0], not START

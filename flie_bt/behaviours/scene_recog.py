@@ -168,6 +168,7 @@ class SceneRecog(FlieBehaviour):
         )
         self._seen = 0
         self._new_loop = True
+        self._query: Any = None  # the frame of an I_q not yet handed to the recogniser
         self.progress: LoopProgress | None = None  # round the structure since I_q (None: no pose)
 
     def update(self) -> Status:
@@ -187,14 +188,17 @@ class SceneRecog(FlieBehaviour):
             self.feedback_message = f"frame {seq} has no RGB image"
             return Status.SUCCESS
         capture = self.read(keys.CAPTURE_POSE, None)
-        if self._new_loop or not self.recognizer.has_query:
-            self.recognizer.set_query(frame.rgb)
+        if self._new_loop or not (self.recognizer.has_query or self._query is not None):
+            self._query = frame  # I_q: its features are taken when the first candidate comes
             self._new_loop = False
             self.progress = None if capture is None else start_loop(capture.position, capture.yaw)
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.SCENE, None)
             self.feedback_message = f"frame {seq}: new query image I_q"
             return Status.SUCCESS
+        if self._query is not None:  # (an I_q replaced before any candidate is never rendered)
+            self.recognizer.set_query(self._query.rgb)
+            self._query = None
         if capture is None:
             self.progress = None  # the way round is unknown from here on: nothing can be judged
         elif self.progress is not None:
