@@ -93,8 +93,8 @@ def mission_outcome(root: py_trees.behaviour.Behaviour) -> str:
     return "incomplete"
 
 
-def _signature(root: py_trees.behaviour.Behaviour) -> tuple[tuple[Any, Status], ...]:
-    return tuple((node.id, node.status) for node in root.iterate())
+def _signature(nodes: list[py_trees.behaviour.Behaviour]) -> tuple[tuple[Any, Status], ...]:
+    return tuple((node.id, node.status) for node in nodes)
 
 
 def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
@@ -243,6 +243,7 @@ def run_mission(
         started = True
         start_time = backend.time()
         last = None
+        nodes = list(tree.root.iterate())  # a tree's shape does not change while it runs: walk it once
         try:
             while True:
                 wall = time.monotonic()
@@ -250,7 +251,7 @@ def run_mission(
                 ticks += 1
                 if recorder is not None:
                     recorder.on_tick(tree, tree_backend)
-                signature = _signature(tree.root)
+                signature = _signature(nodes)
                 if signature != last:
                     view.snapshot(tree, backend, ticks)
                     last = signature

@@ -50,6 +50,26 @@ def test_a_voxel_seen_through_three_times_is_free_again_once_is_not_enough() -> 
         assert seen.states(ghost).tolist() == [expected], passes
 
 
+def test_the_occupied_query_follows_every_change_it_caches_per_chunk() -> None:
+    """occupied_in after hits, misses and mark_free: what the voxel states say, each time."""
+    seen = SeenSpaceMap()
+    everywhere = (np.array([-10, -10, -10]), np.array([10, 10, 10]))
+
+    def occupied() -> set[tuple[float, ...]]:
+        return {tuple(np.round(c, 3)) for c in seen.occupied_in(*everywhere)}
+
+    ghost = np.array([[1.05, 0.05, 1.05], [1.25, 0.05, 1.05]])
+    seen.insert_points(np.array([0.0, 0.0, 1.0]), ghost)
+    assert occupied() == {(1.05, 0.05, 1.05), (1.25, 0.05, 1.05)}
+    seen.mark_free(np.array([3.0, 3.0, 1.0]), 0.3)  # elsewhere: the cache stands, the answer too
+    assert occupied() == {(1.05, 0.05, 1.05), (1.25, 0.05, 1.05)}
+    seen.mark_free(np.array([1.05, 0.05, 1.05]), 0.05)  # the body there: that voxel is free now
+    assert occupied() == {(1.25, 0.05, 1.05)}
+    for _ in range(3):  # three rays through the other: free again
+        seen.insert_points(np.array([0.0, 0.0, 1.0]), np.array([[3.05, 0.05, 1.05]]))
+    assert occupied() == {(3.05, 0.05, 1.05)}
+
+
 def test_invalid_pixels_and_out_of_range_depth_are_ignored() -> None:
     seen = SeenSpaceMap()
     backend = scripted_backend([WALL], start=(0, 0, 1), flying=True, resolution=(424, 240), max_depth=6.0)

@@ -85,6 +85,7 @@ class SeenSpaceMap:
         self._chunk_of_slot = np.zeros((len(self._pool), 3), dtype=np.int64)
         self._slots: dict[int, int] = {}
         self._cache: dict[int, np.ndarray] = {}  # slot -> occupied voxel centres (K, 3), until it changes
+        self._balls: dict[float, np.ndarray] = {}  # radius -> voxel offsets (mark_free)
         self._rays: dict[tuple[CameraIntrinsics, int], np.ndarray] = {}
         self.frames = 0
         self.evicted = 0
@@ -155,11 +156,17 @@ class SeenSpaceMap:
         self._update_coords([offsets[:, i] + base[i] for i in range(3)], None, c)
 
     def _ball(self, radius: float) -> np.ndarray:
-        """Voxel offsets whose centres lie within ``radius`` (+ half a voxel) of a voxel's centre."""
-        n = math.ceil(radius / self.res)
-        axis = np.arange(-n, n + 1)
-        grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-        return grid[np.linalg.norm(grid * self.res, axis=1) <= radius + 0.5 * self.res]
+        """Voxel offsets whose centres lie within ``radius`` (+ half a voxel) of a voxel's centre
+        (kept per radius: the safety layer marks the body free every control step)."""
+        ball = self._balls.get(radius)
+        if ball is None:
+            n = math.ceil(radius / self.res)
+            axis = np.arange(-n, n + 1)
+            grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+            ball = self._balls[radius] = grid[
+                np.linalg.norm(grid * self.res, axis=1) <= radius + 0.5 * self.res
+            ]
+        return ball
 
     def _free_samples(self, origin: np.ndarray, ends: list[np.ndarray]) -> list[np.ndarray]:
         """Points each voxel along the rays from ``origin`` to ``ends``, stopping a voxel short."""
@@ -190,15 +197,22 @@ class SeenSpaceMap:
         self._update_coords([np.floor(p * inv).astype(np.int64) for p in points], delta, origin)
 
     def _update_coords(self, coords: list[np.ndarray], delta: int | None, origin: np.ndarray) -> None:
-        """Add ``delta`` to the voxels at ``coords`` (None: set them certainly free), once each."""
+        """Add ``delta`` to the voxels at ``coords`` (None: set them certainly free), once each; the
+        cached occupied centres of a chunk are dropped only when one of its voxels changed sides."""
         flat = self._flat(coords, origin, create=True)
         pool = self._pool.reshape(-1)
+        old = pool[flat]
         if delta is None:
             pool[flat] = _LO
-            return
-        old = pool[flat].astype(np.int16)
-        new = np.where(old == 0, _EVEN, old) + delta
-        pool[flat] = np.clip(new, _LO, _HI).astype(np.uint8)
+            changed = old > _EVEN
+        else:
+            wide = old.astype(np.int16)
+            new = np.clip(np.where(wide == 0, _EVEN, wide) + delta, _LO, _HI).astype(np.uint8)
+            pool[flat] = new
+            changed = (old > _EVEN) != (new > _EVEN)
+        if changed.any():
+            for slot in np.unique(flat[changed] // _CELLS).tolist():
+                self._cache.pop(slot, None)
 
     # ------------------------------------------------------------------------------------- chunks
     def _flat(self, coords: list[np.ndarray], origin: np.ndarray | None, create: bool) -> np.ndarray:
@@ -223,8 +237,6 @@ class SeenSpaceMap:
             if slot is not None:
                 table[index] = slot
                 keep.add(slot)
-                if create:
-                    self._cache.pop(slot, None)
         slots = table[local]
         cell = ((coords[0] & _MASK) << (2 * _CHUNK_BITS)) | ((coords[1] & _MASK) << _CHUNK_BITS)
         cell |= coords[2] & _MASK

@@ -348,9 +348,11 @@ class SafeBackend:
             horizon = min(horizon, float(np.linalg.norm(self._active.position - position)) / speed)
         ahead = position + velocity * horizon
         stop = self.safety_params.stop_distance
-        here, _ = clearance_of(self.seen_space, [position], stop + 0.1)
         clear, where = clearance_of(self.seen_space, [position, ahead], stop)
-        if clear >= stop or clear >= here - 1e-3:
+        if clear >= stop:
+            return  # the usual case: nothing seen within the stop distance ahead (one query, not two)
+        here, _ = clearance_of(self.seen_space, [position], stop + 0.1)
+        if clear >= here - 1e-3:
             return
         self._hold(
             state,
