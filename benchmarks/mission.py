@@ -28,6 +28,10 @@ Frame paths (``--paths``; issue 15), each flown in the same run:
   whose score can change a decision (``score_frames: gated``), so few frames' RGB is ever read;
 - ``eager_gated``: ``raster`` with ``gated``: what the scoring alone saves (every frame still rasterised).
 
+The process CPU time is reported besides the wall time (``rtf_cpu``, ``cpu_ratio``): the run is one
+thread, so it is the one-core figure, and it holds up better than the wall time when other jobs share
+the machine.
+
 Baseline: the ``eager`` path with TinyRenderer (the portable default) in the same run, or the first
 run when it is not asked for; the figure's ratio is the real-time factor against it, and
 ``target_ratio`` against the issue's 20x real time.
@@ -154,9 +158,9 @@ def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[
     timers = Timers()
     try:
         with patched(timers):
-            wall0 = time.perf_counter()
+            wall0, cpu0 = time.perf_counter(), time.process_time()
             result = run_mission(mission, backend, display="none", recorder=TickTimer(timers))
-            wall = time.perf_counter() - wall0
+            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         stats = backend.stats
         used = backend.renderer
         sim = backend.time()
@@ -181,6 +185,8 @@ def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[
         "sim_s": sim,
         "wall_s": wall,
         "rtf": sim / wall,
+        "cpu_s": cpu,
+        "rtf_cpu": sim / cpu,
         "frames": stats.frames,
         "rgb_frames": stats.rgb_frames,
         "ms_per_frame": 1e3 * stats.render_time_s / max(stats.frames, 1),
@@ -210,7 +216,8 @@ def main() -> None:
         shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
         print(
             f"{name} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
-            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames "
+            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time ({r['cpu_s']:.1f} s CPU = "
+            f"{r['rtf_cpu']:.2f}x); {r['frames']} frames "
             f"({r['rgb_frames']} with RGB rasterised) at {r['ms_per_frame']:.0f} ms\n      {shares}"
         )
     base_name = "tiny_eager" if "tiny_eager" in runs else next(iter(runs))
@@ -229,6 +236,9 @@ def main() -> None:
             "outcome": r["outcome"],
             "sim_s": round(r["sim_s"], 2),
             "wall_s": round(r["wall_s"], 2),
+            "rtf_cpu": round(r["rtf_cpu"], 3),
+            "cpu_ratio": round(r["rtf_cpu"] / base["rtf_cpu"], 3),
+            "cpu_s": round(r["cpu_s"], 2),
             "ms_per_frame": round(r["ms_per_frame"], 1),
             "frames": r["frames"],
             "rgb_frames": r["rgb_frames"],
