@@ -65,6 +65,11 @@ def test_the_occupied_query_follows_every_change_it_caches_per_chunk() -> None:
     assert occupied() == {(1.05, 0.05, 1.05), (1.25, 0.05, 1.05)}
     seen.mark_free(np.array([1.05, 0.05, 1.05]), 0.05)  # the body there: that voxel is free now
     assert occupied() == {(1.25, 0.05, 1.05)}
+    for _ in range(3):  # hit again (three hits undo a certain free), then the body there again
+        seen.insert_points(np.array([0.0, 0.0, 1.0]), ghost[:1])
+    assert occupied() == {(1.05, 0.05, 1.05), (1.25, 0.05, 1.05)}
+    seen.mark_free(np.array([1.05, 0.05, 1.05]), 0.05)
+    assert occupied() == {(1.25, 0.05, 1.05)}
     for _ in range(3):  # three rays through the other: free again
         seen.insert_points(np.array([0.0, 0.0, 1.0]), np.array([[3.05, 0.05, 1.05]]))
     assert occupied() == {(3.05, 0.05, 1.05)}

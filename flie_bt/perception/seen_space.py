@@ -86,6 +86,8 @@ class SeenSpaceMap:
         self._slots: dict[int, int] = {}
         self._cache: dict[int, np.ndarray] = {}  # slot -> occupied voxel centres (K, 3), until it changes
         self._balls: dict[float, np.ndarray] = {}  # radius -> voxel offsets (mark_free)
+        self._updates = 0  # writes so far: mark_free skips a repeat with nothing written in between
+        self._last_free: tuple[tuple[int, ...], float, int] | None = None
         self._rays: dict[tuple[CameraIntrinsics, int], np.ndarray] = {}
         self.frames = 0
         self.evicted = 0
@@ -151,9 +153,13 @@ class SeenSpaceMap:
     def mark_free(self, center: np.ndarray, radius: float) -> None:
         """Mark the voxels within ``radius`` of ``center`` certainly free (where the vehicle's body is)."""
         c = np.asarray(center, dtype=float).reshape(3)
-        offsets = self._ball(radius)
         base = np.floor(c / self.res).astype(np.int64)
+        again = (tuple(base.tolist()), radius, self._updates)
+        if again == self._last_free:
+            return  # the same voxels, nothing written since: they are free already
+        offsets = self._ball(radius)
         self._update_coords([offsets[:, i] + base[i] for i in range(3)], None, c)
+        self._last_free = (again[0], radius, self._updates)
 
     def _ball(self, radius: float) -> np.ndarray:
         """Voxel offsets whose centres lie within ``radius`` (+ half a voxel) of a voxel's centre
@@ -200,6 +206,7 @@ class SeenSpaceMap:
         """Add ``delta`` to the voxels at ``coords`` (None: set them certainly free), once each; the
         cached occupied centres of a chunk are dropped only when one of its voxels changed sides."""
         flat = self._flat(coords, origin, create=True)
+        self._updates += 1
         pool = self._pool.reshape(-1)
         old = pool[flat]
         if delta is None:
