@@ -84,7 +84,7 @@ def main(argv: Sequence[str] | None = None, args: argparse.Namespace | None = No
             time_scale=args.time_scale,
             autopilot=args.autopilot,
             fc=FcParams(hover_thrust=args.hover_thrust),
-            camera=CameraParams(width=width, height=height),
+            camera=CameraParams(width=width, height=height, depth_source="raster"),  # RGB served always
             seed=args.seed,
             log=log,
             ros2=ros2,

@@ -79,6 +79,10 @@ AT_RATES = 0b111
 AT_THRUST = 1 << 6
 AT_ATTITUDE = 1 << 7
 
+# The simulator serves every frame it renders with its RGB (over the channel, to ROS 2): one rasteriser
+# pass for both is then cheaper than a ray-cast depth plus a deferred RGB pass (docs/worlds.md).
+SERVED_CAMERA = CameraParams(depth_source="raster")
+
 
 @dataclass(frozen=True)
 class FcParams:
@@ -132,7 +136,7 @@ class VehicleSim:
         autopilot: str = "px4",
         fc: FcParams = FcParams(),
         sim: SimulationParams = SimulationParams(),  # noqa: B008
-        camera: CameraParams = CameraParams(),  # noqa: B008
+        camera: CameraParams = SERVED_CAMERA,
         pose: PoseNoiseParams = PoseNoiseParams(),  # noqa: B008
         seed: int = 0,
         log: Callable[[str], None] | None = None,
