@@ -97,3 +97,33 @@ def test_when_no_turn_keeps_the_standoff_the_held_target_is_returned():
     here, target = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.8, 1.0])
     got = pass_narrow_gap(here, target, sides, D, seen, tolerance=0.15)
     assert np.allclose(got.position, hold_standoff(target, sides, D).position)  # P_c alone, as without a map
+
+
+def test_a_passage_narrower_than_two_standoffs_is_flown_through_midway():
+    # the face followed (y = 0, the vehicle at y > 0) and a neighbour's wall 1.7 m off it, along the
+    # step's way: nowhere keeps d_safety from both, and no turn of the step does either
+    face, neighbour = wall(-4, 0, 4, 0), wall(-2, 1.7, 2, 1.7)
+    seen = voxels(np.vstack([face, neighbour]))
+    here, target = np.array([-0.3, 0.85, 1.0]), np.array([0.3, 0.85, 1.0])
+    without = pass_narrow_gap(here, target, face, D, seen, tolerance=0.15)
+    assert clearance(without.position, face, seen) < 0.8  # P_c alone: d_safety off the face, near the wall
+    got = pass_narrow_gap(here, target, face, D, seen, tolerance=0.15, min_standoff=0.7).position
+    assert got[0] == pytest.approx(0.3, abs=0.05)  # onwards along the face, as the step leads
+    assert got[1] == pytest.approx(0.85, abs=0.1)  # midway: the same from both sides
+    assert clearance(got, face, seen) >= 0.7
+    # a passage narrower than twice the floor is not entered that way
+    tight = voxels(np.vstack([face, wall(-2, 1.2, 2, 1.2)]))
+    here, target = np.array([-0.3, 0.6, 1.0]), np.array([0.3, 0.6, 1.0])
+    floor = pass_narrow_gap(here, target, face, D, tight, 0.15, 90.0, 0.7)
+    assert np.allclose(floor.position, hold_standoff(target, face, D).position)
+
+
+def test_a_turned_step_the_standoff_pulls_back_behind_the_vehicle_is_not_taken():
+    # a neighbour's corner 1.7 m off the face, just ahead: turning the step away from it and holding the
+    # standoff lands behind the vehicle (before the fix, the loop rocked there until the time limit)
+    face = wall(-4, 0, 4, 0)
+    seen = voxels(np.vstack([face, wall(0.2, 1.7, 3, 1.7), wall(0.2, 1.7, 0.2, 3)]))
+    here, target = np.array([-0.1, 1.0, 1.0]), np.array([0.4, 1.0, 1.0])
+    got = pass_narrow_gap(here, target, face, D, seen, 0.15, 90.0, 0.7).position
+    assert got[0] > here[0] + 0.25  # onwards, at least half the step
+    assert clearance(got, face, seen) >= 0.7

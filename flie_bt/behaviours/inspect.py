@@ -134,6 +134,17 @@ class Inspect(FlieBehaviour):
             doc="... by at most this angle either way (0: never; the safety layer then refuses the pose).",
         ),
         Parameter(
+            "passage_standoff",
+            float,
+            0.7,
+            "m",
+            0.0,
+            10.0,
+            doc="... and when no turn helps (a passage between this structure and a neighbour narrower "
+            "than 2·d_safety), the step goes through it at the largest standoff down to this that "
+            "keeps the same from both sides (0: never; the safety layer then refuses the pose).",
+        ),
+        Parameter(
             "corner_turn_deg",
             float,
             60.0,
@@ -416,7 +427,14 @@ class Inspect(FlieBehaviour):
         frame = self.read(keys.FRAME, None)
         obstacles = None if frame is None else frame.obstacles
         held = pass_narrow_gap(
-            position, planned.position, seen, p.d_safety, obstacles, p.gap_tolerance, p.gap_turn_deg
+            position,
+            planned.position,
+            seen,
+            p.d_safety,
+            obstacles,
+            p.gap_tolerance,
+            p.gap_turn_deg,
+            p.passage_standoff or None,
         )
         wing = corner_turn(held, planned.yaw, p.corner_turn_deg)
         if wing is None:

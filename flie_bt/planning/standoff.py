@@ -10,7 +10,9 @@ outside its lateral bound. Pushed off one wall the pose may come nearer another,
 
 :func:`pass_narrow_gap` turns the loop's step when no standoff pose exists where it leads (wrapping
 around an arm's end into a yard narrower than 2·d_safety): the step crosses the yard's mouth to the next
-arm, and the loop passes the yard by instead of entering it.
+arm, and the loop passes the yard by instead of entering it. Where no turn helps either (a passage
+between the structure and a neighbour, narrower than 2·d_safety all along), the step goes on through
+it at the largest standoff the passage leaves, down to a floor: the loop keeps following its face.
 
 Pure functions of arrays; the behaviour (Inspect) keeps no state for them.
 """
@@ -38,6 +40,7 @@ class Standoff:
 
 PUSHES = 4  # pushes off seen obstacles at most (a corner settles in two)
 TURN_STEP_DEG = 15.0  # pass_narrow_gap turns the loop's step by multiples of this
+SQUEEZE_STEP = 0.05  # m: pass_narrow_gap lowers the standoff in a passage by multiples of this
 
 
 def _nearest(points: np.ndarray | None, target: np.ndarray) -> tuple[np.ndarray | None, float]:
@@ -110,13 +113,18 @@ def pass_narrow_gap(
     obstacles: np.ndarray | None,
     tolerance: float,
     max_turn_deg: float = 90.0,
+    min_standoff: float | None = None,
 ) -> Standoff:
     """The standoff-held ``target``; when that cannot keep ``d_safety − tolerance`` from what was seen
     (it wraps around an edge into a gap too narrow to hold the standoff in), the loop's step
     (``target − position``, horizontal) turned by the least angle, in 15° steps up to ``max_turn_deg``
     either way, that gives a pose which can: the step across the gap's mouth instead of into it. The
-    turned step must not pass nearer than d_safety/2 to anything seen. When no turn gives a pose, the
-    paper's correction from P_c alone (as without a map: the safety layer then decides)."""
+    turned step must take the loop on (half a step at least, forwards) and not pass nearer than
+    d_safety/2 to anything seen. When no turn gives a pose, the
+    step itself at the largest standoff d ≥ ``min_standoff`` (below d_safety, in 5 cm steps) whose pose
+    keeps d − ``tolerance`` from everything seen: through a passage between two structures, midway.
+    Failing that too, the paper's correction from P_c alone (as without a map: the safety layer then
+    decides)."""
     start = np.asarray(position, dtype=float).reshape(3)
     goal = np.asarray(target, dtype=float).reshape(3)
     held = hold_standoff(goal, cloud, d_safety, obstacles)
@@ -134,11 +142,42 @@ def pass_narrow_gap(
             turned = start + np.array([c * step[0] - s * step[1], s * step[0] + c * step[1], step[2]])
             candidate = hold_standoff(turned, cloud, d_safety, obstacles)
             clear = clearance(candidate.position, cloud, obstacles)
-            if clear >= best_clear and _passable(start, candidate.position, cloud, obstacles, 0.5 * d_safety):
+            if (
+                clear >= best_clear
+                and _advances(start, candidate.position, step)
+                and _passable(start, candidate.position, cloud, obstacles, 0.5 * d_safety)
+            ):
                 best, best_clear = candidate, clear
         if best is not None:
             return Standoff(best.position)  # across a mouth: the view stays on the face it follows
+    squeezed = _through_passage(start, goal, cloud, d_safety, obstacles, tolerance, min_standoff)
+    if squeezed is not None:
+        return squeezed
     return hold_standoff(goal, cloud, d_safety)
+
+
+def _through_passage(
+    start: np.ndarray,
+    goal: np.ndarray,
+    cloud: np.ndarray,
+    d_safety: float,
+    obstacles: np.ndarray,
+    tolerance: float,
+    min_standoff: float | None,
+) -> Standoff | None:
+    """``goal`` held at the largest standoff from ``min_standoff`` up to d_safety that the seen space
+    leaves room for, or None (no floor given, or even the floor does not fit)."""
+    if min_standoff is None:
+        return None
+    for d in np.arange(d_safety - SQUEEZE_STEP, min_standoff - 1e-9, -SQUEEZE_STEP).tolist():
+        candidate = hold_standoff(goal, cloud, d, obstacles)
+        if (
+            clearance(candidate.position, cloud, obstacles) >= d - tolerance
+            and _advances(start, candidate.position, goal - start)
+            and _passable(start, candidate.position, cloud, obstacles, min(0.5 * d_safety, d - tolerance))
+        ):
+            return Standoff(candidate.position)  # the view stays on the face it follows
+    return None
 
 
 def corner_turn(standoff: Standoff, yaw: float, min_turn_deg: float) -> float | None:
@@ -159,6 +198,15 @@ def corner_turn(standoff: Standoff, yaw: float, min_turn_deg: float) -> float | 
     if abs(float(wrap_angle(facing - yaw))) <= math.radians(min_turn_deg):
         return None
     return facing
+
+
+def _advances(start: np.ndarray, end: np.ndarray, step: np.ndarray) -> bool:
+    """Does the move from ``start`` to ``end`` take the loop on (horizontally): at least half the
+    planned ``step``'s length, and forwards along it? A turned or squeezed step that the standoff
+    correction pulls back to where the vehicle is, or behind it, leaves the loop standing still."""
+    moved, planned = end[:2] - start[:2], step[:2]
+    length = float(np.linalg.norm(planned))
+    return float(np.linalg.norm(moved)) >= 0.5 * length and float(np.dot(moved, planned)) > 0.0
 
 
 def _passable(
