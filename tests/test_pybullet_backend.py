@@ -42,9 +42,10 @@ def fly(backend, seconds, until=None):
             break
 
 
-@pytest.fixture
-def backend():
-    b = PybulletBackend(WORLD, camera=SMALL_CAMERA, seed=1)
+@pytest.fixture(params=("numpy", "pybullet"))
+def backend(request):
+    """Both physics paths: the numpy integrator (PyBullet near surfaces) and PyBullet every step."""
+    b = PybulletBackend(WORLD, sim=SimulationParams(physics=request.param), camera=SMALL_CAMERA, seed=1)
     yield b
     b.close()
 
@@ -281,3 +282,50 @@ def test_frames_without_rgb_ray_cast_the_worlds_boxes_unless_told_to_rasterise()
     assert valid.mean() > 0.5 and np.mean(np.abs(cast - raster)[valid] > 1e-3) < 0.02  # edges only
     with pytest.raises(BackendError, match="depth_source"):
         PybulletBackend(WORLD, camera=CameraParams(212, 120, depth_source="sonar"))
+
+
+def _flight(physics: str) -> tuple[PybulletBackend, list[np.ndarray]]:
+    """Sit 1 s, take off, fly a leg and land; the true position every 0.5 s."""
+    b = PybulletBackend(WORLD, sim=SimulationParams(physics=physics), camera=SMALL_CAMERA, seed=1)
+    track = []
+
+    def fly_logging(seconds):
+        for k in range(round(seconds / 0.05)):
+            b.advance(0.05)
+            if k % 10 == 9:
+                track.append(b.true_state().position)
+
+    b.arm()
+    fly_logging(1.0)
+    b.takeoff(1.0)
+    fly_logging(8.0)
+    b.set_reference(Reference(np.array([0.5, -1.0, 1.2]), 1.0))
+    fly_logging(8.0)
+    b.land()
+    fly_logging(8.0)
+    return b, track
+
+
+def test_numpy_physics_flies_the_same_flight_as_pybullet_stepping():
+    """The numpy integrator is PyBullet's scheme: the same flight, from the ground back to the ground,
+    with PyBullet stepping only near the ground (sitting, lifting off, touching down)."""
+    runs = {}
+    for physics in ("pybullet", "numpy"):
+        b, track = _flight(physics)
+        try:
+            assert b.state().flight_state is FlightState.LANDED and b.failure is None
+            runs[physics] = (np.array(track), b.stats.pybullet_steps, b.stats.physics_steps)
+        finally:
+            b.close()
+    bullet, bullet_steps, steps = runs["pybullet"]
+    numpy_, numpy_bullet_steps, numpy_steps = runs["numpy"]
+    assert bullet_steps == steps == numpy_steps
+    assert SimulationParams().physics_rate < numpy_bullet_steps < 0.3 * steps  # the ground, then free flight
+    half_height = pybullet_backend.VehicleParams().body_size[2] / 2
+    assert bullet[1, 2] == pytest.approx(half_height, abs=2e-3)  # sitting on the ground before take-off
+    np.testing.assert_allclose(numpy_, bullet, atol=1e-6)
+
+
+def test_an_unknown_physics_is_refused():
+    with pytest.raises(BackendError, match="physics"):
+        PybulletBackend(WORLD, sim=SimulationParams(physics="ode"))

@@ -1,7 +1,8 @@
 """The emulated attitude loop on the simulated quadrotor: hover, steps, and the NMPC model's fit.
 
 The identification test is the issue's acceptance check: τ, K and the drag terms identified from step
-responses of the simulated vehicle match the NMPC's parameters within 25 %.
+responses of the simulated vehicle match the NMPC's parameters within 25 %. Every test runs twice: with
+PyBullet stepping the body and with the numpy integrator (the backend's ``physics: pybullet | numpy``).
 """
 
 import math
@@ -19,10 +20,14 @@ DT = 1.0 / 240.0
 G = 9.81
 
 
+ENGINES = ("pybullet", "numpy")
+
+
 class Rig:
     """A quadrotor in free space (no ground) under the flight controller, spun up at hover."""
 
-    def __init__(self, params: VehicleParams = VehicleParams()):  # noqa: B008
+    def __init__(self, params: VehicleParams = VehicleParams(), engine: str = "pybullet"):  # noqa: B008
+        self.engine = engine
         self.client = p.connect(p.DIRECT)
         p.setGravity(0, 0, -G, physicsClientId=self.client)
         p.setTimeStep(DT, physicsClientId=self.client)
@@ -31,15 +36,25 @@ class Rig:
         kf = np.array(params.thrust_coefficients)
         self.vehicle.motor_speeds = np.sqrt(params.mass * G / 4 / kf)
 
+    def kick(self, velocity):
+        """Set the body's velocity (m/s, world)."""
+        p.resetBaseVelocity(self.vehicle.body, list(velocity), [0, 0, 0], physicsClientId=self.client)
+        self.vehicle.pull()
+
     def run(self, seconds, command):
         """Fly ``command(t) -> (roll, pitch, yaw_rate, thrust)``; log rows t, roll, pitch, yaw, p, v."""
         rows = []
         for k in range(round(seconds / DT)):
             self.fc.command(*command(k * DT))
-            s = self.vehicle.read()
-            self.vehicle.apply(self.fc.update(s, DT), DT, s)
-            p.stepSimulation(physicsClientId=self.client)
-            s = self.vehicle.read()
+            if self.engine == "pybullet":
+                s = self.vehicle.read()
+                self.vehicle.apply(self.fc.update(s, DT), DT, s)
+                p.stepSimulation(physicsClientId=self.client)
+                s = self.vehicle.read()
+            else:
+                rb = self.vehicle.rigid
+                self.vehicle.integrate(self.fc.motor_commands(*rb.roll_pitch(), *rb.rates, DT), DT)
+                s = rb.state()
             rows.append([(k + 1) * DT, *s.rpy, *s.position, *s.velocity])
         return np.array(rows)
 
@@ -47,9 +62,9 @@ class Rig:
         p.disconnect(physicsClientId=self.client)
 
 
-@pytest.fixture
-def rig():
-    r = Rig()
+@pytest.fixture(params=ENGINES)
+def rig(request):
+    r = Rig(engine=request.param)
     yield r
     r.close()
 
@@ -98,14 +113,15 @@ def _first_order(t, gain, tau, step):
     return step * gain * (1.0 - np.exp(-t / tau))
 
 
-def test_identified_attitude_and_drag_match_the_nmpc_model(rig):
+@pytest.mark.parametrize("engine", ENGINES)
+def test_identified_attitude_and_drag_match_the_nmpc_model(engine):
     """τ and K from roll and pitch steps; A_x, A_y, A_z from velocity decays — all within 25 %."""
     model = NmpcParams().model
     step = 0.2
     identified = {}
     for axis, column in (("roll", 1), ("pitch", 2)):
         cmd = (step, 0.0) if axis == "roll" else (0.0, step)
-        r = Rig()
+        r = Rig(engine=engine)
         log = r.run(1.5, lambda t, cmd=cmd: (*cmd, 0.0, G / math.cos(step)))
         r.close()
         (gain, tau), _ = curve_fit(
@@ -119,10 +135,10 @@ def test_identified_attitude_and_drag_match_the_nmpc_model(rig):
 
     drag = []
     for i in range(3):
-        r = Rig()
+        r = Rig(engine=engine)
         v0 = np.zeros(3)
         v0[i] = 1.0
-        p.resetBaseVelocity(r.vehicle.body, v0.tolist(), [0, 0, 0], physicsClientId=r.client)
+        r.kick(v0)
         log = r.run(2.0, hover)
         r.close()
         (a,), _ = curve_fit(lambda t, a: np.exp(-a * t), log[:, 0], log[:, 7 + i], p0=[0.1])
@@ -130,10 +146,11 @@ def test_identified_attitude_and_drag_match_the_nmpc_model(rig):
     np.testing.assert_allclose(drag, model.drag, rtol=0.25)
 
 
-def test_motor_mismatch_is_absorbed_by_the_rate_loop():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_motor_mismatch_is_absorbed_by_the_rate_loop(engine):
     """Unequal thrust coefficients (a weak motor) must not topple the vehicle: the rate integrator copes."""
     params = VehicleParams(thrust_coefficients=(8.5e-6, 8.5e-6 * 0.95, 8.5e-6, 8.5e-6 * 1.03))
-    r = Rig(params)
+    r = Rig(params, engine)
     log = r.run(4.0, hover)
     r.close()
     assert np.max(np.abs(log[-240:, 1:3])) < 0.02

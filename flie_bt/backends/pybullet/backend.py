@@ -32,10 +32,11 @@ import pybullet as p
 
 from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.backends.pybullet.camera import BoxDepth, CameraParams, D455Camera
+from flie_bt.backends.pybullet.clearance import Clearance
 from flie_bt.backends.pybullet.flight_controller import FlightController, FlightControllerParams
 from flie_bt.backends.pybullet.pose import PoseNoiseParams, PoseSource
 from flie_bt.backends.pybullet.scene import build_scene, scene_boxes
-from flie_bt.backends.pybullet.vehicle import Quadrotor, VehicleParams
+from flie_bt.backends.pybullet.vehicle import Quadrotor, RigidState, VehicleParams
 from flie_bt.backends.pybullet.world import World
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
@@ -45,6 +46,12 @@ from flie_bt.quiet import quiet_c_output
 
 GRAVITY = 9.81
 CLIMB_OUT = 0.3  # m above the ground: a take-off on an attitude command is airborne (ground contact: a crash)
+# m: PyBullet steps the body whenever its bounding sphere is this close to a box (contacts need its solver;
+# contact points count from 1 mm, and one 240 Hz step moves the body ~4 mm at 1 m/s)
+CONTACT_MARGIN = 0.05
+_AIRBORNE = frozenset((FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING))
+_NO_FORCE = (0.0, 0.0, 0.0)
+_MOTORS_OFF = (0.0, 0.0, 0.0, 0.0)
 # An external attitude command for the current estimate: u = [φ, θ, ψ̇, T], or None to fly the position loop.
 AttitudeSource = Callable[[VehicleState], tuple[float, float, float, float] | None]
 
@@ -71,6 +78,10 @@ class SimulationParams:
     # "egl": PyBullet's EGL plugin (with Mesa's llvmpipe on a machine without a GPU: ~2x faster at
     # 848 x 480 here); falls back to "tiny" when the plugin cannot load. Ignored with gui.
     renderer: str = "tiny"
+    # "numpy": the vehicle's rigid body is integrated in Python (flie_bt.backends.pybullet.rigid_body)
+    # wherever it is clear of every surface, and stepped by PyBullet near one (contacts: the ground,
+    # the blocks); ~10x cheaper a step. "pybullet": PyBullet steps it always (the old path, a baseline).
+    physics: str = "numpy"
 
 
 @dataclass
@@ -79,6 +90,7 @@ class BackendStats:
 
     physics_steps: int = 0
     physics_time_s: float = 0.0  # wall time in physics + flight controller
+    pybullet_steps: int = 0  # physics steps PyBullet took (all of them with physics: pybullet)
     control_steps: int = 0
     nmpc_time_s: float = 0.0  # wall time in NMPC + yaw loop
     nmpc_failures: int = 0  # solves that returned ok=False (a safe command was flown instead)
@@ -119,6 +131,8 @@ class PybulletBackend:
             raise BackendError(f"the NMPC's dt ({nmpc_params.dt}) must be 1 / control_rate")
         if sim.renderer not in ("tiny", "egl"):
             raise BackendError(f"renderer must be 'tiny' or 'egl', got {sim.renderer!r}")
+        if sim.physics not in ("numpy", "pybullet"):
+            raise BackendError(f"physics must be 'numpy' or 'pybullet', got {sim.physics!r}")
         if camera.depth_source not in ("geometry", "raster"):
             raise BackendError(
                 f"camera depth_source must be 'geometry' or 'raster', got {camera.depth_source!r}"
@@ -150,7 +164,12 @@ class PybulletBackend:
                 self._egl_plugin = _load_egl(self.client)
                 self.renderer = "egl" if self._egl_plugin is not None else "tiny"
             self.bodies = build_scene(self.client, world, self._texture_dir)
-            self.vehicle = Quadrotor(self.client, vehicle)
+            self.vehicle = Quadrotor(self.client, vehicle, gravity=GRAVITY)
+            self._numpy = sim.physics == "numpy"
+            radius = 0.5 * float(np.linalg.norm(vehicle.body_size))  # the body's bounding sphere
+            self._clearance = Clearance(*scene_boxes(world), radius=radius)
+            self._free = 0.0  # m the body may move before the clearance is asked again (<= 0: ask now)
+            self._pybullet_stale = False  # the numpy integrator has moved the body since PyBullet had it
             self._ground_z = float(world.start.position[2])
             start = world.start.position.copy()
             start[2] = self._ground_z + self.vehicle.half_height + 1e-3
@@ -181,7 +200,7 @@ class PybulletBackend:
             self._touchdown_time = 0.0
             self._wall_start: float | None = None
             self._frame_cache: tuple[int, SensorFrame] | None = None
-            self._truth = self.vehicle.read()
+            self._truth_cache: RigidState | None = self.vehicle.read()
             self._estimate = self.measure()
         except BaseException:
             self.close()  # do not leak the physics client or the textures when building fails
@@ -258,6 +277,7 @@ class PybulletBackend:
         pitch = math.radians(prm.mount_pitch_deg)
         t_true = optical_pose(truth.position, truth.rotation, mount, pitch)
         t_est = optical_pose(est.position, rotation_rpy(est.roll, est.pitch, est.yaw), mount, pitch)
+        self._sync_pybullet()  # the vehicle's own box is in the scene
         quiet = self.renderer == "egl"  # the EGL plugin prints its GL vendor on some renders
         with quiet_c_output() if quiet else contextlib.nullcontext():
             depth, rgb = self.camera.render(t_true)
@@ -302,6 +322,7 @@ class PybulletBackend:
         self._pending -= n
         if self.sim.realtime and self._wall_start is None:
             self._wall_start = _time.perf_counter() - self.time()
+        self._free = 0.0  # the body may have been put elsewhere (vehicle.reset) since the last call
         for _ in range(n):
             if self._step_count % self._steps_per_control == 0:
                 self._control_step()
@@ -426,10 +447,53 @@ class PybulletBackend:
             self._flight_state = FlightState.FLYING
         self.stats.nmpc_time_s += _time.perf_counter() - t0
 
+    @property
+    def _truth(self) -> RigidState:
+        """The true state after the last physics step (built on demand after a numpy step)."""
+        if self._truth_cache is None:
+            self._truth_cache = self.vehicle.rigid.state()
+        return self._truth_cache
+
     def _physics_step(self) -> None:
         t0 = _time.perf_counter()
+        flying = self._flight_state in _AIRBORNE
+        if self._numpy and self._clear():
+            self._numpy_step(flying)
+        else:
+            self._pybullet_step(flying)
+        self.stats.physics_steps += 1
+        self.stats.physics_time_s += _time.perf_counter() - t0
+
+    def _clear(self) -> bool:
+        """True when no surface is within CONTACT_MARGIN of the body: the numpy integrator may step it."""
+        rb = self.vehicle.rigid
+        vx, vy, vz = rb.velocity
+        self._free -= math.sqrt(vx * vx + vy * vy + vz * vz) * self._dt
+        if self._free <= 0.0:
+            self._free = self._clearance.distance(rb.position) - CONTACT_MARGIN
+        return self._free > 0.0
+
+    def _numpy_step(self, flying: bool) -> None:
+        """One step of the body in free space: the flight controller and the numpy integrator."""
+        rb, dt = self.vehicle.rigid, self._dt
+        if flying:
+            p_, q_, r_ = rb.rates
+            motors = self.fc.motor_commands(*rb.roll_pitch(), p_, q_, r_, dt)
+            wind = self.fault_injector.wind_force(self.time())
+            force = (float(wind[0]), float(wind[1]), float(wind[2])) if wind.any() else _NO_FORCE
+        else:
+            motors, force = _MOTORS_OFF, _NO_FORCE
+            self.vehicle.stop_motors()
+        self.vehicle.integrate(motors, dt, force)
+        self._pybullet_stale = True
+        self._truth_cache = None
+        self._step_count += 1
+        self._check_contacts(())  # nothing within CONTACT_MARGIN: no contact
+
+    def _pybullet_step(self, flying: bool) -> None:
+        """One step through PyBullet (always with ``physics: pybullet``; near a surface with numpy)."""
+        self._sync_pybullet()
         truth = self._truth
-        flying = self._flight_state in (FlightState.TAKING_OFF, FlightState.FLYING, FlightState.LANDING)
         if flying:
             motors = self.fc.update(truth, self._dt)
         else:
@@ -448,14 +512,21 @@ class PybulletBackend:
                     physicsClientId=self.client,
                 )
         p.stepSimulation(physicsClientId=self.client)
+        self.stats.pybullet_steps += 1
         self._step_count += 1
-        self._truth = self.vehicle.read()
-        self._check_contacts()
-        self.stats.physics_steps += 1
-        self.stats.physics_time_s += _time.perf_counter() - t0
+        self._truth_cache = truth = self.vehicle.read()
+        if self._numpy:
+            self.vehicle.pull(truth)
+        self._check_contacts(p.getContactPoints(bodyA=self.vehicle.body, physicsClientId=self.client))
 
-    def _check_contacts(self) -> None:
-        contacts = p.getContactPoints(bodyA=self.vehicle.body, physicsClientId=self.client)
+    def _sync_pybullet(self) -> None:
+        """Hand the numpy integrator's state to PyBullet (before it steps, renders or is shown)."""
+        if self._pybullet_stale:
+            self.vehicle.push()
+            self._pybullet_stale = False
+
+    def _check_contacts(self, contacts: tuple | list) -> None:
+        """Fail on a structure (or ground, while FLYING) contact; count a LANDING vehicle's rest."""
         state = self._flight_state
         ground_contact = False
         for contact in contacts:
@@ -481,6 +552,7 @@ class PybulletBackend:
 
     def _follow_camera(self) -> None:
         """GUI only: keep the viewer's camera behind the vehicle."""
+        self._sync_pybullet()
         _, _, yaw = self._truth.rpy
         p.resetDebugVisualizerCamera(
             cameraDistance=3.0,

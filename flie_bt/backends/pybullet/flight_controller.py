@@ -47,10 +47,15 @@ class FlightController:
         km = float(np.mean(vehicle.yaw_torque_coefficients))
         pos = vehicle.motor_positions
         mix = np.vstack([np.ones(4), pos[:, 1], -pos[:, 0], MOTOR_YAW_SIGN * km / self._kf])
-        self._unmix = np.linalg.inv(mix)  # [F, τx, τy, τz] -> motor thrusts
+        self._unmix = tuple(tuple(float(v) for v in row) for row in np.linalg.inv(mix))  # wrench -> thrusts
         self._f_max = self._kf * vehicle.max_motor_speed**2
         self._integral = [0.0, 0.0, 0.0]
         self.setpoint = (0.0, 0.0, 0.0, 0.0)  # roll, pitch, yaw rate, thrust (m/s²)
+        # per-axis constants as plain floats for the 240 Hz loop: J·Kp, J·Ki, J, rate limits
+        jx, jy, jz = (float(j) for j in vehicle.inertia)
+        kp, ki = params.rate_gain, params.rate_integral
+        self._rate_consts = (jx * kp[0], jy * kp[1], jz * kp[2], jx * ki[0], jy * ki[1], jz * ki[2])
+        self._inertia = (jx, jy, jz)
 
     def command(self, roll: float, pitch: float, yaw_rate: float, thrust: float) -> None:
         """Set u = [φ, θ, ψ̇, T]; held until the next command (the NMPC sends one every 0.05 s)."""
@@ -75,31 +80,49 @@ class FlightController:
         cr, sr = math.cos(roll), math.sin(roll)
         cp, sp = math.cos(pitch), math.sin(pitch)
         # Euler rates -> body rates (ZYX): ω = W(φ, θ) [φ̇, θ̇, ψ̇].
-        w = (d_roll - sp * yaw_rate, cr * d_pitch + sr * cp * yaw_rate, -sr * d_pitch + cr * cp * yaw_rate)
-        m = self.params.max_rate
-        return tuple(max(-m[i], min(m[i], w[i])) for i in range(3))  # type: ignore[return-value]
+        w0, w1, w2 = (
+            d_roll - sp * yaw_rate,
+            cr * d_pitch + sr * cp * yaw_rate,
+            -sr * d_pitch + cr * cp * yaw_rate,
+        )
+        m0, m1, m2 = self.params.max_rate
+        return max(-m0, min(m0, w0)), max(-m1, min(m1, w1)), max(-m2, min(m2, w2))
 
     def update(self, state: RigidState, dt: float) -> np.ndarray:
         """One controller step: motor-speed commands (rad/s, (4,)) for the current true attitude and rates.
 
         A PixHawk runs its attitude loop on its own IMU, which is why this reads the true attitude.
-        Scalar arithmetic on purpose: it runs at the physics rate, where numpy's per-call cost dominates.
         """
         roll, pitch, _ = state.rpy
         p_, q_, r_ = (float(x) for x in state.body_rates)
-        sp = self.body_rate_setpoint(roll, pitch)
-        err = (sp[0] - p_, sp[1] - q_, sp[2] - r_)
+        return np.array(self.motor_commands(roll, pitch, p_, q_, r_, dt))
+
+    def motor_commands(
+        self, roll: float, pitch: float, p_: float, q_: float, r_: float, dt: float
+    ) -> tuple[float, float, float, float]:
+        """:meth:`update` on plain floats: roll, pitch and body rates in, four motor speeds out.
+
+        Scalar arithmetic on purpose: it runs at the physics rate, where numpy's per-call cost dominates.
+        """
+        s0, s1, s2 = self.body_rate_setpoint(roll, pitch)
+        e0, e1, e2 = s0 - p_, s1 - q_, s2 - r_
         integ = self._integral
-        kp, ki, inertia = self.params.rate_gain, self.params.rate_integral, self.vehicle.inertia
-        torque = [0.0, 0.0, 0.0]
-        for i in range(3):
-            integ[i] = max(-0.5, min(0.5, integ[i] + err[i] * dt))
-            torque[i] = inertia[i] * (kp[i] * err[i] + ki[i] * integ[i])
-        jx, jy, jz = inertia[0] * p_, inertia[1] * q_, inertia[2] * r_
-        torque[0] += q_ * jz - r_ * jy  # ω × Jω
-        torque[1] += r_ * jx - p_ * jz
-        torque[2] += p_ * jy - q_ * jx
+        i0 = max(-0.5, min(0.5, integ[0] + e0 * dt))
+        i1 = max(-0.5, min(0.5, integ[1] + e1 * dt))
+        i2 = max(-0.5, min(0.5, integ[2] + e2 * dt))
+        self._integral = [i0, i1, i2]
+        kp0, kp1, kp2, ki0, ki1, ki2 = self._rate_consts
+        jx, jy, jz = self._inertia
+        # J (Kp e + Ki ∫e) + ω × Jω
+        tx = kp0 * e0 + ki0 * i0 + q_ * r_ * (jz - jy)
+        ty = kp1 * e1 + ki1 * i1 + r_ * p_ * (jx - jz)
+        tz = kp2 * e2 + ki2 * i2 + p_ * q_ * (jy - jx)
         collective = self.vehicle.mass * self.setpoint[3]
-        thrusts = self._unmix @ np.array([collective, *torque])
-        np.clip(thrusts, 0.0, self._f_max, out=thrusts)
-        return np.sqrt(thrusts / self._kf)
+        f_max, kf = self._f_max, self._kf
+        m0, m1, m2, m3 = self._unmix
+        f0 = min(max(m0[0] * collective + m0[1] * tx + m0[2] * ty + m0[3] * tz, 0.0), f_max)
+        f1 = min(max(m1[0] * collective + m1[1] * tx + m1[2] * ty + m1[3] * tz, 0.0), f_max)
+        f2 = min(max(m2[0] * collective + m2[1] * tx + m2[2] * ty + m2[3] * tz, 0.0), f_max)
+        f3 = min(max(m3[0] * collective + m3[1] * tx + m3[2] * ty + m3[3] * tz, 0.0), f_max)
+        sqrt = math.sqrt
+        return sqrt(f0 / kf), sqrt(f1 / kf), sqrt(f2 / kf), sqrt(f3 / kf)
