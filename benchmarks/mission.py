@@ -1,11 +1,11 @@
 """A whole mission in PyBullet: real-time factor (simulated s per wall s) and where the wall time goes.
 
 Runs ``missions/single_structure.yaml`` headless, as ``flie-bt run --display none`` does (same tree,
-same backend, same seed), once per renderer asked for, and splits the wall time with timers wrapped
-around the existing calls (no print or timer inside a hot path):
+same backend, same seed), once per renderer and physics path asked for, and splits the wall time with
+timers wrapped around the existing calls (no print or timer inside a hot path):
 
-- ``physics``: PyBullet steps, the emulated flight controller and the contact check (the backend's
-  own ``stats.physics_time_s``);
+- ``physics``: the rigid body's steps (numpy integrator or PyBullet), the emulated flight controller
+  and the contact check (the backend's own ``stats.physics_time_s``);
 - ``nmpc``: the 20 Hz control step: pose source, set-point governor, NMPC solve, yaw loop
   (``stats.nmpc_time_s``);
 - ``rendering``: ``PybulletBackend.frame`` (the D455 render plus depth conversion and noise,
@@ -19,10 +19,13 @@ around the existing calls (no print or timer inside a hot path):
 No run directory is recorded (``flie-bt run`` also writes telemetry every tick and, at the end, the
 cloud, shape and summary: the recorder's cost is not the simulation's).
 
-Baseline: the same mission with TinyRenderer (the portable default) in the same run; the figure's
-ratio is the real-time factor against it, and ``target_ratio`` against the issue's 10x real time.
+Baselines, in the same run: for the real-time factor, the same mission with TinyRenderer (the portable
+default), ``target_ratio`` against the issue's 20x real time; for physics (``physics: numpy``, the
+default), the same mission with ``physics: pybullet`` (PyBullet steps the body every step), the ratio
+being how many times less wall time physics takes.
 
-Usage: python benchmarks/mission.py [--renderers tiny,egl] [--mission missions/single_structure.yaml]
+Usage: python benchmarks/mission.py [--renderers tiny,egl] [--physics numpy,pybullet]
+       [--mission missions/single_structure.yaml]
 The last lines are one JSON object per figure.
 """
 
@@ -51,7 +54,7 @@ from flie_bt.runner import run_mission  # noqa: E402
 from flie_bt.trees import load_mission  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_RTF = 10.0
+TARGET_RTF = 20.0
 
 
 class Timers:
@@ -121,11 +124,12 @@ class TickTimer:
         """Nothing to save."""
 
 
-def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
+def run(mission_path: Path, renderer: str, physics: str, seed: int | None) -> dict[str, Any]:
     """Fly the mission once; the real-time factor and the wall-time breakdown."""
     mission = load_mission(mission_path)
     config = backend_config(mission, seed=seed)
     config.raw["backend"]["renderer"] = renderer  # what the pybullet factory reads (the mission's section)
+    config.raw["backend"]["physics"] = physics
     backend = make_backend(config)
     timers = Timers()
     try:
@@ -152,6 +156,9 @@ def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
     parts["other"] = wall - tick - stats.physics_time_s - stats.nmpc_time_s
     return {
         "renderer": used,
+        "physics": physics,
+        "pybullet_steps": stats.pybullet_steps,
+        "physics_steps": stats.physics_steps,
         "outcome": result.outcome,
         "sim_s": sim,
         "wall_s": wall,
@@ -163,26 +170,37 @@ def run(mission_path: Path, renderer: str, seed: int | None) -> dict[str, Any]:
 
 
 def main() -> None:
-    """Run the mission per renderer; print a table, then one JSON line per figure."""
+    """Run the mission per renderer and physics path; print a table, then one JSON line per figure."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", default=str(ROOT / "missions" / "single_structure.yaml"))
     parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
+    parser.add_argument("--physics", default="numpy,pybullet", help="comma-separated: numpy, pybullet")
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args()
     load_before = os.getloadavg()[0]
-    runs = {r: run(Path(args.mission), r, args.seed) for r in args.renderers.split(",")}
+    physics = args.physics.split(",")
+    runs = {
+        (r, ph): run(Path(args.mission), r, ph, args.seed)
+        for r in args.renderers.split(",")
+        for ph in physics
+    }
     load_after = os.getloadavg()[0]
     print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {os.cpu_count()} cores")
-    for name, r in runs.items():
+    for (name, ph), r in runs.items():
         shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
         print(
-            f"{name:5s} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
+            f"{name:5s} ({r['renderer']}, physics {ph}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
             f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames at "
-            f"{r['ms_per_frame']:.0f} ms\n      {shares}"
+            f"{r['ms_per_frame']:.0f} ms; {r['pybullet_steps']} of {r['physics_steps']} steps in PyBullet"
+            f"\n      {shares}"
         )
-    base = runs.get("tiny", next(iter(runs.values())))
+    main_physics = physics[0]
+    base = runs.get(("tiny", main_physics), next(iter(runs.values())))
     mission_name = Path(args.mission).stem
-    for name, r in runs.items():
+    loadavg = round(max(load_before, load_after), 2)
+    for (name, ph), r in runs.items():
+        if ph != main_physics:
+            continue
         figure = {
             "name": f"mission_{mission_name}_rtf_{name}",
             "value": round(r["rtf"], 3),
@@ -191,13 +209,37 @@ def main() -> None:
             "ratio": round(r["rtf"] / base["rtf"], 3),
             "target_ratio": round(r["rtf"] / TARGET_RTF, 3),
             "renderer": r["renderer"],
+            "physics": ph,
             "outcome": r["outcome"],
             "sim_s": round(r["sim_s"], 2),
             "wall_s": round(r["wall_s"], 2),
             "ms_per_frame": round(r["ms_per_frame"], 1),
             "frames": r["frames"],
             "breakdown_s": {k: round(v, 3) for k, v in r["parts"].items()},
-            "loadavg": round(max(load_before, load_after), 2),
+            "loadavg": loadavg,
+        }
+        print(json.dumps(figure))
+    for (name, ph), r in runs.items():
+        old = runs.get((name, "pybullet"))
+        if ph == "pybullet" or old is None:
+            continue
+        figure = {
+            "name": f"mission_{mission_name}_physics_{ph}_{name}",
+            "value": round(r["parts"]["physics"], 3),  # wall s in physics over the mission
+            "baseline_value": round(old["parts"]["physics"], 3),
+            "baseline": "physics: pybullet",
+            "ratio": round(old["parts"]["physics"] / r["parts"]["physics"], 3),  # times less wall time
+            "us_per_step": round(1e6 * r["parts"]["physics"] / max(r["physics_steps"], 1), 2),
+            "baseline_us_per_step": round(1e6 * old["parts"]["physics"] / max(old["physics_steps"], 1), 2),
+            "pybullet_steps": r["pybullet_steps"],
+            "physics_steps": r["physics_steps"],
+            "rtf": round(r["rtf"], 3),
+            "baseline_rtf": round(old["rtf"], 3),
+            "outcome": r["outcome"],
+            "baseline_outcome": old["outcome"],
+            "sim_s": round(r["sim_s"], 2),
+            "baseline_sim_s": round(old["sim_s"], 2),
+            "loadavg": loadavg,
         }
         print(json.dumps(figure))
 

@@ -440,6 +440,11 @@ class FaultInjector:
             dp, dyaw = dp + p, dyaw + y
         return dp, dyaw
 
+    @property
+    def has_wind(self) -> bool:
+        """True when a wind fault is configured (without one, :meth:`wind_force` is always zero)."""
+        return bool(self._wind)
+
     def wind_force(self, t: float) -> np.ndarray:
         """The summed external force (N, world) at ``t``."""
         force = np.zeros(3)

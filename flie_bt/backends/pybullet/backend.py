@@ -479,8 +479,10 @@ class PybulletBackend:
         if flying:
             p_, q_, r_ = rb.rates
             motors = self.fc.motor_commands(*rb.roll_pitch(), p_, q_, r_, dt)
-            wind = self.fault_injector.wind_force(self.time())
-            force = (float(wind[0]), float(wind[1]), float(wind[2])) if wind.any() else _NO_FORCE
+            force = _NO_FORCE
+            if self.fault_injector.has_wind:
+                wind = self.fault_injector.wind_force(self.time())
+                force = (float(wind[0]), float(wind[1]), float(wind[2]))
         else:
             motors, force = _MOTORS_OFF, _NO_FORCE
             self.vehicle.stop_motors()

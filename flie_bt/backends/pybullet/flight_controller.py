@@ -56,6 +56,8 @@ class FlightController:
         kp, ki = params.rate_gain, params.rate_integral
         self._rate_consts = (jx * kp[0], jy * kp[1], jz * kp[2], jx * ki[0], jy * ki[1], jz * ki[2])
         self._inertia = (jx, jy, jz)
+        self._attitude_gain, self._max_rate = float(params.attitude_gain), tuple(params.max_rate)
+        self._mass = float(vehicle.mass)
 
     def command(self, roll: float, pitch: float, yaw_rate: float, thrust: float) -> None:
         """Set u = [φ, θ, ψ̇, T]; held until the next command (the NMPC sends one every 0.05 s)."""
@@ -71,22 +73,6 @@ class FlightController:
         """Clear the integrators and the setpoint (on arming)."""
         self._integral = [0.0, 0.0, 0.0]
         self.setpoint = (0.0, 0.0, 0.0, 0.0)
-
-    def body_rate_setpoint(self, roll: float, pitch: float) -> tuple[float, float, float]:
-        """Body rates that drive roll and pitch to their setpoints and yaw at the commanded rate."""
-        roll_ref, pitch_ref, yaw_rate, _ = self.setpoint
-        k = self.params.attitude_gain
-        d_roll, d_pitch = k * (roll_ref - roll), k * (pitch_ref - pitch)
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        # Euler rates -> body rates (ZYX): ω = W(φ, θ) [φ̇, θ̇, ψ̇].
-        w0, w1, w2 = (
-            d_roll - sp * yaw_rate,
-            cr * d_pitch + sr * cp * yaw_rate,
-            -sr * d_pitch + cr * cp * yaw_rate,
-        )
-        m0, m1, m2 = self.params.max_rate
-        return max(-m0, min(m0, w0)), max(-m1, min(m1, w1)), max(-m2, min(m2, w2))
 
     def update(self, state: RigidState, dt: float) -> np.ndarray:
         """One controller step: motor-speed commands (rad/s, (4,)) for the current true attitude and rates.
@@ -104,12 +90,19 @@ class FlightController:
 
         Scalar arithmetic on purpose: it runs at the physics rate, where numpy's per-call cost dominates.
         """
-        s0, s1, s2 = self.body_rate_setpoint(roll, pitch)
-        e0, e1, e2 = s0 - p_, s1 - q_, s2 - r_
-        integ = self._integral
-        i0 = max(-0.5, min(0.5, integ[0] + e0 * dt))
-        i1 = max(-0.5, min(0.5, integ[1] + e1 * dt))
-        i2 = max(-0.5, min(0.5, integ[2] + e2 * dt))
+        # outer loop: roll/pitch errors -> Euler rates -> body rates (ZYX: ω = W(φ, θ) [φ̇, θ̇, ψ̇]), clipped
+        roll_ref, pitch_ref, yaw_rate, _ = self.setpoint
+        k = self._attitude_gain
+        d_roll, d_pitch = k * (roll_ref - roll), k * (pitch_ref - pitch)
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        m0, m1, m2 = self._max_rate
+        e0 = max(-m0, min(m0, d_roll - sp * yaw_rate)) - p_
+        e1 = max(-m1, min(m1, cr * d_pitch + sr * cp * yaw_rate)) - q_
+        e2 = max(-m2, min(m2, -sr * d_pitch + cr * cp * yaw_rate)) - r_
+        i0, i1, i2 = self._integral
+        i0 = max(-0.5, min(0.5, i0 + e0 * dt))
+        i1 = max(-0.5, min(0.5, i1 + e1 * dt))
+        i2 = max(-0.5, min(0.5, i2 + e2 * dt))
         self._integral = [i0, i1, i2]
         kp0, kp1, kp2, ki0, ki1, ki2 = self._rate_consts
         jx, jy, jz = self._inertia
@@ -117,12 +110,12 @@ class FlightController:
         tx = kp0 * e0 + ki0 * i0 + q_ * r_ * (jz - jy)
         ty = kp1 * e1 + ki1 * i1 + r_ * p_ * (jx - jz)
         tz = kp2 * e2 + ki2 * i2 + p_ * q_ * (jy - jx)
-        collective = self.vehicle.mass * self.setpoint[3]
+        collective = self._mass * self.setpoint[3]
         f_max, kf = self._f_max, self._kf
-        m0, m1, m2, m3 = self._unmix
-        f0 = min(max(m0[0] * collective + m0[1] * tx + m0[2] * ty + m0[3] * tz, 0.0), f_max)
-        f1 = min(max(m1[0] * collective + m1[1] * tx + m1[2] * ty + m1[3] * tz, 0.0), f_max)
-        f2 = min(max(m2[0] * collective + m2[1] * tx + m2[2] * ty + m2[3] * tz, 0.0), f_max)
-        f3 = min(max(m3[0] * collective + m3[1] * tx + m3[2] * ty + m3[3] * tz, 0.0), f_max)
+        u0, u1, u2, u3 = self._unmix
+        f0 = min(max(u0[0] * collective + u0[1] * tx + u0[2] * ty + u0[3] * tz, 0.0), f_max)
+        f1 = min(max(u1[0] * collective + u1[1] * tx + u1[2] * ty + u1[3] * tz, 0.0), f_max)
+        f2 = min(max(u2[0] * collective + u2[1] * tx + u2[2] * ty + u2[3] * tz, 0.0), f_max)
+        f3 = min(max(u3[0] * collective + u3[1] * tx + u3[2] * ty + u3[3] * tz, 0.0), f_max)
         sqrt = math.sqrt
         return sqrt(f0 / kf), sqrt(f1 / kf), sqrt(f2 / kf), sqrt(f3 / kf)

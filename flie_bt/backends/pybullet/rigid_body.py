@@ -102,16 +102,19 @@ class RigidBody:
     ) -> None:
         """Advance by ``dt`` under a body-frame force and torque, a world-frame force, gravity and a
         linear drag ``drag`` (N per m/s, body axes) on this step's velocity."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self.rotation()
-        vel = self.velocity
-        vx, vy, vz = vel
+        x, y, z, w = self.quaternion  # rotation(), inlined
+        r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+        r10, r11, r12 = 2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)
+        r20, r21, r22 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+        vx, vy, vz = self.velocity
         fx = force_body[0] - drag[0] * (r00 * vx + r10 * vy + r20 * vz)
         fy = force_body[1] - drag[1] * (r01 * vx + r11 * vy + r21 * vz)
         fz = force_body[2] - drag[2] * (r02 * vx + r12 * vy + r22 * vz)
         m = self.mass
-        vel[0] = vx + dt * ((r00 * fx + r01 * fy + r02 * fz + force_world[0]) / m)
-        vel[1] = vy + dt * ((r10 * fx + r11 * fy + r12 * fz + force_world[1]) / m)
-        vel[2] = vz + dt * ((r20 * fx + r21 * fy + r22 * fz + force_world[2]) / m - self.gravity)
+        vx += dt * ((r00 * fx + r01 * fy + r02 * fz + force_world[0]) / m)
+        vy += dt * ((r10 * fx + r11 * fy + r12 * fz + force_world[1]) / m)
+        vz += dt * ((r20 * fx + r21 * fy + r22 * fz + force_world[2]) / m - self.gravity)
+        self.velocity = [vx, vy, vz]
         jx, jy, jz = self.inertia
         p_, q_, r_ = self.rates
         tx, ty, tz = torque_body
@@ -122,16 +125,13 @@ class RigidBody:
             r_ + dt * (tz - p_ * q_ * (jy - jx)) / jz,
         )
         self.rates = [p_, q_, r_]
-        pos = self.position
-        pos[0] += dt * vel[0]
-        pos[1] += dt * vel[1]
-        pos[2] += dt * vel[2]
+        px, py, pz = self.position
+        self.position = [px + dt * vx, py + dt * vy, pz + dt * vz]
         # q <- q * exp(omega dt / 2), omega in the body frame
         angle = math.sqrt(p_ * p_ + q_ * q_ + r_ * r_) * dt
         if angle > 0.0:
             s = math.sin(0.5 * angle) * dt / angle
             dx, dy, dz, dw = p_ * s, q_ * s, r_ * s, math.cos(0.5 * angle)
-            x, y, z, w = self.quaternion
             x, y, z, w = (
                 w * dx + x * dw + y * dz - z * dy,
                 w * dy - x * dz + y * dw + z * dx,

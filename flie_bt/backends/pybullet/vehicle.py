@@ -101,6 +101,7 @@ class Quadrotor:
         )
         self._wrench_rows = tuple(tuple(float(v) for v in row) for row in self._wrench)
         self._drag_tuple = tuple(float(v) for v in self._drag)
+        self._max_speed = float(params.max_motor_speed)
         self._body_buffer = np.zeros((3, 2))
         self._alpha_dt, self._alpha = -1.0, 0.0
         self.rigid = RigidBody(params.mass, params.inertia, gravity)
@@ -167,8 +168,9 @@ class Quadrotor:
     ) -> None:
         """Advance the motor lag and :attr:`rigid` by ``dt`` under thrust, yaw torque, drag, gravity and
         a world-frame ``wind`` force (N): what :meth:`apply` and one ``stepSimulation`` do in free space."""
-        self._lag(dt)
-        a, top = self._alpha, self.params.max_motor_speed
+        if dt != self._alpha_dt:
+            self._lag(dt)
+        a, top = self._alpha, self._max_speed
         c0, c1, c2, c3 = motor_speed_commands
         w0, w1, w2, w3 = self._speeds
         w0 += a * (min(max(c0, 0.0), top) - w0)
@@ -199,6 +201,7 @@ class Quadrotor:
         self.rigid.set(s.position, s.quaternion, s.velocity, s.body_rates)
 
     def _lag(self, dt: float) -> None:
+        """The motor lag's per-step factor for ``dt`` (kept until dt changes)."""
         if dt != self._alpha_dt:
             self._alpha_dt, self._alpha = dt, 1.0 - math.exp(-dt / self.params.motor_time_constant)
 
