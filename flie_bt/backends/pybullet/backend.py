@@ -490,7 +490,8 @@ class PybulletBackend:
         self._pybullet_stale = True
         self._truth_cache = None
         self._step_count += 1
-        self._check_contacts(())  # nothing within CONTACT_MARGIN: no contact
+        if self._flight_state is FlightState.LANDING:  # no surface within CONTACT_MARGIN: not resting
+            self._touchdown_time = 0.0
 
     def _pybullet_step(self, flying: bool) -> None:
         """One step through PyBullet (always with ``physics: pybullet``; near a surface with numpy)."""
@@ -527,7 +528,7 @@ class PybulletBackend:
             self.vehicle.push()
             self._pybullet_stale = False
 
-    def _check_contacts(self, contacts: tuple | list) -> None:
+    def _check_contacts(self, contacts: list) -> None:
         """Fail on a structure (or ground, while FLYING) contact; count a LANDING vehicle's rest."""
         state = self._flight_state
         ground_contact = False
