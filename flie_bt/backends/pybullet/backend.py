@@ -80,7 +80,7 @@ class SimulationParams:
     renderer: str = "tiny"
     # "numpy": the vehicle's rigid body is integrated in Python (flie_bt.backends.pybullet.rigid_body)
     # wherever it is clear of every surface, and stepped by PyBullet near one (contacts: the ground,
-    # the blocks); ~10x cheaper a step. "pybullet": PyBullet steps it always (the old path, a baseline).
+    # the blocks); ~9x cheaper a step. "pybullet": PyBullet steps it always (the old path, a baseline).
     physics: str = "numpy"
 
 
