@@ -3,7 +3,8 @@
 Wall times suffer when other processes share the cores; the ``cpu_*`` fields (process CPU time, all
 threads) do not, and for the single-threaded TinyRenderer they are what the wall time would be alone.
 
-``python -m flie_bt.backends.pybullet.timing [--renderer tiny|egl] [--frames 10] [--steps 200]`` prints
+``python -m flie_bt.backends.pybullet.timing [--renderer tiny|egl] [--physics numpy|pybullet]
+[--frames 10] [--steps 200]`` prints
 JSON lines (one per measurement) for the benchmarks; the vehicle hovers 1 m from the single-structure
 world's near face, as it does while inspecting, and follows a slowly moving reference.
 """
@@ -24,9 +25,12 @@ from flie_bt.backends.pybullet import make_backend
 WORLD = Path(__file__).resolve().parents[3] / "missions" / "worlds" / "single_structure.yaml"
 
 
-def measure(renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: int = 0) -> list[dict]:
+def measure(
+    renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: int = 0, physics: str = "numpy"
+) -> list[dict]:
     """Median/p90 render cost per frame and wall cost per control step (with its physics/NMPC split)."""
-    backend = make_backend({"world": str(WORLD), "renderer": renderer}, WORLD.parent, seed)
+    config = {"world": str(WORLD), "renderer": renderer, "physics": physics}
+    backend = make_backend(config, WORLD.parent, seed)
     try:
         backend.arm()
         backend.takeoff(0.9)
@@ -70,6 +74,7 @@ def measure(renderer: str = "tiny", frames: int = 10, steps: int = 200, seed: in
             {
                 "name": "pybullet.control_step",
                 "period_s": 0.05,
+                "physics": physics,
                 "physics_steps": backend._steps_per_control,
                 "median_ms": round(1e3 * float(np.median(wall)), 3),
                 "mean_ms": round(1e3 * float(np.mean(wall)), 3),
@@ -90,11 +95,12 @@ def main(argv: list[str] | None = None) -> None:
     """Print the measurements as JSON lines."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    parser.add_argument("--physics", choices=("numpy", "pybullet"), default="numpy")
     parser.add_argument("--frames", type=int, default=10)
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    for row in measure(args.renderer, args.frames, args.steps, args.seed):
+    for row in measure(args.renderer, args.frames, args.steps, args.seed, args.physics):
         print(json.dumps(row))
 
 
