@@ -16,6 +16,8 @@ timers wrapped around the existing calls (no print or timer inside a hot path):
 - ``tree``: the rest of ``tree.tick()`` (py_trees, blackboard, the behaviours' own logic);
 - ``other``: everything else: ``advance``'s own loop and the runner loop.
 
+Wall times suffer when other processes share the cores; ``cpu_s`` (process CPU time) much less so.
+
 No run directory is recorded (``flie-bt run`` also writes telemetry every tick and, at the end, the
 cloud, shape and summary: the recorder's cost is not the simulation's).
 
@@ -134,9 +136,9 @@ def run(mission_path: Path, renderer: str, physics: str, seed: int | None) -> di
     timers = Timers()
     try:
         with patched(timers):
-            wall0 = time.perf_counter()
+            wall0, cpu0 = time.perf_counter(), time.process_time()
             result = run_mission(mission, backend, display="none", recorder=TickTimer(timers))
-            wall = time.perf_counter() - wall0
+            wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         stats = backend.stats
         used = backend.renderer
         sim = backend.time()
@@ -163,6 +165,7 @@ def run(mission_path: Path, renderer: str, physics: str, seed: int | None) -> di
         "sim_s": sim,
         "wall_s": wall,
         "rtf": sim / wall,
+        "cpu_s": cpu,  # process CPU time, all threads: on a shared machine, what the wall time would be alone
         "frames": stats.frames,
         "ms_per_frame": 1e3 * stats.render_time_s / max(stats.frames, 1),
         "parts": parts,
@@ -190,7 +193,8 @@ def main() -> None:
         shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
         print(
             f"{name:5s} ({r['renderer']}, physics {ph}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
-            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time; {r['frames']} frames at "
+            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time ({r['cpu_s']:.1f} s CPU = "
+            f"{r['sim_s'] / r['cpu_s']:.2f}x); {r['frames']} frames at "
             f"{r['ms_per_frame']:.0f} ms; {r['pybullet_steps']} of {r['physics_steps']} steps in PyBullet"
             f"\n      {shares}"
         )
@@ -213,6 +217,7 @@ def main() -> None:
             "outcome": r["outcome"],
             "sim_s": round(r["sim_s"], 2),
             "wall_s": round(r["wall_s"], 2),
+            "cpu_s": round(r["cpu_s"], 2),
             "ms_per_frame": round(r["ms_per_frame"], 1),
             "frames": r["frames"],
             "breakdown_s": {k: round(v, 3) for k, v in r["parts"].items()},
@@ -235,6 +240,8 @@ def main() -> None:
             "physics_steps": r["physics_steps"],
             "rtf": round(r["rtf"], 3),
             "baseline_rtf": round(old["rtf"], 3),
+            "cpu_s": round(r["cpu_s"], 2),
+            "baseline_cpu_s": round(old["cpu_s"], 2),
             "outcome": r["outcome"],
             "baseline_outcome": old["outcome"],
             "sim_s": round(r["sim_s"], 2),
