@@ -1,11 +1,11 @@
 """A whole mission in PyBullet: real-time factor (simulated s per wall s) and where the wall time goes.
 
 Runs ``missions/single_structure.yaml`` headless, as ``flie-bt run --display none`` does (same tree,
-same backend, same seed), once per renderer asked for, and splits the wall time with timers wrapped
-around the existing calls (no print or timer inside a hot path):
+same backend, same seed), once per renderer, physics path and frame path asked for, and splits the
+wall time with timers wrapped around the existing calls (no print or timer inside a hot path):
 
-- ``physics``: PyBullet steps, the emulated flight controller and the contact check (the backend's
-  own ``stats.physics_time_s``);
+- ``physics``: the rigid body's steps (numpy integrator or PyBullet), the emulated flight controller
+  and the contact check (the backend's own ``stats.physics_time_s``);
 - ``nmpc``: the 20 Hz control step: pose source, set-point governor, NMPC solve, yaw loop
   (``stats.nmpc_time_s``);
 - ``rendering``: ``PybulletBackend.frame`` (the D455's depth and noise, and the RGB of the frames that
@@ -16,28 +16,29 @@ around the existing calls (no print or timer inside a hot path):
 - ``tree``: the rest of ``tree.tick()`` (py_trees, blackboard, the behaviours' own logic);
 - ``other``: everything else: ``advance``'s own loop and the runner loop.
 
+Wall times suffer when other processes share the cores; ``cpu_s`` (process CPU time) much less so.
+
 No run directory is recorded (``flie-bt run`` also writes telemetry every tick and, at the end, the
 cloud, shape and summary: the recorder's cost is not the simulation's).
 
-Frame paths (``--paths``; issue 15), each flown in the same run:
+Frame paths (``--paths``; issue 15):
 
-- ``eager``: the previous path, the baseline: every frame rasterised for depth and RGB in one pass
-  (``camera.depth_source: raster``) and every frame scored by SceneRecog (``score_frames: all``);
 - ``deferred``: the shipped default: the depth ray-cast from the world's boxes at capture, the RGB
-  rasterised on its first read (``depth_source: geometry``), and SceneRecog scoring only the frames
-  whose score can change a decision (``score_frames: gated``), so few frames' RGB is ever read;
+  rasterised on its first read (``camera.depth_source: geometry``), and SceneRecog scoring only the
+  frames whose score can change a decision (``score_frames: gated``), so few frames' RGB is ever read;
+- ``eager``: the previous path: every frame rasterised for depth and RGB in one pass (``depth_source:
+  raster``) and every frame scored (``score_frames: all``);
 - ``eager_gated``: ``raster`` with ``gated``: what the scoring alone saves (every frame still rasterised).
 
-The process CPU time is reported besides the wall time (``rtf_cpu``, ``cpu_ratio``): the run is one
-thread, so it is the one-core figure, and it holds up better than the wall time when other jobs share
-the machine.
+Baselines, in the same run: for the real-time factor, the previous path (TinyRenderer, ``physics:
+pybullet``, ``eager``) when it was flown, else the first run, and ``target_ratio`` against the issue's
+20x real time; for physics (``physics: numpy``, the default), the same mission with ``physics:
+pybullet`` (PyBullet steps the body every step), the ratio being how many times less wall time physics
+takes; for frames, the same mission on the ``eager`` path, the ratio being how many times less wall time
+rendering takes.
 
-Baseline: the ``eager`` path with TinyRenderer (the portable default) in the same run, or the first
-run when it is not asked for; the figure's ratio is the real-time factor against it, and
-``target_ratio`` against the issue's 20x real time.
-
-Usage: python benchmarks/mission.py [--renderers tiny,egl] [--paths eager,deferred]
-       [--mission missions/single_structure.yaml]
+Usage: python benchmarks/mission.py [--renderers tiny,egl] [--physics numpy,pybullet]
+       [--paths deferred,eager] [--mission missions/single_structure.yaml]
 The last lines are one JSON object per figure.
 """
 
@@ -69,8 +70,8 @@ from flie_bt.trees import load_mission_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_RTF = 20.0
-# path -> (camera.depth_source, SceneRecog's score_frames): see the module docstring
-PATHS = {"eager": ("raster", "all"), "deferred": ("geometry", "gated"), "eager_gated": ("raster", "gated")}
+# frame path -> (camera.depth_source, SceneRecog's score_frames): see the module docstring
+PATHS = {"deferred": ("geometry", "gated"), "eager": ("raster", "all"), "eager_gated": ("raster", "gated")}
 
 
 class Timers:
@@ -149,11 +150,12 @@ def load_with_path(mission_path: Path, path: str) -> Any:
     return load_mission_text(yaml.safe_dump(data), file=mission_path.name, base_dir=mission_path.parent)
 
 
-def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[str, Any]:
+def run(mission_path: Path, renderer: str, physics: str, path: str, seed: int | None) -> dict[str, Any]:
     """Fly the mission once; the real-time factor and the wall-time breakdown."""
     mission = load_with_path(mission_path, path)
     config = backend_config(mission, seed=seed)
     config.raw["backend"]["renderer"] = renderer  # what the pybullet factory reads (the mission's section)
+    config.raw["backend"]["physics"] = physics
     backend = make_backend(config)
     timers = Timers()
     try:
@@ -180,13 +182,15 @@ def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[
     parts["other"] = wall - tick - stats.physics_time_s - stats.nmpc_time_s
     return {
         "renderer": used,
+        "physics": physics,
         "path": path,
+        "pybullet_steps": stats.pybullet_steps,
+        "physics_steps": stats.physics_steps,
         "outcome": result.outcome,
         "sim_s": sim,
         "wall_s": wall,
         "rtf": sim / wall,
-        "cpu_s": cpu,
-        "rtf_cpu": sim / cpu,
+        "cpu_s": cpu,  # process CPU time, all threads: on a shared machine, what the wall time would be alone
         "frames": stats.frames,
         "rgb_frames": stats.rgb_frames,
         "ms_per_frame": 1e3 * stats.render_time_s / max(stats.frames, 1),
@@ -195,55 +199,117 @@ def run(mission_path: Path, renderer: str, path: str, seed: int | None) -> dict[
 
 
 def main() -> None:
-    """Run the mission per renderer; print a table, then one JSON line per figure."""
+    """Run the mission per renderer, physics and frame path; print a table, then one JSON line a figure."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", default=str(ROOT / "missions" / "single_structure.yaml"))
     parser.add_argument("--renderers", default="tiny,egl", help="comma-separated: tiny, egl")
-    parser.add_argument("--paths", default="eager,deferred", help=f"comma-separated: {', '.join(PATHS)}")
+    parser.add_argument("--physics", default="numpy,pybullet", help="comma-separated: numpy, pybullet")
+    parser.add_argument("--paths", default="deferred,eager", help=f"comma-separated: {', '.join(PATHS)}")
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args()
-    paths = args.paths.split(",")
+    physics, paths = args.physics.split(","), args.paths.split(",")
     unknown = sorted(set(paths) - set(PATHS))
     if unknown:
         parser.error(f"unknown path(s) {', '.join(unknown)}: choose from {', '.join(PATHS)}")
     load_before = os.getloadavg()[0]
     runs = {
-        f"{r}_{q}": run(Path(args.mission), r, q, args.seed) for r in args.renderers.split(",") for q in paths
+        (r, ph, fp): run(Path(args.mission), r, ph, fp, args.seed)
+        for r in args.renderers.split(",")
+        for ph in physics
+        for fp in paths
     }
     load_after = os.getloadavg()[0]
     print(f"load average (1 min) before {load_before:.2f}, after {load_after:.2f} on {os.cpu_count()} cores")
-    for name, r in runs.items():
+    for (name, ph, fp), r in runs.items():
         shares = "  ".join(f"{k} {v:6.2f} s ({100 * v / r['wall_s']:4.1f} %)" for k, v in r["parts"].items())
         print(
-            f"{name} ({r['renderer']}): {r['outcome']}, {r['sim_s']:.1f} s simulated in "
-            f"{r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time ({r['cpu_s']:.1f} s CPU = "
-            f"{r['rtf_cpu']:.2f}x); {r['frames']} frames "
-            f"({r['rgb_frames']} with RGB rasterised) at {r['ms_per_frame']:.0f} ms\n      {shares}"
+            f"{name:5s} ({r['renderer']}, physics {ph}, frames {fp}): {r['outcome']}, {r['sim_s']:.1f} s "
+            f"simulated in {r['wall_s']:.1f} s wall = {r['rtf']:.2f}x real time ({r['cpu_s']:.1f} s CPU = "
+            f"{r['sim_s'] / r['cpu_s']:.2f}x); {r['frames']} frames ({r['rgb_frames']} with RGB "
+            f"rasterised) at {r['ms_per_frame']:.0f} ms; {r['pybullet_steps']} of {r['physics_steps']} "
+            f"steps in PyBullet\n      {shares}"
         )
-    base_name = "tiny_eager" if "tiny_eager" in runs else next(iter(runs))
-    base = runs[base_name]
+    previous = ("tiny", "pybullet", "eager")
+    base_key = previous if previous in runs else next(iter(runs))
+    base = runs[base_key]
     mission_name = Path(args.mission).stem
-    for name, r in runs.items():
+    loadavg = round(max(load_before, load_after), 2)
+    for (name, ph, fp), r in runs.items():
         figure = {
-            "name": f"mission_{mission_name}_rtf_{name}",
+            "name": f"mission_{mission_name}_rtf_{name}_{ph}_{fp}",
             "value": round(r["rtf"], 3),
             "baseline_value": round(base["rtf"], 3),
-            "baseline": base_name,
+            "baseline": "_".join(base_key),
             "ratio": round(r["rtf"] / base["rtf"], 3),
+            "cpu_ratio": round(base["cpu_s"] / r["cpu_s"], 3),  # sim_s is the same: CPU s against CPU s
             "target_ratio": round(r["rtf"] / TARGET_RTF, 3),
+            "target_ratio_cpu": round(r["sim_s"] / r["cpu_s"] / TARGET_RTF, 3),
             "renderer": r["renderer"],
-            "path": r["path"],
+            "physics": ph,
+            "path": fp,
             "outcome": r["outcome"],
             "sim_s": round(r["sim_s"], 2),
             "wall_s": round(r["wall_s"], 2),
-            "rtf_cpu": round(r["rtf_cpu"], 3),
-            "cpu_ratio": round(r["rtf_cpu"] / base["rtf_cpu"], 3),
             "cpu_s": round(r["cpu_s"], 2),
             "ms_per_frame": round(r["ms_per_frame"], 1),
             "frames": r["frames"],
             "rgb_frames": r["rgb_frames"],
             "breakdown_s": {k: round(v, 3) for k, v in r["parts"].items()},
-            "loadavg": round(max(load_before, load_after), 2),
+            "loadavg": loadavg,
+        }
+        print(json.dumps(figure))
+    for (name, ph, fp), r in runs.items():
+        old = runs.get((name, "pybullet", fp))
+        if ph == "pybullet" or old is None:
+            continue
+        figure = {
+            "name": f"mission_{mission_name}_physics_{ph}_{name}_{fp}",
+            "value": round(r["parts"]["physics"], 3),  # wall s in physics over the mission
+            "baseline_value": round(old["parts"]["physics"], 3),
+            "baseline": "physics: pybullet",
+            "ratio": round(old["parts"]["physics"] / r["parts"]["physics"], 3),  # times less wall time
+            "us_per_step": round(1e6 * r["parts"]["physics"] / max(r["physics_steps"], 1), 2),
+            "baseline_us_per_step": round(1e6 * old["parts"]["physics"] / max(old["physics_steps"], 1), 2),
+            "pybullet_steps": r["pybullet_steps"],
+            "physics_steps": r["physics_steps"],
+            "rtf": round(r["rtf"], 3),
+            "baseline_rtf": round(old["rtf"], 3),
+            "cpu_s": round(r["cpu_s"], 2),
+            "baseline_cpu_s": round(old["cpu_s"], 2),
+            "outcome": r["outcome"],
+            "baseline_outcome": old["outcome"],
+            "sim_s": round(r["sim_s"], 2),
+            "baseline_sim_s": round(old["sim_s"], 2),
+            "loadavg": loadavg,
+        }
+        print(json.dumps(figure))
+    for (name, ph, fp), r in runs.items():
+        old = runs.get((name, ph, "eager"))
+        if fp == "eager" or old is None:
+            continue
+        figure = {
+            "name": f"mission_{mission_name}_frames_{fp}_{name}_{ph}",
+            "value": round(r["parts"]["rendering"], 3),  # wall s rendering over the mission
+            "baseline_value": round(old["parts"]["rendering"], 3),
+            "baseline": "frames: eager",
+            "ratio": round(old["parts"]["rendering"] / r["parts"]["rendering"], 3),  # times less wall time
+            "ms_per_frame": round(r["ms_per_frame"], 1),
+            "baseline_ms_per_frame": round(old["ms_per_frame"], 1),
+            "rgb_frames": r["rgb_frames"],
+            "baseline_rgb_frames": old["rgb_frames"],
+            "frames": r["frames"],
+            "baseline_frames": old["frames"],
+            "scene_s": round(r["parts"]["scene"], 3),
+            "baseline_scene_s": round(old["parts"]["scene"], 3),
+            "rtf": round(r["rtf"], 3),
+            "baseline_rtf": round(old["rtf"], 3),
+            "cpu_s": round(r["cpu_s"], 2),
+            "baseline_cpu_s": round(old["cpu_s"], 2),
+            "outcome": r["outcome"],
+            "baseline_outcome": old["outcome"],
+            "sim_s": round(r["sim_s"], 2),
+            "baseline_sim_s": round(old["sim_s"], 2),
+            "loadavg": loadavg,
         }
         print(json.dumps(figure))
 
