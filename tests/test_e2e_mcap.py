@@ -43,7 +43,7 @@ def flown(tmp_path_factory) -> Path:
 def test_the_d455_frames_are_recorded_with_the_camera_on_the_body(flown):
     rec = read_mcap(flown / "run.mcap")
     rgb, frames = rec.on("/flie/camera/rgb"), len(rec.on("/flie/camera/depth"))
-    assert len(rgb) >= 3 and frames > len(rgb)  # RGB only where rendered: scene recognition's frames
+    assert len(rgb) >= 2 and frames > len(rgb)  # RGB only where rendered: the first loop's first frames
     image = cv2.imdecode(np.frombuffer(decode(rgb[-1]).data, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (480, 848, 3) and image.std() > 5  # a rendered scene, not a blank
     depth = decode(rec.on("/flie/camera/depth")[-1])

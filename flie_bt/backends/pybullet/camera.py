@@ -14,6 +14,7 @@ frames, a few a loop).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,7 +193,8 @@ class BoxDepth:
     of the (at most three) faces that face the camera; each such face is intersected analytically over
     the image rectangle it projects into. The ray of pixel (u, v) is ((u - cx)/fx, (v - cy)/fy, 1) in
     the optical frame, so its parameter at a hit is the z-depth itself, and each of its components in a
-    box's frame is a sum of a column term and a row term (no per-pixel matrix product). As the
+    box's frame is a sum of a column term and a row term (no per-pixel matrix product). The faces'
+    image rectangles are found for all faces at once, and each face's hit test runs in place. As the
     rasteriser does: a hit counts from ``near`` on (nearer geometry is clipped; nearer than
     ``min_range`` is invalid anyway), faces seen from behind are not hit (culled), and pixels with no
     hit or beyond ``far`` get ``far`` (a cleared depth buffer). The boxes are the world's (ground and
@@ -219,52 +221,109 @@ class BoxDepth:
         prm = self.params
         rot_wo, origin = t_world_optical[:3, :3], t_world_optical[:3, 3]
         z = np.full((prm.height, prm.width), np.inf, dtype=np.float32)
+        faces = []  # (camera centre in the box frame, optical-from-box rotation, half sizes, axis, sign)
         for center, half, rot in zip(self._centers, self._half, self._rot, strict=True):
             o = (origin - center) @ rot  # camera centre in the box frame
             rot_ob = rot_wo.T @ rot  # optical-from-box: row i of it maps ray component i
             for axis in range(3):
                 if abs(o[axis]) <= half[axis]:
                     continue  # both faces on this axis are seen from behind (or edge-on)
-                sign = 1.0 if o[axis] > 0 else -1.0
-                self._face(z, o, rot_ob, half, axis, sign)
+                faces.append((o, rot_ob, half, axis, 1.0 if o[axis] > 0 else -1.0))
+        for face, rect in zip(faces, self._rects(faces), strict=True):
+            if rect is not None:
+                self._face(z, *face, rect)
         z[z > prm.far] = prm.far
         return z
 
-    def _face(
-        self, z: np.ndarray, o: np.ndarray, rot_ob: np.ndarray, half: np.ndarray, axis: int, sign: float
-    ) -> None:
-        """Min into ``z`` the hits on one face (x_axis = sign * half_axis, box frame) in its image rectangle.
+    def _rects(self, faces: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, float]]) -> list:
+        """The image rectangle (u0, u1, v0, v1) each face projects into, or None (not in view).
 
-        ``o`` is the camera centre in the box frame, ``rot_ob`` the optical-from-box rotation.
+        All faces at once: their corners (box frame), in the optical frame, projected; a face reaching
+        in front of the near plane is clipped there first (Sutherland-Hodgman, one by one: few are).
         """
+        if not faces:
+            return []
         prm, k = self.params, self._k
+        o = np.array([f[0] for f in faces])
+        rot_ob = np.array([f[1] for f in faces])
+        axes = np.array([f[3] for f in faces])
+        scale = np.array([f[2] for f in faces])
+        scale[np.arange(len(faces)), axes] *= np.array([f[4] for f in faces])
+        corners = _FACE_CORNERS[axes] * scale[:, None, :]  # (F, 4, 3), box frame, in order round the face
+        cam = np.matmul(corners - o[:, None, :], rot_ob.transpose(0, 2, 1))  # (F, 4, 3), optical frame
+        front = np.all(cam[:, :, 2] >= prm.near, axis=1)
+        rects: list = []
+        with np.errstate(divide="ignore", invalid="ignore"):
+            us = k.fx * cam[:, :, 0] / cam[:, :, 2] + k.cx
+            vs = k.fy * cam[:, :, 1] / cam[:, :, 2] + k.cy
+        for i in range(len(faces)):
+            if front[i]:
+                u, v = us[i], vs[i]
+            else:
+                clipped = _clip_near(cam[i], prm.near)
+                if len(clipped) == 0:
+                    rects.append(None)
+                    continue
+                u = k.fx * clipped[:, 0] / clipped[:, 2] + k.cx
+                v = k.fy * clipped[:, 1] / clipped[:, 2] + k.cy
+                cam_z = clipped[:, 2]
+            if np.all((cam[i, :, 2] if front[i] else cam_z) > prm.far):
+                rects.append(None)
+                continue
+            u0, u1 = max(math.floor(u.min()), 0), min(math.ceil(u.max()) + 1, prm.width)
+            v0, v1 = max(math.floor(v.min()), 0), min(math.ceil(v.max()) + 1, prm.height)
+            rects.append((u0, u1, v0, v1) if u0 < u1 and v0 < v1 else None)
+        return rects
+
+    def _face(
+        self,
+        z: np.ndarray,
+        o: np.ndarray,
+        rot_ob: np.ndarray,
+        half: np.ndarray,
+        axis: int,
+        sign: float,
+        rect: tuple[int, int, int, int],
+    ) -> None:
+        """Min into ``z`` the hits on one face (x_axis = sign * half_axis, box frame) in its image
+        rectangle ``rect`` (u0, u1, v0, v1). ``o`` is the camera centre in the box frame, ``rot_ob`` the
+        optical-from-box rotation.
+        """
+        prm = self.params
         others = [j for j in range(3) if j != axis]
-        quad = np.zeros((4, 3))
-        quad[:, axis] = sign * half[axis]
-        quad[:, others[0]] = np.array([-1, 1, 1, -1]) * half[others[0]]
-        quad[:, others[1]] = np.array([-1, -1, 1, 1]) * half[others[1]]
-        cam = _clip_near((quad - o) @ rot_ob.T, prm.near)  # corners in the optical frame, z >= near
-        if len(cam) == 0 or np.all(cam[:, 2] > prm.far):
-            return
-        us = k.fx * cam[:, 0] / cam[:, 2] + k.cx
-        vs = k.fy * cam[:, 1] / cam[:, 2] + k.cy
-        u0, u1 = max(int(np.floor(us.min())), 0), min(int(np.ceil(us.max())) + 1, prm.width)
-        v0, v1 = max(int(np.floor(vs.min())), 0), min(int(np.ceil(vs.max())) + 1, prm.height)
-        if u0 >= u1 or v0 >= v1:
-            return
+        u0, u1, v0, v1 = rect
         u, v = self._u[None, u0:u1], self._v[v0:v1, None]
         f32 = np.float32
 
         def component(j: int) -> np.ndarray:
             return f32(rot_ob[0, j]) * u + (f32(rot_ob[1, j]) * v + f32(rot_ob[2, j]))
 
+        t = component(axis)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = f32(sign * half[axis] - o[axis]) / component(axis)
+            np.divide(f32(sign * half[axis] - o[axis]), t, out=t)
         hit = t >= prm.near
-        for j in others:
-            hit &= np.abs(f32(o[j]) + t * component(j)) <= f32(half[j])
+        for j in others:  # in place, the same numbers: |o_j + t c_j| <= half_j
+            c = component(j)
+            c *= t
+            c += f32(o[j])
+            np.abs(c, out=c)
+            hit &= c <= f32(half[j])
         sub = z[v0:v1, u0:u1]
-        np.minimum(sub, np.where(hit, t, f32(np.inf)), out=sub)
+        np.minimum(sub, t, out=sub, where=hit)
+
+
+def _face_corners() -> np.ndarray:
+    """(3, 4, 3): per axis, a face's corners in units of the half sizes, in order round the face."""
+    out = np.zeros((3, 4, 3))
+    for axis in range(3):
+        others = [j for j in range(3) if j != axis]
+        out[axis, :, axis] = 1.0
+        out[axis, :, others[0]] = [-1, 1, 1, -1]
+        out[axis, :, others[1]] = [-1, -1, 1, 1]
+    return out
+
+
+_FACE_CORNERS = _face_corners()
 
 
 def _rgb(rgba: object, params: CameraParams) -> np.ndarray:
