@@ -7,7 +7,7 @@
   geometry``, the default), then the same noise model: what a frame costs at capture, and all it costs
   when its RGB is never read;
 - ``raster_rgb``: the RGB pass alone (``D455Camera.colour``), what a deferred frame's RGB costs on its
-  first read (scene recognition's frames: 23 of single_structure's 119).
+  first read (scene recognition's frames: 21 of single_structure's 119).
 
 The camera circles each world's first structure (standoff 1 m from its widest half, two heights, a
 slight pitch), as an inspection does; every round runs the three paths one after the other on the same
