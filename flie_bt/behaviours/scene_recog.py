@@ -7,6 +7,7 @@ from typing import Any
 
 from py_trees.common import Status
 
+from flie_bt.backends.base import SensorFrame
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -168,7 +169,7 @@ class SceneRecog(FlieBehaviour):
         )
         self._seen = 0
         self._new_loop = True
-        self._query: Any = None  # the frame of an I_q not yet handed to the recogniser
+        self._query: SensorFrame | None = None  # the frame of an I_q not yet handed to the recogniser
         self.progress: LoopProgress | None = None  # round the structure since I_q (None: no pose)
 
     def update(self) -> Status:
