@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import Reference
+from flie_bt.backends.base import Reference, ReferenceRefusedError
 from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3, RejectTarget
 from flie_bt.planning.exploration import e1_headings, e2_headings
 from flie_bt.planning.inspection import ViewPose
@@ -121,6 +121,34 @@ def test_e3_ignores_inspected_structures_and_fails_when_done():
     )
     assert harness.tick_until(Status.FAILURE, max_ticks=2000) == Status.FAILURE
     assert harness.feedback == "E3: G = 0 in all 3 views"
+
+
+class Refusing:
+    """A test double of the safety layer: the first ``count`` references (all with None) raise
+    ReferenceRefusedError (no route keeps the clearance), the rest reach the backend."""
+
+    def __init__(self, backend, count=None) -> None:
+        self._backend, self.count, self.refused = backend, count, 0
+
+    def set_reference(self, reference) -> None:
+        if self.count is None or self.refused < self.count:
+            self.refused += 1
+            raise ReferenceRefusedError("safety: no route keeps 0.50 m from what was seen (test double)")
+        self._backend.set_reference(reference)
+
+    def __getattr__(self, name):
+        return getattr(self._backend, name)
+
+
+def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
+    b = Refusing(at_origin(BEHIND), count=1)
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert b.refused == 1 and len(harness.get("explore/gains")) == 1  # scored from the second view on
+    assert harness.get("explore/target").position[0] == pytest.approx(-1.0, abs=0.05)  # d_safety short
+    harness = Harness(ExploreE3(), Refusing(at_origin(BEHIND)), blackboard={"inspection/poses": loop_poses()})
+    assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
+    assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"  # a waypoint, 3 views
 
 
 def test_e3_without_a_base_loop_fails_at_once():

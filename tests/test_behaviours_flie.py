@@ -15,7 +15,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import BackendError, FlightState
+from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import (
     ExploreE1,
     ExploreE2,
@@ -206,7 +206,7 @@ def test_e1_re_engages_after_the_structure_is_lost():
 
 class RefusesTheFirstApproach:
     """A test double of the safety layer's refusal: the first reference sent to the exploration target
-    raises BackendError, as SafeBackend does when no route keeps the clearance."""
+    raises ReferenceRefusedError, as SafeBackend does when no route keeps the clearance."""
 
     def __init__(self, backend) -> None:
         self._backend = backend
@@ -216,7 +216,7 @@ class RefusesTheFirstApproach:
         target = py_trees.blackboard.Blackboard.storage.get("/flie/explore/target")
         if self.refused is None and target is not None and np.allclose(reference.position, target.position):
             self.refused = np.asarray(target.position, dtype=float)
-            raise BackendError("safety: no route keeps 0.50 m from what was seen (test double)")
+            raise ReferenceRefusedError("safety: no route keeps 0.50 m from what was seen (test double)")
         self._backend.set_reference(reference)
 
     def __getattr__(self, name):

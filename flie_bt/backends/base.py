@@ -81,6 +81,11 @@ class BackendError(RuntimeError):
     """A backend could not do what was asked (refused arming, lost link, ...)."""
 
 
+class ReferenceRefusedError(BackendError):
+    """The safety layer refused a reference: no route to it keeps the clearance. The vehicle holds
+    where it was going; a behaviour with other places to go (the next view) may try one of them."""
+
+
 @runtime_checkable
 class Backend(Protocol):
     """What every backend offers. Behaviours receive one via ``setup(backend=...)``."""

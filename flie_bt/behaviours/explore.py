@@ -20,7 +20,7 @@ import math
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
+from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -134,6 +134,7 @@ class _Explore(FlieBehaviour):
         self.gains: list[tuple[float, int]] = []
         self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
         self.index = 0
+        self.refused: list[str] = []  # why the safety layer refused the views skipped
         self.blocked: set[int] = set()  # views whose approach is blocked (skip_blocked)
         self.capturing = False
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
@@ -151,12 +152,21 @@ class _Explore(FlieBehaviour):
         return ViewPose(view.position + self.offset, view.yaw)
 
     def _fly_view(self) -> None:
+        """Head for the current view; one the safety layer refuses (no safe route to it: E3's
+        backtracking past a structure seen since) is skipped, and the next is tried."""
         assert self.backend is not None
         self.arrival.reset()
         self.capturing = False
         self._sent_at = self.backend.time()
-        view = self._view(self.index)
-        self.send(view.position, view.yaw)
+        while self.index < len(self.plan):
+            view = self._view(self.index)
+            try:
+                self.send(view.position, view.yaw)
+                return
+            except ReferenceRefusedError as refusal:
+                self.refused.append(str(refusal))
+                self.logger.warning(f"{self.POLICY} view {self.index + 1} skipped: {refusal}")
+                self.index += 1
 
     def _anchor(self) -> str:
         """Face-the-structure view: correct the standoff to d_safety and keep the correction."""
@@ -184,6 +194,8 @@ class _Explore(FlieBehaviour):
             self.finished(False)
             self.feedback_message = f"{self.POLICY}: no views to explore"
             return Status.FAILURE
+        if self.index >= len(self.plan):  # the views left were refused
+            return self._conclude()
         view = self._view(self.index)
         label = f"{self.POLICY} view {self.index + 1}/{len(self.plan)} (yaw {math.degrees(view.yaw):.0f}°)"
         if not self.capturing:
@@ -234,6 +246,10 @@ class _Explore(FlieBehaviour):
             self._fly_view()
             self.feedback_message = f"{label}: G = {g}; next view"
             return Status.RUNNING
+        return self._conclude()
+
+    def _conclude(self) -> Status:
+        """After the last view: SUCCESS towards the best one that is not blocked, else FAILURE."""
         remaining = [0 if i in self.blocked else gv for i, (_, gv) in enumerate(self.gains)]
         while (best := best_index(remaining)) is not None:
             chosen = self._choose(best)
@@ -242,7 +258,8 @@ class _Explore(FlieBehaviour):
             remaining[best] = 0
         self.finished(False)
         blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
-        self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}"
+        refused = f" ({len(self.refused)} refused by the safety layer)" if self.refused else ""
+        self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}{refused}"
         return Status.FAILURE
 
     def _rejected(self, target: ViewPose) -> bool:

@@ -12,9 +12,10 @@ whatever the tree does:
   ``clearance`` from every occupied voxel is forwarded as it is; a blocked one is re-routed (through
   seen-free space, or over the top of what was seen) and the layer flies the route's waypoints one after
   the other, looking along each horizontal leg and taking a frame at each waypoint, then the reference
-  itself; with no route, :class:`~flie_bt.backends.base.BackendError` with the reason (the behaviour that
-  sent it fails with it). The path is checked from the vehicle's estimated position (the governor's set
-  point is within its tracking lag of it, which the voxel bound's margin absorbs). Take-off (the climb)
+  itself; with no route, :class:`~flie_bt.backends.base.ReferenceRefusedError` with the reason (the
+  behaviour that sent it fails with it, or tries its next place). The path is checked from the
+  vehicle's estimated position (the governor's set point is within its tracking lag of it, which the
+  voxel bound's margin absorbs). Take-off (the climb)
   and landing (the column down to the ground) are checked the same way; a landing whose column is
   blocked flies first to the nearest spot (within ``LANDING_SEARCH``) whose column is clear.
 * **Guard**: every control step, the motion predicted over ``guard_horizon`` (constant velocity, no
@@ -39,7 +40,13 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
+from flie_bt.backends.base import (
+    FlightState,
+    Reference,
+    ReferenceRefusedError,
+    SensorFrame,
+    VehicleState,
+)
 from flie_bt.perception.seen_space import MapParams, SeenSpaceMap
 from flie_bt.planning.routes import (
     NoRouteError,
@@ -143,7 +150,7 @@ class SafeBackend:
         return self._last_frame
 
     def set_reference(self, reference: Reference) -> None:
-        """Fly ``reference`` straight, or along a re-route; BackendError (nothing sent) when no path
+        """Fly ``reference`` straight, or along a re-route; ReferenceRefusedError (nothing sent) when no path
         keeps the clearance or the reference is outside the geofence."""
         now = self._backend.time()
         if self._monitor is not None:
@@ -182,7 +189,7 @@ class SafeBackend:
 
     def land(self) -> None:
         """Start the landing if the column down to the ground keeps the clearance; otherwise fly to the
-        nearest spot whose column does (a route the checks accept) and land there; BackendError when
+        nearest spot whose column does (a route the checks accept) and land there; ReferenceRefusedError when
         there is none within ``LANDING_SEARCH`` m."""
         state = self._backend.state()
         here = np.asarray(state.position, dtype=float)
@@ -238,7 +245,7 @@ class SafeBackend:
             return plan_route(self.seen_space, start, goal, self.route_params, self._fence)
         except NoRouteError as exc:
             self._intervene("refused", str(exc))
-            raise BackendError(f"safety: {exc}") from None
+            raise ReferenceRefusedError(f"safety: {exc}") from None
         finally:
             self.map_stats.checks += 1
             self.map_stats.check_time_s += _time.thread_time() - t0
@@ -285,7 +292,7 @@ class SafeBackend:
         if clear < need:
             message = f"{what} passes {clear:.2f} m from a seen obstacle at {_fmt(where)}"
             self._intervene("refused", message)
-            raise BackendError(f"safety: {message}")
+            raise ReferenceRefusedError(f"safety: {message}")
 
     def _legs(self, start: np.ndarray, route: Route, reference: Reference, yaw: float) -> list[Reference]:
         """The route as references: look along each horizontal leg, the reference's yaw at the end."""
