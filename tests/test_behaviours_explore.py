@@ -148,7 +148,8 @@ def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
     assert harness.get("explore/target").position[0] == pytest.approx(-1.0, abs=0.05)  # d_safety short
     harness = Harness(ExploreE3(), Refusing(at_origin(BEHIND)), blackboard={"inspection/poses": loop_poses()})
     assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
-    assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"  # a waypoint, 3 views
+    # refused: the waypoint on the way along the flown path and the 3 views
+    assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"
 
 
 def test_e3_without_a_base_loop_fails_at_once():
