@@ -272,15 +272,7 @@ def main() -> None:
             "baseline_us_per_step": round(1e6 * old["parts"]["physics"] / max(old["physics_steps"], 1), 2),
             "pybullet_steps": r["pybullet_steps"],
             "physics_steps": r["physics_steps"],
-            "rtf": round(r["rtf"], 3),
-            "baseline_rtf": round(old["rtf"], 3),
-            "cpu_s": round(r["cpu_s"], 2),
-            "baseline_cpu_s": round(old["cpu_s"], 2),
-            "outcome": r["outcome"],
-            "baseline_outcome": old["outcome"],
-            "sim_s": round(r["sim_s"], 2),
-            "baseline_sim_s": round(old["sim_s"], 2),
-            "loadavg": loadavg,
+            **_beside(r, old, loadavg),
         }
         print(json.dumps(figure))
     for (name, ph, fp), r in runs.items():
@@ -301,17 +293,24 @@ def main() -> None:
             "baseline_frames": old["frames"],
             "scene_s": round(r["parts"]["scene"], 3),
             "baseline_scene_s": round(old["parts"]["scene"], 3),
-            "rtf": round(r["rtf"], 3),
-            "baseline_rtf": round(old["rtf"], 3),
-            "cpu_s": round(r["cpu_s"], 2),
-            "baseline_cpu_s": round(old["cpu_s"], 2),
-            "outcome": r["outcome"],
-            "baseline_outcome": old["outcome"],
-            "sim_s": round(r["sim_s"], 2),
-            "baseline_sim_s": round(old["sim_s"], 2),
-            "loadavg": loadavg,
+            **_beside(r, old, loadavg),
         }
         print(json.dumps(figure))
+
+
+def _beside(run: dict[str, Any], baseline: dict[str, Any], loadavg: float) -> dict[str, Any]:
+    """What every lever's figure reports of the whole mission, next to its baseline's."""
+    return {
+        "rtf": round(run["rtf"], 3),
+        "baseline_rtf": round(baseline["rtf"], 3),
+        "cpu_s": round(run["cpu_s"], 2),
+        "baseline_cpu_s": round(baseline["cpu_s"], 2),
+        "outcome": run["outcome"],
+        "baseline_outcome": baseline["outcome"],
+        "sim_s": round(run["sim_s"], 2),
+        "baseline_sim_s": round(baseline["sim_s"], 2),
+        "loadavg": loadavg,
+    }
 
 
 if __name__ == "__main__":

@@ -46,7 +46,6 @@ WORLDS: tuple[tuple[int, tuple[str, ...], int], ...] = (
     *_MIXED_WORLDS[4:],
     *_FAMILY_WORLDS[2],
 )
-MAX_TIME = 900.0  # s of simulated time a run may take (the stock missions allow 1200-1500 s)
 
 
 def mission_for(families: tuple[str, ...], structures: int) -> Path:
@@ -55,9 +54,10 @@ def mission_for(families: tuple[str, ...], structures: int) -> Path:
 
 
 def campaign_text(
-    name: str, mission: Path, worlds: list[tuple[int, tuple[str, ...], int]], max_time: float
+    name: str, mission: Path, worlds: list[tuple[int, tuple[str, ...], int]], max_time: float | None = None
 ) -> str:
-    """A campaign file (JSON is YAML) flying ``mission`` on the generated ``worlds``."""
+    """A campaign file (JSON is YAML) flying ``mission`` on the generated ``worlds``; with ``max_time`` it
+    replaces the mission's own time limit."""
     entries = [
         {"generate": {"seed": seed, "structures": n, **({"families": list(f)} if f else {})}}
         for seed, f, n in worlds
@@ -69,7 +69,7 @@ def campaign_text(
             "missions": [str(mission)],
             "worlds": entries,
             "seeds": [0],
-            "max_time": max_time,
+            **({"max_time": max_time} if max_time is not None else {}),
         },
         indent=1,
     )
@@ -106,7 +106,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="missions flown in parallel (default 1)")
     parser.add_argument("--out", default=None, metavar="DIR", help="keep the campaigns under DIR (resumable)")
     parser.add_argument("--limit", type=int, default=None, metavar="N", help="only the first N worlds")
-    parser.add_argument("--max-time", type=float, default=MAX_TIME, metavar="S", help="simulated s per run")
+    parser.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated s per run (default: each stock mission's own backend.max_time)",
+    )
     args = parser.parse_args(argv)
     worlds = list(WORLDS[: args.limit] if args.limit else WORLDS)
     rows: list[dict[str, Any]] = []
