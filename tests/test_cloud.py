@@ -13,6 +13,8 @@ from hypothesis.extra.numpy import arrays
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 from flie_bt.perception.cloud import (
     FilterParams,
+    _filter,
+    _geometry,
     cluster_points,
     depth_to_points,
     filter_frame,
@@ -321,6 +323,31 @@ def test_filter_frame_full_size_frame_matches_reference():
     dist = np.sqrt(((fast[:, None, :] - slow[None, :, :]) ** 2).sum(-1)).min(axis=1)
     assert np.mean(dist < 1e-5) > 0.99
     assert dist.max() < 0.1
+
+
+@pytest.mark.parametrize("stride", [1, 2])
+def test_filter_frame_scatter_order_equals_image_order_on_a_noisy_frame(stride):
+    # Pixels are scatter-added in a permuted column order (speed only): the cloud must be the one the
+    # image-order pass gives, voxel for voxel, up to float64 summation order.
+    camera = CameraIntrinsics.from_fov(848, 480, 86.0, 57.0)
+    rng = np.random.default_rng(11)
+    depth = (1.0 + rng.normal(0.0, 0.002, (480, 848))).astype(np.float32)  # flickers across z = 1 m
+    depth[:, 600:] = rng.uniform(0.3, 2.0, (480, 248))  # in and out of range
+    depth[rng.random(depth.shape) < 0.05] = np.nan
+    depth[rng.random(depth.shape) < 0.02] = 0.0
+    transform = optical_pose(np.array([0.0, 0.0, 0.9]), rotation_rpy(0.05, 0.2, 0.3))
+    params = FilterParams(stride=stride)
+    assert _geometry(camera, params).block > 1
+    image_order = _geometry(camera, params, block=1)
+    z = depth[::stride, ::stride]
+    slow = _filter(
+        z, image_order, transform[:3, :3], transform[:3, 3], params, image_order.workspace.buffers()
+    )
+    fast = filter_frame(depth, camera, transform, params)
+    assert fast.shape == slow.shape and len(fast) > 500
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-8)
+    position = np.array([0.0, 0.0, 0.9])
+    np.testing.assert_array_equal(nearest_point(fast, position), nearest_point(slow, position))
 
 
 def test_filter_frame_is_reentrant_across_cameras():

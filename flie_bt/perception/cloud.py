@@ -220,13 +220,14 @@ class _Workspace:
         h, w = self.shape
         kdt = self.key_dtype
         return {
+            "z": np.empty((h, w), np.float32),
             "mask": np.empty((h, w), np.uint8),
             "rejected": np.empty((h, w), np.uint8),
             "xs": np.empty((h, w), kdt),
             "ys": np.empty((h, w), kdt),
-            "kx": np.empty((h, w), kdt),
-            "ky": np.empty((h, w), kdt),
-            "kz": np.empty((h, w), kdt),
+            "ka": np.empty((h, w), kdt),
+            "kb": np.empty((h, w), kdt),
+            "i32": np.empty((h, w), np.int32),
             "bins": np.empty(h * w, np.intp),
             "w64": np.empty((h, w), np.float64),
         }
@@ -238,14 +239,18 @@ class _Workspace:
 
 @dataclass(frozen=True, eq=False)
 class _Geometry:
-    """Per-(camera, params) tables, cached: they only depend on pixel coordinates and bounds."""
+    """Per-(camera, params) tables, cached: they only depend on pixel coordinates and bounds.
 
-    a: np.ndarray  # (w,) float64 (u - cx) / fx of the kept columns
+    Every per-column table is in *scatter order* (see :func:`_scatter_block`), the order in which the
+    frame's pixels are processed."""
+
+    block: int  # columns of a row are visited as (block, width / block) transposed
+    a: np.ndarray  # (w,) float64 (u - cx) / fx of the kept columns, scatter order
     b: np.ndarray  # (h,) float64 (v - cy) / fy of the kept rows
     lo: np.ndarray  # (h, w) float32 lower depth bound (inRange wants arrays of the frame's size)
     hi: np.ndarray  # (h, w) float32 upper depth bound: min(max_range, lateral_limit / |a|)
-    ax: np.ndarray  # (h, w) a / leaf: z * ax = optical x in voxels
-    by: np.ndarray  # (h, w) b / leaf: z * by = optical y in voxels
+    ax: np.ndarray  # (w,) a / leaf: z * ax = optical x in voxels (broadcast along rows)
+    by: np.ndarray  # (h, 1) b / leaf: z * by = optical y in voxels (broadcast along columns)
     inv_leaf: float
     trash: np.ndarray  # (h, w) key_dtype: bins of z-slot 0 (no kept voxel) for rejected pixels
     shape: tuple[int, int, int]  # key ranges (x, y, z) after offsetting to >= 0
@@ -255,11 +260,36 @@ class _Geometry:
     workspace: _Workspace
 
 
+def _scatter_block(width: int) -> int:
+    """Columns per block of the scatter order: the largest divisor of ``width`` up to 16 (below it).
+
+    A row is visited as ``row.reshape(block, width // block).T``: neighbouring pixels in that order are
+    ``width // block`` columns apart (53 at 848 wide: more than a 5 cm voxel spans at 0.5 m), so the
+    scatter-adds of consecutive pixels go to different voxels and do not wait on each other (in image
+    order a voxel's ~20-40 pixels in a row are added one after another into the same bin).
+    """
+    return max(d for d in range(1, min(16, width - 1) + 1) if width % d == 0) if width > 1 else 1
+
+
+def _to_scatter_order(image: np.ndarray, block: int, out: np.ndarray) -> np.ndarray:
+    """Copy ``image`` (h, w) into ``out`` with each row's columns in scatter order."""
+    h, w = image.shape
+    np.copyto(
+        out.reshape(h, w // block, block),
+        image.reshape(h, block, w // block).transpose(0, 2, 1),
+        casting="unsafe",
+    )
+    return out
+
+
 @functools.lru_cache(maxsize=4)
-def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
+def _geometry(intrinsics: CameraIntrinsics, params: FilterParams, block: int | None = None) -> _Geometry:
+    """The tables for ``block`` columns per scatter block (None: :func:`_scatter_block`; 1: image order)."""
     s = params.stride
     u = np.arange(0, intrinsics.width, s, dtype=np.float64)
     v = np.arange(0, intrinsics.height, s, dtype=np.float64)
+    block = _scatter_block(len(u)) if block is None else block
+    u = _to_scatter_order(u[None, :], block, np.empty((1, len(u))))[0]
     a = (u - intrinsics.cx) / intrinsics.fx
     b = (v - intrinsics.cy) / intrinsics.fy
     h, w = len(v), len(u)
@@ -283,12 +313,13 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams) -> _Geometry:
         raise ValueError(f"voxel_size {leaf} m is too fine for max_range {params.max_range} m")
     key_dtype = np.float32 if total < (1 << 23) else np.float64
     return _Geometry(
+        block=block,
         a=a,
         b=b,
         lo=np.full((h, w), lo_val, dtype=np.float32),
         hi=np.broadcast_to(hi_col.astype(np.float32), (h, w)).copy(),
-        ax=np.broadcast_to((a / leaf).astype(key_dtype), (h, w)).copy(),
-        by=np.broadcast_to((b / leaf).astype(key_dtype)[:, None], (h, w)).copy(),
+        ax=(a / leaf).astype(key_dtype),
+        by=(b / leaf).astype(key_dtype)[:, None],
         inv_leaf=1.0 / leaf,
         trash=_trash_bins(h, w, shape, key_dtype),
         shape=shape,
@@ -358,7 +389,6 @@ def filter_frame(
     geo = _geometry(intrinsics, params)
     s = params.stride
     z = depth[::s, ::s] if s > 1 else depth
-    z = np.ascontiguousarray(z, dtype=np.float32)
     rotation, translation = transform[:3, :3], transform[:3, 3]
 
     ws = geo.workspace
@@ -371,41 +401,70 @@ def filter_frame(
 
 
 def _filter(
-    z: np.ndarray,
+    depth: np.ndarray,
     geo: _Geometry,
     rotation: np.ndarray,
     translation: np.ndarray,
     params: FilterParams,
     buf: dict[str, np.ndarray],
 ) -> np.ndarray:
-    h, w = z.shape
+    # 0. The frame as float32 in scatter order (the one copy of it; every table is in that order too).
+    z = _to_scatter_order(depth, geo.block, buf["z"])
     # 1. Range + lateral bounds (and NaN/Inf/0) in one pass, then the ground mask.
     mask = cv2.inRange(z, geo.lo, geo.hi, dst=buf["mask"])
     _apply_ground_mask(mask, z, geo, rotation[2], float(translation[2]), params)
-
-    # 2. Voxel index per pixel: (floor(x / leaf), floor(y / leaf), floor(z / leaf)) combined into one
-    #    bin number (integers, exact in key_dtype). Rejected pixels (NaN and Inf included) are then
-    #    sent to "trash" bins of z-slot 0, which no kept voxel uses; their sums are never read.
     zk = z if geo.key_dtype is np.float32 else z.astype(np.float64)
-    xs = cv2.multiply(zk, geo.ax, dst=buf["xs"])  # optical x / leaf
-    ys = cv2.multiply(zk, geo.by, dst=buf["ys"])  # optical y / leaf
-    kz = np.multiply(zk, geo.inv_leaf, out=buf["kz"])
+    xs = np.multiply(zk, geo.ax, out=buf["xs"])  # optical x / leaf
+    ys = np.multiply(zk, geo.by, out=buf["ys"])  # optical y / leaf
+    bins = _voxel_bins(zk, xs, ys, mask, geo, buf)
+    return _centroids(zk, xs, ys, bins, geo, rotation, translation, params, buf["w64"])
+
+
+def _voxel_bins(
+    zk: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    mask: np.ndarray,
+    geo: _Geometry,
+    buf: dict[str, np.ndarray],
+) -> np.ndarray:
+    """Voxel index per pixel, flat intp: ``(floor(x / leaf), floor(y / leaf), floor(z / leaf))`` combined
+    into one bin number (integers, exact in key_dtype). Rejected pixels (NaN and Inf included) go to the
+    "trash" bins of z-slot 0, which no kept voxel uses; their sums are never read."""
+    kz = np.multiply(zk, geo.inv_leaf, out=buf["ka"])
     np.floor(kz, out=kz)
-    ky = np.floor(ys, out=buf["ky"])
-    kx = np.floor(xs, out=buf["kx"])
+    ky = np.floor(ys, out=buf["kb"])
     wx, wy, const = geo.weights
-    key = cv2.addWeighted(ky, wy, kz, 1.0, const, dst=ky)
-    key = cv2.scaleAdd(kx, wx, key, dst=kx)
+    key = cv2.addWeighted(ky, wy, kz, 1.0, const, dst=kz)
+    kx = np.floor(xs, out=ky)
+    key = cv2.scaleAdd(kx, wx, key, dst=key)
     # The trash bins vary along rows and columns: runs of scatter-adds into one bin are serialised by
     # the CPU, and a frame can be more than half rejected pixels.
     cv2.copyTo(geo.trash, cv2.bitwise_not(mask, dst=buf["rejected"]), key)
     bins = buf["bins"]
-    np.copyto(bins.reshape(h, w), key, casting="unsafe")
+    if geo.key_dtype is np.float32:  # bins < 2^23: via int32, faster than float32 -> int64 at once
+        np.copyto(buf["i32"], key, casting="unsafe")
+        key = buf["i32"]
+    np.copyto(bins.reshape(key.shape), key, casting="unsafe")
+    return bins
 
-    # 3. Per-voxel sums by scatter-add (np.bincount wants float64 weights): count and sum of z share
-    #    one pass as count * pack + sum z (exact split: every voxel's sum of z < pack / 2), then the
-    #    sums of x and y. Kept voxels are the bins outside z-slot 0 with a count (NaN >= is False).
-    weights = buf["w64"]
+
+def _centroids(
+    zk: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    bins: np.ndarray,
+    geo: _Geometry,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    params: FilterParams,
+    weights: np.ndarray,
+) -> np.ndarray:
+    """Per-voxel sums by scatter-add (np.bincount wants float64 weights), centroids in the world frame.
+
+    Count and sum of z share one pass as count * pack + sum z (exact split: every voxel's sum of z <
+    pack / 2), then the sums of x and y. Kept voxels are the bins outside z-slot 0 with a count
+    (NaN >= is False)."""
     np.add(zk, geo.pack, out=weights, dtype=np.float64)
     nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
     if nbins <= _MAX_DENSE_BINS:
