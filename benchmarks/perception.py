@@ -30,8 +30,11 @@ baseline only shows what the recogniser's matcher saves.
 Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
 from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
 the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame needs (the sums
-of x, y and z; the count rides with z); three sums of 24-bit reals per voxel do not fit one float64, and
-``np.add.at``, ``scipy.sparse`` products and a plain C loop were no faster on the flickering face.
+of x, y and z; the count rides with z), in the filter's scatter order (each row's columns block-transposed,
+so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order); three sums of 24-bit
+reals per voxel do not fit one float64, ``np.add.at``, ``scipy.sparse`` products and a plain C loop were no
+faster on the flickering face, and scattering only the kept pixels saves nothing on the face (99 % kept)
+and less than the compaction costs on the clutter frame (42 % kept).
 ORB: ``cv2.ORB.detectAndCompute`` alone plus the 1000 x 1000 x 256 Hamming matrix as one float32 ``sgemm``
 (BLAS near the core's peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower). The
 figures print ``floor_ms`` next to ``median_ms``.
@@ -66,6 +69,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import (  # noqa: E402
     FilterParams,
+    _scatter_block,
     depth_to_points,
     filter_frame,
     nearest_point,
@@ -210,8 +214,17 @@ def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
     trash = np.arange(len(bins)) % 4096 + int(span.prod())
     bins = np.where(valid, bins, trash)
     n = int(bins.max()) + 1
-    weights = [np.ascontiguousarray(np.where(valid, xyz[:, i], 0.0)) for i in range(3)]
-    return lambda: [np.bincount(bins, weights=w, minlength=n) for w in weights]
+    weights = [np.where(valid, xyz[:, i], 0.0) for i in range(3)]
+    # In the filter's scatter order: each row's columns visited block-transposed (see _scatter_block).
+    block = _scatter_block(CAMERA.width)
+    h, w = CAMERA.height, CAMERA.width
+
+    def scatter_order(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a.reshape(h, block, w // block).transpose(0, 2, 1)).reshape(-1)
+
+    bins = scatter_order(bins)
+    weights = [scatter_order(wt) for wt in weights]
+    return lambda: [np.bincount(bins, weights=wt, minlength=n) for wt in weights]
 
 
 # --------------------------------------------------------------------------------------- ORB pair

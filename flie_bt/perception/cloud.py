@@ -23,9 +23,14 @@ few milliseconds because it never materialises the points it will throw away:
   the world frame *after* averaging: a few thousand points instead of 407k. (Grouping runs of equal
   key along rows is faster on clean data but falls apart on real depth noise: a face at the 1 m
   standoff sits on a voxel face and its keys flicker pixel by pixel.)
+* The pixels are scatter-added in a permuted order, each row's columns block-transposed so that
+  consecutive adds are ~50 columns apart: in image order a voxel's pixels in a row are added one after
+  another into the same bin and each add waits for the previous one; permuted, the three scatter-adds
+  of an 848x480 frame drop from ~2.7 to ~1.9 ms. The depth image is copied once into that order (every
+  per-pixel table is built in it); the result does not depend on it but for float64 summation order.
 * Per-camera tables and per-frame buffers are cached (fresh 1.6 MB arrays cost more in page faults
-  than the arithmetic). About 4.5 ms per 848x480 frame on one 2.6 GHz core at stride 1, 1.4 ms at
-  stride 2 (``python benchmarks/perception.py``).
+  than the arithmetic). About 4.5-5 ms per 848x480 frame on one core at stride 1 (6.2 ms in image
+  order), 1.2 ms at stride 2 (``python benchmarks/perception.py``).
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
 or a bound may land on either side of it. The result equals
@@ -465,7 +470,8 @@ def _centroids(
     Count and sum of z share one pass as count * pack + sum z (exact split: every voxel's sum of z <
     pack / 2), then the sums of x and y. Kept voxels are the bins outside z-slot 0 with a count
     (NaN >= is False)."""
-    np.add(zk, geo.pack, out=weights, dtype=np.float64)
+    np.copyto(weights, zk)  # then in place: faster than one mixed-type np.add
+    weights += geo.pack
     nbins = geo.shape[0] * geo.shape[1] * geo.shape[2]
     if nbins <= _MAX_DENSE_BINS:
         labels, occupied = bins, None
