@@ -31,10 +31,11 @@ Floors, timed in the same run: what the exact pipelines cannot go below with the
 from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
 the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame needs (the sums
 of x, y and z; the count rides with z), in the filter's scatter order (each row's columns block-transposed,
-so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order); three sums of 24-bit
-reals per voxel do not fit one float64, ``np.add.at``, ``scipy.sparse`` products and a plain C loop were no
-faster on the flickering face, and scattering only the kept pixels saves nothing on the face (99 % kept)
-and less than the compaction costs on the clutter frame (42 % kept).
+so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order on a quiet core). Three
+sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy.sparse`` products were no
+faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
+order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
+on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
 ORB: ``cv2.ORB.detectAndCompute`` alone plus the 1000 x 1000 x 256 Hamming matrix as one float32 ``sgemm``
 (BLAS near the core's peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower). The
 figures print ``floor_ms`` next to ``median_ms``.

@@ -26,11 +26,13 @@ few milliseconds because it never materialises the points it will throw away:
 * The pixels are scatter-added in a permuted order, each row's columns block-transposed so that
   consecutive adds are ~50 columns apart: in image order a voxel's pixels in a row are added one after
   another into the same bin and each add waits for the previous one; permuted, the three scatter-adds
-  of an 848x480 frame drop from ~2.7 to ~1.9 ms. The depth image is copied once into that order (every
-  per-pixel table is built in it); the result does not depend on it but for float64 summation order.
+  of an 848x480 frame take ~30 % less (1.9 against 2.7 ms on a quiet core). The depth image is copied
+  once into that order (every per-pixel table is built in it); the result does not depend on it but for
+  float64 summation order.
 * Per-camera tables and per-frame buffers are cached (fresh 1.6 MB arrays cost more in page faults
-  than the arithmetic). About 4.5-5 ms per 848x480 frame on one core at stride 1 (6.2 ms in image
-  order), 1.2 ms at stride 2 (``python benchmarks/perception.py``).
+  than the arithmetic). About 5 ms per 848x480 frame on one core at stride 1 (6.2 ms in image order),
+  1.2 ms at stride 2 (``python benchmarks/perception.py``); each of the ~20 numpy passes over the frame
+  costs ~0.1-0.2 ms, so going much lower needs fewer passes than numpy can fuse.
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
 or a bound may land on either side of it. The result equals
@@ -266,14 +268,16 @@ class _Geometry:
 
 
 def _scatter_block(width: int) -> int:
-    """Columns per block of the scatter order: the largest divisor of ``width`` up to 16 (below it).
+    """Columns per block of the scatter order: the largest divisor of ``width`` that is <= 16 and <
+    ``width`` (1, image order, for a prime width).
 
     A row is visited as ``row.reshape(block, width // block).T``: neighbouring pixels in that order are
     ``width // block`` columns apart (53 at 848 wide: more than a 5 cm voxel spans at 0.5 m), so the
     scatter-adds of consecutive pixels go to different voxels and do not wait on each other (in image
     order a voxel's ~20-40 pixels in a row are added one after another into the same bin).
     """
-    return max(d for d in range(1, min(16, width - 1) + 1) if width % d == 0) if width > 1 else 1
+    divisors = [d for d in range(1, min(16, width - 1) + 1) if width % d == 0]
+    return max(divisors, default=1)
 
 
 def _to_scatter_order(image: np.ndarray, block: int, out: np.ndarray) -> np.ndarray:
