@@ -48,13 +48,20 @@ class Recording:
         return {m.topic: (m.schema.name, m.encoding) for m in self.messages}
 
 
-_decoders = DecoderFactory()
+#: Decoders by schema content. mcap_protobuf's DecoderFactory caches by schema id, and ids are per file:
+#: one factory for every file read in a process decoded a RawImage with another file's schema of the
+#: same id (a CompressedImage: its data empty), in whichever xdist worker read two recordings.
+_decoders: dict[tuple[str, str, bytes], Any] = {}
 
 
 def decode(message: Recorded) -> Any:
     """A protobuf message decoded with the schema the file carries (its FileDescriptorSet)."""
-    decoder = _decoders.decoder_for(message.encoding, message.schema)
-    assert decoder is not None, f"no decoder for {message.topic} ({message.schema.name})"
+    schema = message.schema
+    key = (schema.name, schema.encoding, bytes(schema.data))
+    if key not in _decoders:
+        _decoders[key] = DecoderFactory().decoder_for(message.encoding, schema)
+    decoder = _decoders[key]
+    assert decoder is not None, f"no decoder for {message.topic} ({schema.name})"
     return decoder(message.data)
 
 
