@@ -134,7 +134,7 @@ class _Explore(FlieBehaviour):
         self.gains: list[tuple[float, int]] = []
         self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
         self.index = 0
-        self.refused: list[str] = []  # why the safety layer refused the views skipped
+        self.refused = 0  # views skipped: the safety layer refused them
         self.blocked: set[int] = set()  # views whose approach is blocked (skip_blocked)
         self.capturing = False
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
@@ -164,7 +164,7 @@ class _Explore(FlieBehaviour):
                 self.send(view.position, view.yaw)
                 return
             except ReferenceRefusedError as refusal:
-                self.refused.append(str(refusal))
+                self.refused += 1
                 self.logger.warning(f"{self.POLICY} view {self.index + 1} skipped: {refusal}")
                 self.index += 1
 
@@ -258,7 +258,7 @@ class _Explore(FlieBehaviour):
             remaining[best] = 0
         self.finished(False)
         blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
-        refused = f" ({len(self.refused)} refused by the safety layer)" if self.refused else ""
+        refused = f" ({self.refused} refused by the safety layer)" if self.refused else ""
         self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}{refused}"
         return Status.FAILURE
 

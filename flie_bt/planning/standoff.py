@@ -120,11 +120,10 @@ def pass_narrow_gap(
     (``target − position``, horizontal) turned by the least angle, in 15° steps up to ``max_turn_deg``
     either way, that gives a pose which can: the step across the gap's mouth instead of into it. The
     turned step must take the loop on (half a step at least, forwards) and not pass nearer than
-    d_safety/2 to anything seen. When no turn gives a pose, the
-    step itself at the largest standoff d ≥ ``min_standoff`` (below d_safety, in 5 cm steps) whose pose
-    keeps d − ``tolerance`` from everything seen: through a passage between two structures, midway.
-    Failing that too, the paper's correction from P_c alone (as without a map: the safety layer then
-    decides)."""
+    d_safety/2 to anything seen. When no turn gives a pose, the step itself at the largest standoff
+    d ≥ ``min_standoff`` (below d_safety, in 5 cm steps) whose pose keeps d − ``tolerance`` from
+    everything seen: through a passage between two structures, midway. Failing that too, the paper's
+    correction from P_c alone (as without a map: the safety layer then decides)."""
     start = np.asarray(position, dtype=float).reshape(3)
     goal = np.asarray(target, dtype=float).reshape(3)
     held = hold_standoff(goal, cloud, d_safety, obstacles)
