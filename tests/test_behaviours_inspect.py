@@ -276,3 +276,24 @@ def test_a_loop_that_stands_still_takes_the_paper_s_step_after_stall_steps():
     assert [inspect._unless_stalled(here, planned, still) for _ in range(2)] == [still, still]
     off = Inspect(hold_standoff=True, stall_steps=0)
     assert all(off._unless_stalled(here, planned, still) is still for _ in range(5))
+
+
+def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
+    """The base loop went round BOX; the second loop also saw a neighbour 2 m beside it: only BOX's
+    points of interest join the finished ones, so exploration can still find the neighbour."""
+    ring = [ViewPose(np.array((*xy, 0.6)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
+    ours = [np.array([1.5, 0.0, 1.0]), np.array([2.0, 0.5, 1.0])]
+    neighbour = [np.array([2.0, 2.5, 1.0]), np.array([2.5, 2.6, 1.0])]
+    state = {
+        "engaged": True,
+        "inspection/poses": ring,
+        "inspection/level": 1,
+        "inspection/pois": ours + neighbour,
+        "base_pose": ring[0],
+        "visited_scene": True,
+    }
+    harness = Harness(Inspect(max_levels=2), facing(BOX), blackboard=state)
+    harness.tick_until(Status.SUCCESS, max_ticks=10)
+    finished = harness.get("inspected/pois")
+    assert len(finished) == 3 and np.all(finished[:, 1] < 1.5)  # BOX's two and this last view's POI
+    assert all(p[1] < 1.5 for p in harness.get("inspection/pois"))

@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe, reaches_top
+from flie_bt.planning.levels import (
+    LevelState,
+    foot_altitude,
+    inside_loop,
+    level_finished,
+    observe,
+    reaches_top,
+)
 
 
 def face(x: float, z_top: float, z_bottom: float = 0.2) -> np.ndarray:
@@ -54,3 +61,14 @@ def test_the_foot_altitude_puts_the_foot_inside_the_view():
     assert 1.0 - 1.0 * math.tan(math.radians(28.5)) > 0.45  # from the take-off altitude it was not
     with pytest.raises(ValueError, match="margin_deg"):
         foot_altitude(0.2, 1.0, 57.0, 30.0)
+
+
+def test_inside_loop_is_what_the_base_loop_went_round():
+    ring = np.array([[0.5, -1.5, 0.6], [3.5, -1.5, 0.6], [3.5, 1.5, 0.6], [0.5, 1.5, 0.6]])
+    points = np.array([[2.0, 0.0, 1.2], [2.0, 3.0, 1.2], [-1.0, 0.0, 0.3], [3.4, 1.4, 2.0]])
+    np.testing.assert_array_equal(inside_loop(points, ring), [True, False, False, True])
+    np.testing.assert_array_equal(inside_loop(points, ring[::-1]), [True, False, False, True])  # either way
+    # a loop that doubles back at a corner (a corner view, a backed-off step) still encloses its middle
+    doubled = np.insert(ring, 2, [[3.2, -1.2, 0.6], [3.5, -1.5, 0.6]], axis=0)
+    np.testing.assert_array_equal(inside_loop(points, doubled), [True, False, False, True])
+    assert inside_loop(points, ring[:2]).all()  # two poses enclose nothing: everything counts

@@ -20,7 +20,7 @@ from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
 from flie_bt.planning.exploration import wrap_angle
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
-from flie_bt.planning.levels import LevelState, foot_altitude, level_finished, observe
+from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, level_finished, observe
 from flie_bt.planning.standoff import corner_turn, pass_narrow_gap
 
 
@@ -510,8 +510,18 @@ class Inspect(FlieBehaviour):
         return float(np.linalg.norm(here - np.asarray(pose.position, dtype=float))) < self.params.d_safety
 
     def _finish(self, pois: list[np.ndarray], level: int) -> Status:
+        """The structure is finished: what its base loop went round joins the inspected POIs. A neighbour
+        a higher loop took in on the way is left out, so that exploration finds it and its own base
+        loop sees its foot."""
+        points = np.asarray(pois, dtype=float).reshape(-1, 3)
+        loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        ours = inside_loop(points, loop)
+        if not ours.all():
+            outside = int((~ours).sum())
+            self.logger.info(f"{outside} of {len(points)} views saw a neighbour, outside the base loop")
+        self.write(keys.INSPECTION_POIS, list(points[ours]))
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
-        self.write(keys.INSPECTED_POIS, np.vstack([finished, np.asarray(pois).reshape(-1, 3)]))
+        self.write(keys.INSPECTED_POIS, np.vstack([finished, points[ours]]))
         self.write(keys.STRUCTURES, int(self.read(keys.STRUCTURES, 0)) + 1)
         self.write(keys.ENGAGED, False)
         self.write(keys.VISITED_SCENE, False)

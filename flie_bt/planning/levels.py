@@ -82,3 +82,24 @@ def foot_altitude(foot_height: float, d_safety: float, vfov_deg: float, margin_d
     if not half > 0.0:
         raise ValueError(f"margin_deg {margin_deg!r} leaves nothing of the {vfov_deg!r}° view below centre")
     return float(foot_height) + float(d_safety) * math.tan(half)
+
+
+def inside_loop(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Which ``points`` lie, seen from above, inside the closed path of the base loop's ``loop`` positions
+    (non-zero winding, so a loop that doubles back on itself at a corner still counts as once round).
+
+    The base loop goes round its structure at the standoff; what a higher loop met outside it is a
+    neighbour the loop took in on the way (issue 13: a T 1.7 m beside a hall joined the hall's second
+    loop at 1.2 m), whose foot no loop has seen. Fewer than three positions enclose nothing: all inside.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)[:, :2]
+    ring = np.asarray(loop, dtype=float).reshape(-1, 3)[:, :2]
+    if len(ring) < 3:
+        return np.ones(len(pts), dtype=bool)
+    a, b = ring[:, None, :], np.roll(ring, -1, axis=0)[:, None, :]
+    left = (b[..., 0] - a[..., 0]) * (pts[None, :, 1] - a[..., 1]) - (pts[None, :, 0] - a[..., 0]) * (
+        b[..., 1] - a[..., 1]
+    )
+    up = (a[..., 1] <= pts[None, :, 1]) & (b[..., 1] > pts[None, :, 1]) & (left > 0)
+    down = (b[..., 1] <= pts[None, :, 1]) & (a[..., 1] > pts[None, :, 1]) & (left < 0)
+    return (up.sum(axis=0) - down.sum(axis=0)) != 0
