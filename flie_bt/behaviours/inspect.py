@@ -35,7 +35,7 @@ class Inspect(FlieBehaviour):
     the capture poses of the base loop, as flown, the start first), ``/flie/inspection/level``,
     ``/flie/inspection/loop`` (what this loop's frames saw, for the end test),
     ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's) and ``level_views`` (seen
-    from), ``/flie/inspection/edge``,
+    from), ``/flie/inspection/edge``, ``/flie/inspection/direction`` and ``dead_ends``,
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
@@ -49,6 +49,10 @@ class Inspect(FlieBehaviour):
     ``planning.levels.foot_altitude`` (0.64 m at d_safety 1 m) when the approach left the vehicle higher,
     so the lowest level's view reaches down to ``foot_height``: the first step descends on the spot and
     asks SceneRecog for a new I_q there; the loops climb from that level.
+
+    A dead end (the safety layer refuses the next view pose: a neighbour too close to pass) turns the
+    loop back, round the other way; at its second dead end the level is complete, and the next level
+    starts there, going back again.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
     complete (a revisit, or ``max_loop_steps``), on everything the loop's frames saw of the structure
