@@ -11,7 +11,7 @@ from py_trees.common import Status
 
 from flie_bt.backends.base import FlightState, VehicleState
 from flie_bt.behaviours import keys
-from flie_bt.behaviours.base import Arrival, FlieBehaviour, wrap
+from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.testing import Harness, clean_blackboard, scripted_backend
 
@@ -131,8 +131,3 @@ def test_arrival_needs_tolerance_for_the_settle_time():
     assert not arrival.update(_state(0.0, 0.2, 0.5), target, 0.0)  # yaw off resets
     assert arrival.update(_state(0.0, 0.0, 0.6), target, None) is False  # settling again
     assert arrival.errors(_state(0.0, math.pi - 0.01, 0), target, -math.pi + 0.01)[1] == pytest.approx(0.02)
-
-
-def test_wrap():
-    assert wrap(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
-    assert -math.pi <= wrap(math.pi) < math.pi

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.mavlink import frames
 from flie_bt.perception.camera import rotation_rpy
 
@@ -30,8 +31,8 @@ def test_body_vectors_flip_y_and_z():
 )
 def test_headings(yaw_enu, yaw_ned):
     # facing east in ENU (0) is facing east in NED (+90 deg from north); facing north is 0 in NED
-    assert math.isclose(abs(frames.wrap(frames.yaw_enu_to_ned(yaw_enu) - yaw_ned)), 0.0, abs_tol=1e-12)
-    assert math.isclose(abs(frames.wrap(frames.yaw_ned_to_enu(yaw_ned) - yaw_enu)), 0.0, abs_tol=1e-12)
+    assert math.isclose(abs(wrap_angle(frames.yaw_enu_to_ned(yaw_enu) - yaw_ned)), 0.0, abs_tol=1e-12)
+    assert math.isclose(abs(wrap_angle(frames.yaw_ned_to_enu(yaw_ned) - yaw_enu)), 0.0, abs_tol=1e-12)
 
 
 def test_nose_down_pitch_is_negative_in_ned():
@@ -57,10 +58,10 @@ def test_euler_formula_matches_the_matrices(roll, pitch, yaw):
     r_ned = frames.rotation_enu_to_ned(rotation_rpy(roll, pitch, yaw))
     expected = frames.euler_enu_to_ned(roll, pitch, yaw)
     got = frames.euler_from_rotation(r_ned)
-    assert np.allclose([frames.wrap(a - b) for a, b in zip(got, expected, strict=True)], 0.0, atol=1e-9)
+    assert np.allclose([wrap_angle(a - b) for a, b in zip(got, expected, strict=True)], 0.0, atol=1e-9)
     back = frames.euler_ned_to_enu(*got)
     assert np.allclose(
-        [frames.wrap(a - b) for a, b in zip(back, (roll, pitch, yaw), strict=True)], 0, atol=1e-9
+        [wrap_angle(a - b) for a, b in zip(back, (roll, pitch, yaw), strict=True)], 0, atol=1e-9
     )
 
 
@@ -71,7 +72,7 @@ def test_quaternion_round_trip(roll, pitch, yaw):
     assert math.isclose(float(np.linalg.norm(q)), 1.0) and q[0] >= 0
     got = frames.attitude_from_quaternion_ned(q)
     assert np.allclose(
-        [frames.wrap(a - b) for a, b in zip(got, (roll, pitch, yaw), strict=True)], 0, atol=1e-9
+        [wrap_angle(a - b) for a, b in zip(got, (roll, pitch, yaw), strict=True)], 0, atol=1e-9
     )
     r = frames.rotation_from_quaternion(q)
     assert np.allclose(r, frames.rotation_enu_to_ned(rotation_rpy(roll, pitch, yaw)), atol=1e-12)

@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.mavlink import frames, px4
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.backends.pybullet import CameraParams
@@ -53,7 +54,7 @@ def test_streams_heartbeat_attitude_and_local_position(fc):
     assert pos.z < 0 and math.isclose(-pos.z, sim.airframe.state().position[2], abs_tol=1e-3)  # NED: up is -z
     yaw_enu = sim.airframe.state().yaw
     assert math.isclose(
-        frames.wrap(client.last("ATTITUDE").yaw - frames.yaw_enu_to_ned(yaw_enu)), 0, abs_tol=1e-4
+        wrap_angle(client.last("ATTITUDE").yaw - frames.yaw_enu_to_ned(yaw_enu)), 0, abs_tol=1e-4
     )
 
 

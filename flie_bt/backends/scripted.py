@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.base import (
     BackendError,
     FlightState,
@@ -53,10 +54,6 @@ def _times_transpose(v: np.ndarray, m: np.ndarray) -> np.ndarray:
     """``v @ m.T`` for (N, 3) ``v`` and a 3x3 ``m``, without BLAS: a tall-thin matmul through a threaded
     BLAS is ~10x slower than three broadcast multiply-adds on a busy machine."""
     return v[:, 0:1] * m[:, 0] + v[:, 1:2] * m[:, 1] + v[:, 2:3] * m[:, 2]
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -255,7 +252,7 @@ class ScriptedBackend:
         self.faults = Faults()
         self._t = 0.0
         self._p = np.asarray(start, dtype=float).copy()
-        self._yaw = _wrap(float(start_yaw))
+        self._yaw = float(wrap_angle(float(start_yaw)))
         self._v = np.zeros(3)
         self._state = FlightState.FLYING if flying else FlightState.DISARMED
         self._ref_p = self._p.copy()  # true-frame target (take-off, landing, hold)
@@ -364,7 +361,7 @@ class ScriptedBackend:
         self._state = FlightState.FLYING
         self.references.append(reference)
         self._ref_est = np.asarray(reference.position, dtype=float).copy()
-        self._ref_yaw = _wrap(float(reference.yaw))
+        self._ref_yaw = float(wrap_angle(float(reference.yaw)))
 
     def time(self) -> float:
         """Simulated seconds since construction."""
@@ -400,8 +397,9 @@ class ScriptedBackend:
         self._p = self._p + delta
         self._v = delta / dt
         self.path_length += move
-        dyaw = _wrap(self._ref_yaw - self._yaw)
-        self._yaw = _wrap(self._yaw + float(np.clip(dyaw, -self.max_yaw_rate * dt, self.max_yaw_rate * dt)))
+        dyaw = float(wrap_angle(self._ref_yaw - self._yaw))
+        turn = float(np.clip(dyaw, -self.max_yaw_rate * dt, self.max_yaw_rate * dt))
+        self._yaw = float(wrap_angle(self._yaw + turn))
         clearance = self.world.clearance(self._p)
         self.min_clearance = min(self.min_clearance, clearance)
         if clearance < self.radius:

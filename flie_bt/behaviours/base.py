@@ -17,7 +17,6 @@ Subclasses follow py_trees' discipline: configure in ``__init__``, connect in ``
 from __future__ import annotations
 
 import functools
-import math
 import types
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar
@@ -26,6 +25,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.base import Backend, Reference, VehicleState
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.parameters import Parameter, resolve
@@ -225,17 +225,12 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
     def send(self, position: np.ndarray, yaw: float) -> Reference:
         """Send a position+yaw reference to the backend and record it on the blackboard (if declared)."""
         assert self.backend is not None, "setup(backend=...) was not called"
-        reference = Reference(np.asarray(position, dtype=float).copy(), float(wrap(yaw)))
+        reference = Reference(np.asarray(position, dtype=float).copy(), float(wrap_angle(float(yaw))))
         self.backend.set_reference(reference)
         self._sent_at = self.backend.time()
         if self.blackboard.is_registered(keys.REFERENCE.name, Access.WRITE):
             self.write(keys.REFERENCE, reference)
         return reference
-
-
-def wrap(angle: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class Arrival:
@@ -261,7 +256,7 @@ class Arrival:
         """(position error m, |yaw error| rad) of ``state`` against the target."""
         offset = np.asarray(state.position, dtype=float) - np.asarray(position, dtype=float)
         dp = float(np.linalg.norm(offset))
-        dy = 0.0 if yaw is None else abs(wrap(state.yaw - yaw))
+        dy = 0.0 if yaw is None else abs(float(wrap_angle(state.yaw - yaw)))
         return dp, dy
 
     def update(self, state: VehicleState, position: np.ndarray, yaw: float | None) -> bool:

@@ -31,8 +31,8 @@ Choices where the paper is silent or inconsistent (each is also a README paragra
   the base because the loop closed there.
 - **Best heading.** The largest G > 0; ties go to the first in the policy's order (the least turning
   away in the sweep); None when every G is 0, i.e. nothing was seen.
-- **Wrapping.** Every heading is wrapped to [-π, π]: values already in range are returned unchanged, the
-  rest go to [-π, π).
+- **Wrapping.** Every heading is wrapped to [-π, π] (:func:`flie_bt.angles.wrap_angle`): values already in
+  range are returned unchanged, the rest go to [-π, π).
 """
 
 from __future__ import annotations
@@ -42,21 +42,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
 from flie_bt.planning.inspection import ViewPose
 
 _TWO_PI = 2.0 * math.pi
 _STEP_TOLERANCE = 1e-9  # so that α = 90° (π/(α/2) = 4 up to rounding) gives 4 steps, not 5
-
-
-def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
-    """``angle`` (radians, scalar or array) wrapped to [-π, π]; in-range values are returned unchanged."""
-    if np.ndim(angle) == 0:
-        a = float(angle)
-        if -math.pi <= a <= math.pi or math.isnan(a):
-            return a
-        return (a + math.pi) % _TWO_PI - math.pi
-    a = np.asarray(angle, dtype=float)
-    return np.where((a >= -math.pi) & (a <= math.pi), a, np.mod(a + math.pi, _TWO_PI) - math.pi)
 
 
 def _check(yaw: float, hfov_rad: float) -> tuple[float, float]:

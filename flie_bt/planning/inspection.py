@@ -52,6 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
+
 # Below this horizontal length of the unit view vector the POI counts as straight above or below.
 _VERTICAL_TOLERANCE = 1e-12
 # Below this distance (metres) the POI counts as being at the MAV's position.
@@ -183,11 +185,9 @@ def _pose(x: float, y: float, z: float, yaw: float) -> ViewPose:
 
 def _wrap(angle: float) -> float:
     angle = float(angle)
-    if -math.pi <= angle <= math.pi:
-        return angle
     if not math.isfinite(angle):
         raise ValueError(f"fallback_yaw must be finite, got {angle!r}")
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return float(wrap_angle(angle))
 
 
 def view_frame(position: np.ndarray, poi: np.ndarray, fallback_yaw: float = 0.0) -> ViewFrame:

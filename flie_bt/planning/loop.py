@@ -27,9 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+from flie_bt.angles import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,7 @@ def advance(progress: LoopProgress, position: np.ndarray, yaw: float) -> LoopPro
     return LoopProgress(
         start_xy=progress.start_xy,
         last_yaw=float(yaw),
-        turned=progress.turned + _wrap(float(yaw) - progress.last_yaw),
+        turned=progress.turned + float(wrap_angle(float(yaw) - progress.last_yaw)),
         distance=distance,
         previous_distance=progress.distance,
     )

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.backends.mavlink import frames
 from flie_bt.backends.mavlink.ardupilot import ArduPilot
@@ -273,7 +274,7 @@ class MavlinkBackend:
         if not (np.all(np.isfinite(position)) and math.isfinite(reference.yaw)):
             raise BackendError(f"reference must be finite, got {position.tolist()}, yaw {reference.yaw}")
         self._check_fence(position)
-        self._target = Reference(position.copy(), frames.wrap(reference.yaw))
+        self._target = Reference(position.copy(), wrap_angle(reference.yaw))
         if self._flight_state is FlightState.TAKING_OFF:
             self._flight_state = FlightState.FLYING
 
@@ -642,7 +643,7 @@ class MavlinkBackend:
             # MC_YAW_P), so that the FC's P loop on ψ_sp turns at the commanded ψ̇ — the same yaw dynamics
             # as the simulation's rate command. Kept within 0.5 rad of the measured yaw.
             ahead = max(-0.5, min(0.5, u.yaw_rate * self.params.yaw_lead))
-            self._yaw_sp = frames.wrap(state.yaw + ahead)
+            self._yaw_sp = wrap_angle(state.yaw + ahead)
         q = frames.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
         self.link.mav.set_attitude_target_send(
             ms,

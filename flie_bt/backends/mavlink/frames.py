@@ -19,15 +19,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
 from flie_bt.perception.camera import rotation_rpy
 
 T_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 B_FRD_FLU = np.diag([1.0, -1.0, -1.0])
-
-
-def wrap(angle: float) -> float:
-    """``angle`` in [−π, π]."""
-    return math.remainder(float(angle), 2.0 * math.pi)
 
 
 def enu_to_ned(v: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -54,12 +50,12 @@ def frd_to_flu(v: Sequence[float] | np.ndarray) -> np.ndarray:
 
 def yaw_enu_to_ned(yaw: float) -> float:
     """Heading about +z from east (ENU) to heading about down from north (NED): π/2 − ψ."""
-    return wrap(math.pi / 2.0 - yaw)
+    return wrap_angle(math.pi / 2.0 - yaw)
 
 
 def yaw_ned_to_enu(yaw: float) -> float:
     """The inverse of :func:`yaw_enu_to_ned` (the same formula)."""
-    return wrap(math.pi / 2.0 - yaw)
+    return wrap_angle(math.pi / 2.0 - yaw)
 
 
 def rotation_enu_to_ned(r_enu_flu: np.ndarray) -> np.ndarray:
@@ -82,12 +78,12 @@ def euler_from_rotation(r: np.ndarray) -> tuple[float, float, float]:
 
 def euler_enu_to_ned(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
     """Euler angles of the same attitude, ENU/FLU → NED/FRD: (φ, −θ, π/2 − ψ)."""
-    return wrap(roll), wrap(-pitch), yaw_enu_to_ned(yaw)
+    return wrap_angle(roll), wrap_angle(-pitch), yaw_enu_to_ned(yaw)
 
 
 def euler_ned_to_enu(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
     """Euler angles of the same attitude, NED/FRD → ENU/FLU (the same formula)."""
-    return wrap(roll), wrap(-pitch), yaw_ned_to_enu(yaw)
+    return wrap_angle(roll), wrap_angle(-pitch), yaw_ned_to_enu(yaw)
 
 
 def quaternion_from_rotation(r: np.ndarray) -> np.ndarray:
