@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flie_bt.backends.pybullet.world import box_signed_distances
+
 
 class Clearance:
     """Distance from a sphere to the nearest of a set of boxes yawed about z (as the world's are)."""
@@ -19,16 +21,10 @@ class Clearance:
         ``radius``: the sphere's (m), e.g. the vehicle's half diagonal."""
         self._centers = np.asarray(centers, dtype=float).reshape(-1, 3)
         self._halves = np.asarray(halves, dtype=float).reshape(-1, 3)
-        yaws = np.asarray(yaws, dtype=float).reshape(-1)
-        self._cos, self._sin = np.cos(yaws), np.sin(yaws)
+        self._yaws = np.asarray(yaws, dtype=float).reshape(-1)
         self.radius = float(radius)
 
     def distance(self, centre: tuple[float, float, float] | np.ndarray) -> float:
         """Gap (m) between the sphere at ``centre`` and the nearest box; negative when they overlap."""
-        d = np.asarray(centre, dtype=float) - self._centers
-        c, s = self._cos, self._sin
-        local = np.stack((c * d[:, 0] + s * d[:, 1], c * d[:, 1] - s * d[:, 0], d[:, 2]), axis=1)
-        q = np.abs(local) - self._halves
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-        inside = np.minimum(q.max(axis=1), 0.0)
-        return float((outside + inside).min()) - self.radius
+        gaps = box_signed_distances(centre, self._centers, self._halves, self._yaws)
+        return float(gaps.min()) - self.radius
