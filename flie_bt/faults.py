@@ -268,10 +268,10 @@ class FrameInjector(Injector):
             self.fire(t, kind)
             return out, rgb, True
         if isinstance(prm, RgbDegrade):
-            if rgb is None or (prm.blur <= 0 and prm.darkness <= 0):
+            degrade = self.rgb_fault(t) if rgb is not None else None
+            if rgb is None or degrade is None:
                 return depth, rgb, False
-            self.fired += 1
-            return depth, degrade_rgb(rgb, prm), True
+            return depth, degrade_rgb(rgb, degrade), True
         raise TypeError(f"{prm.name} is not a frame fault")  # pragma: no cover
 
     def rgb_fault(self, t: float) -> RgbDegrade | None:
