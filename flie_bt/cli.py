@@ -72,6 +72,7 @@ class BackendConfig:
     realtime: bool = False
     raw: dict[str, Any] = field(default_factory=dict)  # the sections as written (with marks)
     faults: dict[str, Any] = field(default_factory=dict)  # the checked faults: section (flie_bt.faults)
+    safety: dict[str, Any] = field(default_factory=dict)  # the checked safety: section (flie_bt.safety)
 
 
 class BackendUnavailableError(RuntimeError):
@@ -96,6 +97,7 @@ def backend_config(
         realtime=bool(realtime if realtime is not None else options.get("realtime", False)),
         raw=dict(mission.raw),
         faults=dict(mission.faults),
+        safety=dict(mission.safety),
     )
 
 

@@ -22,7 +22,8 @@ from py_trees.common import Status
 
 from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
-from flie_bt.safety import FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
+from flie_bt.safety import Facts, FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
+from flie_bt.safety.stop import DOWN, HoldThenLand
 from flie_bt.trees.loader import Mission
 
 EXIT_OK = 0
@@ -121,7 +122,7 @@ def _safe_stop(
     vehicle lands where it is through ``raw``: hovering until the battery is gone is the worse choice.
     ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
     """
-    from flie_bt.backends.base import BackendError, FlightState, Reference
+    from flie_bt.backends.base import BackendError, FlightState
 
     def record() -> None:
         nonlocal on_step
@@ -135,11 +136,11 @@ def _safe_stop(
 
     try:
         state = backend.state()
-        if state.flight_state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED):
+        if state.flight_state in DOWN:
             return
         if state.flight_state != FlightState.LANDING:
             try:
-                backend.set_reference(Reference(position=state.position.copy(), yaw=float(state.yaw)))
+                backend.set_reference(HoldThenLand().start(state, backend.time()))  # land at once after it
                 messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
             except Exception as exc:
                 messages.append(f"hold refused ({exc}), landing")
@@ -154,7 +155,7 @@ def _safe_stop(
         while backend.time() - start < budget:
             backend.advance(tick_period)
             record()
-            if backend.state().flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+            if backend.state().flight_state in DOWN:
                 messages.append("landed")
                 return
         messages.append("landing did not finish in time")
@@ -257,7 +258,7 @@ def run_mission(
                     last = signature
                 else:
                     view.status(tree, backend, ticks)
-                violation = safety.check(backend.state(), backend.time())
+                violation = safety.check(Facts.of_state(backend.state(), backend.time()))
                 if violation is not None:
                     messages.append(f"safety: {violation.outcome}")
                     stopped = _stop_tree(tree)

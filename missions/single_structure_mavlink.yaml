@@ -19,12 +19,16 @@ backend:
   tick_period: 0.05                      # s of backend time per tree tick (20 Hz)
   max_time: 1200.0
   seed: 0
-  safety:
-    heartbeat_timeout: 1.5               # s without a FC heartbeat: hold, then land
-    camera_timeout: 1.0                  # s without a camera frame: hold, then land
-    hold_time: 1.0
-    geofence_min: [-4.0, -4.0, -0.5]     # m, world ENU: leaving this box holds, then lands
-    geofence_max: [6.0, 4.0, 3.0]
+
+# One safety section (docs/missions.md, docs/vehicle.md): the runner applies the fence and the controller
+# watchdog per tick, the MAVLink backend the fence, heartbeat and camera rules at its control rate.
+safety:
+  geofence_min: [-4.0, -4.0, -0.5]       # m, world ENU: leaving this box (or a reference outside it) lands
+  geofence_max: [6.0, 4.0, 3.0]
+  controller_timeout: 2.0                # s of failed NMPC solves: hold, then land
+  heartbeat_timeout: 1.5                 # s without a FC heartbeat: hold, then land
+  camera_timeout: 1.0                    # s without a camera frame: hold, then land
+  hold_time: 1.0                         # s of position hold before MAV_CMD_NAV_LAND
 
 camera:                                  # the planner's alpha and beta (the D455's FOV)
   width: 848

@@ -67,6 +67,36 @@ def test_every_bad_key_is_named():
         parse_config({"camera_source": "webcam"})
 
 
+def test_the_link_rules_come_from_the_missions_safety_section():
+    mission_safety = {"heartbeat_timeout": 3.0, "hold_time": 2.0, "seen_space": False}
+    mission_safety |= {"geofence_min": [-1.0, -1.0, 0.0], "geofence_max": [1.0, 1.0, 2.0]}
+    _, safety, _, _ = parse_config({"type": "mavlink"}, mission_safety)
+    assert (safety.heartbeat_timeout, safety.hold_time, safety.camera_timeout) == (3.0, 2.0, 1.0)
+    assert safety.fence is not None and safety.fence.upper == (1.0, 1.0, 2.0)  # one fence: runner and link
+
+
+def test_backend_safety_still_takes_the_link_keys_each_in_one_place_only():
+    _, safety, _, _ = parse_config({"safety": {"camera_timeout": 2.0}}, {"hold_time": 0.5})
+    assert safety.camera_timeout == 2.0 and safety.hold_time == 0.5
+    with pytest.raises(MissionErrors) as info:
+        parse_config({"safety": {"hold_time": 1.0, "clearance": 0.3}}, {"hold_time": 0.5})
+    text = str(info.value)
+    assert "backend.safety.hold_time" in text and "set both in the mission's safety: section" in text
+    assert "backend.safety.clearance" in text and "a rule of the run, not of the link" in text
+
+
+def test_validation_names_a_safety_key_given_twice_with_its_line():
+    from flie_bt.trees import load_mission_text
+
+    text = "backend:\n  type: mavlink\n  safety:\n    hold_time: 1.0\n"
+    text += "safety: {hold_time: 2.0}\ntree: Success\n"
+    with pytest.raises(MissionErrors) as info:
+        load_mission_text(text, "m.yaml")
+    assert "m.yaml:4:5: error: backend.safety.hold_time" in str(info.value)
+    with pytest.raises(MissionErrors, match=r"backend\.safety\.seen_space"):
+        load_mission_text(text.replace("hold_time: 1.0", "seen_space: false"), "m.yaml")
+
+
 @pytest.fixture
 def sim():
     vehicle = VehicleSim(WORLD, camera=CameraParams(width=32, height=20)).start()
@@ -99,11 +129,13 @@ def test_the_cli_factory_takes_the_backend_section(sim, tmp_path):
     )
     path = tmp_path / "m.yaml"
     path.write_text(text, encoding="utf-8")
+    path.write_text(text + "safety: {hold_time: 0.7}\n", encoding="utf-8")
     mission, errors, _ = check_mission(str(path))
     assert not errors
     backend = backend_factory(backend_config(mission))
     try:
         assert backend.params.control == "attitude"
+        assert backend.safety.params.hold_time == 0.7  # the mission's safety: section reaches the link
     finally:
         backend.close()
 

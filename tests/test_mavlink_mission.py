@@ -60,14 +60,15 @@ def vehicle_sim():
 
 
 def mission_for(tmp_path, mavlink, channel):
-    """single_structure.yaml with its backend section swapped for single_structure_mavlink.yaml's: the same
-    mission, only the backend changed (so the two cannot drift apart)."""
+    """single_structure.yaml with its backend and safety sections swapped for single_structure_mavlink.yaml's:
+    the same mission, only the vehicle and its safety rules changed (so the two cannot drift apart)."""
     import yaml
 
     base = yaml.safe_load((ROOT / "missions" / "single_structure.yaml").read_text(encoding="utf-8"))
     ours = yaml.safe_load(MISSION.read_text(encoding="utf-8"))
     backend = dict(ours["backend"], connection=mavlink, sim_channel=channel)
     base["backend"] = backend
+    base["safety"] = ours["safety"]  # its one safety section: the runner's rules and the link's
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(base, sort_keys=False), encoding="utf-8")
     mission, errors, _ = check_mission(str(path))

@@ -1,5 +1,5 @@
 """Safety: heartbeat loss, camera stall and geofence breach make the vehicle hold and then land; pilot
-takeover stops setpoints at once. The monitor alone, then each case against the loopback FC."""
+takeover stops setpoints at once, each case against the loopback FC (the rules alone: test_safety.py)."""
 
 import math
 
@@ -10,28 +10,12 @@ pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.backends.base import FlightState
 from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
-from flie_bt.backends.mavlink.safety import SafetyMonitor, SafetyParams
 from flie_bt.backends.pybullet import CameraParams
+from flie_bt.safety import SafetyParams
 from flie_bt.vehicle_sim.sim import VehicleSim
 
 WORLD = "missions/worlds/single_structure.yaml"
 FENCE = SafetyParams(geofence_min=(-2.0, -2.0, -0.5), geofence_max=(2.0, 2.0, 2.0))
-
-
-def test_monitor_rules_and_order():
-    monitor = SafetyMonitor(FENCE)
-    assert monitor.check(10.0, 0.2, None, np.zeros(3)) is None
-    assert monitor.check(10.0, 1.49, 9.01, np.zeros(3)) is None  # both just under their limits
-    assert monitor.check(10.0, 1.51, None, np.zeros(3)).kind == "heartbeat"
-    assert monitor.check(10.0, 0.2, 9.0, np.zeros(3)).kind == "camera"
-    event = monitor.check(10.0, 0.2, None, np.array([2.5, 0.0, 1.0]))
-    assert event.kind == "geofence" and "2.5" in event.message
-    assert [e.kind for e in monitor.events] == ["heartbeat", "camera", "geofence"]
-    assert SafetyMonitor().inside(np.array([1e6, 0, 0]))  # no fence
-    with pytest.raises(ValueError, match="both"):
-        SafetyMonitor(SafetyParams(geofence_min=(0, 0, 0)))
-    with pytest.raises(ValueError, match="below"):
-        SafetyMonitor(SafetyParams(geofence_min=(0, 0, 0), geofence_max=(1, -1, 1)))
 
 
 @pytest.fixture

@@ -60,6 +60,7 @@ def mission_for(tmp_path, mavlink, channel):
         ours["backend"], connection=mavlink, sim_channel=channel, camera_source="ros2", pose_source="ros2",
         ros2={"domain_id": DOMAIN, "publish": True, "camera_qos": "reliable"},
     )  # fmt: skip
+    base["safety"] = ours["safety"]  # its one safety section: the runner's rules and the link's
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(base, sort_keys=False), encoding="utf-8")
     mission, errors, _ = check_mission(str(path))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 from flie_bt import cli, runner
 from flie_bt.backends.base import BackendError, FlightState, Reference, VehicleState
-from flie_bt.safety import FencedBackend, SafetyMonitor, SafetyParams
+from flie_bt.safety import Facts, FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees import MissionErrors, load_mission_text
 
 FENCE = {"geofence_min": (-1.0, -1.0, -0.5), "geofence_max": (3.0, 1.0, 2.0)}
@@ -20,33 +21,67 @@ def state(position, since=None) -> VehicleState:
     return VehicleState(np.asarray(position, dtype=float), 0.0, 0.0, controller_failing_since=since)
 
 
+def at(now, position, since=None) -> Facts:
+    """The facts of a state at ``position`` at backend time ``now``."""
+    return Facts.of_state(state(position, since), now)
+
+
 # ------------------------------------------------------------------------------------------- the monitor
 def test_no_rules_never_fire():
     monitor = SafetyMonitor()
-    assert monitor.check(state([1e6, -1e6, 1e6], since=0.0), now=1.0) is None  # timeout 2 s not reached
+    assert monitor.check(at(1.0, [1e6, -1e6, 1e6], since=0.0)) is None  # timeout 2 s not reached
     assert monitor.violation is None
 
 
 def test_leaving_the_fence_fires_once_and_is_kept():
     monitor = SafetyMonitor(SafetyParams(**FENCE))
-    assert monitor.check(state([2.9, 0.0, 1.0]), now=1.0) is None
-    first = monitor.check(state([3.2, 0.0, 1.0]), now=2.0)
+    assert monitor.check(at(1.0, [2.9, 0.0, 1.0])) is None
+    first = monitor.check(at(2.0, [3.2, 0.0, 1.0]))
     assert first is not None and first.kind == "geofence" and first.time == 2.0
     assert first.outcome == "geofence: the vehicle left the fence at [3.2, 0.0, 1.0]"
-    assert monitor.check(state([0.0, 0.0, 1.0]), now=3.0) is first  # back inside: the run still ends
+    assert monitor.check(at(3.0, [0.0, 0.0, 1.0])) is first  # back inside: the run still ends
 
 
 def test_the_controller_watchdog_fires_after_its_timeout():
     monitor = SafetyMonitor(SafetyParams(controller_timeout=2.0))
-    assert monitor.check(state([0, 0, 1], since=10.0), now=11.9) is None
-    fired = monitor.check(state([0, 0, 1], since=10.0), now=12.0)
+    assert monitor.check(at(11.9, [0, 0, 1], since=10.0)) is None
+    fired = monitor.check(at(12.0, [0, 0, 1], since=10.0))
     assert fired is not None and fired.kind == "controller"
     assert fired.outcome.startswith("controller failed: no good position-controller solve for 2.0 s")
 
 
 def test_a_zero_controller_timeout_is_off():
     monitor = SafetyMonitor(SafetyParams(controller_timeout=0.0))
-    assert monitor.check(state([0, 0, 1], since=0.0), now=1e6) is None
+    assert monitor.check(at(1e6, [0, 0, 1], since=0.0)) is None
+
+
+def test_the_link_rules_fire_in_order_each_with_its_outcome():
+    """heartbeat, camera stall, geofence (the MAVLink backend's monitor); 0 turns a timeout off."""
+    params = SafetyParams(**FENCE, heartbeat_timeout=1.5, camera_timeout=1.0)
+
+    def first(**facts):
+        return SafetyMonitor.for_link(params).check(Facts(10.0, **facts))
+
+    assert first(position=np.zeros(3), heartbeat_age=0.2) is None
+    assert first(position=np.zeros(3), heartbeat_age=1.49, camera_waiting_since=9.01) is None  # just under
+    lost = first(position=np.zeros(3), heartbeat_age=1.51, camera_waiting_since=9.0)
+    assert lost.kind == "heartbeat" and lost.outcome == "link lost: no flight-controller heartbeat for 1.51 s"
+    stalled = first(heartbeat_age=0.2, camera_waiting_since=9.0, position=np.array([5.0, 0, 1]))
+    assert stalled.outcome == "camera failed: no camera frame for 1.00 s"
+    assert first(heartbeat_age=0.2, position=np.array([5.0, 0, 1])).kind == "geofence"
+    assert first(position=None, heartbeat_age=0.2) is None  # not airborne: the fence is not checked
+    off = SafetyMonitor.for_link(SafetyParams(heartbeat_timeout=0.0, camera_timeout=0.0))
+    assert off.check(Facts(10.0, heartbeat_age=100.0, camera_waiting_since=0.0)) is None
+
+
+def test_a_monitor_keeps_every_event_and_logs_it(caplog):
+    caplog.set_level("WARNING", logger="test.safety")
+    monitor = SafetyMonitor.for_link(SafetyParams(), logging.getLogger("test.safety"))
+    monitor.record(1.0, "takeover", "mode POSCTL: setpoints stopped")
+    monitor.record(2.0, "camera", "no camera frame within 10 s of arming")
+    assert [e.kind for e in monitor.events] == ["takeover", "camera"] and monitor.violation.time == 1.0
+    assert monitor.check(Facts(3.0, heartbeat_age=99.0)) is monitor.violation  # the first one stays
+    assert "safety (takeover) at t=1.00 s" in caplog.text
 
 
 @pytest.mark.parametrize(

@@ -18,6 +18,8 @@ from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
 from flie_bt.planning.trail import extend_trail
+from flie_bt.safety.rules import CameraStallRule, Facts
+from flie_bt.safety.stop import DOWN, HoldThenLand
 
 _AIRBORNE = (FlightState.TAKING_OFF, FlightState.FLYING)
 
@@ -88,7 +90,8 @@ class GatherFrame(FlieBehaviour):
     tick asks again. A frame only ever becomes a view pose once it is new and has depth.
 
     Camera failure: when a request has stayed pending for ``frame_timeout`` seconds (backend time)
-    without a valid frame, GatherFrame holds the current pose, lands the vehicle and writes the outcome
+    without a valid frame (the safety package's camera-stall rule), GatherFrame holds the current pose,
+    lands the vehicle (:class:`~flie_bt.safety.stop.HoldThenLand`, landing at once) and writes the outcome
     ``camera failed: ...``; the decision subtree behind it is no longer ticked.
 
     Status: SUCCESS every tick (also when nothing was requested, or the frame was missing or rejected: the
@@ -166,8 +169,8 @@ class GatherFrame(FlieBehaviour):
         problem = "no frame available" if frame is None else self._invalid(frame)
         if problem is not None:
             waited = now - self._pending_since
-            timeout = self.params.frame_timeout
-            if timeout and waited >= timeout:
+            stall = CameraStallRule(self.params.frame_timeout)
+            if stall.check(Facts(now, camera_waiting_since=self._pending_since)) is not None:
                 return self._camera_failed(f"no valid frame for {waited:.1f} s (last: {problem})")
             self.feedback_message = f"{problem}; request pending ({waited:.1f} s)"
             return Status.SUCCESS
@@ -203,9 +206,10 @@ class GatherFrame(FlieBehaviour):
         self._failed = f"camera failed: {why}"
         self.write(keys.OUTCOME, self._failed)
         state = self.backend.state()
-        if state.flight_state not in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
-            if state.flight_state != FlightState.LANDING:
-                self.send(state.position, state.yaw)
+        if state.flight_state not in DOWN:
+            if state.flight_state != FlightState.LANDING:  # hold, and land at once from there
+                hold = HoldThenLand().start(state, self.backend.time())
+                self.send(hold.position, hold.yaw)
             self.backend.land()
         self.logger.warning(self._failed)
         return self._land()
@@ -213,7 +217,7 @@ class GatherFrame(FlieBehaviour):
     def _land(self) -> Status:
         assert self.backend is not None and self._failed is not None
         state = self.backend.state()
-        if state.flight_state in (FlightState.LANDED, FlightState.DISARMED, FlightState.FAILED):
+        if state.flight_state in DOWN:
             self.feedback_message = f"{self._failed}; landed"
             return Status.FAILURE
         self.feedback_message = f"{self._failed}; holding and landing"

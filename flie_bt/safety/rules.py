@@ -1,4 +1,4 @@
-"""The run's safety rules, applied by the runner to every backend and every tree: geofence, controller.
+"""The safety rules: one ``safety:`` section, rule objects, one monitor, one event type.
 
 A mission's ``safety:`` section sets them (all optional)::
 
@@ -6,37 +6,56 @@ A mission's ``safety:`` section sets them (all optional)::
       geofence_min: [-4.0, -4.0, -0.5]   # world ENU box, m; leaving it (or a reference outside it) lands
       geofence_max: [6.0, 4.0, 3.0]
       controller_timeout: 2.0            # s of failed position-controller solves before landing; 0: off
+      heartbeat_timeout: 1.5             # MAVLink: s without a flight-controller heartbeat
+      camera_timeout: 1.0                # MAVLink: s without a camera frame while airborne
+      hold_time: 1.0                     # MAVLink: s of position hold before the landing command
 
-Why in the runner and not in the tree: a rule that must hold whatever the tree does cannot depend on the
-tree containing the right node. The camera rule is the tree's (GatherFrame), because only the tree
-knows when it wants a frame; the mission time limit is the runner's too (``backend.max_time``).
+Each rule is an object with a ``kind`` and ``check(facts) -> message | None``: it reads :class:`Facts`
+(what is known at one instant) and knows nothing of where they came from. A rule that fires becomes a
+:class:`SafetyEvent`, kept by the :class:`SafetyMonitor` that evaluated it (the first one is the run's
+end); the vehicle then holds and lands (:class:`flie_bt.safety.stop.HoldThenLand`).
 
-* **Geofence** (on the estimated position, as a flight controller's fence is). The tree sees the backend
-  through :class:`FencedBackend`, which refuses a reference outside the box (BackendError, so the
-  behaviour that sent it fails with that message) before the vehicle flies it; the runner also checks the
-  estimate every tick, for what a reference check cannot catch (a gust, an estimate jump). Either way
-  the run stops: hold, land where the vehicle is, outcome ``geofence: ...``.
-* **Controller watchdog**: the backend reports, in ``VehicleState.controller_failing_since``, since when
-  its position controller has failed without a good solve in between. The backend already flies its
-  fallback (the previous plan, then a position hold: :mod:`flie_bt.control.hold`); once the run of
-  failures reaches ``controller_timeout``, the runner stops the tree and lands, outcome ``controller
-  failed: ...``.
+* :class:`GeofenceRule` (on the estimated position, as a flight controller's fence is).
+* :class:`ControllerWatchdog`: the backend reports, in ``VehicleState.controller_failing_since``, since
+  when its position controller has failed without a good solve in between (it flies its fallback
+  meanwhile: :mod:`flie_bt.control.hold`).
+* :class:`HeartbeatRule` and :class:`CameraStallRule`: facts only a backend with a link can see (the
+  heartbeat's age, since when a camera frame is overdue); GatherFrame's camera rule is a CameraStallRule
+  on its pending request.
+
+Who evaluates what: the runner, every tick, the geofence and the controller watchdog on the backend's
+state, for every backend and every tree (a rule that must hold whatever the tree does cannot depend on
+the tree containing the right node; the tree sees the backend through :class:`FencedBackend` or the
+seen-space layer, which refuse a reference outside the fence); the MAVLink backend, at its control rate,
+the heartbeat, the camera stall and the same geofence (:meth:`SafetyMonitor.for_link`); GatherFrame the
+camera rule, because only the tree knows when it wants a frame.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from flie_bt.backends.base import BackendError, Reference, VehicleState
 
+#: The keys a backend with link rules reads (MAVLink); the only ones its ``backend.safety:`` may hold.
+LINK_KEYS = (
+    "heartbeat_timeout",
+    "camera_timeout",
+    "camera_ready_timeout",
+    "hold_time",
+    "geofence_min",
+    "geofence_max",
+)
+
 
 @dataclass(frozen=True)
 class Geofence:
-    """An axis-aligned box in world ENU (m): the runner's fence, and the MAVLink backend's own."""
+    """An axis-aligned box in world ENU (m)."""
 
     lower: tuple[float, float, float]
     upper: tuple[float, float, float]
@@ -62,6 +81,10 @@ class Geofence:
         return bool(np.all(p >= np.asarray(self.lower)) and np.all(p <= np.asarray(self.upper)))
 
 
+def _timeout(default: float, doc: str) -> Any:
+    return field(default=default, metadata={"unit": "s", "minimum": 0.0, "maximum": 3600.0, "doc": doc})
+
+
 @dataclass(frozen=True)
 class SafetyParams:
     """The ``safety:`` section of a mission."""
@@ -72,15 +95,13 @@ class SafetyParams:
     geofence_max: tuple[float, float, float] | None = field(
         default=None, metadata={"unit": "m", "doc": "upper corner of the fence box, world ENU (null: none)"}
     )
-    controller_timeout: float = field(
-        default=2.0,
-        metadata={
-            "unit": "s",
-            "minimum": 0.0,
-            "maximum": 3600.0,
-            "doc": "land after the position controller has failed this long without a good solve; 0: off",
-        },
+    controller_timeout: float = _timeout(
+        2.0, "land after the position controller has failed this long without a good solve; 0: off"
     )
+    heartbeat_timeout: float = _timeout(1.5, "MAVLink: hold, then land after this long without a heartbeat")
+    camera_timeout: float = _timeout(1.0, "MAVLink: hold, then land after this long without a camera frame")
+    camera_ready_timeout: float = _timeout(10.0, "MAVLink: arming waits this long for the first camera frame")
+    hold_time: float = _timeout(1.0, "MAVLink: position hold after a link rule fired, before landing")
 
     seen_space: bool = field(
         default=True,
@@ -132,51 +153,161 @@ class SafetyParams:
 
 
 @dataclass(frozen=True)
-class Violation:
-    """A rule that fired: ``outcome`` is the run's outcome (``geofence: ...``, ``controller failed: ...``)."""
+class Facts:
+    """What the rules read at one instant (backend seconds); a rule whose fact is None does not apply."""
+
+    now: float
+    position: np.ndarray | None = None  # the estimate, world ENU
+    controller_failing_since: float | None = None
+    heartbeat_age: float | None = None  # s since the flight controller's last heartbeat
+    camera_waiting_since: float | None = None  # since when a wanted camera frame has not come
+
+    @classmethod
+    def of_state(cls, state: VehicleState, now: float) -> Facts:
+        """The facts a backend's state holds (position, controller)."""
+        return cls(now, state.position, controller_failing_since=state.controller_failing_since)
+
+
+_OUTCOMES = {"controller": "controller failed", "camera": "camera failed", "heartbeat": "link lost"}
+
+
+@dataclass(frozen=True)
+class SafetyEvent:
+    """A rule that fired (or a fact a backend recorded: ``takeover``)."""
 
     time: float
-    kind: str  # "geofence" | "controller"
+    kind: str  # "geofence" | "controller" | "heartbeat" | "camera" | "takeover"
     message: str
 
     @property
     def outcome(self) -> str:
-        return f"{'geofence' if self.kind == 'geofence' else 'controller failed'}: {self.message}"
+        """The run's outcome when this event ends it (``geofence: ...``, ``controller failed: ...``)."""
+        return f"{_OUTCOMES.get(self.kind, self.kind)}: {self.message}"
+
+
+class Rule(Protocol):
+    """One safety rule: its ``kind`` and why it fires on ``facts`` now (None: it does not)."""
+
+    kind: str
+
+    def check(self, facts: Facts) -> str | None: ...
+
+
+@dataclass(frozen=True)
+class GeofenceRule:
+    """The estimate has left the fence."""
+
+    fence: Geofence
+    kind: str = "geofence"
+
+    def check(self, facts: Facts) -> str | None:
+        if facts.position is None or self.fence.contains(facts.position):
+            return None
+        return f"the vehicle left the fence at {_where(facts.position)}"
+
+
+@dataclass(frozen=True)
+class ControllerWatchdog:
+    """The position controller has failed ``timeout`` s without a good solve in between (0: off)."""
+
+    timeout: float
+    kind: str = "controller"
+
+    def check(self, facts: Facts) -> str | None:
+        since = facts.controller_failing_since
+        if since is None or self.timeout <= 0 or facts.now - since < self.timeout - 1e-9:
+            return None
+        return f"no good position-controller solve for {facts.now - since:.1f} s"
+
+
+@dataclass(frozen=True)
+class HeartbeatRule:
+    """No flight-controller heartbeat for more than ``timeout`` s (0: off)."""
+
+    timeout: float
+    kind: str = "heartbeat"
+
+    def check(self, facts: Facts) -> str | None:
+        age = facts.heartbeat_age
+        if age is None or self.timeout <= 0 or not age > self.timeout:
+            return None
+        return f"no flight-controller heartbeat for {age:.2f} s"
+
+
+@dataclass(frozen=True)
+class CameraStallRule:
+    """A wanted camera frame has not come for ``timeout`` s (0: off)."""
+
+    timeout: float
+    kind: str = "camera"
+
+    def check(self, facts: Facts) -> str | None:
+        since = facts.camera_waiting_since
+        if since is None or self.timeout <= 0 or facts.now - since < self.timeout:
+            return None
+        return f"no camera frame for {facts.now - since:.2f} s"
 
 
 class SafetyMonitor:
-    """Evaluates the rules; remembers the first violation (the one that ends the run)."""
+    """Evaluates its rules in order; keeps every event, and the first (the one that ends the run) stays
+    the answer of :meth:`check` from then on."""
 
-    def __init__(self, params: SafetyParams | None = None) -> None:
+    def __init__(
+        self,
+        params: SafetyParams | None = None,
+        rules: Sequence[Rule] | None = None,
+        log: logging.Logger | None = None,
+    ) -> None:
+        """``rules`` default to the runner's (geofence, controller watchdog); ``log`` warns each event."""
         self.params = params if params is not None else SafetyParams()
         self.fence = self.params.fence
-        self.violation: Violation | None = None
+        if rules is None:
+            fence = (GeofenceRule(self.fence),) if self.fence is not None else ()
+            rules = (*fence, ControllerWatchdog(self.params.controller_timeout))
+        self.rules: tuple[Rule, ...] = tuple(rules)
+        self.events: list[SafetyEvent] = []
+        self._log = log
+
+    @classmethod
+    def for_link(cls, params: SafetyParams, log: logging.Logger | None = None) -> SafetyMonitor:
+        """The rules of a backend with a flight-controller link: heartbeat, camera stall, geofence."""
+        fence = (GeofenceRule(params.fence),) if params.fence is not None else ()
+        rules = (HeartbeatRule(params.heartbeat_timeout), CameraStallRule(params.camera_timeout), *fence)
+        return cls(params, rules, log)
+
+    @property
+    def violation(self) -> SafetyEvent | None:
+        """The first event (None: none yet)."""
+        return self.events[0] if self.events else None
 
     def inside(self, position: np.ndarray) -> bool:
         """True when ``position`` is inside the geofence (always, without one)."""
         return self.fence is None or self.fence.contains(position)
 
-    def check(self, state: VehicleState, now: float) -> Violation | None:
-        """The violation that ends the run now (the first one found, kept), or None."""
-        if self.violation is not None:
-            return self.violation
-        if not self.inside(state.position):
-            self._fire(now, "geofence", f"the vehicle left the fence at {_where(state.position)}")
-        since, timeout = state.controller_failing_since, self.params.controller_timeout
-        if self.violation is None and since is not None and timeout > 0 and now - since >= timeout - 1e-9:
-            self._fire(now, "controller", f"no good position-controller solve for {now - since:.1f} s")
-        return self.violation
+    def check(self, facts: Facts) -> SafetyEvent | None:
+        """The event that ends the run: the first one so far, else the first rule that fires now."""
+        if self.events:
+            return self.events[0]
+        for rule in self.rules:
+            message = rule.check(facts)
+            if message is not None:
+                return self.record(facts.now, rule.kind, message)
+        return None
 
     def check_reference(self, reference: Reference, now: float) -> None:
-        """Raise BackendError (and record the violation) for a reference outside the fence."""
+        """Raise BackendError (and record the event) for a reference outside the fence."""
         if not self.inside(reference.position):
             message = f"reference {_where(reference.position)} is outside the fence"
-            self._fire(now, "geofence", message)
+            self.record(now, "geofence", message)
             raise BackendError(message)
 
-    def _fire(self, now: float, kind: str, message: str) -> None:
-        if self.violation is None:
-            self.violation = Violation(now, kind, message)
+    def record(self, now: float, kind: str, message: str) -> SafetyEvent:
+        """Keep (and log) an event."""
+        event = SafetyEvent(now, kind, message)
+        self.events.append(event)
+        if self._log is not None:
+            self._log.warning("safety (%s) at t=%.2f s: %s", kind, now, message)
+        return event
 
 
 class FencedBackend:

@@ -239,8 +239,8 @@ class _Loader:
         return out
 
     def check_safety(self, raw: Any, mark: Mark) -> dict[str, Any]:
-        """The checked ``safety:`` section (defaults not filled): the runner's geofence and controller
-        watchdog (flie_bt.safety)."""
+        """The checked ``safety:`` section (defaults not filled): the rules of flie_bt.safety (the runner's,
+        the seen-space layer's and a link's)."""
         if raw is None:
             return {}
         out = self.check_fields(raw, schema.SAFETY_FIELDS, "safety", mark, fill_defaults=False)
@@ -573,6 +573,15 @@ def _check(
     vehicle, camera = sections["vehicle"], sections["camera"]
     faults = loader.check_faults(data.get("faults"), _vmark(data, "faults", top))
     safety = loader.check_safety(data.get("safety"), _vmark(data, "safety", top))
+    raw_backend = data.get("backend")
+    legacy = raw_backend.get("safety") if isinstance(raw_backend, dict) else None
+    for key in sorted(set(legacy) & set(safety)) if isinstance(legacy, dict) else ():
+        loader.error(
+            f"'{key}' is set both in the mission's safety: section and in backend.safety",
+            _kmark(legacy, key, top),
+            f"backend.safety.{key}",
+            expected="one place: the mission's safety: section",
+        )
 
     mission_params = data.get("parameters")
     pmark = _vmark(data, "parameters", top)

@@ -9,7 +9,7 @@ holds only ``version``, ``include`` and ``subtrees``):
 ``camera``      the depth+RGB camera (D455 defaults)
 ``parameters``  mission-wide behaviour parameters, inherited by every behaviour that declares them
 ``faults``      fault injection (flie_bt.faults): each listed fault's parameters, checked here
-``safety``      the runner's geofence and controller watchdog (flie_bt.safety.SafetyParams)
+``safety``      the safety rules, the runner's and a link's (flie_bt.safety.SafetyParams)
 ``include``     library subtrees (``flie``) or other files providing subtrees
 ``subtrees``    named subtrees this file defines
 ``tree``        the root node
@@ -40,5 +40,5 @@ MISSION_SECTIONS = (
 )
 INCLUDE_SECTIONS = ("version", "include", "subtrees")
 
-#: The ``safety:`` section's keys, read from the runner's parameter class so they cannot drift.
+#: The ``safety:`` section's keys, read from its parameter class so they cannot drift.
 SAFETY_FIELDS = dataclass_fields(SafetyParams)

@@ -19,8 +19,10 @@ arms, each step confirmed by COMMAND_ACK *and* the next HEARTBEAT; ``takeoff()``
 when EXTENDED_SYS_STATE says on ground, DISARMED once the flight controller disarms.
 
 Every call is non-blocking; :meth:`MavlinkBackend.advance` lets time pass in control periods, reading
-telemetry, running the safety rules (:mod:`.safety`) and sending one setpoint per period. Time is the
-wall clock on a real vehicle, or the loopback simulator's clock in lock-step (:mod:`.clock`).
+telemetry, running the link's safety rules (:meth:`flie_bt.safety.SafetyMonitor.for_link`: heartbeat,
+camera stall, geofence; one that fires holds, then lands: :class:`flie_bt.safety.HoldThenLand`) and
+sending one setpoint per period. Time is the wall clock on a real vehicle, or the loopback simulator's
+clock in lock-step (:mod:`.clock`).
 """
 
 from __future__ import annotations
@@ -43,9 +45,9 @@ from flie_bt.backends.mavlink.channel import ChannelClient
 from flie_bt.backends.mavlink.clock import LockstepClock, WallClock
 from flie_bt.backends.mavlink.link import MavlinkLink, mavlink
 from flie_bt.backends.mavlink.px4 import MAV_CMD_DO_SET_MODE, Px4
-from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyMonitor, SafetyParams
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
+from flie_bt.safety import Facts, HoldThenLand, SafetyEvent, SafetyMonitor, SafetyParams
 
 LOG = logging.getLogger("flie_bt.mavlink")
 GRAVITY = 9.81
@@ -122,7 +124,8 @@ class MavlinkBackend:
         self.params = params
         self.autopilot = Px4() if params.autopilot == "px4" else ArduPilot()
         self.period = 1.0 / params.control_rate
-        self.safety = SafetyMonitor(safety)
+        self.safety = SafetyMonitor.for_link(safety, LOG)
+        self._stop = HoldThenLand(safety.hold_time)  # after a link rule: hold, then MAV_CMD_NAV_LAND
         self.channel: ChannelClient | None = None
         self.camera: CameraSource | None = None
         self.vision: Any = None  # an external pose source (``latest() -> VehicleState | None``, ``close()``)
@@ -307,7 +310,7 @@ class MavlinkBackend:
             return
         try:
             if getattr(self, "_phase", None) is Phase.SAFETY_HOLD and self.link is not None:
-                end = self.time() + self.safety.params.hold_time + 2 * self.period
+                end = self.time() + self._stop.hold_time + 2 * self.period
                 while self._phase is Phase.SAFETY_HOLD and self.time() < end:
                     self.advance(self.period)
         except Exception:
@@ -457,20 +460,20 @@ class MavlinkBackend:
         if self._phase is not Phase.STOPPED and self._flight_state is not FlightState.FAILED:
             camera = self.camera.waiting_since() if self.camera is not None else None
             airborne = self._phase in flying_phases
-            event = self.safety.check(
+            facts = Facts(
                 now,
-                self.link.heartbeat_age(now),
-                camera if airborne else None,
                 state.position if airborne else None,
+                heartbeat_age=self.link.heartbeat_age(now),
+                camera_waiting_since=camera if airborne else None,
             )
+            event = self.safety.check(facts)
             if event is not None:
-                self._fail(f"safety: {event.message}")
+                self._fail(f"safety: {event.outcome}")
                 if self._phase in (Phase.ACTIVE, Phase.TAKEOFF_CMD):
-                    self._hold = Reference(state.position.copy(), state.yaw)
-                    self._target = self._hold
+                    self._hold = self._target = self._stop.start(state, now)
                     self._enter(Phase.SAFETY_HOLD)
                     where = np.round(state.position, 2).tolist()
-                    self._note(f"holding at {where} for {self.safety.params.hold_time:g} s")
+                    self._note(f"holding at {where} for {self._stop.hold_time:g} s")
                 elif self._phase in (Phase.SENSORS, Phase.PRESTREAM, Phase.MODE, Phase.ARM):
                     self._enter(Phase.IDLE)
         if fc.system_status == mavlink.MAV_STATE_CRITICAL and self._phase is not Phase.IDLE:
@@ -548,10 +551,7 @@ class MavlinkBackend:
             ):
                 self._flight_state = FlightState.FLYING
                 self._note(f"flying at {state.position[2]:.2f} m")
-        if (
-            self._phase is Phase.SAFETY_HOLD
-            and now - self._phase_since >= self.safety.params.hold_time - 1e-9
-        ):
+        if self._phase is Phase.SAFETY_HOLD and self._stop.land_due(now):
             self._send_land()
         if (
             self._phase is Phase.LANDING
