@@ -36,7 +36,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -188,7 +188,7 @@ class SafetyEvent:
 class Rule(Protocol):
     """One safety rule: its ``kind`` and why it fires on ``facts`` now (None: it does not)."""
 
-    kind: str
+    kind: ClassVar[str]
 
     def check(self, facts: Facts) -> str | None: ...
 
@@ -198,7 +198,7 @@ class GeofenceRule:
     """The estimate has left the fence."""
 
     fence: Geofence
-    kind: str = "geofence"
+    kind: ClassVar[str] = "geofence"
 
     def check(self, facts: Facts) -> str | None:
         if facts.position is None or self.fence.contains(facts.position):
@@ -211,7 +211,7 @@ class ControllerWatchdog:
     """The position controller has failed ``timeout`` s without a good solve in between (0: off)."""
 
     timeout: float
-    kind: str = "controller"
+    kind: ClassVar[str] = "controller"
 
     def check(self, facts: Facts) -> str | None:
         since = facts.controller_failing_since
@@ -225,7 +225,7 @@ class HeartbeatRule:
     """No flight-controller heartbeat for more than ``timeout`` s (0: off)."""
 
     timeout: float
-    kind: str = "heartbeat"
+    kind: ClassVar[str] = "heartbeat"
 
     def check(self, facts: Facts) -> str | None:
         age = facts.heartbeat_age
@@ -239,7 +239,7 @@ class CameraStallRule:
     """A wanted camera frame has not come for ``timeout`` s (0: off)."""
 
     timeout: float
-    kind: str = "camera"
+    kind: ClassVar[str] = "camera"
 
     def check(self, facts: Facts) -> str | None:
         since = facts.camera_waiting_since

@@ -39,7 +39,7 @@ from flie_bt.config.errors import MissionError, MissionErrors
 from flie_bt.config.fields import build, dataclass_fields, key_mark, value_mark
 from flie_bt.control.nmpc import NmpcParams
 from flie_bt.ros2.params import Ros2Params
-from flie_bt.safety import LINK_KEYS, SafetyParams
+from flie_bt.safety.rules import LINK_KEYS, SafetyParams
 
 __all__ = [
     "BACKEND",

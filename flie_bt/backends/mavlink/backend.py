@@ -47,7 +47,8 @@ from flie_bt.backends.mavlink.link import MavlinkLink, mavlink
 from flie_bt.backends.mavlink.px4 import MAV_CMD_DO_SET_MODE, Px4
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
-from flie_bt.safety import Facts, HoldThenLand, SafetyEvent, SafetyMonitor, SafetyParams
+from flie_bt.safety.rules import Facts, SafetyEvent, SafetyMonitor, SafetyParams
+from flie_bt.safety.stop import HoldThenLand
 
 LOG = logging.getLogger("flie_bt.mavlink")
 GRAVITY = 9.81
