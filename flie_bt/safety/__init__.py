@@ -11,7 +11,7 @@
 docs/safety.md describes the whole layer.
 """
 
-from flie_bt.safety.layer import Intervention, SafeBackend
+from flie_bt.safety.layer import SafeBackend
 from flie_bt.safety.rules import (
     LINK_KEYS,
     CameraStallRule,
@@ -37,7 +37,6 @@ __all__ = [
     "GeofenceRule",
     "HeartbeatRule",
     "HoldThenLand",
-    "Intervention",
     "SafeBackend",
     "SafetyEvent",
     "SafetyMonitor",

@@ -24,7 +24,8 @@ whatever the tree does:
   vehicle where it is and reports ``VehicleState.safety_block`` ("blocked by ... at ...") until the next
   reference is accepted; the behaviour that sent the last reference fails with that message, so the tree
   re-plans.
-* **Every intervention** (``reroute``, ``refused``, ``stop``) is an :class:`Intervention`: in
+* **Every intervention** (``reroute``, ``refused``, ``stop``) is a
+  :class:`~flie_bt.safety.rules.SafetyEvent`, the package's one event type: in
   :attr:`SafeBackend.interventions`, passed to ``on_intervention`` (the runner's messages, run.json), and
   marked for the telemetry's ``safety`` column (:meth:`SafeBackend.take_marks`).
 """
@@ -56,25 +57,13 @@ from flie_bt.planning.routes import (
     plan_route,
     required_clearance,
 )
-from flie_bt.safety.rules import SafetyMonitor, SafetyParams
+from flie_bt.safety.rules import SafetyEvent, SafetyMonitor, SafetyParams
 
 BODY_RADIUS = 0.2  # m: the voxels this close to the vehicle's centre are free (it is there)
 WAYPOINT_TOLERANCE = 0.2  # m: an intermediate waypoint is passed this close (no settling)
 GUARD_PERIOD = 0.05  # s: the guard runs at least this often inside advance()
 LANDING_STEP, LANDING_SEARCH = 0.25, 3.0  # m: rings searched for a clear landing column
 OBSTACLE_RADIUS = 3.0  # m: a frame carries the occupied voxels within this box half-size of the camera
-
-
-@dataclass(frozen=True)
-class Intervention:
-    """Something the safety layer did instead of what was asked."""
-
-    time: float  # backend clock, s
-    kind: str  # "reroute" | "refused" | "stop"
-    message: str
-
-    def __str__(self) -> str:
-        return f"safety t={self.time:.2f} s {self.kind}: {self.message}"
 
 
 @dataclass
@@ -97,7 +86,7 @@ class SafeBackend:
         backend: Any,
         params: SafetyParams | None = None,
         monitor: SafetyMonitor | None = None,
-        on_intervention: Callable[[Intervention], None] | None = None,
+        on_intervention: Callable[[SafetyEvent], None] | None = None,
     ) -> None:
         self._backend = backend
         self.safety_params = params if params is not None else SafetyParams()
@@ -113,7 +102,7 @@ class SafeBackend:
         self.route_params = RouteParams(clearance=self.safety_params.clearance)
         fence = monitor.fence if monitor is not None else None
         self._fence = None if fence is None else (np.asarray(fence.lower), np.asarray(fence.upper))
-        self.interventions: list[Intervention] = []
+        self.interventions: list[SafetyEvent] = []
         self.map_stats = LayerStats()
         self._marks: list[str] = []
         self._route: list[Reference] = []  # waypoints still to send after the active one
@@ -376,7 +365,7 @@ class SafeBackend:
         self._intervene("stop", message)
 
     def _intervene(self, kind: str, message: str) -> None:
-        event = Intervention(self._backend.time(), kind, message)
+        event = SafetyEvent(self._backend.time(), kind, message)
         self.interventions.append(event)
         self._marks.append(kind)
         if self._on_intervention is not None:

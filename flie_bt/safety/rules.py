@@ -173,16 +173,21 @@ _OUTCOMES = {"controller": "controller failed", "camera": "camera failed", "hear
 
 @dataclass(frozen=True)
 class SafetyEvent:
-    """A rule that fired (or a fact a backend recorded: ``takeover``)."""
+    """A rule that fired, a fact a backend recorded (``takeover``), or what the seen-space layer did
+    instead of what was asked (an intervention)."""
 
-    time: float
-    kind: str  # "geofence" | "controller" | "heartbeat" | "camera" | "takeover"
+    time: float  # backend clock, s
+    kind: str  # rules: "geofence" | "controller" | "heartbeat" | "camera"; the backend: "takeover";
+    # the seen-space layer's interventions (they do not end the run): "reroute" | "refused" | "stop"
     message: str
 
     @property
     def outcome(self) -> str:
         """The run's outcome when this event ends it (``geofence: ...``, ``controller failed: ...``)."""
         return f"{_OUTCOMES.get(self.kind, self.kind)}: {self.message}"
+
+    def __str__(self) -> str:
+        return f"safety t={self.time:.2f} s {self.kind}: {self.message}"
 
 
 class Rule(Protocol):
