@@ -23,7 +23,7 @@ from py_trees.common import Status
 from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
 from flie_bt.safety import Facts, FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
-from flie_bt.safety.stop import DOWN, HoldThenLand
+from flie_bt.safety.stop import land_now
 from flie_bt.trees.loader import Mission
 
 EXIT_OK = 0
@@ -105,62 +105,6 @@ def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
     tree.interrupt()
     tree.root.stop(Status.INVALID)
     return status
-
-
-def _safe_stop(
-    backend: Any,
-    tick_period: float,
-    messages: list[str],
-    budget: float = 60.0,
-    on_step: Callable[[], None] | None = None,
-    raw: Any = None,
-) -> None:
-    """Hold the current pose, then land; let backend time pass until landed (bounded).
-
-    ``backend`` is the tree's (the safety layer's: the hold and the landing are checked like any other
-    reference, a blocked landing column flown clear of first). When the layer refuses the landing, the
-    vehicle lands where it is through ``raw``: hovering until the battery is gone is the worse choice.
-    ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
-    """
-    from flie_bt.backends.base import BackendError, FlightState
-
-    def record() -> None:
-        nonlocal on_step
-        if on_step is None:
-            return
-        try:
-            on_step()
-        except Exception as exc:
-            messages.append(f"recording stopped during the landing: {type(exc).__name__}: {exc}")
-            on_step = None
-
-    try:
-        state = backend.state()
-        if state.flight_state in DOWN:
-            return
-        if state.flight_state != FlightState.LANDING:
-            try:
-                backend.set_reference(HoldThenLand().start(state, backend.time()))  # land at once after it
-                messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
-            except Exception as exc:
-                messages.append(f"hold refused ({exc}), landing")
-        try:
-            backend.land()
-        except BackendError as exc:
-            if raw is None or raw is backend:
-                raise
-            messages.append(f"{exc}: landing where it is")
-            raw.land()
-        start = backend.time()
-        while backend.time() - start < budget:
-            backend.advance(tick_period)
-            record()
-            if backend.state().flight_state in DOWN:
-                messages.append("landed")
-                return
-        messages.append("landing did not finish in time")
-    except Exception as exc:  # the vehicle may be gone; report and go on saving
-        messages.append(f"safe stop failed: {type(exc).__name__}: {exc}")
 
 
 def _airborne(backend: Any) -> bool:
@@ -262,19 +206,19 @@ def run_mission(
                 if violation is not None:
                     messages.append(f"safety: {violation.outcome}")
                     stopped = _stop_tree(tree)
-                    _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                    land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 if tree.root.status != Status.RUNNING:
                     if _airborne(backend):
                         ended = tree.root.status.value
                         messages.append(f"the tree ended ({ended}) with the vehicle in the air")
-                        _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                        land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 if backend.time() - start_time >= max_time:
                     timed_out = True
                     messages.append(f"mission time limit {max_time:g} s reached")
                     stopped = _stop_tree(tree)
-                    _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                    land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
                     break
                 tree_backend.advance(tick_period)  # the safety layer's guard runs in its advance
                 if realtime:
@@ -284,7 +228,7 @@ def run_mission(
             messages.append("interrupted")
             try:
                 stopped = _stop_tree(tree)
-                _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
             except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
                 messages.append("interrupted again: landing not awaited")
         except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
@@ -292,7 +236,7 @@ def run_mission(
             with contextlib.suppress(Exception):
                 _stop_tree(tree)
             with contextlib.suppress(Exception, KeyboardInterrupt):
-                _safe_stop(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
             if recorder is not None and started:
                 _finish_recorder(recorder, "error", False, messages)
             raise

@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from flie_bt.backends.base import FlightState, VehicleState
-from flie_bt.safety.stop import HoldThenLand
+from flie_bt.backends.base import FlightState, Reference, VehicleState
+from flie_bt.safety.stop import HoldThenLand, land_now
+from flie_bt.testing import scripted_backend
 
 
 def flying(position, yaw=0.5) -> VehicleState:
@@ -31,3 +32,34 @@ def test_without_a_hold_time_the_landing_is_due_at_once():
     stop = HoldThenLand()
     stop.start(flying([0, 0, 1]), now=3.0)
     assert stop.land_due(3.0)
+
+
+class Spy:
+    """A backend seen through the protocol, keeping the references it is sent."""
+
+    def __init__(self, backend) -> None:
+        self.backend, self.references = backend, []
+
+    def set_reference(self, reference: Reference) -> None:
+        self.references.append(reference)
+        self.backend.set_reference(reference)
+
+    def __getattr__(self, name):
+        return getattr(self.backend, name)
+
+
+def test_land_now_holds_where_the_vehicle_is_then_lands_and_says_so():
+    backend = scripted_backend(start=(1.0, 0.0, 1.2), flying=True)
+    backend.set_reference(Reference(np.array([3.0, 0.0, 1.2]), 0.0))
+    backend.advance(0.5)  # on its way to x = 3
+    here, spy, messages, rows = backend.state().position.copy(), Spy(backend), [], []
+    land_now(spy, 0.1, messages, on_step=lambda: rows.append(backend.time()))
+    assert [r.position.tolist() for r in spy.references] == [here.tolist()]  # the hold, then the landing
+    assert messages == [f"holding at {tuple(round(float(v), 2) for v in here)}, landing", "landed"]
+    assert backend.state().flight_state is FlightState.LANDED and len(rows) > 1  # a row per step
+
+
+def test_land_now_on_the_ground_does_nothing():
+    messages = []
+    land_now(scripted_backend(), 0.1, messages)
+    assert messages == []

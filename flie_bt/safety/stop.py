@@ -1,15 +1,19 @@
 """The one stop sequence after a safety rule (or any end in the air): hold where the vehicle is, then land.
 
-Its users command the vehicle their own way — the runner and GatherFrame through the Backend protocol (a
-hold reference, then ``land()``), the MAVLink backend through its setpoint stream and MAV_CMD_NAV_LAND —
-but where to hold, for how long, and when the landing is due are decided here, once.
+Its users command the vehicle their own way — the runner (:func:`land_now`) and GatherFrame through the
+Backend protocol (a hold reference, then ``land()`` at once), the MAVLink backend through its setpoint
+stream and MAV_CMD_NAV_LAND after ``hold_time`` — but where to hold, for how long, and when the landing
+is due are decided here, once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
-from flie_bt.backends.base import FlightState, Reference, VehicleState
+from flie_bt.backends.base import BackendError, FlightState, Reference, VehicleState
 
 #: The flight states in which there is nothing left to stop.
 DOWN = (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED)
@@ -37,3 +41,59 @@ class HoldThenLand:
             return False
         self.landing = True
         return True
+
+
+def land_now(
+    backend: Any,
+    tick_period: float,
+    messages: list[str],
+    budget: float = 60.0,
+    on_step: Callable[[], None] | None = None,
+    raw: Any = None,
+) -> None:
+    """The runner's stop: hold the current pose, land at once, let backend time pass until landed
+    (bounded by ``budget`` s); what it does is appended to ``messages``.
+
+    ``backend`` is the tree's (the safety layer's: the hold and the landing are checked like any other
+    reference, a blocked landing column flown clear of first). When the layer refuses the landing, the
+    vehicle lands where it is through ``raw``: hovering until the battery is gone is the worse choice.
+    ``on_step`` runs after every step (the recorder's row); its errors never stop the landing.
+    """
+
+    def record() -> None:
+        nonlocal on_step
+        if on_step is None:
+            return
+        try:
+            on_step()
+        except Exception as exc:
+            messages.append(f"recording stopped during the landing: {type(exc).__name__}: {exc}")
+            on_step = None
+
+    try:
+        state = backend.state()
+        if state.flight_state in DOWN:
+            return
+        if state.flight_state != FlightState.LANDING:
+            try:
+                backend.set_reference(HoldThenLand().start(state, backend.time()))  # land at once after it
+                messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
+            except Exception as exc:
+                messages.append(f"hold refused ({exc}), landing")
+        try:
+            backend.land()
+        except BackendError as exc:
+            if raw is None or raw is backend:
+                raise
+            messages.append(f"{exc}: landing where it is")
+            raw.land()
+        start = backend.time()
+        while backend.time() - start < budget:
+            backend.advance(tick_period)
+            record()
+            if backend.state().flight_state in DOWN:
+                messages.append("landed")
+                return
+        messages.append("landing did not finish in time")
+    except Exception as exc:  # the vehicle may be gone; report and go on saving
+        messages.append(f"safe stop failed: {type(exc).__name__}: {exc}")
