@@ -19,8 +19,10 @@ arms, each step confirmed by COMMAND_ACK *and* the next HEARTBEAT; ``takeoff()``
 when EXTENDED_SYS_STATE says on ground, DISARMED once the flight controller disarms.
 
 Every call is non-blocking; :meth:`MavlinkBackend.advance` lets time pass in control periods, reading
-telemetry, running the safety rules (:mod:`.safety`) and sending one setpoint per period. Time is the
-wall clock on a real vehicle, or the loopback simulator's clock in lock-step (:mod:`.clock`).
+telemetry, running the link's safety rules (:meth:`flie_bt.safety.SafetyMonitor.for_link`: heartbeat,
+camera stall, geofence; one that fires holds, then lands: :class:`flie_bt.safety.HoldThenLand`) and
+sending one setpoint per period. Time is the wall clock on a real vehicle, or the loopback simulator's
+clock in lock-step (:mod:`.clock`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from flie_bt.angles import wrap_angle
 from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.backends.mavlink import frames
 from flie_bt.backends.mavlink.ardupilot import ArduPilot
@@ -42,9 +45,10 @@ from flie_bt.backends.mavlink.channel import ChannelClient
 from flie_bt.backends.mavlink.clock import LockstepClock, WallClock
 from flie_bt.backends.mavlink.link import MavlinkLink, mavlink
 from flie_bt.backends.mavlink.px4 import MAV_CMD_DO_SET_MODE, Px4
-from flie_bt.backends.mavlink.safety import SafetyEvent, SafetyMonitor, SafetyParams
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
+from flie_bt.safety.rules import Facts, SafetyEvent, SafetyMonitor, SafetyParams
+from flie_bt.safety.stop import HoldThenLand
 
 LOG = logging.getLogger("flie_bt.mavlink")
 GRAVITY = 9.81
@@ -121,7 +125,8 @@ class MavlinkBackend:
         self.params = params
         self.autopilot = Px4() if params.autopilot == "px4" else ArduPilot()
         self.period = 1.0 / params.control_rate
-        self.safety = SafetyMonitor(safety)
+        self.safety = SafetyMonitor.for_link(safety, LOG)
+        self._stop = HoldThenLand(safety.hold_time)  # after a link rule: hold, then MAV_CMD_NAV_LAND
         self.channel: ChannelClient | None = None
         self.camera: CameraSource | None = None
         self.vision: Any = None  # an external pose source (``latest() -> VehicleState | None``, ``close()``)
@@ -273,7 +278,7 @@ class MavlinkBackend:
         if not (np.all(np.isfinite(position)) and math.isfinite(reference.yaw)):
             raise BackendError(f"reference must be finite, got {position.tolist()}, yaw {reference.yaw}")
         self._check_fence(position)
-        self._target = Reference(position.copy(), frames.wrap(reference.yaw))
+        self._target = Reference(position.copy(), wrap_angle(reference.yaw))
         if self._flight_state is FlightState.TAKING_OFF:
             self._flight_state = FlightState.FLYING
 
@@ -306,7 +311,7 @@ class MavlinkBackend:
             return
         try:
             if getattr(self, "_phase", None) is Phase.SAFETY_HOLD and self.link is not None:
-                end = self.time() + self.safety.params.hold_time + 2 * self.period
+                end = self.time() + self._stop.hold_time + 2 * self.period
                 while self._phase is Phase.SAFETY_HOLD and self.time() < end:
                     self.advance(self.period)
         except Exception:
@@ -456,20 +461,20 @@ class MavlinkBackend:
         if self._phase is not Phase.STOPPED and self._flight_state is not FlightState.FAILED:
             camera = self.camera.waiting_since() if self.camera is not None else None
             airborne = self._phase in flying_phases
-            event = self.safety.check(
+            facts = Facts(
                 now,
-                self.link.heartbeat_age(now),
-                camera if airborne else None,
                 state.position if airborne else None,
+                heartbeat_age=self.link.heartbeat_age(now),
+                camera_waiting_since=camera if airborne else None,
             )
+            event = self.safety.check(facts)
             if event is not None:
-                self._fail(f"safety: {event.message}")
+                self._fail(f"safety: {event.outcome}")
                 if self._phase in (Phase.ACTIVE, Phase.TAKEOFF_CMD):
-                    self._hold = Reference(state.position.copy(), state.yaw)
-                    self._target = self._hold
+                    self._hold = self._target = self._stop.start(state, now)
                     self._enter(Phase.SAFETY_HOLD)
                     where = np.round(state.position, 2).tolist()
-                    self._note(f"holding at {where} for {self.safety.params.hold_time:g} s")
+                    self._note(f"holding at {where} for {self._stop.hold_time:g} s")
                 elif self._phase in (Phase.SENSORS, Phase.PRESTREAM, Phase.MODE, Phase.ARM):
                     self._enter(Phase.IDLE)
         if fc.system_status == mavlink.MAV_STATE_CRITICAL and self._phase is not Phase.IDLE:
@@ -547,10 +552,7 @@ class MavlinkBackend:
             ):
                 self._flight_state = FlightState.FLYING
                 self._note(f"flying at {state.position[2]:.2f} m")
-        if (
-            self._phase is Phase.SAFETY_HOLD
-            and now - self._phase_since >= self.safety.params.hold_time - 1e-9
-        ):
+        if self._phase is Phase.SAFETY_HOLD and self._stop.land_due(now):
             self._send_land()
         if (
             self._phase is Phase.LANDING
@@ -642,7 +644,7 @@ class MavlinkBackend:
             # MC_YAW_P), so that the FC's P loop on ψ_sp turns at the commanded ψ̇ — the same yaw dynamics
             # as the simulation's rate command. Kept within 0.5 rad of the measured yaw.
             ahead = max(-0.5, min(0.5, u.yaw_rate * self.params.yaw_lead))
-            self._yaw_sp = frames.wrap(state.yaw + ahead)
+            self._yaw_sp = wrap_angle(state.yaw + ahead)
         q = frames.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
         self.link.mav.set_attitude_target_send(
             ms,
