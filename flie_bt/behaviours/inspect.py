@@ -41,10 +41,9 @@ class Inspect(FlieBehaviour):
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
     ``/flie/reference``.
 
-    A new structure starts (inspection state reset) when ``/flie/engaged`` is False at initialise,
-    unless an inspection was left unfinished and the first frame's POI lies within d_safety of its
-    points of interest (exploration led back to it); otherwise (re-engaged after E1 found the lost
-    surface again, or back at the unfinished structure) the inspection continues, same level, same ξ_insp.
+    A new structure starts (inspection state reset) when ``/flie/engaged`` is False at initialise;
+    otherwise (re-engaged after E1 found the lost surface again) the inspection continues, same level,
+    same ξ_insp.
 
     The foot of the structure (``inspect_foot``): a new structure's base loop is flown at
     ``planning.levels.foot_altitude`` (0.64 m at d_safety 1 m) when the approach left the vehicle higher,
