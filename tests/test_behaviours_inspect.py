@@ -185,28 +185,6 @@ def test_re_engaging_continues_the_same_inspection():
     assert harness.get("base_pose") is start
 
 
-def unfinished(pois):
-    start = ViewPose(np.array([0.5, 0.0, 1.0]), 0.0)
-    return {
-        "engaged": False,  # E1 found nothing where the structure was lost
-        "inspection/poses": [start, start],
-        "inspection/level": 1,
-        "inspection/pois": pois,
-        "base_pose": start,
-    }
-
-
-def test_exploration_back_at_the_unfinished_structure_continues_its_inspection():
-    harness = Harness(Inspect(), facing(BOX, x=0.5), blackboard=unfinished([np.array([1.5, 0.3, 1.0])]))
-    harness.tick(2)
-    assert harness.get("inspection/level") == 1 and len(harness.get("inspection/poses")) == 2
-    assert len(harness.get("inspection/pois")) == 2 and harness.get("engaged") is True
-    elsewhere = Harness(Inspect(), facing(BOX, x=0.5), blackboard=unfinished([np.array([1.5, 8.0, 1.0])]))
-    elsewhere.tick(2)  # a new structure: from scratch
-    assert elsewhere.get("inspection/level") == 0 and len(elsewhere.get("inspection/poses")) == 1
-    assert len(elsewhere.get("inspection/pois")) == 1
-
-
 def test_finished_structures_are_ignored():
     pois = np.array([[1.5, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)] + [[2.5, 0.0, 1.0]])
     harness = Harness(Inspect(), facing(BOX), blackboard={"inspected/pois": pois})
@@ -319,7 +297,7 @@ def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     harness.tick_until(Status.SUCCESS, max_ticks=10)
     finished = harness.get("inspected/pois")
     assert len(finished) == 3 and np.all(finished[:, 1] < 1.5)  # BOX's two and this last view's POI
-    assert harness.get("inspection/pois") == []  # nothing left unfinished
+    assert all(p[1] < 1.5 for p in harness.get("inspection/pois"))
 
 
 class RefusesBeyond:
@@ -362,11 +340,7 @@ def test_a_loop_that_finds_no_way_on_turns_back_and_climbs_at_its_second_dead_en
     assert "climbing to level 1 (a dead end both ways round)" in inspect.feedback_message
     assert harness.get("inspection/direction") == 1.0  # the next level goes back again
     assert harness.get("inspection/loop").dead_ends == 1  # it starts at a dead end
-    seen: list[int] = []
-    harness.tick_until(  # ends at the level's end
-        lambda h: seen.append(len(h.get("inspection/pois") or [])) or h.status == Status.SUCCESS,
-        max_ticks=8000,
-    )
+    harness.tick_until(lambda h: h.status == Status.SUCCESS, max_ticks=8000)  # ends at the level's end
     assert "inspection finished: 2 level(s)" in inspect.feedback_message
-    assert len(harness.get("inspected/pois")) == seen[-2] + 1  # all, the last view too: no closed loop
+    assert len(harness.get("inspected/pois")) == len(harness.get("inspection/pois"))  # all of BOX's
     assert all(r[1] > 0.9 for r in b.refused) and b.min_clearance > 0.6

@@ -291,20 +291,22 @@ class Inspect(FlieBehaviour):
         self.target: ViewPose | None = None
         self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
         self._stalled = 0  # steps in a row whose corrected pose was the capture pose
-        self._resume = False  # the first frame decides: the unfinished structure again, or a new one
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
-        engaged = bool(self.read(keys.ENGAGED, False))
-        # Not engaged, with an inspection left unfinished (E1 found nothing where it was lost): the first
-        # frame decides whether exploration led back to that structure (continue) or to a new one.
-        self._resume = (
-            not engaged
-            and bool(self.read(keys.INSPECTION_POSES, []))
-            and bool(self.read(keys.INSPECTION_POIS, []))
-        )
-        if not engaged and not self._resume:
-            self._start_structure()
+        if not self.read(keys.ENGAGED, False):
+            self.write(keys.INSPECTION_POSES, [])
+            self.write(keys.INSPECTION_LEVEL, 0)
+            self.write(keys.INSPECTION_LOOP, LevelState())
+            self.write(keys.INSPECTION_POIS, [])
+            self.write(keys.BASE_POSE, None)
+            self.write(keys.SCENE_NEW_LOOP, True)
+            self.write(keys.INSPECTION_LEVEL_POIS, [])
+            self.write(keys.INSPECTION_LEVEL_VIEWS, [])
+            self.write(keys.INSPECTION_DIRECTION, 1.0)
+            self.write(keys.INSPECTION_DEAD_ENDS, [])
+            self.write(keys.INSPECTION_REFUSED, [])
+            self._last_edge = None
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
         self.write(keys.INSPECTION_EDGE, None)
@@ -316,21 +318,6 @@ class Inspect(FlieBehaviour):
         self._after_corner_view = None
         self._stalled = 0
         self.request_frame()
-
-    def _start_structure(self) -> None:
-        """A new structure: its inspection state from scratch."""
-        self.write(keys.INSPECTION_POSES, [])
-        self.write(keys.INSPECTION_LEVEL, 0)
-        self.write(keys.INSPECTION_LOOP, LevelState())
-        self.write(keys.INSPECTION_POIS, [])
-        self.write(keys.BASE_POSE, None)
-        self.write(keys.SCENE_NEW_LOOP, True)
-        self.write(keys.INSPECTION_LEVEL_POIS, [])
-        self.write(keys.INSPECTION_LEVEL_VIEWS, [])
-        self.write(keys.INSPECTION_DIRECTION, 1.0)
-        self.write(keys.INSPECTION_DEAD_ENDS, [])
-        self.write(keys.INSPECTION_REFUSED, [])
-        self._last_edge = None
 
     def update(self) -> Status:
         """Wait for the frame, plan a step, or fly."""
@@ -376,12 +363,6 @@ class Inspect(FlieBehaviour):
         poi = nearest_point(cloud, position)
         assert poi is not None
         self.write(keys.POI, np.asarray(poi, dtype=float))
-        if self._resume:
-            self._resume = False
-            if self._near_unfinished(np.asarray(poi, dtype=float)):
-                self.logger.info(f"back at the unfinished structure at {common.fmt_xyz(poi)}: it goes on")
-            else:
-                self._start_structure()
         poses: list[ViewPose] = list(self.read(keys.INSPECTION_POSES, []))
         level = int(self.read(keys.INSPECTION_LEVEL, 0))
         pois: list[np.ndarray] = list(self.read(keys.INSPECTION_POIS, []))
@@ -461,11 +442,6 @@ class Inspect(FlieBehaviour):
         self.write(keys.VISITED_SCENE, False)
         self.write(keys.INSPECTION_LEVEL, level)
         return f"climbing to level {level} ({why})"
-
-    def _near_unfinished(self, poi: np.ndarray) -> bool:
-        """Is ``poi`` within d_safety (horizontally) of the unfinished structure's points of interest?"""
-        pois = np.asarray(self.read(keys.INSPECTION_POIS, []), dtype=float).reshape(-1, 3)
-        return bool(len(pois)) and float(np.min(np.hypot(*(pois[:, :2] - poi[:2]).T))) < self.params.d_safety
 
     def _refused_here_before(self, here: ViewPose) -> bool:
         """Was a view pose refused near ``here`` before on this level? The first refusal is not yet a dead
@@ -628,7 +604,7 @@ class Inspect(FlieBehaviour):
         if not ours.all():
             outside = int((~ours).sum())
             self.logger.info(f"{outside} of {len(points)} views saw a neighbour, outside the base loop")
-        self.write(keys.INSPECTION_POIS, [])  # nothing unfinished: they are the inspected POIs now
+        self.write(keys.INSPECTION_POIS, list(points[ours]))
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         self.write(keys.INSPECTED_POIS, np.vstack([finished, points[ours]]))
         self.write(keys.STRUCTURES, int(self.read(keys.STRUCTURES, 0)) + 1)
