@@ -318,29 +318,24 @@ class RefusesBeyond:
 
 
 def test_a_loop_that_finds_no_way_on_turns_back_and_climbs_at_its_second_dead_end():
-    """No view pose beyond y = 0.9 is allowed (a neighbour along BOX's +y side, too close to pass).
-    The first refusal fails Inspect (in a mission, exploration looks again and the inspection
-    re-engages); refused again there, the loop turns back, goes round the other way to the far end of
-    that side, and the level ends there; the next level starts there, going back again."""
+    """No view pose beyond y = 0.9 is allowed (a neighbour along BOX's +y side, too close to pass):
+    the loop turns back at the first refusal, goes round the other way to the far end of that side,
+    and the level ends there; the next level starts there, going back again."""
     b = RefusesBeyond(facing(BOX, resolution=(320, 200)), y_max=0.9)
     inspect = Inspect(max_levels=2)
     tree = py_trees.composites.Sequence("Inspecting", memory=False, children=[SceneRecog(), inspect])
     harness = Harness(tree, b)
-    harness.tick_until(Status.FAILURE, max_ticks=4000)
-    assert "ReferenceRefusedError" in inspect.feedback_message and len(b.refused) == 1
-    assert not harness.get("inspection/dead_ends")  # once is not yet a dead end
-    harness.tick_until(lambda h: len(h.get("inspection/dead_ends") or []) == 1, max_ticks=4000)  # re-engaged
-    assert len(b.refused) == 2
+    harness.tick_until(lambda h: len(h.get("inspection/dead_ends") or []) == 1, max_ticks=4000)
     assert harness.get("inspection/direction") == -1.0 and harness.get("inspection/level") == 0
     assert "dead end: turning back" in inspect.feedback_message
     assert b.references[-1].position[1] < harness.get("inspection/dead_ends")[0].position[1]  # back again
-    harness.tick_until(lambda h: h.get("inspection/level") == 1, max_ticks=8000)  # re-engaged once more
+    harness.tick_until(lambda h: h.get("inspection/level") == 1, max_ticks=8000)
     first, second = (pose.position for pose in harness.get("inspection/dead_ends"))
     assert second[0] > 3.0 and first[0] < 1.0  # the far end of BOX's +y side, round the other way
     assert "climbing to level 1 (a dead end both ways round)" in inspect.feedback_message
     assert harness.get("inspection/direction") == 1.0  # the next level goes back again
     assert harness.get("inspection/loop").dead_ends == 1  # it starts at a dead end
-    harness.tick_until(lambda h: h.status == Status.SUCCESS, max_ticks=8000)  # ends at the level's end
+    harness.tick_until(Status.SUCCESS, max_ticks=8000)
     assert "inspection finished: 2 level(s)" in inspect.feedback_message
     assert len(harness.get("inspected/pois")) == len(harness.get("inspection/pois"))  # all of BOX's
     assert all(r[1] > 0.9 for r in b.refused) and b.min_clearance > 0.6

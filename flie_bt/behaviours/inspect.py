@@ -35,7 +35,7 @@ class Inspect(FlieBehaviour):
     the capture poses of the base loop, as flown, the start first), ``/flie/inspection/level``,
     ``/flie/inspection/loop`` (what this loop's frames saw, for the end test),
     ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's) and ``level_views`` (seen
-    from), ``/flie/inspection/edge``, ``/flie/inspection/direction``, ``dead_ends`` and ``refused``,
+    from), ``/flie/inspection/edge``, ``/flie/inspection/direction`` and ``dead_ends``,
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
@@ -50,9 +50,9 @@ class Inspect(FlieBehaviour):
     so the lowest level's view reaches down to ``foot_height``: the first step descends on the spot and
     asks SceneRecog for a new I_q there; the loops climb from that level.
 
-    A dead end (the safety layer refuses the next view pose again where it refused one before on this
-    level, after exploring: a neighbour too close to pass) turns the loop back, round the other way; at
-    its second dead end the level is complete, and the next level starts there, going back again.
+    A dead end (the safety layer refuses the next view pose: a neighbour too close to pass) turns the
+    loop back, round the other way; at its second dead end the level is complete, and the next level
+    starts there, going back again.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
     complete (a revisit, or ``max_loop_steps``), on everything the loop's frames saw of the structure
@@ -253,7 +253,6 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_EDGE,
         keys.INSPECTION_DIRECTION,
         keys.INSPECTION_DEAD_ENDS,
-        keys.INSPECTION_REFUSED,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
         keys.BASE_POSE,
@@ -305,7 +304,6 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.INSPECTION_DIRECTION, 1.0)
             self.write(keys.INSPECTION_DEAD_ENDS, [])
-            self.write(keys.INSPECTION_REFUSED, [])
             self._last_edge = None
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
@@ -413,8 +411,8 @@ class Inspect(FlieBehaviour):
         try:
             self._fly_to(nxt)
         except ReferenceRefusedError as refusal:
-            if climb or not self._refused_here_before(here):
-                raise  # FAILURE: exploration looks again, and the loop comes back from where it leads
+            if climb:
+                raise
             return self._dead_end(str(refusal), here, poi, seen, level, pois)
         self._report(poi, position, nxt, note)
         return Status.RUNNING
@@ -438,21 +436,9 @@ class Inspect(FlieBehaviour):
         self.write(keys.INSPECTION_LOOP, start)
         self.write(keys.INSPECTION_LEVEL_POIS, [])
         self.write(keys.INSPECTION_LEVEL_VIEWS, [])
-        self.write(keys.INSPECTION_REFUSED, [])
         self.write(keys.VISITED_SCENE, False)
         self.write(keys.INSPECTION_LEVEL, level)
         return f"climbing to level {level} ({why})"
-
-    def _refused_here_before(self, here: ViewPose) -> bool:
-        """Was a view pose refused near ``here`` before on this level? The first refusal is not yet a dead
-        end (a spot E1's re-approach gets past, as at a breach's end); the second, after exploring, is.
-        Records this one."""
-        refused = list(self.read(keys.INSPECTION_REFUSED, []))
-        before = any(
-            float(np.linalg.norm(pose.position - here.position)) < self.params.d_safety for pose in refused
-        )
-        self.write(keys.INSPECTION_REFUSED, [*refused, here])
-        return before
 
     def _dead_end(
         self,

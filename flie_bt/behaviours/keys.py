@@ -161,13 +161,6 @@ INSPECTION_DEAD_ENDS = _k(
     "Capture poses of the current structure where the loop found no way on and turned back (all levels).",
     "Inspect",
 )
-INSPECTION_REFUSED = _k(
-    "inspection/refused",
-    "list[ViewPose]",
-    "Capture poses of the current level where the safety layer refused the next view pose. The first "
-    "refusal fails Inspect (exploration looks again); a second within d_safety of one is a dead end.",
-    "Inspect",
-)
 INSPECTION_EDGE = _k(
     "inspection/edge",
     "ViewPose | None",
