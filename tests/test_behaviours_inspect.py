@@ -10,7 +10,6 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import ReferenceRefusedError
 from flie_bt.behaviours import Inspect as _Inspect
 from flie_bt.behaviours import SceneRecog
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
@@ -298,44 +297,3 @@ def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     finished = harness.get("inspected/pois")
     assert len(finished) == 3 and np.all(finished[:, 1] < 1.5)  # BOX's two and this last view's POI
     assert all(p[1] < 1.5 for p in harness.get("inspection/pois"))
-
-
-class RefusesBeyond:
-    """A test double of the safety layer: refuses (ReferenceRefusedError) every reference beyond
-    ``y_max``, as SafeBackend refuses a pose too near a neighbour; the rest reach the backend."""
-
-    def __init__(self, backend, y_max: float):
-        self._backend, self.y_max, self.refused = backend, y_max, []
-
-    def set_reference(self, reference) -> None:
-        if reference.position[1] > self.y_max:
-            self.refused.append(np.asarray(reference.position, dtype=float))
-            raise ReferenceRefusedError("safety: 0.30 m from a seen obstacle (test double)")
-        self._backend.set_reference(reference)
-
-    def __getattr__(self, name: str):
-        return getattr(self._backend, name)
-
-
-def test_a_loop_that_finds_no_way_on_turns_back_and_climbs_at_its_second_dead_end():
-    """No view pose beyond y = 0.9 is allowed (a neighbour along BOX's +y side, too close to pass):
-    the loop turns back at the first refusal, goes round the other way to the far end of that side,
-    and the level ends there; the next level starts there, going back again."""
-    b = RefusesBeyond(facing(BOX, resolution=(320, 200)), y_max=0.9)
-    inspect = Inspect(max_levels=2)
-    tree = py_trees.composites.Sequence("Inspecting", memory=False, children=[SceneRecog(), inspect])
-    harness = Harness(tree, b)
-    harness.tick_until(lambda h: len(h.get("inspection/dead_ends") or []) == 1, max_ticks=4000)
-    assert harness.get("inspection/direction") == -1.0 and harness.get("inspection/level") == 0
-    assert "dead end: turning back" in inspect.feedback_message
-    assert b.references[-1].position[1] < harness.get("inspection/dead_ends")[0].position[1]  # back again
-    harness.tick_until(lambda h: h.get("inspection/level") == 1, max_ticks=8000)
-    first, second = (pose.position for pose in harness.get("inspection/dead_ends"))
-    assert second[0] > 3.0 and first[0] < 1.0  # the far end of BOX's +y side, round the other way
-    assert "climbing to level 1 (a dead end both ways round)" in inspect.feedback_message
-    assert harness.get("inspection/direction") == 1.0  # the next level goes back again
-    assert harness.get("inspection/loop").dead_ends == 1  # it starts at a dead end
-    harness.tick_until(Status.SUCCESS, max_ticks=8000)
-    assert "inspection finished: 2 level(s)" in inspect.feedback_message
-    assert len(harness.get("inspected/pois")) == len(harness.get("inspection/pois"))  # all of BOX's
-    assert all(r[1] > 0.9 for r in b.refused) and b.min_clearance > 0.6

@@ -8,13 +8,12 @@ is taken from the *capture* pose, so the planner stays map-free: every decision 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
+from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -251,8 +250,6 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_LEVEL_POIS,
         keys.INSPECTION_LEVEL_VIEWS,
         keys.INSPECTION_EDGE,
-        keys.INSPECTION_DIRECTION,
-        keys.INSPECTION_DEAD_ENDS,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
         keys.BASE_POSE,
@@ -302,8 +299,6 @@ class Inspect(FlieBehaviour):
             self.write(keys.SCENE_NEW_LOOP, True)
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
-            self.write(keys.INSPECTION_DIRECTION, 1.0)
-            self.write(keys.INSPECTION_DEAD_ENDS, [])
             self._last_edge = None
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
@@ -386,8 +381,12 @@ class Inspect(FlieBehaviour):
         climb = visited or forced
         queued, self._after_corner_view = self._after_corner_view, None
         turning = queued is not None and not climb  # this frame is a corner's view: on to the wing's
-        direction = float(self.read(keys.INSPECTION_DIRECTION, 1.0))
-        nxt = queued if turning else self._plan(here, poi, seen, climb, direction)
+        if turning:
+            nxt = queued
+        else:
+            nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
+            if p.hold_standoff:
+                nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)
         if climb:  # the loop is complete: is it the last?
             last_level = bool(p.max_levels) and level + 1 >= p.max_levels
@@ -404,89 +403,25 @@ class Inspect(FlieBehaviour):
             )
             return Status.FAILURE
         if climb:
+            level += 1
+            self._last_edge = None
+            self._turned = 0.0
+            self.write(keys.INSPECTION_LOOP, LevelState())
+            self.write(keys.INSPECTION_LEVEL_POIS, [])
+            self.write(keys.INSPECTION_LEVEL_VIEWS, [])
+            self.write(keys.VISITED_SCENE, False)
+            self.write(keys.INSPECTION_LEVEL, level)
             why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"
-            note = self._climb(level, why, LevelState())
+            note = f"climbing to level {level} ({why})"
         else:
             note = f"level {level}"
-        try:
-            self._fly_to(nxt)
-        except ReferenceRefusedError as refusal:
-            if climb:
-                raise
-            return self._dead_end(str(refusal), here, poi, seen, level, pois)
-        self._report(poi, position, nxt, note)
-        return Status.RUNNING
-
-    def _plan(
-        self, here: ViewPose, poi: np.ndarray, seen: np.ndarray, climb: bool, direction: float
-    ) -> ViewPose:
-        """The next view pose from ``here``: the paper's step, held at the standoff if asked."""
-        nxt = next_view_pose(
-            here.position, poi, self.planner, visited_scene=climb, fallback_yaw=here.yaw, direction=direction
-        )
-        if self.params.hold_standoff:
-            nxt = self._unless_stalled(here, nxt, self._held(here.position, nxt, seen))
-        return nxt
-
-    def _climb(self, level: int, why: str, start: LevelState) -> str:
-        """Start the next level's loop (its state ``start``); the note for the feedback."""
-        level += 1
-        self._last_edge = None
-        self._turned = 0.0
-        self.write(keys.INSPECTION_LOOP, start)
-        self.write(keys.INSPECTION_LEVEL_POIS, [])
-        self.write(keys.INSPECTION_LEVEL_VIEWS, [])
-        self.write(keys.VISITED_SCENE, False)
-        self.write(keys.INSPECTION_LEVEL, level)
-        return f"climbing to level {level} ({why})"
-
-    def _dead_end(
-        self,
-        refusal: str,
-        here: ViewPose,
-        poi: np.ndarray,
-        seen: np.ndarray,
-        level: int,
-        pois: list[np.ndarray],
-    ) -> Status:
-        """The safety layer refused the next view pose: no way on round this side (a neighbour too close
-        to pass). The loop turns back and goes round the other way; at its second dead end the level is
-        as complete as it can be, and the next level starts there, going back again."""
-        p = self.params
-        direction = -float(self.read(keys.INSPECTION_DIRECTION, 1.0))
-        self.write(keys.INSPECTION_DIRECTION, direction)
-        self.write(keys.INSPECTION_DEAD_ENDS, [*self.read(keys.INSPECTION_DEAD_ENDS, []), here])
-        self._after_corner_view = None
-        self._stalled = 0
-        loop = self.read(keys.INSPECTION_LOOP, LevelState())
-        loop = dataclasses.replace(loop, dead_ends=loop.dead_ends + 1)
-        self.logger.info(f"dead end at {common.fmt_xyz(here.position)} ({refusal}): the loop turns back")
-        if loop.dead_ends < 2:
-            self.write(keys.INSPECTION_LOOP, loop)
-            nxt = self._plan(here, poi, seen, False, direction)
-            try:
-                self._fly_to(nxt)
-            except ReferenceRefusedError:
-                loop = dataclasses.replace(loop, dead_ends=2)  # the way back is closed too
-            else:
-                self._report(poi, here.position, nxt, f"level {level}, dead end: turning back")
-                return Status.RUNNING
-        nxt = self._plan(here, poi, seen, True, direction)
-        last_level = bool(p.max_levels) and level + 1 >= p.max_levels
-        if last_level or level_finished(loop, float(nxt.position[2]), p.top_fraction):
-            return self._finish(pois, level)
-        note = self._climb(level, "a dead end both ways round", LevelState(dead_ends=1))
-        self.write(keys.SCENE_NEW_LOOP, True)  # the next level's I_q is taken where it starts
         self._fly_to(nxt)
-        self._report(poi, here.position, nxt, note)
-        return Status.RUNNING
-
-    def _report(self, poi: np.ndarray, position: np.ndarray, nxt: ViewPose, note: str) -> None:
         distance = float(np.linalg.norm(np.asarray(poi) - position))
         self.feedback_message = (
             f"step {self._steps}, {note}: poi at {distance:.2f} m, next {common.fmt_xyz(nxt.position)} "
             f"yaw {math.degrees(nxt.yaw):.0f}°"
         )
+        return Status.RUNNING
 
     def _held(self, position: np.ndarray, planned: ViewPose, seen: np.ndarray) -> ViewPose:
         """The planned pose at d_safety from what was seen (finished structures included: they are
@@ -530,13 +465,12 @@ class Inspect(FlieBehaviour):
         return planned
 
     def _fly_to(self, pose: ViewPose) -> None:
-        """Send ``pose``; a refused one (ReferenceRefusedError) leaves nothing flying."""
         assert self.backend is not None
-        self.send(pose.position, pose.yaw)
         self._steps += 1
         self.target = pose
         self.arrival.reset()
         self._sent_at = self.backend.time()
+        self.send(pose.position, pose.yaw)
 
     def _descend(self, here: ViewPose) -> Status:
         """Before a new structure's base loop: straight down to the lowest level, the foot in view."""
@@ -585,8 +519,7 @@ class Inspect(FlieBehaviour):
         loop sees its foot."""
         points = np.asarray(pois, dtype=float).reshape(-1, 3)
         loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
-        turned_back = bool(self.read(keys.INSPECTION_DEAD_ENDS, []))
-        ours = np.ones(len(points), dtype=bool) if turned_back else inside_loop(points, loop)
+        ours = inside_loop(points, loop)
         if not ours.all():
             outside = int((~ours).sum())
             self.logger.info(f"{outside} of {len(points)} views saw a neighbour, outside the base loop")

@@ -148,19 +148,6 @@ INSPECTION_LEVEL_VIEWS = _k(
     "side of the face each POI is on, for ExploreE1's `exclude_level`.",
     "Inspect",
 )
-INSPECTION_DIRECTION = _k(
-    "inspection/direction",
-    "float",
-    "The way round the current loop steps: +1 along v_y (the paper's), -1 the other way, after the loop "
-    "found no way on at a dead end (a neighbour too close to pass) and turned back.",
-    "Inspect",
-)
-INSPECTION_DEAD_ENDS = _k(
-    "inspection/dead_ends",
-    "list[ViewPose]",
-    "Capture poses of the current structure where the loop found no way on and turned back (all levels).",
-    "Inspect",
-)
 INSPECTION_EDGE = _k(
     "inspection/edge",
     "ViewPose | None",

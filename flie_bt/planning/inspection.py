@@ -220,18 +220,15 @@ def next_view_pose(
     params: InspectionParams = InspectionParams(),
     visited_scene: bool = False,
     fallback_yaw: float = 0.0,
-    direction: float = 1.0,
 ) -> ViewPose:
     """The next inspection view pose ξ+ = [p+, ψ+] from the current position and point of interest.
 
     p+ = p + v_y O_h + v_x (d - d_safety), plus climb · v_z O_v when ``visited_scene`` (the loop closed);
-    ψ+ looks along the horizontal part of v_x. ``direction`` -1 steps the other way round (-v_y O_h: the
-    loop turned back at a dead end); the frame, and so the climb, stay as they are. Raises
-    ``DegenerateGeometry`` when ``poi`` is at ``position``.
+    ψ+ looks along the horizontal part of v_x. Raises ``DegenerateGeometry`` when ``poi`` is at
+    ``position``.
     """
     d, ax, ay, az, yx, yy, _, zx, zy, zz, yaw = _frame(position, poi, fallback_yaw)
     o_h, o_v = overlaps(d, params)
-    o_h *= direction
     forward = d - params.d_safety
     px, py, pz = _xyz(position, "position")
     x = px + yx * o_h + ax * forward

@@ -22,7 +22,6 @@ mask: P_c has nothing lower), so side coverage does not depend on the take-off a
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -34,14 +33,12 @@ class LevelState:
     """What the frames of the loop in progress saw of the structure (world z in metres).
 
     ``top_z``: the highest point seen; ``cut_off``: frames whose P_c reached the top edge of the view;
-    ``steps``: frames observed; ``dead_ends``: places where the loop found no way on and turned back
-    (a loop that started at one counts it: at its second the level is as complete as it can be).
+    ``steps``: frames observed.
     """
 
     top_z: float = -math.inf
     cut_off: int = 0
     steps: int = 0
-    dead_ends: int = 0
 
 
 def reaches_top(cloud: np.ndarray, position: np.ndarray, vfov_deg: float, top_margin_deg: float) -> bool:
@@ -65,9 +62,7 @@ def observe(
     points = np.asarray(cloud, dtype=float).reshape(-1, 3)
     top = float(points[:, 2].max()) if len(points) else -math.inf
     cut = reaches_top(points, position, vfov_deg, top_margin_deg)
-    return dataclasses.replace(
-        state, top_z=max(state.top_z, top), cut_off=state.cut_off + int(cut), steps=state.steps + 1
-    )
+    return LevelState(top_z=max(state.top_z, top), cut_off=state.cut_off + int(cut), steps=state.steps + 1)
 
 
 def level_finished(state: LevelState, next_altitude: float, top_fraction: float = 0.5) -> bool:
