@@ -34,7 +34,7 @@ class Inspect(FlieBehaviour):
     the capture poses of the base loop, as flown, the start first), ``/flie/inspection/level``,
     ``/flie/inspection/loop`` (what this loop's frames saw, for the end test),
     ``/flie/inspection/pois``, ``/flie/inspection/level_pois`` (this loop's) and ``level_views`` (seen
-    from), ``/flie/inspection/edge``, ``/flie/inspection/direction`` and ``dead_ends``,
+    from), ``/flie/inspection/edge``,
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
