@@ -21,11 +21,14 @@ as on a real sensor.
 
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
-a shifted and slightly rotated view of the query). Baseline: the textbook implementation of the same
-score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the same ratio
-test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's descriptors
-precomputed, as the recogniser stores them). The figure's target is the absolute 15 ms per frame; the
-baseline only shows what the recogniser's matcher saves.
+a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
+with two descriptor bits packed per float (130 columns, exact: ``scene._packed_keys``). Baseline
+(``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
+from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
+``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
+the same score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the
+same ratio test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's
+descriptors precomputed, as the recogniser stores them). Issue 15's target is 10 ms per frame.
 
 Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
 from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
@@ -36,9 +39,12 @@ sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy
 faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
 order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
 on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
-ORB: ``cv2.ORB.detectAndCompute`` alone plus the 1000 x 1000 x 256 Hamming matrix as one float32 ``sgemm``
-(BLAS near the core's peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower). The
-figures print ``floor_ms`` next to ``median_ms``.
+ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
+1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
+and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
+packed one; three bits a float do not fit float32's 24 bits). Above the floor: the product's two
+elementwise passes (to int32, mask the distance's bits) and the matcher's row and column maxima, ~0.8
+ms. The figures print ``floor_ms`` next to ``median_ms``.
 
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
 to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load
@@ -76,7 +82,7 @@ from flie_bt.perception.cloud import (  # noqa: E402
     nearest_point,
     voxel_downsample,
 )
-from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
+from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _query_rows  # noqa: E402
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -403,33 +409,35 @@ def main() -> None:
     query = view(tex, 0.0, 0.0, 1.0)
     candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
     recognizer = SceneRecognizer()
-    recognizer.set_query(query)
+    previous = SceneRecognizer(packed=False)  # the ±1 product over all 256 bits
+    for r in (recognizer, previous):
+        r.set_query(query)
     textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
     similarity, n_matches, n_desc = recognizer.score(candidate)
     print(
-        f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), textbook γ = "
-        f"{textbook.score(candidate):.3f}, self γ = {recognizer.score(query)[0]:.3f}"
+        f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), previous (±1 product) γ = "
+        f"{previous.score(candidate)[0]:.3f}, textbook γ = {textbook.score(candidate):.3f}, "
+        f"self γ = {recognizer.score(query)[0]:.3f}"
     )
-    timing = interleaved(
-        lambda: recognizer.score(candidate),
-        lambda: textbook.score(candidate),
-        max(30, args.repeats // 4),
-        max(10, args.baseline_repeats),
-    )
+    score = lambda: recognizer.score(candidate)  # noqa: E731
+    orb_repeats, orb_baseline_repeats = max(30, args.repeats // 4), max(10, args.baseline_repeats)
+    timing = interleaved(score, lambda: previous.score(candidate), orb_repeats, orb_baseline_repeats)
+    vs_textbook = interleaved(score, lambda: textbook.score(candidate), orb_repeats, orb_baseline_repeats)
     orb = cv2.ORB_create(nfeatures=recognizer.n_features)
     gray = cv2.cvtColor(candidate, cv2.COLOR_RGB2GRAY)
     _, desc_c = orb.detectAndCompute(gray, None)
     _, desc_q = orb.detectAndCompute(cv2.cvtColor(query, cv2.COLOR_RGB2GRAY), None)
-    signs_c, signs_q = (2.0 * np.unpackbits(d, axis=1).astype(np.float32) - 1.0 for d in (desc_c, desc_q))
-    score = lambda: recognizer.score(candidate)  # noqa: E731
+    rows_c, rows_q = _candidate_rows(desc_c), _query_rows(desc_q)
     detect = interleaved(lambda: orb.detectAndCompute(gray, None), score, 40, 10)
-    gemm = interleaved(lambda: signs_c @ signs_q.T, score, 40, 10)
-    gflops = 2.0 * len(signs_c) * len(signs_q) * signs_c.shape[1] / gemm.cpu_ms * 1e-6
+    gemm = interleaved(lambda: rows_c @ rows_q.T, score, 40, 10)
+    gflops = 2.0 * len(rows_c) * len(rows_q) * rows_c.shape[1] / gemm.cpu_ms * 1e-6
     figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
-    print(f"  ORB score: recogniser {timing.text()} (textbook OpenCV)")
+    figures.append(figure("orb_score_848x480_vs_textbook", vs_textbook))
+    print(f"  ORB score: recogniser {timing.text()} (previous: the ±1 product)")
+    print(f"  ORB score: recogniser {vs_textbook.text()} (textbook OpenCV)")
     print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
     print(
-        f"  floor, {len(signs_c)}x{len(signs_q)}x{signs_c.shape[1]} Hamming matrix as sgemm "
+        f"  floor, {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming product as sgemm "
         f"({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
     )
 

@@ -17,7 +17,7 @@ from scene_images import (
     view_width_m,
 )
 
-from flie_bt.perception.scene import SceneRecognizer, SceneResult
+from flie_bt.perception.scene import SceneRecognizer, SceneResult, _Features
 
 TEXTURE_SHAPE = (640, 3200)  # 1.28 m x 6.4 m of facade at 2 mm a texel
 STEP_M = 0.373  # O_h at d = 1 m with the paper's table: one inspection step along the facade
@@ -39,6 +39,78 @@ def _recognizer_with_query(image, **kwargs):
     recognizer = SceneRecognizer(**kwargs)
     recognizer.set_query(image)
     return recognizer
+
+
+# ---------------------------------------------------------------------------------------------- matcher
+
+
+def _reference_matches(candidate, query, max_distance, ratio):
+    """Unique matches written plainly: XOR popcount distances, first-index nearest neighbours."""
+    distance = np.unpackbits(candidate[:, None, :] ^ query[None, :, :], axis=2).sum(axis=2)
+    matched = set()
+    for row in distance:
+        j = int(np.argmin(row))
+        if row[j] > max_distance or distance[:, j].min() < row[j]:
+            continue
+        if (
+            ratio is not None
+            and len(row) > 1
+            and not 2 * row[j] < np.float32(ratio) * np.float32(2 * np.partition(row, 1)[1])
+        ):
+            continue
+        matched.add(j)
+    return len(matched)
+
+
+def _descriptor_sets(rng):
+    """Query and candidate descriptors: related (bits flipped from query rows), duplicated rows (ties),
+    biased bit densities, and the all-ones rows that the packed product leaves to the ±1 product."""
+    for case in range(40):
+        n_query, n_candidate = (int(n) for n in rng.integers(1, 50, 2))
+        query = rng.random((n_query, 256)) < rng.uniform(0.05, 0.95)
+        source = query[rng.integers(0, n_query, n_candidate)]
+        candidate = source ^ (rng.random((n_candidate, 256)) < rng.uniform(0.0, 0.4))
+        query, candidate = np.packbits(query, axis=1), np.packbits(candidate, axis=1)
+        if case % 4 == 1:
+            candidate[-1] = candidate[0]  # two candidates tie for one query row
+            query[-1] = query[0]
+        if case % 4 == 2:
+            candidate[0], query[-1] = 0xAA, 0x55  # every h bit / every l bit set: the guard
+        if case % 4 == 3:
+            candidate[0], query[0] = 0xFF, 0xFF
+        yield query, candidate
+
+
+@pytest.mark.parametrize("ratio", [0.8, 1.0, None])
+@pytest.mark.parametrize("max_distance", [0, 64, 256])
+def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_distance):
+    rng = np.random.default_rng(7)
+    packed = SceneRecognizer(max_distance=max_distance, ratio=ratio)
+    unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False)
+    for query, candidate in _descriptor_sets(rng):
+        expected = _reference_matches(candidate, query, max_distance, ratio)
+        for recognizer in (packed, unpacked):
+            recognizer._start_loop(_Features(query))
+            assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
+
+
+def test_full_bit_pairs_are_left_to_the_unpacked_product():
+    # Every h bit of the candidate and every l bit of the query set: Z = 128 would carry into the
+    # packed distance and read 256 as 255.
+    recognizer = SceneRecognizer(max_distance=255, ratio=None)
+    recognizer._start_loop(_Features(np.full((1, 32), 0x55, np.uint8)))
+    assert recognizer._count_matches(_Features(np.full((1, 32), 0xAA, np.uint8)), recognizer._query) == 0
+    recognizer.max_distance = 256
+    assert recognizer._count_matches(_Features(np.full((1, 32), 0xAA, np.uint8)), recognizer._query) == 1
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_packed_and_unpacked_products_score_views_alike(textures, query_views, name):
+    packed = _recognizer_with_query(query_views[name])
+    unpacked = _recognizer_with_query(query_views[name], packed=False)
+    for k, offset in enumerate((0.0, 0.1, STEP_M, 1.0)):
+        view = render_view(textures[name], START_M + offset, noise_seed=10 + k)
+        assert packed.score(view) == unpacked.score(view)
 
 
 # ---------------------------------------------------------------------------------------------- similarity

@@ -32,9 +32,10 @@ lives in one method, ``SceneRecognizer._featureless``, which marks the result ``
 fallback for a dark or blurred camera (a full turn of the heading since I_q, issue 7) is SceneRecog's, which
 knows the capture poses.
 
-The module is pure (numpy and OpenCV only). Hamming distances are computed as one float32 matrix product of
-±1-unpacked descriptors (exact for 256-bit descriptors), about three times faster than OpenCV's
-brute-force Hamming matcher with cross-check on a single core.
+The module is pure (numpy and OpenCV only). Hamming distances come from one float32 matrix product (BLAS
+runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming matcher with
+cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the product is
+half as long as one over ±1-unpacked bits; see :func:`_packed_keys` for why it is exact.
 
 Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
 the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
@@ -72,13 +73,20 @@ class SceneResult:
 
 @dataclass(frozen=True)
 class _Features:
-    """Descriptors of one image, unpacked to ±1 float32 rows so a matrix product gives Hamming distances."""
+    """ORB descriptors of one image: (n, 32) uint8, 256 bits a row."""
 
-    signs: np.ndarray  # (n, bits) float32, +1 / -1
+    descriptors: np.ndarray
 
     @property
     def count(self) -> int:
-        return int(self.signs.shape[0])
+        return int(self.descriptors.shape[0])
+
+
+# A descriptor's 256 bits in np.unpackbits order, taken in pairs (h, l) = bits (2k, 2k + 1): the h bits
+# of a byte are 0xAA, the l bits 0x55.
+_HIGH_BITS, _LOW_BITS = 0xAA, 0x55
+_PACKED_WIDTH = 128 + 2  # a packed row: the bit pairs, then two popcount columns
+_DIGIT_MASK = 0x1FF << 7  # bits 7-15 of a packed product: 128 (256 - Hamming distance)
 
 
 class SceneRecognizer:
@@ -95,6 +103,8 @@ class SceneRecognizer:
         ratio: Lowe's ratio: best distance must be < ratio x second best (None disables the test).
         min_descriptors: fewer descriptors than this on the candidate or the query make it featureless.
         orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
+        packed: match on the packed product (:func:`_packed_keys`); False multiplies ±1-unpacked bits
+            (the previous path, twice the work: ``benchmarks/perception.py`` times one against the other).
     """
 
     def __init__(
@@ -109,6 +119,7 @@ class SceneRecognizer:
         ratio: float | None = 0.8,
         min_descriptors: int = 10,
         orb_options: Mapping[str, Any] | None = None,
+        packed: bool = True,
     ) -> None:
         if n_features < 1:
             raise ValueError(f"n_features must be >= 1, got {n_features}")
@@ -137,7 +148,11 @@ class SceneRecognizer:
         self.ratio = None if ratio is None else float(ratio)
         self.min_descriptors = int(min_descriptors)
         self._orb = cv2.ORB_create(nfeatures=self.n_features, **dict(orb_options or {}))
+        self.packed = bool(packed)
         self._query: _Features | None = None
+        self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)  # I_q's packed rows
+        self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffers
+        self._keys = np.empty(0, np.int32)
         self._scores: list[float] = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -172,7 +187,11 @@ class SceneRecognizer:
 
     def set_query(self, image: np.ndarray) -> None:
         """Start a loop: ``image`` becomes I_q; the threshold, the history and the guard are reset."""
-        self._query = self._features(image)
+        self._start_loop(self._features(image))
+
+    def _start_loop(self, query: _Features) -> None:
+        self._query = query
+        self._query_rows = _query_rows(query.descriptors)
         self._scores = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -239,34 +258,102 @@ class SceneRecognizer:
         return self._query
 
     def _features(self, image: np.ndarray) -> _Features:
-        """ORB descriptors of an RGB/RGBA/grayscale uint8 image, as ±1 rows (empty for a blank image)."""
+        """ORB descriptors of an RGB/RGBA/grayscale uint8 image (none for a blank image)."""
         gray = _to_gray(image)
         descriptors = None
         if gray.size:  # OpenCV asserts on an empty image; an empty frame is simply featureless
             _, descriptors = self._orb.detectAndCompute(gray, None)
         if descriptors is None or len(descriptors) == 0:
-            return _Features(np.empty((0, 256), np.float32))
-        bits = np.unpackbits(descriptors, axis=1).astype(np.float32)
-        return _Features(2.0 * bits - 1.0)
+            return _Features(np.empty((0, 32), np.uint8))
+        return _Features(descriptors)
 
     def _count_matches(self, candidate: _Features, query: _Features) -> int:
         """Unique matches: mutual nearest neighbours within ``max_distance``, passing the ratio test."""
         if candidate.count == 0 or query.count == 0:
             return 0
-        bits = candidate.signs.shape[1]
-        agree = candidate.signs @ query.signs.T  # = bits - 2 * Hamming distance, exact in float32
-        rows = np.arange(candidate.count)
-        best = np.argmax(agree, axis=1)  # candidate -> its nearest query descriptor
-        best_agree = agree[rows, best]
-        # Cross-check: the query descriptor's own nearest candidate is this one. A column maximum (cheaper
-        # than a column argmax) and a final count of distinct query descriptors keep ties one-to-one.
-        keep = best_agree >= agree.max(axis=0)[best]
-        keep &= (bits - best_agree) / 2.0 <= self.max_distance
-        if self.ratio is not None and query.count > 1:
-            agree[rows, best] = -np.inf
-            second_agree = agree.max(axis=1)
-            keep &= (bits - best_agree) < self.ratio * (bits - second_agree)
-        return int(np.unique(best[keep]).size)
+        if self.packed and _packing_is_exact(candidate.descriptors, query.descriptors):
+            keys, top, scale = self._packed_keys(candidate.descriptors), 128 * 256, 128
+        else:
+            signs_c, signs_q = (_signs(f.descriptors) for f in (candidate, query))
+            keys, top, scale = signs_c @ signs_q.T, 256, 2  # 256 - 2 x distance, exact in float32
+        return _unique_matches(keys, top, scale, self.max_distance, self.ratio)
+
+    def _packed_keys(self, candidate: np.ndarray) -> np.ndarray:
+        """128 (256 - Hamming distance) for every candidate x query pair, int32, in a reused buffer.
+
+        Two bits (h, l) of a candidate row become one float ``h + 256 l``; the query's matching pair
+        becomes ``256 h' + l'``, and two more columns carry the popcounts p, p'. A row of the product is
+        then, per pair, 65536 l h' + 256 (h h' + l l') + h l' summed, plus 128 (256 - p') - 128 p:
+
+            65536 X + 128 (256 - d) + Z,   d = p + p' - 2 (h h' + l l' summed) = Hamming distance,
+
+        with X = sum l h' <= 128 and Z = sum h l' <= 127 (``_packing_is_exact``). Every partial sum is an
+        integer below 2^24, so float32 holds it exactly in any summation order, and bits 7-15 of the
+        integer are 128 (256 - d) (256 - d <= 256 < 512). Half the multiply-adds of the ±1 product.
+        """
+        n, m = len(candidate), len(self._query_rows)
+        if self._product.size < n * m:
+            self._product = np.empty(n * m, np.float32)
+            self._keys = np.empty(n * m, np.int32)
+        product = np.matmul(
+            _candidate_rows(candidate), self._query_rows.T, out=self._product[: n * m].reshape(n, m)
+        )
+        keys = self._keys[: n * m].reshape(n, m)
+        np.copyto(keys, product, casting="unsafe")
+        return np.bitwise_and(keys, _DIGIT_MASK, out=keys)
+
+
+def _candidate_rows(descriptors: np.ndarray) -> np.ndarray:
+    """The candidate side of the packed product: ``h + 256 l`` per bit pair, 1, p."""
+    rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view("<u2")  # h + 256 l
+    rows[:, -2] = 1.0
+    rows[:, -1] = bits.sum(axis=1, dtype=np.float32)
+    return rows
+
+
+def _query_rows(descriptors: np.ndarray) -> np.ndarray:
+    """The query side of the packed product: ``256 h + l`` per bit pair, 128 (256 - p), -128."""
+    n = len(descriptors)
+    rows = np.empty((n, _PACKED_WIDTH), np.float32)
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view(">u2")  # 256 h + l
+    rows[:, -2] = 128.0 * (256.0 - bits.sum(axis=1, dtype=np.float32))
+    rows[:, -1] = -128.0
+    return rows
+
+
+def _packing_is_exact(candidate: np.ndarray, query: np.ndarray) -> bool:
+    """Z = sum h l' reaches 128 only when a candidate has every h bit and a query row every l bit set
+    (then Z would carry into the distance's bits); such rows are never met, the ±1 product takes them."""
+    full_high = (np.bitwise_and(candidate, _HIGH_BITS) == _HIGH_BITS).all(axis=1).any()
+    full_low = (np.bitwise_and(query, _LOW_BITS) == _LOW_BITS).all(axis=1).any()
+    return not (full_high and full_low)
+
+
+def _signs(descriptors: np.ndarray) -> np.ndarray:
+    """Descriptors unpacked to ±1 float32 rows: their product is 256 - 2 x Hamming distance."""
+    return 2.0 * np.unpackbits(descriptors, axis=1).astype(np.float32) - 1.0
+
+
+def _unique_matches(keys: np.ndarray, top: int, scale: int, max_distance: int, ratio: float | None) -> int:
+    """Unique matches from ``keys = top - scale x Hamming distance`` per candidate x query pair (the ±1
+    product: 256 - 2 d; the packed one: 128 (256 - d)); ``keys`` is overwritten."""
+    rows = np.arange(keys.shape[0])
+    best = np.argmax(keys, axis=1)  # candidate -> its nearest query descriptor
+    best_key = keys[rows, best]
+    # Cross-check: the query descriptor's own nearest candidate is this one. A column maximum (cheaper
+    # than a column argmax) and a final count of distinct query descriptors keep ties one-to-one.
+    keep = best_key >= keys.max(axis=0)[best]
+    half_scale = scale // 2
+    twice_best = ((top - best_key) // half_scale).astype(np.float32)  # 2 d, exact
+    keep &= twice_best / 2.0 <= max_distance
+    if ratio is not None and keys.shape[1] > 1:
+        keys[rows, best] = np.iinfo(keys.dtype).min if keys.dtype.kind == "i" else -np.inf
+        twice_second = ((top - keys.max(axis=1)) // half_scale).astype(np.float32)
+        keep &= twice_best < ratio * twice_second  # in float32, as the ±1 product always did
+    return int(np.unique(best[keep]).size)
 
 
 def _to_gray(image: np.ndarray) -> np.ndarray:
