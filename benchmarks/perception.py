@@ -39,6 +39,20 @@ sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy
 faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
 order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
 on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
+Above that floor the step spends ~2.5 ms making the scatter-adds' inputs. The script times each stage of
+``filter_frame`` alone on its hot workspace (``stage, ...`` lines; quiet-core figures for the face):
+reorder the frame into scatter order (one strided copy, ~0.2 ms: the order that saves ~0.8 ms in the
+scatter-adds), the bounds (~0.2 ms: ``cv2.inRange`` tests range, lateral bound and NaN/Inf/0 at once;
+the ground mask touches only the rows the plane cuts), x and y in voxels (~0.25 ms: two float32
+products, the keys' input and two of the three sums), the voxel index (~0.7 ms: three floors, two
+``cv2`` combines, the trash bins, then float32 -> int32 -> intp, as ``np.bincount`` takes intp and
+numpy's direct float32 -> int64 cast is slower than the two), the sums (~0.5 ms above the scatter-adds:
+float64 weights, which ``np.bincount`` requires, the count riding on z). Each pass reads and writes
+1.6-3.3 MB; inside the step they cost ~1.4x what they cost alone (the frame's ~24 MB of buffers do not
+stay in cache). Tried for issue 15, exact but no faster, so not kept: the stages on 24- to 160-row chunks
+(intermediates in L2), x and y written straight to float64 (two copies fewer, slower floors), the last
+combine straight to int32 (``cv2.addWeighted`` with an int32 output). 3 ms would need these ~18 passes
+in ~1 ms, i.e. fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
 ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
 and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
@@ -76,7 +90,12 @@ from scipy.spatial import cKDTree  # noqa: E402
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import (  # noqa: E402
     FilterParams,
+    _apply_ground_mask,
+    _centroids,
+    _geometry,
     _scatter_block,
+    _to_scatter_order,
+    _voxel_bins,
     depth_to_points,
     filter_frame,
     nearest_point,
@@ -232,6 +251,38 @@ def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
     bins = scatter_order(bins)
     weights = [scatter_order(wt) for wt in weights]
     return lambda: [np.bincount(bins, weights=wt, minlength=n) for wt in weights]
+
+
+def filter_stages(frame: Frame, params: FilterParams) -> list[tuple[str, Callable[[], object]]]:
+    """``filter_frame``'s stages, each re-run alone on the workspace that one call on ``frame`` filled
+    (inputs hot in cache, so each is a lower bound of its cost inside the step)."""
+    filter_frame(frame.depth, CAMERA, frame.transform, params)
+    geo = _geometry(CAMERA, params)
+    buf = geo.workspace.cached
+    rotation, translation = frame.transform[:3, :3], frame.transform[:3, 3]
+    z, mask, xs, ys = buf["z"], buf["mask"], buf["xs"], buf["ys"]
+
+    def bounds() -> None:
+        cv2.inRange(z, geo.lo, geo.hi, dst=mask)
+        _apply_ground_mask(mask, z, geo, rotation[2], float(translation[2]), params)
+
+    def optical_xy() -> None:
+        np.multiply(z, geo.ax, out=xs)
+        np.multiply(z, geo.by, out=ys)
+
+    return [
+        ("reorder the frame (1 strided copy)", lambda: _to_scatter_order(frame.depth, geo.block, z)),
+        ("bounds (inRange, ground rows)", bounds),
+        ("x, y in voxels (2 products)", optical_xy),
+        (
+            "voxel index (8 passes: floor x3, combine x2, trash, to int32, to intp)",
+            lambda: _voxel_bins(z, xs, ys, mask, geo, buf),
+        ),
+        (
+            "sums and centroids (4 weight passes, 3 bincounts, the kept bins)",
+            lambda: _centroids(z, xs, ys, buf["bins"], geo, rotation, translation, params, buf["w64"]),
+        ),
+    ]
 
 
 # --------------------------------------------------------------------------------------- ORB pair
@@ -392,6 +443,11 @@ def main() -> None:
         figures.append(figure(f"planning_step_{frame.name}_848x480", timing, floor.wall_ms))
         print(f"  planning step: fast {timing.text()} (literal)")
         print(f"  floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} (the fast step)")
+        stage_ms = []
+        for label, stage in filter_stages(frame, params):
+            stage_ms.append(interleaved(stage, lambda f=frame: fast_step(f, params, planner), 60, 10).wall_ms)
+            print(f"    stage, {label}: {stage_ms[-1]:.3f} ms")
+        print(f"    stages alone sum to {sum(stage_ms):.3f} ms of the step's {timing.wall_ms:.3f} ms")
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]

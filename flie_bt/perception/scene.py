@@ -150,7 +150,7 @@ class SceneRecognizer:
         self._orb = cv2.ORB_create(nfeatures=self.n_features, **dict(orb_options or {}))
         self.packed = bool(packed)
         self._query: _Features | None = None
-        self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)  # I_q's packed rows
+        self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)
         self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffers
         self._keys = np.empty(0, np.int32)
         self._scores: list[float] = []
@@ -191,7 +191,8 @@ class SceneRecognizer:
 
     def _start_loop(self, query: _Features) -> None:
         self._query = query
-        self._query_rows = _query_rows(query.descriptors)
+        # I_q's side of the product, made once a loop: packed rows, or ±1 rows for packed=False.
+        self._query_rows = (_query_rows if self.packed else _signs)(query.descriptors)
         self._scores = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -274,8 +275,9 @@ class SceneRecognizer:
         if self.packed and _packing_is_exact(candidate.descriptors, query.descriptors):
             keys, top, scale = self._packed_keys(candidate.descriptors), 128 * 256, 128
         else:
-            signs_c, signs_q = (_signs(f.descriptors) for f in (candidate, query))
-            keys, top, scale = signs_c @ signs_q.T, 256, 2  # 256 - 2 x distance, exact in float32
+            signs_q = _signs(query.descriptors) if self.packed else self._query_rows
+            keys = _signs(candidate.descriptors) @ signs_q.T  # 256 - 2 x distance, exact in float32
+            top, scale = 256, 2
         return _unique_matches(keys, top, scale, self.max_distance, self.ratio)
 
     def _packed_keys(self, candidate: np.ndarray) -> np.ndarray:
