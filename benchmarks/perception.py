@@ -22,7 +22,7 @@ as on a real sensor.
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
 a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
-with two descriptor bits packed per float (130 columns, exact: ``scene._packed_keys``). Baseline
+with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_keys``). Baseline
 (``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
 from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
 ``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
@@ -56,9 +56,9 @@ in ~1 ms, i.e. fewer passes than numpy can fuse (the fused C loop above: 3.3 ms)
 ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
 and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
-packed one; three bits a float do not fit float32's 24 bits). Above the floor: the product's two
-elementwise passes (to int32, mask the distance's bits) and the matcher's row and column maxima, ~0.8
-ms. The figures print ``floor_ms`` next to ``median_ms``.
+packed one; three bits a float do not fit float32's 24 bits). Above the floor: one elementwise pass
+(mask the distance's bits out of the product's float32 bit pattern), the matcher's row and column
+maxima and argmax, the grey conversion, ~0.8 ms. The figures print ``floor_ms`` next to ``median_ms``.
 
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
 to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load

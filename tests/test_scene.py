@@ -94,14 +94,18 @@ def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_dis
             assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
 
 
-def test_full_bit_pairs_are_left_to_the_unpacked_product():
-    # Every h bit of the candidate and every l bit of the query set: Z = 128 would carry into the
-    # packed distance and read 256 as 255.
-    recognizer = SceneRecognizer(max_distance=255, ratio=None)
-    recognizer._start_loop(_Features(np.full((1, 32), 0x55, np.uint8)))
-    assert recognizer._count_matches(_Features(np.full((1, 32), 0xAA, np.uint8)), recognizer._query) == 0
-    recognizer.max_distance = 256
-    assert recognizer._count_matches(_Features(np.full((1, 32), 0xAA, np.uint8)), recognizer._query) == 1
+@pytest.mark.parametrize(
+    "candidate_byte, query_byte, distance", [(0xAA, 0x55, 256), (0xAA, 0xFF, 128), (0xFF, 0xAA, 128)]
+)
+def test_full_bit_pairs_are_left_to_the_unpacked_product(candidate_byte, query_byte, distance):
+    # Every h bit of one side and every l bit of the other set: the packed product's junk sums reach 128
+    # and would carry into the distance's bits (Z) or past float32's 24 bits (X).
+    recognizer = SceneRecognizer(max_distance=distance - 1, ratio=None)
+    recognizer._start_loop(_Features(np.full((1, 32), query_byte, np.uint8)))
+    candidate = _Features(np.full((1, 32), candidate_byte, np.uint8))
+    assert recognizer._count_matches(candidate, recognizer._query) == 0
+    recognizer.max_distance = distance
+    assert recognizer._count_matches(candidate, recognizer._query) == 1
 
 
 @pytest.mark.parametrize("name", FAMILIES)

@@ -35,7 +35,7 @@ knows the capture poses.
 The module is pure (numpy and OpenCV only). Hamming distances come from one float32 matrix product (BLAS
 runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming matcher with
 cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the product is
-half as long as one over ±1-unpacked bits; see :func:`_packed_keys` for why it is exact.
+half as long as one over ±1-unpacked bits; see ``SceneRecognizer._packed_keys`` for why it is exact.
 
 Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
 the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
@@ -84,7 +84,8 @@ class _Features:
 
 # A descriptor's 256 bits in np.unpackbits order, taken in pairs (h, l) = bits (2k, 2k + 1): the h bits
 # of a byte are 0xAA, the l bits 0x55.
-_HIGH_BITS, _LOW_BITS = 0xAA, 0x55
+_PAIR_BITS = (0xAA, 0x55)
+_POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.float32)
 _PACKED_WIDTH = 128 + 2  # a packed row: the bit pairs, then two popcount columns
 _DIGIT_MASK = 0x1FF << 7  # bits 7-15 of a packed product: 128 (256 - Hamming distance)
 
@@ -103,7 +104,7 @@ class SceneRecognizer:
         ratio: Lowe's ratio: best distance must be < ratio x second best (None disables the test).
         min_descriptors: fewer descriptors than this on the candidate or the query make it featureless.
         orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
-        packed: match on the packed product (:func:`_packed_keys`); False multiplies ±1-unpacked bits
+        packed: match on the packed product (:meth:`_packed_keys`); False multiplies ±1-unpacked bits
             (the previous path, twice the work: ``benchmarks/perception.py`` times one against the other).
     """
 
@@ -151,8 +152,8 @@ class SceneRecognizer:
         self.packed = bool(packed)
         self._query: _Features | None = None
         self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)
-        self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffers
-        self._keys = np.empty(0, np.int32)
+        self._query_bit_counts = (0, 0)
+        self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffer
         self._scores: list[float] = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -193,6 +194,7 @@ class SceneRecognizer:
         self._query = query
         # I_q's side of the product, made once a loop: packed rows, or ±1 rows for packed=False.
         self._query_rows = (_query_rows if self.packed else _signs)(query.descriptors)
+        self._query_bit_counts = _bit_counts(query.descriptors)
         self._scores = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -272,7 +274,7 @@ class SceneRecognizer:
         """Unique matches: mutual nearest neighbours within ``max_distance``, passing the ratio test."""
         if candidate.count == 0 or query.count == 0:
             return 0
-        if self.packed and _packing_is_exact(candidate.descriptors, query.descriptors):
+        if self.packed and self._packing_is_exact(candidate.descriptors):
             keys, top, scale = self._packed_keys(candidate.descriptors), 128 * 256, 128
         else:
             signs_q = _signs(query.descriptors) if self.packed else self._query_rows
@@ -280,58 +282,67 @@ class SceneRecognizer:
             top, scale = 256, 2
         return _unique_matches(keys, top, scale, self.max_distance, self.ratio)
 
+    def _packing_is_exact(self, candidate: np.ndarray) -> bool:
+        """Whether the packed product's junk sums stay in their digits: Z <= 127 and X <= 126 (see
+        :meth:`_packed_keys`). Z is at most the candidate's count of set h bits and the query row's of
+        set l bits, X the same with h and l swapped; only rows with (almost) all 128 set reach the bounds,
+        which ORB never makes (about half its bits are set), and then the ±1 product is used."""
+        query_low, query_high = self._query_bit_counts
+        if query_low <= 127 and query_high <= 126:
+            return True
+        high, low = (_POPCOUNT[np.bitwise_and(candidate, bits)].sum(axis=1).max() for bits in _PAIR_BITS)
+        return min(high, query_low) <= 127 and min(low, query_high) <= 126
+
     def _packed_keys(self, candidate: np.ndarray) -> np.ndarray:
         """128 (256 - Hamming distance) for every candidate x query pair, int32, in a reused buffer.
 
         Two bits (h, l) of a candidate row become one float ``h + 256 l``; the query's matching pair
-        becomes ``256 h' + l'``, and two more columns carry the popcounts p, p'. A row of the product is
-        then, per pair, 65536 l h' + 256 (h h' + l l') + h l' summed, plus 128 (256 - p') - 128 p:
+        becomes ``256 h' + l'``, and two more columns carry the popcounts p, p' and a bias. A row of the
+        product is then, per pair, 65536 l h' + 256 (h h' + l l') + h l' summed, plus 2^23 + 128 (256 - p')
+        - 128 p:
 
-            65536 X + 128 (256 - d) + Z,   d = p + p' - 2 (h h' + l l' summed) = Hamming distance,
+            2^23 + 65536 X + 128 (256 - d) + Z,   d = p + p' - 2 (h h' + l l' summed) = Hamming distance,
 
-        with X = sum l h' <= 128 and Z = sum h l' <= 127 (``_packing_is_exact``). Every partial sum is an
-        integer below 2^24, so float32 holds it exactly in any summation order, and bits 7-15 of the
-        integer are 128 (256 - d) (256 - d <= 256 < 512). Half the multiply-adds of the ±1 product.
+        with X = sum l h' <= 126 and Z = sum h l' <= 127 (:meth:`_packing_is_exact`). Every partial sum
+        is an integer below 2^24, so float32 holds it exactly in any summation order; the result lies in
+        [2^23, 2^24), where a float32's low 23 bits are the integer's own, so bits 7-15 of the float's bit
+        pattern are 128 (256 - d) (256 - d <= 256 < 512): one mask, no conversion. Half the multiply-adds
+        of the ±1 product.
         """
         n, m = len(candidate), len(self._query_rows)
         if self._product.size < n * m:
             self._product = np.empty(n * m, np.float32)
-            self._keys = np.empty(n * m, np.int32)
         product = np.matmul(
             _candidate_rows(candidate), self._query_rows.T, out=self._product[: n * m].reshape(n, m)
         )
-        keys = self._keys[: n * m].reshape(n, m)
-        np.copyto(keys, product, casting="unsafe")
+        keys = product.view(np.int32)
         return np.bitwise_and(keys, _DIGIT_MASK, out=keys)
 
 
 def _candidate_rows(descriptors: np.ndarray) -> np.ndarray:
     """The candidate side of the packed product: ``h + 256 l`` per bit pair, 1, p."""
     rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
-    bits = np.unpackbits(descriptors, axis=1)
-    rows[:, :-2] = bits.view("<u2")  # h + 256 l
+    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view("<u2")  # h + 256 l
     rows[:, -2] = 1.0
-    rows[:, -1] = bits.sum(axis=1, dtype=np.float32)
+    rows[:, -1] = _POPCOUNT[descriptors].sum(axis=1)
     return rows
 
 
 def _query_rows(descriptors: np.ndarray) -> np.ndarray:
-    """The query side of the packed product: ``256 h + l`` per bit pair, 128 (256 - p), -128."""
-    n = len(descriptors)
-    rows = np.empty((n, _PACKED_WIDTH), np.float32)
-    bits = np.unpackbits(descriptors, axis=1)
-    rows[:, :-2] = bits.view(">u2")  # 256 h + l
-    rows[:, -2] = 128.0 * (256.0 - bits.sum(axis=1, dtype=np.float32))
+    """The query side of the packed product: ``256 h + l`` per bit pair, 2^23 + 128 (256 - p), -128."""
+    rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
+    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view(">u2")  # 256 h + l
+    rows[:, -2] = 2.0**23 + 128.0 * (256.0 - _POPCOUNT[descriptors].sum(axis=1))
     rows[:, -1] = -128.0
     return rows
 
 
-def _packing_is_exact(candidate: np.ndarray, query: np.ndarray) -> bool:
-    """Z = sum h l' reaches 128 only when a candidate has every h bit and a query row every l bit set
-    (then Z would carry into the distance's bits); such rows are never met, the ±1 product takes them."""
-    full_high = (np.bitwise_and(candidate, _HIGH_BITS) == _HIGH_BITS).all(axis=1).any()
-    full_low = (np.bitwise_and(query, _LOW_BITS) == _LOW_BITS).all(axis=1).any()
-    return not (full_high and full_low)
+def _bit_counts(descriptors: np.ndarray) -> tuple[int, int]:
+    """The most l bits and the most h bits set in any row (0, 0 without rows)."""
+    if len(descriptors) == 0:
+        return 0, 0
+    high, low = (int(_POPCOUNT[np.bitwise_and(descriptors, bits)].sum(axis=1).max()) for bits in _PAIR_BITS)
+    return low, high
 
 
 def _signs(descriptors: np.ndarray) -> np.ndarray:
