@@ -49,16 +49,20 @@ products, the keys' input and two of the three sums), the voxel index (~0.7 ms: 
 numpy's direct float32 -> int64 cast is slower than the two), the sums (~0.5 ms above the scatter-adds:
 float64 weights, which ``np.bincount`` requires, the count riding on z). Each pass reads and writes
 1.6-3.3 MB; inside the step they cost ~1.4x what they cost alone (the frame's ~24 MB of buffers do not
-stay in cache). Tried for issue 15, exact but no faster, so not kept: the stages on 24- to 160-row chunks
-(intermediates in L2), x and y written straight to float64 (two copies fewer, slower floors), the last
-combine straight to int32 (``cv2.addWeighted`` with an int32 output). 3 ms would need these ~18 passes
-in ~1 ms, i.e. fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
+stay in cache). Tried for issue 15, exact but no faster, so not kept: the stages on 24- to 160-row
+chunks (intermediates in L2), x and y written straight to float64 (two copies fewer, ~10 % slower in
+all), the last combine straight to int32 (``cv2.addWeighted`` with an int32 output), scalar bounds for
+``cv2.inRange`` (it is compute-bound: same 0.15 ms). 3 ms would need these ~18 passes in ~1 ms, i.e.
+fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
 ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
 and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
 packed one; three bits a float do not fit float32's 24 bits). Above the floor: one elementwise pass
 (mask the distance's bits out of the product's float32 bit pattern), the matcher's row and column
-maxima and argmax, the grey conversion, ~0.8 ms. The figures print ``floor_ms`` next to ``median_ms``.
+maxima and argmax, the grey conversion, ~0.8 ms. ORB on 4 pyramid levels instead of 8 detects ~17 %
+faster and left the single-structure mission's revisits unchanged, but moves every γ (a shifted view in
+``tests/test_scene.py`` falls to 0.347 against its bound 0.35): not taken, the paper's ORB is kept.
+The figures print ``floor_ms`` next to ``median_ms``.
 
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
 to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load
