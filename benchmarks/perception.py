@@ -57,11 +57,14 @@ fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
 ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
 and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
-packed one; three bits a float do not fit float32's 24 bits). Above the floor: one elementwise pass
-(mask the distance's bits out of the product's float32 bit pattern), the matcher's row and column
-maxima and argmax, the grey conversion, ~0.8 ms. ORB on 4 pyramid levels instead of 8 detects ~17 %
-faster and left the single-structure mission's revisits unchanged, but moves every γ (a shifted view in
-``tests/test_scene.py`` falls to 0.347 against its bound 0.35): not taken, the paper's ORB is kept.
+packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
+conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
+masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
+and second-best row maximum (~0.6 ms: three passes over the 4 MB matrix; the second best only on the
+rows still in was slower on a related pair, the copy costing what the pass saves). ORB on 4 pyramid
+levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
+but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
+not taken, the paper's ORB is kept.
 The figures print ``floor_ms`` next to ``median_ms``.
 
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
