@@ -40,7 +40,7 @@ faster; a fused C loop doing the whole filter in one pass took ~4 ms in image or
 order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
 on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
 Above that floor the step spends ~2.5 ms making the scatter-adds' inputs. The script times each stage of
-``filter_frame`` alone on its hot workspace (``stage, ...`` lines; quiet-core figures for the face):
+``filter_frame`` alone on its hot workspace (``stage, ...`` lines; figures for the face, shared core):
 reorder the frame into scatter order (one strided copy, ~0.2 ms: the order that saves ~0.8 ms in the
 scatter-adds), the bounds (~0.2 ms: ``cv2.inRange`` tests range, lateral bound and NaN/Inf/0 at once;
 the ground mask touches only the rows the plane cuts), x and y in voxels (~0.25 ms: two float32
@@ -60,7 +60,7 @@ and numpy's ``bitwise_count`` were slower than the 256-column product, which tak
 packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
 conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
 masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
-and second-best row maximum (~0.6 ms: three passes over the 4 MB matrix; the second best only on the
+and second-best row maximum (~0.7 ms: three passes over the 4 MB matrix; the second best only on the
 rows still in was slower on a related pair, the copy costing what the pass saves). ORB on 4 pyramid
 levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
 but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
