@@ -21,11 +21,14 @@ as on a real sensor.
 
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
-a shifted and slightly rotated view of the query). Baseline: the textbook implementation of the same
-score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the same ratio
-test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's descriptors
-precomputed, as the recogniser stores them). The figure's target is the absolute 15 ms per frame; the
-baseline only shows what the recogniser's matcher saves.
+a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
+with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_keys``). Baseline
+(``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
+from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
+``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
+the same score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the
+same ratio test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's
+descriptors precomputed, as the recogniser stores them). Issue 15's target is 10 ms per frame.
 
 Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
 from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
@@ -36,9 +39,33 @@ sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy
 faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
 order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
 on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
-ORB: ``cv2.ORB.detectAndCompute`` alone plus the 1000 x 1000 x 256 Hamming matrix as one float32 ``sgemm``
-(BLAS near the core's peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower). The
-figures print ``floor_ms`` next to ``median_ms``.
+Above that floor the step spends ~2.5 ms making the scatter-adds' inputs. The script times each stage of
+``filter_frame`` alone on its hot workspace (``stage, ...`` lines; figures for the face, shared core):
+reorder the frame into scatter order (one strided copy, ~0.2 ms: the order that saves ~0.8 ms in the
+scatter-adds), the bounds (~0.2 ms: ``cv2.inRange`` tests range, lateral bound and NaN/Inf/0 at once;
+the ground mask touches only the rows the plane cuts), x and y in voxels (~0.25 ms: two float32
+products, the keys' input and two of the three sums), the voxel index (~0.7 ms: three floors, two
+``cv2`` combines, the trash bins, then float32 -> int32 -> intp, as ``np.bincount`` takes intp and
+numpy's direct float32 -> int64 cast is slower than the two), the sums (~0.5 ms above the scatter-adds:
+float64 weights, which ``np.bincount`` requires, the count riding on z). Each pass reads and writes
+1.6-3.3 MB; inside the step they cost ~1.4x what they cost alone (the frame's ~24 MB of buffers do not
+stay in cache). Tried for issue 15, exact but no faster, so not kept: the stages on 24- to 160-row
+chunks (intermediates in L2), x and y written straight to float64 (two copies fewer, ~10 % slower in
+all), the last combine straight to int32 (``cv2.addWeighted`` with an int32 output), scalar bounds for
+``cv2.inRange`` (it is compute-bound: same 0.15 ms). 3 ms would need these ~18 passes in ~1 ms, i.e.
+fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
+ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
+1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
+and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
+packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
+conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
+masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
+and second-best row maximum (~0.7 ms: three passes over the 4 MB matrix; the second best only on the
+rows still in was slower on a related pair, the copy costing what the pass saves). ORB on 4 pyramid
+levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
+but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
+not taken, the paper's ORB is kept.
+The figures print ``floor_ms`` next to ``median_ms``.
 
 Everything runs on one core: OMP/OpenBLAS/MKL threads are set to 1 before numpy is imported and OpenCV's
 to 1. Fast and baseline are interleaved (a batch of fast calls, then one baseline call) so that load
@@ -70,13 +97,18 @@ from scipy.spatial import cKDTree  # noqa: E402
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import (  # noqa: E402
     FilterParams,
+    _apply_ground_mask,
+    _centroids,
+    _geometry,
     _scatter_block,
+    _to_scatter_order,
+    _voxel_bins,
     depth_to_points,
     filter_frame,
     nearest_point,
     voxel_downsample,
 )
-from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
+from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _query_rows  # noqa: E402
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -226,6 +258,38 @@ def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
     bins = scatter_order(bins)
     weights = [scatter_order(wt) for wt in weights]
     return lambda: [np.bincount(bins, weights=wt, minlength=n) for wt in weights]
+
+
+def filter_stages(frame: Frame, params: FilterParams) -> list[tuple[str, Callable[[], object]]]:
+    """``filter_frame``'s stages, each re-run alone on the workspace that one call on ``frame`` filled
+    (inputs hot in cache, so each is a lower bound of its cost inside the step)."""
+    filter_frame(frame.depth, CAMERA, frame.transform, params)
+    geo = _geometry(CAMERA, params)
+    buf = geo.workspace.cached
+    rotation, translation = frame.transform[:3, :3], frame.transform[:3, 3]
+    z, mask, xs, ys = buf["z"], buf["mask"], buf["xs"], buf["ys"]
+
+    def bounds() -> None:
+        cv2.inRange(z, geo.lo, geo.hi, dst=mask)
+        _apply_ground_mask(mask, z, geo, rotation[2], float(translation[2]), params)
+
+    def optical_xy() -> None:
+        np.multiply(z, geo.ax, out=xs)
+        np.multiply(z, geo.by, out=ys)
+
+    return [
+        ("reorder the frame (1 strided copy)", lambda: _to_scatter_order(frame.depth, geo.block, z)),
+        ("bounds (inRange, ground rows)", bounds),
+        ("x, y in voxels (2 products)", optical_xy),
+        (
+            "voxel index (8 passes: floor x3, combine x2, trash, to int32, to intp)",
+            lambda: _voxel_bins(z, xs, ys, mask, geo, buf),
+        ),
+        (
+            "sums and centroids (4 weight passes, 3 bincounts, the kept bins)",
+            lambda: _centroids(z, xs, ys, buf["bins"], geo, rotation, translation, params, buf["w64"]),
+        ),
+    ]
 
 
 # --------------------------------------------------------------------------------------- ORB pair
@@ -386,6 +450,11 @@ def main() -> None:
         figures.append(figure(f"planning_step_{frame.name}_848x480", timing, floor.wall_ms))
         print(f"  planning step: fast {timing.text()} (literal)")
         print(f"  floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} (the fast step)")
+        stage_ms = []
+        for label, stage in filter_stages(frame, params):
+            stage_ms.append(interleaved(stage, lambda f=frame: fast_step(f, params, planner), 60, 10).wall_ms)
+            print(f"    stage, {label}: {stage_ms[-1]:.3f} ms")
+        print(f"    stages alone sum to {sum(stage_ms):.3f} ms of the step's {timing.wall_ms:.3f} ms")
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]
@@ -403,33 +472,35 @@ def main() -> None:
     query = view(tex, 0.0, 0.0, 1.0)
     candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
     recognizer = SceneRecognizer()
-    recognizer.set_query(query)
+    previous = SceneRecognizer(packed=False)  # the ±1 product over all 256 bits
+    for r in (recognizer, previous):
+        r.set_query(query)
     textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
     similarity, n_matches, n_desc = recognizer.score(candidate)
     print(
-        f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), textbook γ = "
-        f"{textbook.score(candidate):.3f}, self γ = {recognizer.score(query)[0]:.3f}"
+        f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), previous (±1 product) γ = "
+        f"{previous.score(candidate)[0]:.3f}, textbook γ = {textbook.score(candidate):.3f}, "
+        f"self γ = {recognizer.score(query)[0]:.3f}"
     )
-    timing = interleaved(
-        lambda: recognizer.score(candidate),
-        lambda: textbook.score(candidate),
-        max(30, args.repeats // 4),
-        max(10, args.baseline_repeats),
-    )
+    score = lambda: recognizer.score(candidate)  # noqa: E731
+    orb_repeats, orb_baseline_repeats = max(30, args.repeats // 4), max(10, args.baseline_repeats)
+    timing = interleaved(score, lambda: previous.score(candidate), orb_repeats, orb_baseline_repeats)
+    vs_textbook = interleaved(score, lambda: textbook.score(candidate), orb_repeats, orb_baseline_repeats)
     orb = cv2.ORB_create(nfeatures=recognizer.n_features)
     gray = cv2.cvtColor(candidate, cv2.COLOR_RGB2GRAY)
     _, desc_c = orb.detectAndCompute(gray, None)
     _, desc_q = orb.detectAndCompute(cv2.cvtColor(query, cv2.COLOR_RGB2GRAY), None)
-    signs_c, signs_q = (2.0 * np.unpackbits(d, axis=1).astype(np.float32) - 1.0 for d in (desc_c, desc_q))
-    score = lambda: recognizer.score(candidate)  # noqa: E731
+    rows_c, rows_q = _candidate_rows(desc_c), _query_rows(desc_q)
     detect = interleaved(lambda: orb.detectAndCompute(gray, None), score, 40, 10)
-    gemm = interleaved(lambda: signs_c @ signs_q.T, score, 40, 10)
-    gflops = 2.0 * len(signs_c) * len(signs_q) * signs_c.shape[1] / gemm.cpu_ms * 1e-6
+    gemm = interleaved(lambda: rows_c @ rows_q.T, score, 40, 10)
+    gflops = 2.0 * len(rows_c) * len(rows_q) * rows_c.shape[1] / gemm.cpu_ms * 1e-6
     figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
-    print(f"  ORB score: recogniser {timing.text()} (textbook OpenCV)")
+    figures.append(figure("orb_score_848x480_vs_textbook", vs_textbook))
+    print(f"  ORB score: recogniser {timing.text()} (previous: the ±1 product)")
+    print(f"  ORB score: recogniser {vs_textbook.text()} (textbook OpenCV)")
     print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
     print(
-        f"  floor, {len(signs_c)}x{len(signs_q)}x{signs_c.shape[1]} Hamming matrix as sgemm "
+        f"  floor, {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming product as sgemm "
         f"({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
     )
 
