@@ -10,6 +10,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from flie_bt.backends.base import ReferenceRefusedError
 from flie_bt.behaviours import Inspect as _Inspect
 from flie_bt.behaviours import SceneRecog
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
@@ -297,3 +298,38 @@ def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     finished = harness.get("inspected/pois")
     assert len(finished) == 3 and np.all(finished[:, 1] < 1.5)  # BOX's two and this last view's POI
     assert all(p[1] < 1.5 for p in harness.get("inspection/pois"))
+
+
+class RefusesNear:
+    """A test double of the safety layer: refuses every reference within ``clearance`` of ``obstacle``
+    (ReferenceRefusedError carrying the obstacle, as SafeBackend's refusal of a reference too near a
+    seen voxel does); the rest reach the backend."""
+
+    def __init__(self, backend, obstacle, clearance: float = 0.5):
+        self._backend, self.obstacle, self.clearance = backend, np.asarray(obstacle, dtype=float), clearance
+        self.refused = 0
+
+    def set_reference(self, reference) -> None:
+        if np.linalg.norm(reference.position - self.obstacle) < self.clearance:
+            self.refused += 1
+            raise ReferenceRefusedError("safety: too near a seen obstacle (test double)", self.obstacle, 0.5)
+        self._backend.set_reference(reference)
+
+    def __getattr__(self, name: str):
+        return getattr(self._backend, name)
+
+
+def test_a_view_pose_refused_as_too_near_a_seen_obstacle_is_moved_clear_of_it_and_sent_again():
+    planned = next_view_pose(np.array([0.5, 0.0, 1.0]), np.array([1.5, 0.0, 1.0]), InspectionParams())
+    obstacle = planned.position + np.array([0.0, 0.3, 0.0])  # 0.3 m beside the second view pose
+    b = RefusesNear(facing(BOX), obstacle)
+    harness = Harness(Inspect(hold_standoff=True), b)
+    assert harness.tick(2) == Status.RUNNING
+    assert b.refused == 1
+    sent = b.references[-1].position
+    assert np.linalg.norm(sent - obstacle) == pytest.approx(0.6, abs=1e-6)  # clearance + clear_margin
+    assert np.linalg.norm(sent - planned.position) < 0.35  # a near miss, moved just clear
+    strict = RefusesNear(facing(BOX), obstacle)
+    off = Harness(Inspect(hold_standoff=True, clear_margin=0.0), strict)
+    off.tick(2)
+    assert off.status == Status.FAILURE and "ReferenceRefusedError" in off.feedback

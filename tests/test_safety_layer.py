@@ -68,9 +68,13 @@ def test_a_reference_next_to_a_seen_wall_is_refused_with_the_reason() -> None:
     layer = SafeBackend(backend, SafetyParams())
     layer.frame()
     sent = len(backend.references)
-    with pytest.raises(BackendError, match=r"safety: the reference \(1\.80, 0\.00, 1\.00\) is 0\.20 m from"):
+    with pytest.raises(
+        BackendError, match=r"safety: the reference \(1\.80, 0\.00, 1\.00\) is 0\.20 m from"
+    ) as refused:
         layer.set_reference(Reference(np.array([1.8, 0.0, 1.0]), 0.0))
     assert len(backend.references) == sent  # nothing flown
+    assert refused.value.obstacle[0] == pytest.approx(2.05, abs=0.06)  # the voxel it is too near
+    assert refused.value.clearance == pytest.approx(0.5)
     assert [event.kind for event in layer.interventions] == ["refused"]
 
 

@@ -131,7 +131,15 @@ class BackendError(RuntimeError):
 
 class ReferenceRefusedError(BackendError):
     """The safety layer refused a reference: no route to it keeps the clearance. The vehicle holds
-    where it was going; a behaviour with other places to go (the next view) may try one of them."""
+    where it was going; a behaviour with other places to go (the next view) may try one of them.
+
+    ``obstacle`` (world, m), when set, is the seen obstacle the reference itself is too near: within
+    ``clearance`` of it. A behaviour may move its reference clear of it and send again."""
+
+    def __init__(self, message: str, obstacle: np.ndarray | None = None, clearance: float = 0.0):
+        super().__init__(message)
+        self.obstacle = obstacle
+        self.clearance = clearance
 
 
 @runtime_checkable

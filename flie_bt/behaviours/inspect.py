@@ -13,7 +13,7 @@ import math
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
+from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -21,7 +21,7 @@ from flie_bt.perception.cloud import nearest_point
 from flie_bt.planning.exploration import wrap_angle
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
 from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, level_finished, observe
-from flie_bt.planning.standoff import corner_turn, pass_narrow_gap
+from flie_bt.planning.standoff import clear_of, clearance, corner_turn, pass_narrow_gap
 
 
 class Inspect(FlieBehaviour):
@@ -147,6 +147,17 @@ class Inspect(FlieBehaviour):
             doc="... and when no turn helps (a passage between this structure and a neighbour narrower "
             "than 2·d_safety), the step goes through it at the largest standoff down to this that "
             "keeps the same from both sides (0: never; the safety layer then refuses the pose).",
+        ),
+        Parameter(
+            "clear_margin",
+            float,
+            0.1,
+            "m",
+            0.0,
+            5.0,
+            doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle (a "
+            "near miss by a corner's voxels) is moved straight away from it to its clearance plus this, "
+            "and sent once more (0: never; the refusal fails Inspect and exploration looks again).",
         ),
         Parameter(
             "corner_turn_deg",
@@ -415,7 +426,14 @@ class Inspect(FlieBehaviour):
             note = f"climbing to level {level} ({why})"
         else:
             note = f"level {level}"
-        self._fly_to(nxt)
+        try:
+            self._fly_to(nxt)
+        except ReferenceRefusedError as refusal:
+            retry = None if climb else self._clear_of(refusal, nxt, seen)
+            if retry is None:
+                raise  # FAILURE: exploration looks again
+            self._fly_to(retry)  # refused again: FAILURE as well
+            nxt = retry
         distance = float(np.linalg.norm(np.asarray(poi) - position))
         self.feedback_message = (
             f"step {self._steps}, {note}: poi at {distance:.2f} m, next {common.fmt_xyz(nxt.position)} "
@@ -448,6 +466,26 @@ class Inspect(FlieBehaviour):
         self._after_corner_view = ViewPose(position=held.position, yaw=wing)
         halfway = planned.yaw + 0.5 * float(wrap_angle(wing - planned.yaw))
         return ViewPose(position=held.position, yaw=float(wrap_angle(halfway)))
+
+    def _clear_of(
+        self, refusal: ReferenceRefusedError, planned: ViewPose, seen: np.ndarray
+    ) -> ViewPose | None:
+        """``planned`` moved ``clear_margin`` beyond the clearance from the seen obstacle it was refused
+        for (a near miss by a corner's voxels), if that keeps as clear of everything else seen; else None."""
+        margin = self.params.clear_margin
+        if not (self.params.hold_standoff and margin > 0 and refusal.obstacle is not None):
+            return None
+        distance = float(refusal.clearance) + margin
+        moved = clear_of(planned.position, refusal.obstacle, distance)
+        frame = self.read(keys.FRAME, None)
+        obstacles = None if frame is None else frame.obstacles
+        if clearance(moved, seen, obstacles) < distance - 0.5 * margin:
+            return None  # moved into something else
+        self.logger.info(
+            f"view pose {common.fmt_xyz(planned.position)} refused ({refusal}); "
+            f"moved to {common.fmt_xyz(moved)}, clear of {common.fmt_xyz(refusal.obstacle)}"
+        )
+        return ViewPose(position=moved, yaw=planned.yaw)
 
     def _unless_stalled(self, here: ViewPose, planned: ViewPose, held: ViewPose) -> ViewPose:
         """``held``, unless it has been where the vehicle is for ``stall_steps`` steps in a row: then the

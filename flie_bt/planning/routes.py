@@ -42,7 +42,20 @@ _GOLDEN_STEPS = 20  # 0.618^20 < 1e-4
 
 
 class NoRouteError(RuntimeError):
-    """No path keeps the clearance: the message says where the obstacle is."""
+    """No path keeps the clearance: the message says where the obstacle is; ``goal_blocked`` when the goal
+    itself is within ``clearance`` of the seen ``obstacle`` (no route can help: the caller may move it)."""
+
+    def __init__(
+        self,
+        message: str,
+        obstacle: np.ndarray | None = None,
+        clearance: float = 0.0,
+        goal_blocked: bool = False,
+    ):
+        super().__init__(message)
+        self.obstacle = obstacle
+        self.clearance = clearance
+        self.goal_blocked = goal_blocked
 
 
 @dataclass(frozen=True)
@@ -167,7 +180,10 @@ def plan_route(
     if at_goal < need:
         raise NoRouteError(
             f"the reference {_fmt(goal)} is {at_goal:.2f} m from a seen obstacle at {_fmt(near)} "
-            f"(clearance {params.clearance:.2f} m)"
+            f"(clearance {params.clearance:.2f} m)",
+            obstacle=np.asarray(near, dtype=float),
+            clearance=need,
+            goal_blocked=True,
         )
     direct, blocker = clearance_of(seen, [start, goal], params.clearance)
     if direct >= need:

@@ -66,6 +66,14 @@ def _push(target: np.ndarray, q: np.ndarray, d_safety: float) -> np.ndarray:
     return moved
 
 
+def clear_of(target: np.ndarray, point: np.ndarray, distance: float) -> np.ndarray:
+    """``target`` moved horizontally straight away from ``point`` to ``distance`` from it (the vertical
+    offset kept): a view pose the safety layer refused as too near a seen obstacle, moved just clear."""
+    return _push(
+        np.asarray(target, dtype=float).reshape(3), np.asarray(point, dtype=float).reshape(3), distance
+    )
+
+
 def hold_standoff(
     target: np.ndarray,
     cloud: np.ndarray,
