@@ -319,17 +319,22 @@ class RefusesNear:
         return getattr(self._backend, name)
 
 
-def test_a_view_pose_refused_as_too_near_a_seen_obstacle_is_moved_clear_of_it_and_sent_again():
+def test_a_view_pose_refused_again_as_too_near_a_seen_obstacle_is_moved_clear_of_it():
+    """The first refusal fails Inspect (exploration looks again; E1's re-approach usually gets past).
+    Back at the same spot, refused again: the pose is moved just clear of the obstacle and sent."""
     planned = next_view_pose(np.array([0.5, 0.0, 1.0]), np.array([1.5, 0.0, 1.0]), InspectionParams())
     obstacle = planned.position + np.array([0.0, 0.3, 0.0])  # 0.3 m beside the second view pose
     b = RefusesNear(facing(BOX), obstacle)
     harness = Harness(Inspect(hold_standoff=True), b)
-    assert harness.tick(2) == Status.RUNNING
-    assert b.refused == 1
+    assert harness.tick(2) == Status.FAILURE and "ReferenceRefusedError" in harness.feedback
+    assert b.refused == 1 and len(harness.get("inspection/refused")) == 1
+    harness.tick_until(lambda h: b.refused == 2, max_ticks=20)  # re-engaged where it was
+    assert harness.status == Status.RUNNING
     sent = b.references[-1].position
     assert np.linalg.norm(sent - obstacle) == pytest.approx(0.6, abs=1e-6)  # clearance + clear_margin
     assert np.linalg.norm(sent - planned.position) < 0.35  # a near miss, moved just clear
     strict = RefusesNear(facing(BOX), obstacle)
     off = Harness(Inspect(hold_standoff=True, clear_margin=0.0), strict)
     off.tick(2)
+    off.tick_until(lambda h: strict.refused == 2, max_ticks=20)
     assert off.status == Status.FAILURE and "ReferenceRefusedError" in off.feedback

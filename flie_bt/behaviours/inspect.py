@@ -155,9 +155,9 @@ class Inspect(FlieBehaviour):
             "m",
             0.0,
             5.0,
-            doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle (a "
-            "near miss by a corner's voxels) is moved straight away from it to its clearance plus this, "
-            "and sent once more (0: never; the refusal fails Inspect and exploration looks again).",
+            doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle, "
+            "where one was refused before on this level (exploration led back to the same near miss), is "
+            "moved straight away from it to its clearance plus this and sent once more (0: never).",
         ),
         Parameter(
             "corner_turn_deg",
@@ -261,6 +261,7 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_LEVEL_POIS,
         keys.INSPECTION_LEVEL_VIEWS,
         keys.INSPECTION_EDGE,
+        keys.INSPECTION_REFUSED,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
         keys.BASE_POSE,
@@ -310,6 +311,7 @@ class Inspect(FlieBehaviour):
             self.write(keys.SCENE_NEW_LOOP, True)
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
+            self.write(keys.INSPECTION_REFUSED, [])
             self._last_edge = None
         elif self._last_edge is not None and not self._at(self._last_edge):
             self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
@@ -420,6 +422,7 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
+            self.write(keys.INSPECTION_REFUSED, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
             why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"
@@ -429,9 +432,10 @@ class Inspect(FlieBehaviour):
         try:
             self._fly_to(nxt)
         except ReferenceRefusedError as refusal:
-            retry = None if climb else self._clear_of(refusal, nxt, seen)
+            again = self._refused_here_before(here)
+            retry = None if climb or not again else self._clear_of(refusal, nxt, seen)
             if retry is None:
-                raise  # FAILURE: exploration looks again
+                raise  # FAILURE: exploration looks again (and usually gets past: E1's re-approach)
             self._fly_to(retry)  # refused again: FAILURE as well
             nxt = retry
         distance = float(np.linalg.norm(np.asarray(poi) - position))
@@ -486,6 +490,16 @@ class Inspect(FlieBehaviour):
             f"moved to {common.fmt_xyz(moved)}, clear of {common.fmt_xyz(refusal.obstacle)}"
         )
         return ViewPose(position=moved, yaw=planned.yaw)
+
+    def _refused_here_before(self, here: ViewPose) -> bool:
+        """Was a view pose refused within d_safety of ``here`` before, on this level (the loop came back
+        to the same refusal after exploring)? Records this one."""
+        refused = list(self.read(keys.INSPECTION_REFUSED, []))
+        before = any(
+            float(np.linalg.norm(pose.position - here.position)) < self.params.d_safety for pose in refused
+        )
+        self.write(keys.INSPECTION_REFUSED, [*refused, here])
+        return before
 
     def _unless_stalled(self, here: ViewPose, planned: ViewPose, held: ViewPose) -> ViewPose:
         """``held``, unless it has been where the vehicle is for ``stall_steps`` steps in a row: then the

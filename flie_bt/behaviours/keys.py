@@ -148,6 +148,14 @@ INSPECTION_LEVEL_VIEWS = _k(
     "side of the face each POI is on, for ExploreE1's `exclude_level`.",
     "Inspect",
 )
+INSPECTION_REFUSED = _k(
+    "inspection/refused",
+    "list[ViewPose]",
+    "Capture poses of the current level where the safety layer refused the next view pose: refused "
+    "again within d_safety of one (exploration led back to it), Inspect moves the pose clear of the "
+    "obstacle (`clear_margin`).",
+    "Inspect",
+)
 INSPECTION_EDGE = _k(
     "inspection/edge",
     "ViewPose | None",
