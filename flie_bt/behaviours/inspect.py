@@ -49,9 +49,9 @@ class Inspect(FlieBehaviour):
     so the lowest level's view reaches down to ``foot_height``: the first step descends on the spot and
     asks SceneRecog for a new I_q there; the loops climb from that level.
 
-    A dead end (the safety layer refuses the next view pose: a neighbour too close to pass) turns the
-    loop back, round the other way; at its second dead end the level is complete, and the next level
-    starts there, going back again.
+    A view pose the safety layer refuses fails Inspect (exploration looks again); refused again near the
+    same spot on the same level, as too near a seen voxel, it is moved just clear of that voxel
+    (``clear_margin``) and sent once more.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
     complete (a revisit, or ``max_loop_steps``), on everything the loop's frames saw of the structure

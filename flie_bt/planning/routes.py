@@ -42,20 +42,13 @@ _GOLDEN_STEPS = 20  # 0.618^20 < 1e-4
 
 
 class NoRouteError(RuntimeError):
-    """No path keeps the clearance: the message says where the obstacle is; ``goal_blocked`` when the goal
-    itself is within ``clearance`` of the seen ``obstacle`` (no route can help: the caller may move it)."""
+    """No path keeps the clearance: the message says where the obstacle is. ``obstacle`` is set only when
+    the goal itself is within ``clearance`` of that seen voxel (no route can help: the caller may move it)."""
 
-    def __init__(
-        self,
-        message: str,
-        obstacle: np.ndarray | None = None,
-        clearance: float = 0.0,
-        goal_blocked: bool = False,
-    ):
+    def __init__(self, message: str, obstacle: np.ndarray | None = None, clearance: float = 0.0):
         super().__init__(message)
         self.obstacle = obstacle
         self.clearance = clearance
-        self.goal_blocked = goal_blocked
 
 
 @dataclass(frozen=True)
@@ -183,7 +176,6 @@ def plan_route(
             f"(clearance {params.clearance:.2f} m)",
             obstacle=np.asarray(near, dtype=float),
             clearance=need,
-            goal_blocked=True,
         )
     direct, blocker = clearance_of(seen, [start, goal], params.clearance)
     if direct >= need:

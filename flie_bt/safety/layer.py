@@ -234,8 +234,7 @@ class SafeBackend:
             return plan_route(self.seen_space, start, goal, self.route_params, self._fence)
         except NoRouteError as exc:
             self._intervene("refused", str(exc))
-            obstacle = exc.obstacle if exc.goal_blocked else None
-            raise ReferenceRefusedError(f"safety: {exc}", obstacle, exc.clearance) from None
+            raise ReferenceRefusedError(f"safety: {exc}", exc.obstacle, exc.clearance) from None
         finally:
             self.map_stats.checks += 1
             self.map_stats.check_time_s += _time.thread_time() - t0
