@@ -36,7 +36,7 @@ _MISSING: Any = object()
 def _guard_update(fn: Callable[[Any], Status]) -> Callable[[Any], Status]:
     @functools.wraps(fn)
     def update(self: FlieBehaviour) -> Status:
-        pending = self.__dict__.get("_init_error")
+        pending = self._init_error
         if pending is not None:
             self._init_error = None
             return self._fail(pending, "initialise")
@@ -137,6 +137,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         self.last_error: BaseException | None = None
         self._init_error: BaseException | None = None
         self._sent_at: float | None = None  # backend time of this activation's last reference
+        self._frame_seen = 0  # FRAME_SEQ when this behaviour last asked for a frame
         self.blackboard = self.attach_blackboard_client(name=self.name)
         for key in self.READS:
             self.blackboard.register_key(
@@ -209,7 +210,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
 
     def frame_arrived(self) -> bool:
         """True once a frame captured after the last :meth:`request_frame` is on the blackboard."""
-        return int(self.read(keys.FRAME_SEQ, 0)) > getattr(self, "_frame_seen", 0)
+        return int(self.read(keys.FRAME_SEQ, 0)) > self._frame_seen
 
     # -- vehicle helpers -------------------------------------------------------------------------------
     def pose(self) -> VehicleState:

@@ -133,6 +133,7 @@ class _Explore(FlieBehaviour):
         self.plan = self.views(state)
         self.gains: list[tuple[float, int]] = []
         self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
+        self._view_cloud = np.zeros((0, 3))  # the last scored view's whole cloud (set by _score)
         self.index = 0
         self.refused = 0  # views skipped: the safety layer refused them
         self.blocked: set[int] = set()  # views whose approach is blocked (skip_blocked)
@@ -384,10 +385,17 @@ class ExploreE1(_Explore):
     READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS, keys.INSPECTION_LEVEL_VIEWS)
     WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE)
 
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(name=name, remappings=remappings, **parameters)
+        self._structure: ViewPose | None = None  # the base pose of the structure re-engaged
+        self._reengaged = 0  # successes on it so far
+
     def initialise(self) -> None:
         """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
         base = self.read(keys.BASE_POSE, None)
-        if not hasattr(self, "_reengaged") or base is not self._structure:
+        if base is not self._structure:
             self._structure, self._reengaged = base, 0
         self._edge = self.read(keys.INSPECTION_EDGE, None)  # Inspect stopped at a convex edge
         self._resumed = False

@@ -126,8 +126,8 @@ class GoTo(FlieBehaviour):
             raise ParameterError(f"{type(self).__name__}: give either 'position' or 'key'", "position", "")
         if key and self.params.position is not None:
             raise ParameterError(f"{type(self).__name__}: give 'position' or 'key', not both", "key", "")
+        self._key = keys.absolute(key) if key else ""
         if key:
-            self._key = keys.absolute(key)
             self.blackboard.register_key(
                 key=self._key, access=Access.READ, remap_to=self.remappings.get(self._key)
             )
@@ -257,6 +257,7 @@ class ReturnToBase(FlieBehaviour):
         base = home if self.params.goal == "home" else (self.read(keys.BASE_POSE, None) or home)
         self.legs: list[ViewPose] = []
         self._leg = 0
+        self._start = self.backend.time()
         if base is None:
             return
         here = np.asarray(state.position, dtype=float)

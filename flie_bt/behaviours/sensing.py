@@ -8,6 +8,8 @@ frame only at each reached view pose.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from py_trees.common import Status
@@ -134,9 +136,10 @@ class GatherFrame(FlieBehaviour):
         keys.REFERENCE,
     )
 
-    def setup(self, **kwargs: object) -> None:
-        """Keep the backend and publish empty initial values, so readers never find a key missing."""
-        super().setup(**kwargs)
+    def __init__(
+        self, name: str | None = None, remappings: Mapping[str, str] | None = None, **parameters: Any
+    ) -> None:
+        super().__init__(name=name, remappings=remappings, **parameters)
         self.filter_params = FilterParams(
             min_range=self.params.min_range,
             max_range=self.params.max_range,
@@ -145,25 +148,29 @@ class GatherFrame(FlieBehaviour):
             voxel_size=self.params.voxel_size,
             stride=self.params.stride,
         )
-        self.blackboard.set(keys.FRAME_REQUEST.name, False, overwrite=False)
-        self.blackboard.set(keys.FRAME_SEQ.name, 0, overwrite=False)
-        self.blackboard.set(keys.FRAME.name, None, overwrite=False)
-        self.blackboard.set(keys.CLOUD.name, np.zeros((0, 3)), overwrite=False)
         self._last_stamp: float | None = None  # stamp of the last frame handed out (accepted or not)
         self._pending_since: float | None = None  # backend time the pending request started waiting
         self._failed: str | None = None  # set once the camera has failed: landing
 
+    def setup(self, **kwargs: Any) -> None:
+        """Keep the backend and publish empty initial values, so readers never find a key missing."""
+        super().setup(**kwargs)
+        self.blackboard.set(keys.FRAME_REQUEST.name, False, overwrite=False)
+        self.blackboard.set(keys.FRAME_SEQ.name, 0, overwrite=False)
+        self.blackboard.set(keys.FRAME.name, None, overwrite=False)
+        self.blackboard.set(keys.CLOUD.name, np.zeros((0, 3)), overwrite=False)
+
     def update(self) -> Status:
         """Capture if requested; drop bad frames; past ``frame_timeout`` without a good one, land."""
         assert self.backend is not None
-        if getattr(self, "_failed", None) is not None:
+        if self._failed is not None:
             return self._land()
         if not (self.params.always or self.read(keys.FRAME_REQUEST, False)):
             self._pending_since = None
             self.feedback_message = "idle (no frame requested)"
             return Status.SUCCESS
         now = self.backend.time()
-        if getattr(self, "_pending_since", None) is None:
+        if self._pending_since is None:
             self._pending_since = now
         frame = self.backend.frame()
         problem = "no frame available" if frame is None else self._invalid(frame)
@@ -189,7 +196,7 @@ class GatherFrame(FlieBehaviour):
     def _invalid(self, frame: object) -> str | None:
         """Why ``frame`` must not be published (None: it is fine). Remembers its stamp."""
         stamp = float(getattr(frame, "stamp", math.nan))
-        last, self._last_stamp = getattr(self, "_last_stamp", None), stamp
+        last, self._last_stamp = self._last_stamp, stamp
         if not self.params.reject_invalid:
             return None
         if last is not None and not stamp > last:
