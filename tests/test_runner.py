@@ -6,6 +6,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import py_trees
 import pytest
 
@@ -73,6 +74,34 @@ def test_the_mission_time_limit_fails_the_mission_and_lands():
     result, backend = scripted_run(MISSION, max_time=5.0)
     assert (result.outcome, result.exit_code) == ("timeout", runner.EXIT_FAILED)
     assert backend.state().flight_state == FlightState.LANDED
+
+
+def test_a_stopped_flight_holds_first_and_the_runners_hold_and_land_follows():
+    # The time limit stops the tree while GoTo flies: GoTo's terminate holds, then the runner holds and
+    # lands; the landing wins (nothing the tree does comes after it).
+    text = """
+backend: {type: scripted, tick_period: 0.1}
+tree:
+  sequence:
+    memory: false
+    children:
+      - GatherPose
+      - sequence:
+          children:
+            - TakeOff: {altitude: 1.0}
+            - GoTo: {name: Far, position: [30.0, 0.0, 1.0], timeout: 0}
+"""
+    mission = load_mission_text(text, "m.yaml", default_registry())  # the real GoTo, not the toy
+    backend = cli.make_backend(cli.backend_config(mission))
+    with open(os.devnull, "w") as stream:
+        result = runner.run_mission(mission, backend, stream=stream, max_time=6.0)
+    assert result.outcome == "timeout" and "landed" in result.messages
+    far, goto_hold, runner_hold = backend.references
+    assert far.position[0] == 30.0
+    assert 2.0 < goto_hold.position[0] < 4.0
+    np.testing.assert_allclose(runner_hold.position, goto_hold.position)
+    assert backend.state().flight_state == FlightState.LANDED
+    np.testing.assert_allclose(backend.true_position[:2], runner_hold.position[:2], atol=1e-6)
 
 
 def test_the_outcome_key_decides_over_the_root_status():

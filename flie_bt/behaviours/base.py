@@ -8,7 +8,10 @@ It gives each behaviour, once, what py_trees leaves to every author:
 - **the backend** handed to every node by ``BehaviourTree.setup(backend=...)``, kept as ``self.backend``;
 - **a safety net**: an exception raised in ``initialise()`` or ``update()`` turns into ``FAILURE`` with the
   error in ``feedback_message`` (and ``self.last_error``), so one bad behaviour never kills the tree. This
-  holds for subclasses automatically (``__init_subclass__`` wraps their methods), users' behaviours included.
+  holds for subclasses automatically (``__init_subclass__`` wraps their methods), users' behaviours included;
+- **a hold when pre-empted**: a behaviour stopped while RUNNING (``terminate(INVALID)``: a higher priority
+  took over, or the runner stopped the tree) after sending a reference holds the vehicle where it is, so
+  that reference is not left flying (:meth:`FlieBehaviour.terminate`).
 
 Subclasses follow py_trees' discipline: configure in ``__init__``, connect in ``setup``, reset per run in
 ``initialise``, decide without blocking in ``update``, clean up in ``terminate``.
@@ -26,8 +29,8 @@ import py_trees
 from py_trees.common import Access, Status
 
 from flie_bt.angles import wrap_angle
-from flie_bt.backends.base import Backend, Reference, VehicleState
-from flie_bt.behaviours import keys
+from flie_bt.backends.base import Backend, BackendError, FlightState, Reference, VehicleState
+from flie_bt.behaviours import formatting, keys
 from flie_bt.behaviours.parameters import Parameter, resolve
 
 _MISSING: Any = object()
@@ -60,6 +63,7 @@ def _guard_initialise(fn: Callable[[Any], None]) -> Callable[[Any], None]:
     @functools.wraps(fn)
     def initialise(self: FlieBehaviour) -> None:
         self._sent_at = None
+        self._reference = None
         try:
             fn(self)
         except Exception as error:
@@ -137,6 +141,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         self.last_error: BaseException | None = None
         self._init_error: BaseException | None = None
         self._sent_at: float | None = None  # backend time of this activation's last reference
+        self._reference: Reference | None = None  # this activation's last reference (send)
         self._frame_seen = 0  # FRAME_SEQ when this behaviour last asked for a frame
         self.blackboard = self.attach_blackboard_client(name=self.name)
         for key in self.READS:
@@ -165,6 +170,44 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
             self.backend = backend
         if self.NEEDS_BACKEND and self.backend is None:
             raise RuntimeError(f"{self.name}: setup() needs backend=... (BehaviourTree.setup(backend=b))")
+
+    @_guard_terminate
+    def terminate(self, new_status: Status) -> None:
+        """Pre-empted (INVALID while RUNNING) after sending a reference: :meth:`hold`.
+
+        py_trees calls ``terminate`` when the behaviour ends (SUCCESS/FAILURE: its last reference is
+        where it meant the vehicle to be, and the next behaviour sends its own), and with INVALID when it
+        is stopped, also long after it ended (a composite resetting its children): only a stop while
+        RUNNING is a pre-emption. A subclass that cleans up more calls ``super().terminate(new_status)``.
+        """
+        if new_status == Status.INVALID and self.status == Status.RUNNING:
+            self.hold()
+
+    def hold(self) -> Reference | None:
+        """Hold the vehicle where it is now, if it is flying this activation's last reference; None (nothing
+        sent) otherwise.
+
+        Only while FLYING and only when no one has commanded the vehicle since: ``/flie/reference`` (which
+        :meth:`send` writes, so the behaviour must declare it) still holds this activation's reference.
+        A landing (GatherFrame's after a camera failure; a reference would cancel it) or another
+        behaviour's reference stands; so does the runner's hold-and-land, which follows the stop.
+        """
+        if self._reference is None or self.backend is None:
+            return None
+        if not self.blackboard.is_registered(keys.REFERENCE.name, Access.WRITE):
+            return None
+        if self.read(keys.REFERENCE, None) is not self._reference:
+            return None
+        state = self.backend.state()
+        if state.flight_state != FlightState.FLYING:
+            return None
+        try:
+            reference = self.send(state.position, state.yaw)
+        except BackendError as refusal:  # e.g. outside the geofence: whoever stopped the tree lands it
+            self.logger.warning(f"pre-empted; the hold was refused: {refusal}")
+            return None
+        self.feedback_message = f"pre-empted: holding at {formatting.pose(state.position, state.yaw)}"
+        return reference
 
     def _safety_block(self) -> str | None:
         """The safety layer's block, when it stopped the vehicle after this behaviour's last reference
@@ -229,6 +272,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
         reference = Reference(np.asarray(position, dtype=float).copy(), float(wrap_angle(float(yaw))))
         self.backend.set_reference(reference)
         self._sent_at = self.backend.time()
+        self._reference = reference
         if self.blackboard.is_registered(keys.REFERENCE.name, Access.WRITE):
             self.write(keys.REFERENCE, reference)
         return reference

@@ -218,6 +218,7 @@ class GatherFrame(FlieBehaviour):
                 hold = HoldThenLand().start(state, self.backend.time())
                 self.send(hold.position, hold.yaw)
             self.backend.land()
+            self._reference = None  # the landing is the command now: a stop must not hold (terminate)
         self.logger.warning(self._failed)
         return self._land()
 
