@@ -366,3 +366,24 @@ def test_the_camera_field_of_view_is_inherited_below_the_mission_parameters(regi
         registry,
     )
     assert with_mission.root.parameters["hfov_deg"] == 80.0
+
+
+def test_a_new_decorator_or_composite_is_one_table_entry(registry, monkeypatch):
+    """The builder, the unknown-key check and the reserved subtree names all read the two tables."""
+    from flie_bt.trees.composites import COMPOSITES, Composite, with_memory
+    from flie_bt.trees.decorators import DECORATORS, DecoratorSpec
+
+    monkeypatch.setitem(DECORATORS, "retry_twice", DecoratorSpec(D.Retry, ("num_failures",)))
+    monkeypatch.setitem(
+        COMPOSITES,
+        "memory_selector",
+        Composite("Selector", ("memory",), with_memory(py_trees.composites.Selector, True)),
+    )
+    root = build("memory_selector: [{retry_twice: {num_failures: 2, child: Land}}]", registry).root
+    assert isinstance(root, py_trees.composites.Selector) and root.memory and root.name == "Selector"
+    (retry,) = root.children
+    assert isinstance(retry, D.Retry) and (retry.name, retry.num_failures) == ("RetryTwice", 2)
+    (error,) = errors("retry_twice: {tries: 2, child: Land}", registry)
+    assert error.path == "tree.retry_twice.tries" and error.expected == "one of name, child, num_failures"
+    errs = errors("Land", registry, extra="subtrees:\n  retry_twice: Land\n")
+    assert [e.path for e in errs] == ["subtrees.retry_twice"]

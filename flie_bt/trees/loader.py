@@ -24,16 +24,12 @@ from flie_bt.faults import FAULT_TYPES
 from flie_bt.quiet import quiet_c_output
 from flie_bt.safety import SafetyParams
 from flie_bt.trees import schema
-from flie_bt.trees.builder import (
-    COMPOSITE_ALIASES,
-    COMPOSITES,
-    DECORATORS,
-    Layer,
-    Scope,
-    SubtreeDef,
-    TreeBuilder,
-)
+from flie_bt.trees.builder import TreeBuilder
+from flie_bt.trees.composites import COMPOSITES
+from flie_bt.trees.decorators import DECORATORS
 from flie_bt.trees.registry import Registry, default_registry
+from flie_bt.trees.scope import Layer, Scope, SubtreeDef, remap_layer
+from flie_bt.trees.written import NodeErrors, key_mark, value_mark
 
 LIBRARY_DIR = Path(__file__).parent / "library"
 
@@ -83,14 +79,6 @@ def _existing_file(base: Path, name: str) -> tuple[Path | None, str]:
     except (OSError, ValueError) as exc:  # ENAMETOOLONG, EACCES
         return None, f"not a usable path ({exc.strerror if isinstance(exc, OSError) else exc})"
     return target, f"not found (looked for {display_path(target)})"
-
-
-def _vmark(d: Any, key: Any, fallback: Mark) -> Mark:
-    return getattr(d, "value_marks", {}).get(key, getattr(d, "mark", fallback))
-
-
-def _kmark(d: Any, key: Any, fallback: Mark) -> Mark:
-    return getattr(d, "key_marks", {}).get(key, getattr(d, "mark", fallback))
 
 
 class _Loader:
@@ -148,7 +136,7 @@ class _Loader:
             self.error(f"'backend' must be a mapping, got {raw!r}", mark, "backend", "backend: {type: ...}")
             return {}, None
         kind = raw.get("type")
-        tmark = _vmark(raw, "type", mark)
+        tmark = value_mark(raw, "type", mark)
         if not isinstance(kind, str) or not kind:
             self.error("missing backend 'type'", mark, "backend.type", "type: " + " | ".join(names))
             return {}, None
@@ -179,7 +167,7 @@ class _Loader:
             out = self.check_fields(raw, top, "backend", mark, ignore=tuple(spec.nested))
             for name, fields in spec.nested.items():
                 if name in raw:
-                    nmark, found = _vmark(raw, name, mark), len(self.errors)
+                    nmark, found = value_mark(raw, name, mark), len(self.errors)
                     out[name] = self.check_fields(
                         raw[name], fields, f"backend.{name}", nmark, fill_defaults=False
                     )
@@ -191,7 +179,7 @@ class _Loader:
             if why:
                 self.error(
                     f"world file {world!r:.200} {why}",
-                    _vmark(raw, "world", mark),
+                    value_mark(raw, "world", mark),
                     "backend.world",
                     expected="an existing world file, relative to the mission file",
                 )
@@ -217,7 +205,7 @@ class _Loader:
         names = list(FAULT_TYPES)
         out: dict[str, Any] = {}
         for name, values in raw.items():
-            kmark, vmark = _kmark(raw, name, mark), _vmark(raw, name, mark)
+            kmark, vmark = key_mark(raw, name, mark), value_mark(raw, name, mark)
             if name == "seed":
                 if isinstance(values, bool) or not isinstance(values, int) or values < 0:
                     self.error(f"bad fault seed {values!r}", vmark, "faults.seed", "an integer >= 0")
@@ -269,13 +257,13 @@ class _Loader:
                 if key not in ("library", "file", "parameters", "remap"):
                     self.error(
                         f"unknown key '{key}' in include",
-                        _kmark(item, key, mark),
+                        key_mark(item, key, mark),
                         f"{path}.{key}",
                         expected="library or file, parameters, remap",
                         suggestion=suggest(str(key), ["library", "file", "parameters", "remap"]),
                     )
             name = item[keys[0]]
-            mark = _vmark(item, keys[0], mark)
+            mark = value_mark(item, keys[0], mark)
             if keys[0] == "library":
                 return self._library(name, mark, path)
             if not isinstance(name, str):
@@ -348,7 +336,7 @@ class _Loader:
                 )
                 self.error(
                     f"unknown section '{key}'{extra}",
-                    _kmark(data, key, top),
+                    key_mark(data, key, top),
                     str(key),
                     expected="one of " + ", ".join(allowed),
                     suggestion=suggest(str(key), allowed),
@@ -357,12 +345,12 @@ class _Loader:
         if version != schema.FORMAT_VERSION or isinstance(version, bool):
             self.error(
                 f"unsupported format version {version!r}",
-                _vmark(data, "version", top),
+                value_mark(data, "version", top),
                 "version",
                 expected=str(schema.FORMAT_VERSION),
             )
         includes = data.get("include", [])
-        imark = _vmark(data, "include", top)
+        imark = value_mark(data, "include", top)
         if isinstance(includes, str | dict):
             includes = MarkedList([includes])
             includes.item_marks = [imark]
@@ -410,14 +398,12 @@ class _Loader:
                     else:
                         self.error(
                             "include 'parameters' must be a mapping",
-                            _vmark(item, "parameters", mark),
+                            value_mark(item, "parameters", mark),
                             f"{ipath}.parameters",
                             "a mapping",
                         )
                 if "remap" in item:
-                    rl = TreeBuilder(self.registry, {}, errors=self.errors)._remap_layer(
-                        item, ipath, mark, label
-                    )
+                    rl = remap_layer(NodeErrors(self.errors), item, ipath, mark, label)
                     if rl is not None:
                         self.include_layers.append((rl, True))
                         sub_remaps = (*remaps, rl)
@@ -441,15 +427,15 @@ class _Loader:
         raw = data.get("subtrees")
         if raw is None:
             return
-        smark = _vmark(data, "subtrees", top)
+        smark = value_mark(data, "subtrees", top)
         if not isinstance(raw, dict):
             self.error(
                 f"'subtrees' must be a mapping of name: node, got {raw!r}", smark, "subtrees", "a mapping"
             )
             return
-        reserved = {*COMPOSITES, *COMPOSITE_ALIASES, *DECORATORS, "subtree"}
+        reserved = {*COMPOSITES, *DECORATORS, "subtree"}
         for name, body in raw.items():
-            kmark = _kmark(raw, name, smark)
+            kmark = key_mark(raw, name, smark)
             path = f"subtrees.{name}"
             if not isinstance(name, str) or name in reserved:
                 self.error(
@@ -475,20 +461,20 @@ class _Loader:
                 continue
             doc = ""
             node = body
-            node_mark = _vmark(raw, name, smark)
+            node_mark = value_mark(raw, name, smark)
             if isinstance(body, dict) and "tree" in body:
                 for key in body:
                     if key not in ("tree", "doc"):
                         self.error(
                             f"unknown key '{key}' in subtree '{name}'",
-                            _kmark(body, key, node_mark),
+                            key_mark(body, key, node_mark),
                             f"{path}.{key}",
                             "tree, doc",
                             suggest(str(key), ["tree", "doc"]),
                         )
                 doc = str(body.get("doc", ""))
                 node = body["tree"]
-                node_mark = _vmark(body, "tree", node_mark)
+                node_mark = value_mark(body, "tree", node_mark)
                 path = f"{path}.tree"
             self.subtrees[name] = SubtreeDef(
                 name, node, node_mark, path, doc, params, remaps, library, defined_at=kmark
@@ -547,15 +533,15 @@ def _check(
     loader.load_file(key, data, (key,), (), (), False, True)
     if not isinstance(data, dict):
         return None, loader.errors, []
-    backend, spec = loader.check_backend(data.get("backend"), _vmark(data, "backend", top), base)
+    backend, spec = loader.check_backend(data.get("backend"), value_mark(data, "backend", top), base)
     sections: dict[str, dict[str, Any]] = {}
     for section in ("vehicle", "camera"):
         fields = getattr(spec, section) if spec is not None else None
-        smark = _vmark(data, section, top)
+        smark = value_mark(data, section, top)
         if section in data and spec is not None and section in spec.nested and section in backend:
             loader.error(
                 f"'{section}' is given both at the top level and in the backend section",
-                _kmark(data, section, top),
+                key_mark(data, section, top),
                 section,
                 expected=f"one '{section}' section",
             )
@@ -571,20 +557,20 @@ def _check(
                 data.get(section), fields, section, smark, fill_defaults=False
             )
     vehicle, camera = sections["vehicle"], sections["camera"]
-    faults = loader.check_faults(data.get("faults"), _vmark(data, "faults", top))
-    safety = loader.check_safety(data.get("safety"), _vmark(data, "safety", top))
+    faults = loader.check_faults(data.get("faults"), value_mark(data, "faults", top))
+    safety = loader.check_safety(data.get("safety"), value_mark(data, "safety", top))
     raw_backend = data.get("backend")
     legacy = raw_backend.get("safety") if isinstance(raw_backend, dict) else None
     for key in sorted(set(legacy) & set(safety)) if isinstance(legacy, dict) else ():
         loader.error(
             f"'{key}' is set both in the mission's safety: section and in backend.safety",
-            _kmark(legacy, key, top),
+            key_mark(legacy, key, top),
             f"backend.safety.{key}",
             expected="one place: the mission's safety: section",
         )
 
     mission_params = data.get("parameters")
-    pmark = _vmark(data, "parameters", top)
+    pmark = value_mark(data, "parameters", top)
     layer = None
     if mission_params is not None:
         if isinstance(mission_params, MarkedDict):
@@ -598,7 +584,7 @@ def _check(
     if "tree" not in data:
         loader.error("missing 'tree' section", top, "tree", "tree: <the root node>")
     else:
-        root = builder.build(data["tree"], "tree", _vmark(data, "tree", top), Scope(), default_name=None)
+        root = builder.build(data["tree"], "tree", value_mark(data, "tree", top), Scope(), default_name=None)
     # Subtrees of this file that the tree does not use are still checked (a caller may supply required
     # parameters, so those are not demanded).
     for definition in list(loader.subtrees.values()):
