@@ -271,7 +271,8 @@ class ScriptedBackend:
         ).reshape(-1, 3)
 
     # -- Backend protocol --------------------------------------------------------------------------
-    def _check(self, method: str) -> None:
+    def _fail_if_faulted_or_closed(self, method: str) -> None:
+        """BackendError when a scripted fault makes ``method`` fail, or the backend is closed."""
         if method in self.faults.raise_on:
             raise BackendError(f"scripted fault: {method} failed")
         if self.closed:
@@ -279,13 +280,13 @@ class ScriptedBackend:
 
     def arm(self) -> None:
         """DISARMED -> LANDED (armed on the ground)."""
-        self._check("arm")
+        self._fail_if_faulted_or_closed("arm")
         if self._state == FlightState.DISARMED:
             self._state = FlightState.LANDED
 
     def takeoff(self, altitude: float) -> None:
         """Climb vertically to ``altitude`` at ``climb_speed``; FLYING when there."""
-        self._check("takeoff")
+        self._fail_if_faulted_or_closed("takeoff")
         if self._state == FlightState.DISARMED:
             raise BackendError("cannot take off: not armed")
         if self._state in (FlightState.FLYING, FlightState.TAKING_OFF):
@@ -299,7 +300,7 @@ class ScriptedBackend:
 
     def land(self) -> None:
         """Descend vertically to the ground at ``climb_speed``; LANDED when there."""
-        self._check("land")
+        self._fail_if_faulted_or_closed("land")
         if self._state in (FlightState.FLYING, FlightState.TAKING_OFF):
             self._state = FlightState.LANDING
             self._ref_p = np.array([self._p[0], self._p[1], 0.0])
@@ -307,7 +308,7 @@ class ScriptedBackend:
 
     def state(self) -> VehicleState:
         """The estimated state (true state plus ``drift`` · t)."""
-        self._check("state")
+        self._fail_if_faulted_or_closed("state")
         return VehicleState(
             position=self._p + self.drift * self._t,
             yaw=self._yaw,
@@ -328,7 +329,7 @@ class ScriptedBackend:
 
     def frame(self) -> SensorFrame | None:
         """Render a depth + RGB frame from the current pose (None when ``faults.no_frames``)."""
-        self._check("frame")
+        self._fail_if_faulted_or_closed("frame")
         if self.faults.no_frames:
             return None
         self.frames_rendered += 1
@@ -355,7 +356,7 @@ class ScriptedBackend:
 
     def set_reference(self, reference: Reference) -> None:
         """Fly to ``reference``, tracked in the estimated (drifting) frame; only while flying."""
-        self._check("set_reference")
+        self._fail_if_faulted_or_closed("set_reference")
         if self._state not in (FlightState.FLYING, FlightState.TAKING_OFF):
             raise BackendError(f"cannot fly to a reference while {self._state.value}")
         self._state = FlightState.FLYING
@@ -369,7 +370,7 @@ class ScriptedBackend:
 
     def advance(self, duration: float) -> None:
         """Move toward the reference for ``duration`` seconds in steps of ``step``."""
-        self._check("advance")
+        self._fail_if_faulted_or_closed("advance")
         remaining = float(duration)
         while remaining > 1e-12:
             dt = min(self.step, remaining)

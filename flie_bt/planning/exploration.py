@@ -49,7 +49,8 @@ _TWO_PI = 2.0 * math.pi
 _STEP_TOLERANCE = 1e-9  # so that α = 90° (π/(α/2) = 4 up to rounding) gives 4 steps, not 5
 
 
-def _check(yaw: float, hfov_rad: float) -> tuple[float, float]:
+def _finite_yaw_and_fov(yaw: float, hfov_rad: float) -> tuple[float, float]:
+    """(yaw, hfov) as floats; ValueError for a non-finite yaw or a FOV outside (0, π)."""
     yaw, hfov = float(yaw), float(hfov_rad)
     if not math.isfinite(yaw):
         raise ValueError(f"yaw must be finite, got {yaw!r}")
@@ -64,7 +65,7 @@ def e1_headings(yaw: float, hfov_rad: float) -> np.ndarray:
 
     Ordered as one counter-clockwise sweep (see the module notes); wrapped to [-π, π].
     """
-    yaw, hfov = _check(yaw, hfov_rad)
+    yaw, hfov = _finite_yaw_and_fov(yaw, hfov_rad)
     steps = max(1, math.ceil(math.pi / (0.5 * hfov) - _STEP_TOLERANCE))
     offsets = np.linspace(-0.5 * math.pi, 0.5 * math.pi, steps + 1)
     return wrap_angle(yaw + offsets)
@@ -72,7 +73,7 @@ def e1_headings(yaw: float, hfov_rad: float) -> np.ndarray:
 
 def e2_headings(yaw: float, hfov_rad: float) -> np.ndarray:
     """E2: a full counter-clockwise turn in m = round(2π/hfov) equal steps, yaw + 2π/m ... yaw + 2π."""
-    yaw, hfov = _check(yaw, hfov_rad)
+    yaw, hfov = _finite_yaw_and_fov(yaw, hfov_rad)
     m = max(1, math.floor(_TWO_PI / hfov + 0.5))
     return wrap_angle(yaw + np.arange(1, m + 1) * (_TWO_PI / m))
 

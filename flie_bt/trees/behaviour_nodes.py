@@ -14,7 +14,7 @@ import py_trees
 
 from flie_bt.config.errors import suggest
 from flie_bt.trees.registry import NodeType, is_required
-from flie_bt.trees.scope import Layer, Scope, remap_layer, short_key
+from flie_bt.trees.scope import OverrideLayer, Scope, remap_layer, short_key
 from flie_bt.trees.written import NodeErrors, WrittenNode, key_mark, value_mark
 
 
@@ -24,7 +24,7 @@ def behaviour_node(
     node: WrittenNode,
     default_name: str | None,
     scope: Scope,
-    below: tuple[Layer, ...],
+    below: tuple[OverrideLayer, ...],
 ) -> py_trees.behaviour.Behaviour | None:
     """Build one behaviour; None when it has errors. ``below``: the layers under every subtree call."""
     body, node_path, mark = node.body, node.path, node.mark

@@ -31,7 +31,7 @@ from flie_bt.trees.composites import COMPOSITES
 from flie_bt.trees.decorator_args import DECORATOR_ARGS
 from flie_bt.trees.decorators import DECORATORS, BackendTimeout
 from flie_bt.trees.registry import Registry
-from flie_bt.trees.scope import Layer, Scope, SubtreeDef, check_layer, remap_layer
+from flie_bt.trees.scope import OverrideLayer, Scope, SubtreeDef, remap_layer, report_unused_keys
 from flie_bt.trees.written import NodeErrors, WrittenNode, item_mark, key_mark, value_mark
 
 __all__ = ["BackendTimeout", "TreeBuilder"]  # BackendTimeout: its import path before the split
@@ -46,8 +46,8 @@ class TreeBuilder:
         self,
         registry: Registry,
         subtrees: Mapping[str, SubtreeDef],
-        mission_parameters: Layer | None = None,
-        fallback_parameters: Layer | None = None,
+        mission_parameters: OverrideLayer | None = None,
+        fallback_parameters: OverrideLayer | None = None,
         errors: list[MissionError] | None = None,
     ) -> None:
         self.registry = registry
@@ -62,9 +62,11 @@ class TreeBuilder:
         """Every name a node may have: composites, decorators, subtrees, behaviours."""
         return [*COMPOSITES, *DECORATORS, "subtree", *self.subtrees, *self.registry.names()]
 
-    def check_layer(self, layer: Layer, where: str, remap: bool, fallback: set[str] | None = None) -> None:
+    def report_unused_keys(
+        self, layer: OverrideLayer, where: str, remap: bool, fallback: set[str] | None = None
+    ) -> None:
         """Report keys of an override layer that no behaviour under it declares (misspelt or useless)."""
-        check_layer(self.log, layer, where, remap, fallback)
+        report_unused_keys(self.log, layer, where, remap, fallback)
 
     # -------------------------------------------------------------------------------------------- nodes
     def build(
@@ -278,7 +280,7 @@ class TreeBuilder:
         overrides.key_marks = {k: m for k, m in body.key_marks.items() if k in overrides}
         overrides.value_marks = {k: m for k, m in body.value_marks.items() if k in overrides}
         label = f"subtree {subtree_id} called at {mark}"
-        params_layer = Layer(overrides, node_path, label)
+        params_layer = OverrideLayer(overrides, node_path, label)
         remaps_layer = remap_layer(self.log, body, node_path, mark, label)
         new_scope = Scope(
             params=(params_layer, *scope.params, *[p for p in definition.params if p not in scope.params]),
@@ -292,9 +294,9 @@ class TreeBuilder:
         )
         name = self.log.name(body, node_path, default_name or subtree_id)
         root = self.build(definition.body, definition.path, definition.mark, new_scope, default_name=name)
-        self.check_layer(params_layer, f"subtree {subtree_id}", remap=False)
+        self.report_unused_keys(params_layer, f"subtree {subtree_id}", remap=False)
         if remaps_layer:
-            self.check_layer(remaps_layer, f"subtree {subtree_id}", remap=True)
+            self.report_unused_keys(remaps_layer, f"subtree {subtree_id}", remap=True)
         if root is not None and "name" in body:
             root.name = name
         return root

@@ -28,7 +28,7 @@ from flie_bt.trees.builder import TreeBuilder
 from flie_bt.trees.composites import COMPOSITES
 from flie_bt.trees.decorators import DECORATORS
 from flie_bt.trees.registry import Registry, default_registry
-from flie_bt.trees.scope import Layer, Scope, SubtreeDef, remap_layer
+from flie_bt.trees.scope import OverrideLayer, Scope, SubtreeDef, remap_layer
 from flie_bt.trees.written import NodeErrors, key_mark, value_mark
 
 LIBRARY_DIR = Path(__file__).parent / "library"
@@ -88,7 +88,7 @@ class _Loader:
         self.warnings: list[MissionError] = []
         self.subtrees: dict[str, SubtreeDef] = {}
         self.loaded: set[Path] = set()
-        self.include_layers: list[tuple[Layer, bool]] = []
+        self.include_layers: list[tuple[OverrideLayer, bool]] = []
 
     def error(
         self, message: str, mark: Mark, path: str, expected: str | None = None, suggestion: str | None = None
@@ -307,8 +307,8 @@ class _Loader:
         file: Path,
         data: Any,
         stack: tuple[Path, ...],
-        params: tuple[Layer, ...],
-        remaps: tuple[Layer, ...],
+        params: tuple[OverrideLayer, ...],
+        remaps: tuple[OverrideLayer, ...],
         library: bool,
         is_mission: bool,
     ) -> None:
@@ -392,7 +392,7 @@ class _Loader:
                 if "parameters" in item:
                     values = item["parameters"]
                     if isinstance(values, MarkedDict):
-                        layer = Layer(values, f"{ipath}.parameters", label)
+                        layer = OverrideLayer(values, f"{ipath}.parameters", label)
                         self.include_layers.append((layer, False))
                         sub_params = (*params, layer)
                     else:
@@ -420,8 +420,8 @@ class _Loader:
         self,
         data: Mapping[str, Any],
         top: Mark,
-        params: tuple[Layer, ...],
-        remaps: tuple[Layer, ...],
+        params: tuple[OverrideLayer, ...],
+        remaps: tuple[OverrideLayer, ...],
         library: bool,
     ) -> None:
         raw = data.get("subtrees")
@@ -484,7 +484,7 @@ class _Loader:
 CAMERA_PARAMETERS = ("hfov_deg", "vfov_deg")
 
 
-def _camera_layer(data: Any) -> Layer | None:
+def _camera_layer(data: Any) -> OverrideLayer | None:
     """The camera section's field of view as parameters (below the mission's): the planner's α and β
     should be the camera's, so a mission that sets the camera need not repeat them."""
     camera = data.get("camera") if isinstance(data, dict) else None
@@ -496,7 +496,7 @@ def _camera_layer(data: Any) -> Layer | None:
     values.mark = camera.mark
     values.key_marks = {k: camera.key_marks[k] for k in values}
     values.value_marks = {k: camera.value_marks[k] for k in values}
-    return Layer(values, "camera", "the camera section")
+    return OverrideLayer(values, "camera", "the camera section")
 
 
 def _load(
@@ -505,7 +505,7 @@ def _load(
     """Check a parsed document; a bug in the checks is still reported as a located error, not a
     traceback (tests/test_fuzz_missions.py makes sure it never has to)."""
     try:
-        return _check(data, problems, file, display, registry)
+        return _check_and_build(data, problems, file, display, registry)
     except Exception as exc:
         bug = MissionError(
             f"internal error while checking this file ({type(exc).__name__}: {exc}); please report it "
@@ -515,9 +515,11 @@ def _load(
         return None, [*problems, bug], []
 
 
-def _check(
+def _check_and_build(
     data: Any, problems: list[MissionError], file: Path | None, display: str, registry: Registry | None
 ) -> tuple[Mission | None, list[MissionError], list[MissionError]]:
+    """Check every section (includes and subtrees too) and build the tree: (mission or None, errors,
+    warnings)."""
     registry = registry if registry is not None else default_registry()
     loader = _Loader(registry)
     loader.errors.extend(problems)
@@ -574,7 +576,7 @@ def _check(
     layer = None
     if mission_params is not None:
         if isinstance(mission_params, MarkedDict):
-            layer = Layer(mission_params, "parameters", "the mission's parameters")
+            layer = OverrideLayer(mission_params, "parameters", "the mission's parameters")
         else:
             loader.error(
                 f"'parameters' must be a mapping, got {mission_params!r}", pmark, "parameters", "name: value"
@@ -598,9 +600,9 @@ def _check(
             )
     all_names = registry.all_parameter_names()
     if layer is not None:
-        builder.check_layer(layer, "this mission", remap=False, fallback=all_names)
+        builder.report_unused_keys(layer, "this mission", remap=False, fallback=all_names)
     for inc_layer, is_remap in loader.include_layers:
-        builder.check_layer(inc_layer, inc_layer.label, remap=is_remap, fallback=None)
+        builder.report_unused_keys(inc_layer, inc_layer.label, remap=is_remap, fallback=None)
     errors = sorted(loader.errors, key=lambda e: (e.file or "", e.line or 0, e.column or 0))
     if errors or root is None:
         return None, errors, loader.warnings

@@ -174,7 +174,8 @@ def _status(name: str) -> py_trees.common.Status:
     return py_trees.common.Status[name]
 
 
-def _check(variable: str, op: str, value: Any) -> py_trees.common.ComparisonExpression:
+def _comparison(variable: str, op: str, value: Any) -> py_trees.common.ComparisonExpression:
+    """The py_trees comparison a blackboard check node tests."""
     return py_trees.common.ComparisonExpression(variable=variable, value=value, operator=OPERATORS[op])
 
 
@@ -257,7 +258,7 @@ def _builtin_types() -> list[NodeType]:
             "CheckBlackboardVariableValue",
             (_VAR, _OP, _VALUE),
             lambda name, remappings=None, variable="", operator="==", value=None: (
-                CheckBlackboardVariableValue(name=name, check=_check(variable, operator, value))
+                CheckBlackboardVariableValue(name=name, check=_comparison(variable, operator, value))
             ),
             "SUCCESS when `variable operator value` holds, else FAILURE",
             origin="py_trees",
@@ -266,7 +267,7 @@ def _builtin_types() -> list[NodeType]:
             "WaitForBlackboardVariableValue",
             (_VAR, _OP, _VALUE),
             lambda name, remappings=None, variable="", operator="==", value=None: (
-                WaitForBlackboardVariableValue(name=name, check=_check(variable, operator, value))
+                WaitForBlackboardVariableValue(name=name, check=_comparison(variable, operator, value))
             ),
             "RUNNING until `variable operator value` holds, then SUCCESS",
             origin="py_trees",

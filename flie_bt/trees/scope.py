@@ -28,7 +28,7 @@ def short_key(name: str) -> str:
 
 
 @dataclass(eq=False)
-class Layer:
+class OverrideLayer:
     """A parameters/remap mapping that applies to many behaviours (subtree call, include, mission).
 
     ``declared`` collects the parameter names (or keys) of the behaviours it covered, to tell an unused
@@ -51,8 +51,8 @@ class SubtreeDef:
     mark: Mark
     path: str
     doc: str = ""
-    params: tuple[Layer, ...] = ()  # include-level parameter overrides
-    remaps: tuple[Layer, ...] = ()  # include-level remaps
+    params: tuple[OverrideLayer, ...] = ()  # include-level parameter overrides
+    remaps: tuple[OverrideLayer, ...] = ()  # include-level remaps
     library: bool = False
     used: bool = False
     defined_at: Mark | None = None  # where the name is written
@@ -62,13 +62,15 @@ class SubtreeDef:
 class Scope:
     """Where a node is being built: the enclosing overrides (innermost first) and subtree call stack."""
 
-    params: tuple[Layer, ...] = ()
-    remaps: tuple[Layer, ...] = ()
+    params: tuple[OverrideLayer, ...] = ()
+    remaps: tuple[OverrideLayer, ...] = ()
     stack: tuple[str, ...] = ()
     lenient: bool = False  # checking an unused subtree: required parameters may come from a caller
 
 
-def remap_layer(errors: NodeErrors, body: MarkedDict, node_path: str, mark: Mark, label: str) -> Layer | None:
+def remap_layer(
+    errors: NodeErrors, body: MarkedDict, node_path: str, mark: Mark, label: str
+) -> OverrideLayer | None:
     """The node's ``remap:`` as a layer of absolute keys; None when absent or not a mapping."""
     if "remap" not in body:
         return None
@@ -94,11 +96,11 @@ def remap_layer(errors: NodeErrors, body: MarkedDict, node_path: str, mark: Mark
         clean[ak] = absolute_key(v)
         clean.key_marks[ak] = key_mark(raw, k, rmark)
         clean.value_marks[ak] = value_mark(raw, k, rmark)
-    return Layer(clean, f"{node_path}.remap", label)
+    return OverrideLayer(clean, f"{node_path}.remap", label)
 
 
-def check_layer(
-    errors: NodeErrors, layer: Layer, where: str, remap: bool, fallback: set[str] | None = None
+def report_unused_keys(
+    errors: NodeErrors, layer: OverrideLayer, where: str, remap: bool, fallback: set[str] | None = None
 ) -> None:
     """Report keys of an override layer that no behaviour under it declares (misspelt or useless)."""
     if not layer.reached and fallback is None:
