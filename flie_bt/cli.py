@@ -176,7 +176,7 @@ def run_directory(out: str | None, mission_name: str, base: str | os.PathLike[st
     Raises:
         FileExistsError: ``out`` exists and is not an empty directory.
     """
-    from flie_bt.report.recorder import default_run_dir
+    from flie_bt.report.run_dir import default_run_dir
 
     if out is not None:
         path = Path(out)

@@ -2,9 +2,9 @@
 
 Why an adapter of its own: :mod:`flie_bt.report` is pure (no py_trees, no backend) so that a run directory
 can be judged anywhere, and :mod:`flie_bt.cli` only drives the tick loop. This module is the one place that
-knows both sides: it implements the CLI's ``Recorder`` hook (``start`` / ``on_tick`` / ``finish``) and turns
-each tick into one :meth:`~flie_bt.report.recorder.RunRecorder.step` row plus, when a new frame was
-gathered, one :meth:`~flie_bt.report.recorder.RunRecorder.add_cloud` call.
+knows both sides: it implements the runner's ``RunObserver`` hook (``start`` / ``on_tick`` / ``finish``)
+and turns each tick into one :meth:`~flie_bt.report.run_dir.RunDirWriter.step` row plus, when a new
+frame was gathered, one :meth:`~flie_bt.report.run_dir.RunDirWriter.add_cloud` call.
 
 It reads the blackboard through its own py_trees :class:`~py_trees.blackboard.Client` with READ access
 to the documented keys (:mod:`flie_bt.behaviours.keys`), never writing. The behaviours publish no loop or
@@ -36,7 +36,7 @@ from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import keys
 from flie_bt.faults import FaultInjector
 from flie_bt.report.events import MissionSubscriber
-from flie_bt.report.recorder import RunRecorder
+from flie_bt.report.run_dir import RunDirWriter
 from flie_bt.report.summary import ReportParams
 from flie_bt.report.truth import StructureTruth, box_truth, truth_from_world
 from flie_bt.run_events import RunEvents
@@ -140,7 +140,7 @@ def desired_standoff(root: py_trees.behaviour.Behaviour, parameters: Mapping[str
 
 # -------------------------------------------------------------------------------------- the recorder
 class BlackboardRecorder:
-    """Records a run into ``run_dir`` (the CLI's ``Recorder``): telemetry rows, clouds, the final report.
+    """Records a run into ``run_dir`` (a ``RunObserver`` of the runner): telemetry rows, clouds, the report.
 
     Derived counters (the behaviours publish none): a *loop* starts whenever ``Inspect`` is active with a
     (structures finished, inspection level) pair not seen before — a level climb or a new structure,
@@ -171,18 +171,18 @@ class BlackboardRecorder:
         self.params = params
         self.plots = plots
         self.fsync = fsync
-        self.rec: RunRecorder | None = None
+        self.rec: RunDirWriter | None = None
         self.summary: dict[str, Any] | None = None
         self._client: py_trees.blackboard.Client | None = None
         self._backend: Any = None
 
-    # -- Recorder hook ----------------------------------------------------------------------------
+    # -- RunObserver hook ----------------------------------------------------------------------------
     def start(self, mission: Any, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
         """Open the run directory (run.json, truth.npz, telemetry.csv, cloud_frames.f32)."""
         params = self.params or ReportParams(desired_standoff=desired_standoff(tree.root, mission.parameters))
         truth = world_truth(backend)
-        self.rec = RunRecorder(self.run_dir, truth=truth, params=params, info=self.info, fsync=self.fsync)
-        client = py_trees.blackboard.Client(name="RunRecorder")
+        self.rec = RunDirWriter(self.run_dir, truth=truth, params=params, info=self.info, fsync=self.fsync)
+        client = py_trees.blackboard.Client(name="BlackboardRecorder")
         for key in READ_KEYS:
             remap = self.remappings.get(key.name)
             if remap is not None:

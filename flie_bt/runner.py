@@ -32,8 +32,9 @@ EXIT_FAILED = 1
 OUTCOME_KEY = OUTCOME.name  # "/flie/outcome", written by Land ('complete') and GatherPose (failures)
 
 
-class Recorder(Protocol):
-    """The hook through which a run is recorded (telemetry, clouds, reports: issue 5)."""
+class RunObserver(Protocol):
+    """What the runner tells at the start, after every tick and at the end: the hook a recorder implements
+    (telemetry, clouds, reports: issue 5; the ROS 2 mission outputs)."""
 
     def start(self, mission: Mission, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
         """Called once, after ``tree.setup``."""
@@ -140,7 +141,7 @@ def run_mission(
     stream: IO[str] | None = None,
     tty: bool | None = None,
     tree_log: Path | None = None,
-    recorder: Recorder | None = None,
+    recorder: RunObserver | None = None,
     tick_period: float | None = None,
     max_time: float | None = None,
     realtime: bool = False,
@@ -267,7 +268,7 @@ def run_mission(
     )
 
 
-def _finish_recorder(recorder: Recorder, outcome: str, interrupted: bool, messages: list[str]) -> None:
+def _finish_recorder(recorder: RunObserver, outcome: str, interrupted: bool, messages: list[str]) -> None:
     """Let the recorder save. What it recorded stays on disk whatever happens here, so a failure (or a
     second Ctrl-C) while it derives the report is a message, not the end of the run's result."""
     try:

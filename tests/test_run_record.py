@@ -74,7 +74,7 @@ def test_a_flie_mission_is_recorded_with_derived_counters(flie_run):
 def test_the_recorder_reads_through_a_read_only_client_and_lets_go(flie_run):
     _, recorder, _ = flie_run
     assert recorder._client is None  # unregistered at finish
-    assert "RunRecorder" not in py_trees.blackboard.Blackboard.clients.values()  # uuid -> name
+    assert "BlackboardRecorder" not in py_trees.blackboard.Blackboard.clients.values()  # uuid -> name
 
 
 def test_the_client_has_read_access_only(tmp_path):

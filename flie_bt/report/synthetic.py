@@ -1,4 +1,4 @@
-"""A synthetic inspection run, recorded through :class:`RunRecorder`: for tests, docs and demos.
+"""A synthetic inspection run, recorded through :class:`RunDirWriter`: for tests, docs and demos.
 
 Why: the report's pieces (telemetry, cloud, shape, metrics, plots, summary) must be exercised end to end
 without a simulator. The "drone" flies level loops around a box at a fixed standoff, facing it, with a
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flie_bt.report.recorder import RunRecorder
+from flie_bt.report.run_dir import RunDirWriter
 from flie_bt.report.shape import voxel_downsample
 from flie_bt.report.truth import StructureTruth, box_truth
 
@@ -115,7 +115,7 @@ def synthetic_run(
     finish: bool = True,
     steps: int | None = None,
     plots: bool = True,
-) -> RunRecorder:
+) -> RunDirWriter:
     """Record the synthetic mission into ``run_dir``; returns the recorder (finished unless asked not).
 
     ``steps`` stops early (to simulate a run killed mid-way, call with ``finish=False``).
@@ -127,7 +127,7 @@ def synthetic_run(
     side = box.side_mask()
     samples, normals = box.surface_points[side], box.surface_normals[side]
     loop_len = 4 * (2 * half[0]) + 2 * math.pi * standoff
-    rec = RunRecorder(Path(run_dir), truth=[box], info={"mission": "synthetic", "seed": seed})
+    rec = RunDirWriter(Path(run_dir), truth=[box], info={"mission": "synthetic", "seed": seed})
     t, k = 0.0, 0
     pos = np.array([center[0] + half[0] + standoff, center[1], levels[0]])
     view_pose = 0

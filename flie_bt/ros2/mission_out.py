@@ -66,7 +66,7 @@ class MissionPublisher:
         }
         self._client: py_trees.blackboard.Client | None = None
 
-    # -- Recorder hook ------------------------------------------------------------------------------
+    # -- RunObserver hook ----------------------------------------------------------------------------
     def start(self, mission: Any, backend: Any, tree: py_trees.trees.BehaviourTree) -> None:
         """Register the READ keys and reset the accumulated path, views and cloud."""
         client = py_trees.blackboard.Client(name="Ros2MissionOut")

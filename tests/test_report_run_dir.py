@@ -1,4 +1,4 @@
-"""RunRecorder: the files a run leaves, plain-value inputs, and a SIGKILLed recording process."""
+"""RunDirWriter: the files a run leaves, plain-value inputs, and a SIGKILLed recording process."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flie_bt.report.ply import read_ply
-from flie_bt.report.recorder import RunRecorder, default_run_dir
+from flie_bt.report.run_dir import RunDirWriter, default_run_dir
 from flie_bt.report.summary import read_run_info, read_summary, rebuild_summary
 from flie_bt.report.telemetry import read_telemetry
 from flie_bt.report.truth import box_surface, box_truth, load_truth
@@ -41,7 +41,7 @@ class Nmpc:  # NmpcResult-shaped
     status: str
 
 
-def _record(rec: RunRecorder, n: int = 5) -> None:
+def _record(rec: RunDirWriter, n: int = 5) -> None:
     for i in range(n):
         rec.step(
             0.05 * i,
@@ -56,7 +56,7 @@ def _record(rec: RunRecorder, n: int = 5) -> None:
 
 
 def test_files_and_values(tmp_path):
-    rec = RunRecorder(tmp_path / "run", truth=[BOX], info={"mission": "m.yaml"})
+    rec = RunDirWriter(tmp_path / "run", truth=[BOX], info={"mission": "m.yaml"})
     assert read_run_info(rec.run_dir)["outcome"] == "running"
     _record(rec)
     seen = box_surface((2.0, 0.0, 0.5), (1.0, 1.0, 1.0), 0.0, 0.05, ("-x",))[0]
@@ -92,7 +92,7 @@ def test_files_and_values(tmp_path):
 
 def test_backend_counters_override(tmp_path):
     """A tick can hold several NMPC solves: the backend's own counter and median win when given."""
-    rec = RunRecorder(tmp_path / "c")
+    rec = RunDirWriter(tmp_path / "c")
     for i in range(3):
         rec.step(0.05 * i, nmpc=Nmpc(True, 0.01, "ok"), nmpc_solve_ms=4.0, nmpc_fail_count=2 * i)
     s = rec.finish("complete", plots=False)
@@ -100,7 +100,7 @@ def test_backend_counters_override(tmp_path):
 
 
 def test_context_manager_marks_errors(tmp_path):
-    with pytest.raises(RuntimeError), RunRecorder(tmp_path / "r") as rec:
+    with pytest.raises(RuntimeError), RunDirWriter(tmp_path / "r") as rec:
         _record(rec, 2)
         raise RuntimeError("backend died")
     assert read_run_info(tmp_path / "r")["outcome"] == "error"
@@ -117,9 +117,9 @@ def test_default_run_dir():
 _CHILD = """
 import sys, itertools
 import numpy as np
-from flie_bt.report.recorder import RunRecorder
+from flie_bt.report.run_dir import RunDirWriter
 from flie_bt.report.truth import box_truth
-rec = RunRecorder(sys.argv[1], truth=[box_truth("b", (2, 0, 0.5), (1, 1, 1))])
+rec = RunDirWriter(sys.argv[1], truth=[box_truth("b", (2, 0, 0.5), (1, 1, 1))])
 rng = np.random.default_rng(0)
 for i in itertools.count():
     rec.step(0.05 * i, behaviour="Inspect", dist_poi=1.0)

@@ -1,15 +1,16 @@
-"""RunRecorder: what the CLI calls to leave a run directory behind (DESIGN.md §5, issue 5).
+"""The run directory: where a run's files go (:func:`default_run_dir`) and :class:`RunDirWriter`, which
+writes them (DESIGN.md §5, issue 5).
 
-The recorder is fed plain values — vehicle state, reference, scores, the active behaviour's name, the
+The writer is fed plain values — vehicle state, reference, scores, the active behaviour's name, the
 NMPC result — so it knows nothing of py_trees or a backend. Everything that a kill must not lose is on
 disk as it happens: ``telemetry.csv`` (a flushed row per step), ``cloud_frames.f32`` (each frame's
 points appended and flushed) and ``run.json`` (written at the start with ``outcome: "running"``).
-:meth:`RunRecorder.finish` then derives the rest by calling :func:`~flie_bt.report.summary.rebuild_summary`
+:meth:`RunDirWriter.finish` then derives the rest by calling :func:`~flie_bt.report.summary.rebuild_summary`
 — the same function ``flie-bt report RUN_DIR`` calls — so a killed run can be completed later.
 
 Typical use (see docs/report.md)::
 
-    rec = RunRecorder(out_dir, truth=truth_from_world(world), info={"mission": str(path)})
+    rec = RunDirWriter(out_dir, truth=truth_from_world(world), info={"mission": str(path)})
     while running:
         tree.tick(); backend.advance(dt)
         rec.step(backend.time(), state=backend.state(), reference=last_reference, behaviour=active, ...)
@@ -57,7 +58,7 @@ def _utc() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
-class RunRecorder:
+class RunDirWriter:
     """Record one run into ``run_dir`` (created; an existing telemetry file is overwritten).
 
     ``truth``: the world's structures (stored as truth.npz so the run can be judged later without the
@@ -210,7 +211,7 @@ class RunRecorder:
     def info(self) -> dict[str, Any]:
         return read_run_info(self.run_dir)
 
-    def __enter__(self) -> RunRecorder:
+    def __enter__(self) -> RunDirWriter:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
