@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
 from flie_bt.angles import wrap_angle
-from flie_bt.backends.mavlink import frames, px4
+from flie_bt.backends.mavlink import enu_ned, px4
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.backends.pybullet import CameraParams
 from flie_bt.vehicle_sim.loopback import RawClient
@@ -31,9 +31,9 @@ def fc():
 
 
 def position_setpoint(client, position_enu, yaw_enu=0.0, mask=POS_MASK, frame=mavlink.MAV_FRAME_LOCAL_NED):
-    x, y, z = frames.enu_to_ned(position_enu)
+    x, y, z = enu_ned.enu_to_ned(position_enu)
     client.mav.mav.set_position_target_local_ned_send(
-        0, 1, 1, frame, mask, x, y, z, 0, 0, 0, 0, 0, 0, frames.yaw_enu_to_ned(yaw_enu), 0
+        0, 1, 1, frame, mask, x, y, z, 0, 0, 0, 0, 0, 0, enu_ned.yaw_enu_to_ned(yaw_enu), 0
     )
 
 
@@ -54,7 +54,7 @@ def test_streams_heartbeat_attitude_and_local_position(fc):
     assert pos.z < 0 and math.isclose(-pos.z, sim.airframe.state().position[2], abs_tol=1e-3)  # NED: up is -z
     yaw_enu = sim.airframe.state().yaw
     assert math.isclose(
-        wrap_angle(client.last("ATTITUDE").yaw - frames.yaw_enu_to_ned(yaw_enu)), 0, abs_tol=1e-4
+        wrap_angle(client.last("ATTITUDE").yaw - enu_ned.yaw_enu_to_ned(yaw_enu)), 0, abs_tol=1e-4
     )
 
 
@@ -115,7 +115,7 @@ def test_malformed_position_targets_are_rejected(fc):
 
 def test_a_valid_attitude_target_is_converted_to_enu(fc):
     sim, client = fc
-    q = frames.attitude_quaternion_ned(0.1, -0.05, 0.7)
+    q = enu_ned.attitude_quaternion_ned(0.1, -0.05, 0.7)
     client.step(0.05, each=lambda: attitude_setpoint(client, q, 0.25))
     roll, pitch, yaw, thrust = sim.setpoint.attitude
     assert np.allclose([roll, pitch, yaw], [0.1, -0.05, 0.7], atol=1e-6)

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("pymavlink")  # the `vehicle` extra
 
-from flie_bt.backends.mavlink import frames, px4
+from flie_bt.backends.mavlink import enu_ned, px4
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.backends.pybullet import CameraParams
 from flie_bt.vehicle_sim.loopback import RawClient
@@ -38,8 +38,8 @@ def of_type(client, kind):
 
 
 def target(client, mask, pos_enu=(0, 0, 0), vel_enu=(0, 0, 0), yaw_enu=0.0):
-    x, y, z = frames.enu_to_ned(pos_enu)
-    vx, vy, vz = frames.enu_to_ned(vel_enu)
+    x, y, z = enu_ned.enu_to_ned(pos_enu)
+    vx, vy, vz = enu_ned.enu_to_ned(vel_enu)
     client.mav.mav.set_position_target_local_ned_send(
         0,
         1,
@@ -55,7 +55,7 @@ def target(client, mask, pos_enu=(0, 0, 0), vel_enu=(0, 0, 0), yaw_enu=0.0):
         0,
         0,
         0,
-        frames.yaw_enu_to_ned(yaw_enu),
+        enu_ned.yaw_enu_to_ned(yaw_enu),
         0,
     )
 

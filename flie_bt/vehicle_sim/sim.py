@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from flie_bt.backends.base import FlightState, Reference
-from flie_bt.backends.mavlink import ardupilot, channel, frames, px4
+from flie_bt.backends.mavlink import ardupilot, channel, enu_ned, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
@@ -546,12 +546,12 @@ class VehicleSim:
         used = ([msg.x, msg.y, msg.z] if not pos else []) + ([msg.vx, msg.vy, msg.vz] if not vel else [])
         if not all(math.isfinite(v) for v in used) or not (mask & PT_YAW or math.isfinite(msg.yaw)):
             return self._reject(f"{name}: non-finite values")
-        yaw = None if mask & PT_YAW else frames.yaw_ned_to_enu(msg.yaw)
+        yaw = None if mask & PT_YAW else enu_ned.yaw_ned_to_enu(msg.yaw)
         if pos:
-            velocity = frames.ned_to_enu([msg.vx, msg.vy, msg.vz])
+            velocity = enu_ned.ned_to_enu([msg.vx, msg.vy, msg.vz])
             self._accept_setpoint(Setpoint("velocity", velocity=velocity, yaw=yaw))
         else:
-            position = frames.ned_to_enu([msg.x, msg.y, msg.z])
+            position = enu_ned.ned_to_enu([msg.x, msg.y, msg.z])
             self._accept_setpoint(Setpoint("position", position=position, yaw=yaw))
         return None
 
@@ -570,7 +570,7 @@ class VehicleSim:
             return self._reject(f"{name}: non-unit quaternion (|q| = {norm:.4f})")
         if not 0.0 <= msg.thrust <= 1.0:
             return self._reject(f"{name}: thrust {msg.thrust:.3f} outside [0, 1]")
-        roll, pitch, yaw = frames.attitude_from_quaternion_ned(q)
+        roll, pitch, yaw = enu_ned.attitude_from_quaternion_ned(q)
         thrust = msg.thrust / self.hover_thrust * GRAVITY
         self._accept_setpoint(Setpoint("attitude", attitude=(roll, pitch, yaw, thrust), thrust=msg.thrust))
         return None

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from flie_bt.backends.base import FlightState
-from flie_bt.backends.mavlink import frames
+from flie_bt.backends.mavlink import enu_ned
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.perception.camera import rotation_rpy
 
@@ -164,7 +164,7 @@ class Telemetry:
         ctx = {
             "est": est,
             "ms": round(sim.time * 1000.0),
-            "pos": frames.enu_to_ned(est.position + sim.glitch),
+            "pos": enu_ned.enu_to_ned(est.position + sim.glitch),
         }
         for msg_id in msg_ids:
             sim.send(lambda m, i=msg_id: self._builders[i](m, i, ctx))
@@ -196,25 +196,25 @@ class Telemetry:
 
     def _attitude(self, m: Any, _: int, ctx: dict[str, Any]) -> None:
         est = ctx["est"]
-        roll, pitch, yaw = frames.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
-        m.attitude_send(ctx["ms"], roll, pitch, yaw, *frames.flu_to_frd(self.sim.airframe.body_rates))
+        roll, pitch, yaw = enu_ned.euler_enu_to_ned(est.roll, est.pitch, est.yaw)
+        m.attitude_send(ctx["ms"], roll, pitch, yaw, *enu_ned.flu_to_frd(self.sim.airframe.body_rates))
 
     def _quaternion_ned(self, est: Any) -> list[float]:
-        r_ned = frames.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
-        return [float(v) for v in frames.quaternion_from_rotation(r_ned)]
+        r_ned = enu_ned.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
+        return [float(v) for v in enu_ned.quaternion_from_rotation(r_ned)]
 
     def _attitude_quaternion(self, m: Any, _: int, ctx: dict[str, Any]) -> None:
         q = self._quaternion_ned(ctx["est"])
-        m.attitude_quaternion_send(ctx["ms"], *q, *frames.flu_to_frd(self.sim.airframe.body_rates))
+        m.attitude_quaternion_send(ctx["ms"], *q, *enu_ned.flu_to_frd(self.sim.airframe.body_rates))
 
     def _local_position_ned(self, m: Any, _: int, ctx: dict[str, Any]) -> None:
-        m.local_position_ned_send(ctx["ms"], *ctx["pos"], *frames.enu_to_ned(ctx["est"].velocity))
+        m.local_position_ned_send(ctx["ms"], *ctx["pos"], *enu_ned.enu_to_ned(ctx["est"].velocity))
 
     def _global_position_int(self, m: Any, _: int, ctx: dict[str, Any]) -> None:
         est = ctx["est"]
         lat, lon, alt = geodetic(est.position + self.sim.glitch)
-        vel = frames.enu_to_ned(est.velocity)
-        heading = round(math.degrees(frames.yaw_enu_to_ned(est.yaw)) % 360.0 * 100)
+        vel = enu_ned.enu_to_ned(est.velocity)
+        heading = round(math.degrees(enu_ned.yaw_enu_to_ned(est.yaw)) % 360.0 * 100)
         rel = est.position[2] - self.home_enu[2]
         m.global_position_int_send(
             ctx["ms"], round(lat * 1e7), round(lon * 1e7), round(alt * 1000), round(rel * 1000),
@@ -239,7 +239,7 @@ class Telemetry:
 
     def _home_position(self, m: Any, _: int, __: dict[str, Any]) -> None:
         lat, lon, alt = geodetic(self.home_enu)
-        x, y, z = frames.enu_to_ned(self.home_enu)
+        x, y, z = enu_ned.enu_to_ned(self.home_enu)
         m.home_position_send(
             round(lat * 1e7), round(lon * 1e7), round(alt * 1000), x, y, z, [1.0, 0.0, 0.0, 0.0],
             0.0, 0.0, 0.0, round(self.sim.time * 1e6),
@@ -257,13 +257,13 @@ class Telemetry:
 
     def _odometry(self, m: Any, _: int, ctx: dict[str, Any]) -> None:
         est = ctx["est"]
-        r_ned = frames.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
-        q = [float(v) for v in frames.quaternion_from_rotation(r_ned)]
-        v_body = r_ned.T @ frames.enu_to_ned(est.velocity)
+        r_ned = enu_ned.rotation_enu_to_ned(rotation_rpy(est.roll, est.pitch, est.yaw))
+        q = [float(v) for v in enu_ned.quaternion_from_rotation(r_ned)]
+        v_body = r_ned.T @ enu_ned.enu_to_ned(est.velocity)
         nan = [math.nan] * 21
         m.odometry_send(
             ctx["ms"] * 1000, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *ctx["pos"], q,
-            *v_body, *frames.flu_to_frd(self.sim.airframe.body_rates), nan, nan,
+            *v_body, *enu_ned.flu_to_frd(self.sim.airframe.body_rates), nan, nan,
         )  # fmt: skip
 
     def _autopilot_version(self, m: Any, _: int, __: dict[str, Any]) -> None:

@@ -1,7 +1,7 @@
 """The MAVLink real-vehicle backend: a PX4 or ArduPilot flight controller over MAVLink, a RealSense (or
 the loopback simulator's camera), the project's NMPC on the companion. See docs/vehicle.md.
 
-Parts: :mod:`.frames` (every ENU/FLU ↔ NED/FRD conversion), :mod:`.link` (connection, heartbeat,
+Parts: :mod:`.enu_ned` (every ENU/FLU ↔ NED/FRD conversion), :mod:`.link` (connection, heartbeat,
 commands and ACKs), :mod:`.px4` / :mod:`.ardupilot` (modes), :mod:`.clock` (wall clock or lock-step),
 :mod:`.camera` (camera sources), :mod:`.backend` (the Backend protocol). Its safety rules (link loss,
 camera stall, geofence) are :mod:`flie_bt.safety`'s, set in the mission's one ``safety:`` section.
@@ -57,7 +57,7 @@ _LAZY = ("MavlinkBackend", "MavlinkParams", "Phase")  # need pymavlink: imported
 
 def __getattr__(name: str) -> Any:
     """MavlinkBackend, MavlinkParams and Phase, imported on first use (they need pymavlink), so that
-    :mod:`.frames`, :mod:`.px4` and :mod:`.ardupilot` work without it."""
+    :mod:`.enu_ned`, :mod:`.px4` and :mod:`.ardupilot` work without it."""
     if name in _LAZY:
         from flie_bt.backends.mavlink import backend
 

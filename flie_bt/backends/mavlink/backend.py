@@ -38,7 +38,7 @@ import numpy as np
 
 from flie_bt.angles import wrap_angle
 from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
-from flie_bt.backends.mavlink import frames
+from flie_bt.backends.mavlink import enu_ned
 from flie_bt.backends.mavlink.ardupilot import ArduPilot
 from flie_bt.backends.mavlink.camera import CameraSource, SimCamera
 from flie_bt.backends.mavlink.channel import ChannelClient
@@ -240,19 +240,19 @@ class MavlinkBackend:
         )
         if odometry_first:
             o = fc.odometry
-            position = frames.ned_to_enu([o.x, o.y, o.z])
-            roll, pitch, yaw = frames.attitude_from_quaternion_ned(o.q)
+            position = enu_ned.ned_to_enu([o.x, o.y, o.z])
+            roll, pitch, yaw = enu_ned.attitude_from_quaternion_ned(o.q)
             v = np.array([o.vx, o.vy, o.vz], dtype=float)
             if o.child_frame_id == mavlink.MAV_FRAME_BODY_FRD:  # PX4: velocity in the body frame
-                v = frames.rotation_from_quaternion(o.q) @ v
-            velocity = frames.ned_to_enu(v)
+                v = enu_ned.rotation_from_quaternion(o.q) @ v
+            velocity = enu_ned.ned_to_enu(v)
         elif fc is not None and fc.position is not None:
             m = fc.position
-            position = frames.ned_to_enu([m.x, m.y, m.z])
-            velocity = frames.ned_to_enu([m.vx, m.vy, m.vz])
+            position = enu_ned.ned_to_enu([m.x, m.y, m.z])
+            velocity = enu_ned.ned_to_enu([m.vx, m.vy, m.vz])
         if not odometry_first and fc is not None and fc.attitude is not None:
             a = fc.attitude
-            roll, pitch, yaw = frames.euler_ned_to_enu(a.roll, a.pitch, a.yaw)
+            roll, pitch, yaw = enu_ned.euler_ned_to_enu(a.roll, a.pitch, a.yaw)
         return VehicleState(
             position, yaw, now, velocity, roll, pitch, self._flight_state, self.loop.failing_since
         )
@@ -362,8 +362,8 @@ class MavlinkBackend:
         """Forward a motion-capture pose (world ENU) to the flight controller as VISION_POSITION_ESTIMATE."""
         if self.link is None:
             return
-        x, y, z = frames.enu_to_ned(position)
-        r, p, w = frames.euler_enu_to_ned(roll, pitch, yaw)
+        x, y, z = enu_ned.enu_to_ned(position)
+        r, p, w = enu_ned.euler_enu_to_ned(roll, pitch, yaw)
         self.link.mav.vision_position_estimate_send(int(self.time() * 1e6), x, y, z, r, p, w)
         self.link.count("VISION_POSITION_ESTIMATE")
 
@@ -600,8 +600,8 @@ class MavlinkBackend:
         system, component = self.link.target
         ms = int(self.time() * 1000) & 0xFFFFFFFF
         if self.params.control == "position":
-            x, y, z = frames.enu_to_ned(target.position)
-            yaw = frames.yaw_enu_to_ned(target.yaw)
+            x, y, z = enu_ned.enu_to_ned(target.position)
+            yaw = enu_ned.yaw_enu_to_ned(target.yaw)
             self.link.mav.set_position_target_local_ned_send(
                 ms,
                 system,
@@ -645,7 +645,7 @@ class MavlinkBackend:
             # as the simulation's rate command. Kept within 0.5 rad of the measured yaw.
             ahead = max(-0.5, min(0.5, u.yaw_rate * self.params.yaw_lead))
             self._yaw_sp = wrap_angle(state.yaw + ahead)
-        q = frames.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
+        q = enu_ned.attitude_quaternion_ned(roll, pitch, self._yaw_sp)
         self.link.mav.set_attitude_target_send(
             ms,
             system,
