@@ -58,7 +58,7 @@ def test_hover_at_the_set_point_is_level_at_hover_thrust():
 
 
 def test_the_signs_follow_the_model():
-    # ψ = 0: a set point ahead (+x) pitches positive, one to the left (+y) rolls negative (model.py)
+    # ψ = 0: a set point ahead (+x) pitches positive, one to the left (+y) rolls negative (control/model.py)
     _, pitch, _ = hold_command(np.array([0, 0, 1, 0, 0, 0, 0, 0.0]), np.array([1, 0, 1.0]), 0.0)
     roll, _, _ = hold_command(np.array([0, 0, 1, 0, 0, 0, 0, 0.0]), np.array([0, 1, 1.0]), 0.0)
     assert pitch > 0 and roll < 0

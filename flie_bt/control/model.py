@@ -1,4 +1,4 @@
-"""The LTU attitude-thrust MAV model the NMPC predicts with (DESIGN.md §4, Lindqvist et al.).
+"""The LTU attitude-thrust MAV model the NMPC predicts with (Lindqvist et al.; docs/nmpc.md).
 
 State ``x = [p(3), v(3), φ, θ]`` (world ENU position and velocity, roll and pitch), input
 ``u = [T, φ_ref, θ_ref]`` with ``T`` the mass-normalised thrust (m/s², hover = g)::
@@ -35,7 +35,7 @@ NU = 3  # [thrust, roll_ref, pitch_ref]
 
 @dataclass(frozen=True)
 class ModelParams:
-    """LTU model values (DESIGN.md §4): first-order attitude lag and linear drag."""
+    """LTU model values (docs/nmpc.md): first-order attitude lag and linear drag."""
 
     tau_roll: float = 0.2  # s
     tau_pitch: float = 0.2  # s

@@ -65,7 +65,7 @@ NZ = NX + NU  # augmented stage state: model state + input applied in the previo
 
 @dataclass(frozen=True)
 class NmpcParams:
-    """Horizon, bounds and weights. Model values are the LTU ones of DESIGN.md §4."""
+    """Horizon, bounds and weights. Model values are the LTU ones (docs/nmpc.md)."""
 
     model: ModelParams = field(default_factory=ModelParams)
     horizon: int = 40  # N (15 also works)

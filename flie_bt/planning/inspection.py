@@ -60,7 +60,7 @@ _VERTICAL_TOLERANCE = 1e-12
 _COINCIDENT_TOLERANCE = 1e-9
 
 
-class DegenerateGeometry(ValueError):  # noqa: N818  (the name is fixed by INTERFACES.md)
+class DegenerateGeometry(ValueError):  # noqa: N818  (the name the README gives the case)
     """The view frame is undefined: the point of interest is at the MAV's position."""
 
 

@@ -4,7 +4,7 @@ Why one event stream: the files of a run directory (telemetry.csv, the clouds), 
 its live WebSocket view (:mod:`flie_bt.report.mcap_sink`) and any later output (ROS 2) all follow the
 same mission. The recorder (:class:`flie_bt.run_record.BlackboardRecorder`) reads the tree and the
 backend once per tick and publishes plain values here; a new output is one :class:`MissionSubscriber`,
-not a new loop over the tree (DESIGN.md §1a).
+not a new loop over the tree (docs/recording.md).
 
 Events are plain, frozen values (numpy arrays, strings, the telemetry row as written) so that a
 subscriber knows nothing of py_trees or a backend, and so that :mod:`flie_bt.report.mcap_rebuild` can

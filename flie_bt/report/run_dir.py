@@ -1,5 +1,5 @@
 """The run directory: where a run's files go (:func:`default_run_dir`) and :class:`RunDirWriter`, which
-writes them (DESIGN.md §5, issue 5).
+writes them (docs/report.md).
 
 The writer is fed plain values — vehicle state, reference, scores, the active behaviour's name, the
 NMPC result — so it knows nothing of py_trees or a backend. Everything that a kill must not lose is on
