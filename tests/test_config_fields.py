@@ -137,7 +137,7 @@ def test_check_fields_fills_defaults_and_demands_required_keys():
     fields = (Field("a", float, 1.0), Field("b", str))
     assert check_fields({"b": "x"}, fields, "s", None, errors) == {"a": 1.0, "b": "x"}
     assert check_fields({}, fields, "s", None, errors, fill_defaults=False) == {}
-    assert [e.message for e in errors] == ["missing 'b' in s"]
+    assert [e.message for e in errors] == ["missing required key 'b' in s"]
 
 
 def test_dataclass_fields_maps_types():

@@ -18,26 +18,50 @@
     plots: false                     # draw each run's plots/*.png (default false)
     mcap: false                      # write each run's run.mcap (default false: ~30 MB a mission)
 
-Errors are located like a mission file's (``file:line:col: error: key: ...; did you mean ...``): the
-same marks (flie_bt.config.marked_yaml) and errors (flie_bt.config.errors); each mission is checked by the
-mission loader and each ``faults:`` entry by its fault checks.
+Errors are located like a mission file's (``file:line:col: error: key: ...; did you mean ...``): each
+mapping is checked against its fields by flie_bt.config.fields, as a mission's sections are; each mission
+is checked by the mission loader and each ``faults:`` entry by its fault checks.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flie_bt.config.backends import RUN_LOOP_FIELDS
 from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
-from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml
+from flie_bt.config.fields import Field, check_fields, check_value, item_mark, value_mark
+from flie_bt.config.marked_yaml import load_yaml
 
 VERSION = 1
-_TOP = ("version", "name", "missions", "worlds", "seeds", "faults", "max_time", "geofence", "plots", "mcap")
-_REQUIRED = ("missions", "worlds")
-_GENERATE = ("seed", "seeds", "families", "structures")
 GEOFENCE_CHOICES = ("world", "mission")
 MAX_RUNS = 100_000
+_MAX_TIME = next(f for f in RUN_LOOP_FIELDS if f.name == "max_time")  # the key it replaces
+#: The keys of a campaign file (``missions``, ``worlds``, ``seeds`` and ``faults`` are read further below).
+FIELDS = (
+    Field("version", int, VERSION, choices=(VERSION,), doc="the campaign format"),
+    Field("name", str, None, doc="default: the file's name; the default directory campaigns/<name>"),
+    Field("missions", object, doc="pybullet mission files (or one), relative to this file"),
+    Field("worlds", list, doc="world files and generated worlds"),
+    Field("seeds", object, None, doc="each run's backend seed (or a list); default [0]"),
+    Field("faults", dict, None, doc="named faults: sections, one run per name"),
+    dataclasses.replace(_MAX_TIME, default=None, maximum=86_400.0, doc="replaces backend.max_time"),
+    Field("geofence", str, "world", choices=GEOFENCE_CHOICES, doc="whose fence a run flies in"),
+    Field("plots", bool, False, doc="draw each run's plots/*.png"),
+    Field("mcap", bool, False, doc="write each run's run.mcap"),
+)
+#: One entry of ``worlds:``: a world file or a generator spec (exactly one of them).
+WORLD_FIELDS = (Field("file", str, None), Field("generate", dict, None))
+_WORLD = "{file: world.yaml} or {generate: {seed: N, families: [...]}}"
+GENERATE_FIELDS = (
+    Field("seed", object, None, doc="one generator seed"),
+    Field("seeds", object, None, doc="a list of generator seeds"),
+    Field("families", list, None, doc="families to draw the structures from (default all)"),
+    Field("structures", int, None, minimum=1, maximum=3, doc="structures a world (default drawn)"),
+)
+SEED = Field("seed", int, minimum=0, maximum=2**31 - 1)
 
 
 @dataclass(frozen=True)
@@ -74,61 +98,39 @@ class CampaignSpec:
 
 
 class _Check:
+    """The errors found so far in one campaign file."""
+
     def __init__(self, file: str) -> None:
-        self.file = file
+        self.top = Mark(file, 1, 1)
         self.errors: list[MissionError] = []
 
     def error(
         self, message: str, mark: Mark | None, path: str, expected: str | None = None, **kw: Any
     ) -> None:
-        self.errors.append(MissionError(message, mark or Mark(self.file, 1, 1), path, expected, **kw))
+        self.errors.append(MissionError(message, mark or self.top, path, expected, **kw))
 
-    @staticmethod
-    def vmark(node: Any, key: Any) -> Mark | None:
-        if isinstance(node, MarkedDict):
-            return node.value_marks.get(key, node.mark)
-        if isinstance(node, MarkedList) and isinstance(key, int) and key < len(node.item_marks):
-            return node.item_marks[key]
-        return getattr(node, "mark", None)
-
-    def keys(self, node: Any, allowed: tuple[str, ...], path: str) -> None:
-        for key in node:
-            if key not in allowed:
-                mark = node.key_marks.get(key) if isinstance(node, MarkedDict) else None
-                where = f"{path}.{key}" if path else str(key)
-                self.error(
-                    f"unknown key '{key}'",
-                    mark,
-                    where,
-                    "one of " + ", ".join(allowed),
-                    suggestion=suggest(str(key), allowed),
-                )
-
-    def integer(
-        self, value: Any, mark: Mark | None, path: str, low: int = 0, high: int = 2**31 - 1
-    ) -> int | None:
-        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+    def seeds(self, node: Any, key: str, path: str) -> tuple[int, ...]:
+        """``node[key]``: a seed or a non-empty list of distinct seeds."""
+        value, mark = node[key], value_mark(node, key, self.top)
+        items = [value] if isinstance(value, int) and not isinstance(value, bool) else value
+        if not isinstance(items, list) or not items:
             self.error(
-                f"expected a whole number, got {value!r}", mark, path, f"an integer in [{low}, {high}]"
-            )
-            return None
-        return value
-
-    def int_list(self, node: Any, key: str, path: str) -> tuple[int, ...]:
-        value, mark = node[key], self.vmark(node, key)
-        if isinstance(value, int) and not isinstance(value, bool):
-            value = [value]
-        if not isinstance(value, list) or not value:
-            self.error(
-                f"expected a list of seeds, got {value!r}", mark, path, "a non-empty list of integers >= 0"
+                f"expected a list of seeds, got {value!r}",
+                mark,
+                path,
+                f"a seed or a non-empty list of seeds, each {SEED.expected}",
             )
             return ()
-        out = [self.integer(v, self.vmark(value, i), f"{path}[{i}]") for i, v in enumerate(value)]
-        if any(v is None for v in out):
-            return ()
+        out = []
+        for i, item in enumerate(items):
+            seed, problem = check_value(item, SEED)
+            if problem is not None:
+                self.error(f"expected {SEED.expected}, {problem}", item_mark(items, i, mark), f"{path}[{i}]")
+                return ()
+            out.append(seed)
         if len(set(out)) != len(out):
             self.error(f"repeated seeds in {out}", mark, path, "each seed once")
-        return tuple(v for v in out if v is not None)
+        return tuple(out)
 
 
 def _file(c: _Check, base: Path, value: Any, mark: Mark | None, path: str, what: str) -> Path | None:
@@ -149,86 +151,80 @@ def _file(c: _Check, base: Path, value: Any, mark: Mark | None, path: str, what:
     return target
 
 
-def _worlds(c: _Check, base: Path, node: Any, mark: Mark | None) -> list[WorldSource]:
+def _families(c: _Check, gen: Any, path: str) -> list[str]:
     from flie_bt.worldgen import FAMILIES
 
-    if not isinstance(node, list) or not node:
+    fam = gen["families"]
+    if not fam:
         c.error(
-            f"expected a list of worlds, got {node!r}", mark, "worlds", "[{file: ...}, {generate: {seed: N}}]"
+            "expected a list of families, got []",
+            value_mark(gen, "families", c.top),
+            f"{path}.families",
+            "a list of " + ", ".join(FAMILIES),
         )
+    out = []
+    for j, name in enumerate(fam):
+        if name in FAMILIES:
+            out.append(name)
+            continue
+        c.error(
+            f"unknown family {name!r}",
+            item_mark(fam, j, c.top),
+            f"{path}.families[{j}]",
+            "one of " + ", ".join(FAMILIES),
+            suggestion=suggest(str(name), FAMILIES),
+        )
+    return out
+
+
+def _generated(c: _Check, gen: Any, path: str, mark: Mark | None) -> list[WorldSource]:
+    """The worlds of one ``generate:`` spec (every problem of it reported)."""
+    values = check_fields(gen, GENERATE_FIELDS, path, getattr(gen, "mark", mark) or c.top, c.errors)
+    if not isinstance(gen, dict):
+        return []
+    if ("seed" in gen) == ("seeds" in gen):
+        c.error("give 'seed' or 'seeds' (one of them)", mark, path, "seed: N or seeds: [N, ...]")
+        return []
+    seeds = c.seeds(gen, "seed" if "seed" in gen else "seeds", f"{path}.seeds")
+    families = _families(c, gen, path) if values.get("families") is not None else []
+    structures = values.get("structures")
+    tag = ("-" + "+".join(families)) if families else ""
+    tag += f"-n{structures}" if structures else ""
+    return [
+        WorldSource(f"gen{s}{tag}", seed=s, families=tuple(families), structures=structures) for s in seeds
+    ]
+
+
+def _worlds(c: _Check, base: Path, node: Any, mark: Mark | None) -> list[WorldSource]:
+    if not node:
+        c.error("expected a list of worlds, got []", mark, "worlds", "[{file: ...}, {generate: {seed: N}}]")
         return []
     out: list[WorldSource] = []
     for i, item in enumerate(node):
-        path, imark = f"worlds[{i}]", c.vmark(node, i)
-        if isinstance(item, str):
-            item = MarkedDict(file=item)
-            item.mark, item.value_marks = imark, {"file": imark}
-        if not isinstance(item, dict) or len(item) != 1 or next(iter(item)) not in ("file", "generate"):
-            keys = list(item) if isinstance(item, dict) else []
-            near = suggest(str(keys[0]), ("file", "generate")) if len(keys) == 1 else None
+        path, imark = f"worlds[{i}]", item_mark(node, i, mark)
+        if isinstance(item, str):  # just the path
+            item = {"file": item}
+        if not isinstance(item, dict):
+            c.error(f"expected a world file or a generator spec, got {item!r:.80}", imark, path, _WORLD)
+            continue
+        found = len(c.errors)
+        values = check_fields(item, WORLD_FIELDS, path, getattr(item, "mark", imark) or c.top, c.errors)
+        if len(c.errors) > found:
+            continue
+        if (values["file"] is None) == (values["generate"] is None):
             c.error(
-                f"expected one of 'file' or 'generate', got {item!r:.80}",
+                f"give 'file' or 'generate' (one of them), got {item!r:.80}",
                 imark,
                 path,
-                "{file: world.yaml} or {generate: {seed: N, families: [...]}}",
-                suggestion=near,
+                _WORLD,
             )
-            continue
-        if "file" in item:
-            target = _file(c, base, item["file"], c.vmark(item, "file"), f"{path}.file", "world")
+        elif values["file"] is not None:
+            target = _file(c, base, item["file"], value_mark(item, "file", imark), f"{path}.file", "world")
             if target is not None:
                 c.errors += _world_errors(target)
                 out.append(WorldSource(target.stem, file=target))
-            continue
-        gen, gmark = item["generate"], c.vmark(item, "generate")
-        if not isinstance(gen, dict):
-            c.error(
-                f"expected a mapping, got {gen!r}", gmark, f"{path}.generate", "{seed: N} or {seeds: [...]}"
-            )
-            continue
-        c.keys(gen, _GENERATE, f"{path}.generate")
-        if ("seed" in gen) == ("seeds" in gen):
-            c.error(
-                "give 'seed' or 'seeds' (one of them)",
-                gmark,
-                f"{path}.generate",
-                "seed: N or seeds: [N, ...]",
-            )
-            continue
-        seeds = c.int_list(gen, "seed" if "seed" in gen else "seeds", f"{path}.generate.seeds")
-        families: list[str] = []
-        if "families" in gen:
-            fam, fmark = gen["families"], c.vmark(gen, "families")
-            if not isinstance(fam, list) or not fam:
-                c.error(
-                    f"expected a list of families, got {fam!r}",
-                    fmark,
-                    f"{path}.generate.families",
-                    "a list of " + ", ".join(FAMILIES),
-                )
-            else:
-                for j, name in enumerate(fam):
-                    if name not in FAMILIES:
-                        c.error(
-                            f"unknown family {name!r}",
-                            c.vmark(fam, j),
-                            f"{path}.generate.families[{j}]",
-                            "one of " + ", ".join(FAMILIES),
-                            suggestion=suggest(str(name), FAMILIES),
-                        )
-                    else:
-                        families.append(name)
-        structures = None
-        if "structures" in gen:
-            structures = c.integer(
-                gen["structures"], c.vmark(gen, "structures"), f"{path}.generate.structures", 1, 3
-            )
-        tag = ("-" + "+".join(families)) if families else ""
-        tag += f"-n{structures}" if structures else ""
-        out += [
-            WorldSource(f"gen{s}{tag}", seed=s, families=tuple(families), structures=structures)
-            for s in seeds
-        ]
+        else:
+            out += _generated(c, item["generate"], f"{path}.generate", value_mark(item, "generate", imark))
     seen: dict[str, int] = {}
     unique = []
     for w in out:  # two world files with one stem: number them
@@ -254,9 +250,9 @@ def _world_errors(path: Path) -> list[MissionError]:
 def _faults(c: _Check, node: Any, mark: Mark | None) -> dict[str, dict[str, Any]] | None:
     from flie_bt.trees.loader import check_faults_section
 
-    if not isinstance(node, dict) or not node:
+    if not node:
         c.error(
-            f"expected a mapping of named fault sections, got {node!r}",
+            "expected a mapping of named fault sections, got {}",
             mark,
             "faults",
             "faults: {none: {}, drift: {mocap_drift: {rate: 0.1}}}",
@@ -269,18 +265,41 @@ def _faults(c: _Check, node: Any, mark: Mark | None) -> dict[str, dict[str, Any]
                 f"bad fault configuration name {name!r}", mark, f"faults.{name}", "letters, digits, _ and -"
             )
             continue
-        checked, errors = check_faults_section(
-            section, c.vmark(node, name) or Mark(c.file, 1, 1), f"faults.{name}"
-        )
+        checked, errors = check_faults_section(section, value_mark(node, name, c.top), f"faults.{name}")
         c.errors += errors
         out[name] = checked
     return out
 
 
-def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionError]]:
-    """(spec or None, errors) for a campaign file; every mission it names is checked too."""
+def _missions(c: _Check, base: Path, node: Any, mark: Mark | None) -> list[Path]:
+    """The mission files (a list, or one path), each checked by the mission loader."""
     from flie_bt.trees import check_mission
 
+    items = [node] if isinstance(node, str) else node
+    if not isinstance(items, list) or not items:
+        c.error(f"expected a list of mission files, got {node!r}", mark, "missions", "a non-empty list")
+        return []
+    missions = []
+    for i, item in enumerate(items):
+        imark = item_mark(items, i, mark) if items is node else mark
+        target = _file(c, base, item, imark, f"missions[{i}]", "mission")
+        if target is None:
+            continue
+        mission, errors, _ = check_mission(target)
+        c.errors += errors
+        if mission is not None and mission.backend.get("type") != "pybullet":
+            c.error(
+                f"mission '{item}' runs on backend '{mission.backend.get('type')}'",
+                imark,
+                f"missions[{i}]",
+                "a pybullet mission (a campaign flies in simulation)",
+            )
+        missions.append(target)
+    return missions
+
+
+def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionError]]:
+    """(spec or None, errors) for a campaign file; every mission it names is checked too."""
     file = Path(path)
     display = str(path)
     if not file.is_file():
@@ -292,75 +311,25 @@ def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionE
     c.errors += problems
     if problems:
         return None, c.errors
-    top = Mark(display, 1, 1)
+    values = check_fields(data, FIELDS, "", getattr(data, "mark", c.top), c.errors)
     if not isinstance(data, dict):
-        c.error(f"expected a mapping of campaign keys, got {data!r:.80}", top, "", "keys " + ", ".join(_TOP))
         return None, c.errors
-    c.keys(data, _TOP, "")
-    for key in _REQUIRED:
-        if key not in data:
-            c.error(f"missing required key '{key}'", getattr(data, "mark", top), key)
-    if "version" in data and data["version"] != VERSION:
-        c.error(f"unsupported version {data['version']!r}", c.vmark(data, "version"), "version", f"{VERSION}")
     base = file.resolve().parent
-    name = data.get("name", file.stem)
-    if not isinstance(name, str) or not name or "/" in name:
-        c.error(
-            f"bad campaign name {name!r}", c.vmark(data, "name"), "name", "a non-empty string without '/'"
-        )
+    name = values.get("name")
+    if name is None:
         name = file.stem
-    missions: list[Path] = []
-    if "missions" in data:
-        node, mark = data["missions"], c.vmark(data, "missions")
-        if isinstance(node, str):
-            node = MarkedList([node])
-            node.item_marks = [mark]
-        if not isinstance(node, list) or not node:
-            c.error(f"expected a list of mission files, got {node!r}", mark, "missions", "a non-empty list")
-        else:
-            for i, item in enumerate(node):
-                target = _file(c, base, item, c.vmark(node, i), f"missions[{i}]", "mission")
-                if target is None:
-                    continue
-                mission, errors, _ = check_mission(target)
-                c.errors += errors
-                if mission is not None and mission.backend.get("type") != "pybullet":
-                    c.error(
-                        f"mission '{item}' runs on backend '{mission.backend.get('type')}'",
-                        c.vmark(node, i),
-                        f"missions[{i}]",
-                        "a pybullet mission (a campaign flies in simulation)",
-                    )
-                missions.append(target)
-    worlds = _worlds(c, base, data["worlds"], c.vmark(data, "worlds")) if "worlds" in data else []
-    seeds = c.int_list(data, "seeds", "seeds") if "seeds" in data else (0,)
-    faults = _faults(c, data["faults"], c.vmark(data, "faults")) if "faults" in data else None
-    max_time = None
-    if "max_time" in data:
-        value = data["max_time"]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 86_400:
-            c.error(
-                f"expected a time in seconds, got {value!r}",
-                c.vmark(data, "max_time"),
-                "max_time",
-                "a number in (0, 86400] s",
-            )
-        else:
-            max_time = float(value)
-    geofence = data.get("geofence", "world")
-    if geofence not in GEOFENCE_CHOICES:
-        c.error(
-            f"bad geofence {geofence!r}",
-            c.vmark(data, "geofence"),
-            "geofence",
-            "one of " + ", ".join(GEOFENCE_CHOICES),
-            suggestion=suggest(str(geofence), GEOFENCE_CHOICES),
-        )
-    flags = {}
-    for key in ("plots", "mcap"):
-        flags[key] = data.get(key, False)
-        if not isinstance(flags[key], bool):
-            c.error(f"expected true or false, got {flags[key]!r}", c.vmark(data, key), key, "true or false")
+    elif not name or "/" in name:
+        mark = value_mark(data, "name", c.top)
+        c.error(f"bad campaign name {name!r}", mark, "name", "a non-empty string without '/'")
+        name = file.stem
+
+    # the keys read further, as written (with their marks), when given with the right type
+    read = ("missions", "worlds", "faults")
+    given = {k: (data[k], value_mark(data, k, c.top)) for k in read if k in data and k in values}
+    missions = _missions(c, base, *given["missions"]) if "missions" in given else []
+    worlds = _worlds(c, base, *given["worlds"]) if "worlds" in given else []
+    seeds = c.seeds(data, "seeds", "seeds") if "seeds" in data else (0,)
+    faults = _faults(c, *given["faults"]) if "faults" in given else None
     spec = CampaignSpec(
         file.resolve(),
         name,
@@ -368,13 +337,13 @@ def check_campaign(path: str | Path) -> tuple[CampaignSpec | None, list[MissionE
         tuple(worlds),
         seeds,
         faults,
-        max_time,
-        geofence if geofence in GEOFENCE_CHOICES else "world",
-        bool(flags["plots"]),
-        bool(flags["mcap"]),
+        values.get("max_time"),
+        values.get("geofence", "world"),
+        values.get("plots", False),
+        values.get("mcap", False),
     )
     if not c.errors and spec.size > MAX_RUNS:
-        c.error(f"the matrix has {spec.size} runs", top, "", f"at most {MAX_RUNS} runs a campaign")
+        c.error(f"the matrix has {spec.size} runs", c.top, "", f"at most {MAX_RUNS} runs a campaign")
     return (None if c.errors else spec), sorted(
         c.errors, key=lambda e: (e.file or "", e.line or 0, e.column or 0)
     )

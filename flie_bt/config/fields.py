@@ -38,7 +38,7 @@ class Field:
     maximum: float | None = None
     choices: tuple[Any, ...] | None = None
     doc: str = ""
-    length: int | None = None  # for list fields: the number of numbers (e.g. 3 for a position)
+    length: int | tuple[int, ...] | None = None  # list fields: how many numbers (3; (2, 3): xy or xyz)
     nullable: bool = False  # null (None) is a valid value: "not set"
     numeric_strings: bool = True  # "1e-3" is a number (YAML 1.1 reads exponents without a dot as strings)
     integral_floats: bool = False  # 3.0 is the integer 3
@@ -74,28 +74,41 @@ def _type_name(t: Any) -> str:
     return f"a {getattr(t, '__name__', str(t))}"
 
 
+def _bound(x: float) -> str:
+    """A bound as messages print it: integers in full (a seed's 2147483647), other numbers short."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
 def describe(spec: Any) -> str:
     """What a valid value looks like: ``a number in [0.1, 5] m``."""
     choices = getattr(spec, "choices", None)
     if choices:
         return "one of " + ", ".join(repr(c) for c in choices)
     text = _type_name(getattr(spec, "type", object))
-    length = getattr(spec, "length", None)
-    if length:
-        text = f"a list of {length} numbers"
+    lengths = _lengths(spec)
+    if lengths:
+        text = f"a list of {' or '.join(str(n) for n in lengths)} numbers"
     lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
     if lo is not None and hi is not None:
-        text += f" in [{lo:g}, {hi:g}]"
+        text += f" in [{_bound(lo)}, {_bound(hi)}]"
     elif lo is not None:
-        text += f" >= {lo:g}"
+        text += f" >= {_bound(lo)}"
     elif hi is not None:
-        text += f" <= {hi:g}"
+        text += f" <= {_bound(hi)}"
     unit = getattr(spec, "unit", "")
     if unit:
         text += f" {unit}"
     if getattr(spec, "nullable", False):
         text += " (or null)"
     return text
+
+
+def _lengths(spec: Any) -> tuple[int, ...]:
+    """The lengths a vector field may have (none for other fields)."""
+    length = getattr(spec, "length", None)
+    if length is None:
+        return ()
+    return (length,) if isinstance(length, int) else tuple(length)
 
 
 def _number(value: Any, kind: type, strings: bool, integral_floats: bool) -> tuple[Any, str | None]:
@@ -130,9 +143,9 @@ def _number(value: Any, kind: type, strings: bool, integral_floats: bool) -> tup
 def _outside(value: float, spec: Any) -> str | None:
     lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
     if lo is not None and value < lo:
-        return f"below minimum {lo:g}"
+        return f"below minimum {_bound(lo)}"
     if hi is not None and value > hi:
-        return f"above maximum {hi:g}"
+        return f"above maximum {_bound(hi)}"
     return None
 
 
@@ -140,8 +153,9 @@ def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
     """Check ``value`` against ``spec``; returns (the value, converted), None) or (value, problem).
 
     ``spec`` is anything with ``type`` and optionally ``minimum``, ``maximum``, ``choices``, ``length``
-    (a vector of numbers, bounds applying to each), ``nullable``, ``numeric_strings`` (default true) and
-    ``integral_floats`` (default false): a :class:`Field` or a behaviour's Parameter.
+    (a vector of numbers, bounds applying to each; a tuple of lengths for a choice of them),
+    ``nullable``, ``numeric_strings`` (default true) and ``integral_floats`` (default false): a
+    :class:`Field` or a behaviour's Parameter.
     """
     t = getattr(spec, "type", object)
     if value is None and getattr(spec, "nullable", False):
@@ -167,14 +181,15 @@ def check_value(value: Any, spec: Any) -> tuple[Any, str | None]:
         if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
             return problem()
         items = list(value)
-        length = getattr(spec, "length", None)
-        if length is not None:
-            if len(items) != length:
-                return problem(f"needs {length} finite numbers")
+        lengths = _lengths(spec)
+        if lengths:
+            needs = f"needs {' or '.join(str(n) for n in lengths)} finite numbers"
+            if len(items) not in lengths:
+                return problem(needs)
             for i, item in enumerate(items):
                 items[i], why = _number(item, float, strings, False)
                 if why is not None:
-                    return problem(f"needs {length} finite numbers")
+                    return problem(needs)
                 why = _outside(items[i], spec)
                 if why is not None:
                     return problem(f"element {i} {why}")
@@ -239,6 +254,12 @@ def key_mark(node: Any, key: Any, fallback: Mark | None) -> Mark | None:
     return getattr(node, "key_marks", {}).get(key, getattr(node, "mark", fallback))
 
 
+def item_mark(node: Any, index: int, fallback: Mark | None) -> Mark | None:
+    """Where item ``index`` of ``node`` (a MarkedList) is written, else ``fallback``."""
+    marks = getattr(node, "item_marks", ())
+    return marks[index] if index < len(marks) else getattr(node, "mark", fallback)
+
+
 def check_fields(
     raw: Any,
     fields: tuple[Field, ...],
@@ -259,9 +280,8 @@ def check_fields(
     if raw is None:
         raw = {}
     if not isinstance(raw, Mapping):
-        errors.append(
-            MissionError(f"'{path}' must be a mapping, got {raw!r}", mark, path, "a mapping of keys")
-        )
+        what = f"'{path}'" if path else "the file"
+        errors.append(MissionError(f"{what} must be a mapping, got {raw!r}", mark, path, "a mapping of keys"))
         return {}
     by_name = {f.name: f for f in fields}
     out: dict[str, Any] = {}
@@ -296,15 +316,26 @@ def check_fields(
             continue
         converted, problem = check_value(plain(value), spec)
         if problem is not None:
-            errors.append(MissionError(f"expected {spec.expected}, {problem}", vmark, kpath, spec.expected))
+            near = (
+                suggest(value, [str(c) for c in spec.choices])
+                if spec.choices and isinstance(value, str)
+                else None
+            )
+            errors.append(
+                MissionError(f"expected {spec.expected}, {problem}", vmark, kpath, spec.expected, near)
+            )
             continue
         out[key] = converted
     for spec in fields:
         if spec.name not in out and spec.name not in raw:
             if spec.required:
+                where = f" in {path}" if path else ""
                 errors.append(
                     MissionError(
-                        f"missing '{spec.name}' in {path}", mark, path, f"{spec.name}: {spec.expected}"
+                        f"missing required key '{spec.name}'{where}",
+                        mark,
+                        path,
+                        f"{spec.name}: {spec.expected}",
                     )
                 )
             elif fill_defaults:

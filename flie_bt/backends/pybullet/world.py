@@ -4,22 +4,24 @@ A world is data a user writes (YAML, see ``docs/worlds.md``). Structures are lis
 by one (``blocks``) or with compact primitives (``walls`` of blocks with missing ones, ``towers``). The
 loader expands the primitives into boxes and computes each structure's ground truth for the metrics:
 its volume (exact: blocks may touch but not overlap, which the loader checks) and samples of its exposed
-surface. Bad files get the mission loader's errors (file, line, column, key path, nearest valid key),
-reusing :mod:`flie_bt.config.errors` and :mod:`flie_bt.config.marked_yaml`.
+surface. Each mapping of the file is checked by :mod:`flie_bt.config.fields`, the code that checks a
+mission's sections, so bad files get the mission loader's errors (file, line, column, key path, what
+was expected, nearest valid key).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
-from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text
+from flie_bt.config.errors import Mark, MissionError, MissionErrors
+from flie_bt.config.fields import Field, check_fields, item_mark, value_mark
+from flie_bt.config.marked_yaml import load_yaml, load_yaml_text
 
 #: The default block: a 0.6 x 0.3 x 0.3 m brick (EverBlock's 2-ft block, rounded to metric).
 DEFAULT_BLOCK = (0.6, 0.3, 0.3)
@@ -244,18 +246,99 @@ def boxes_overlap(a: Box, b: Box, tol: float = _TOUCH) -> bool:
 
 
 # ----------------------------------------------------------------------------------------------------
-# Loading
+# Loading: each mapping of the file is checked against its fields by flie_bt.config.fields, as a
+# mission's sections are; what no single key can say (whole numbers of blocks, overlaps, the fence
+# around the start) is checked here.
+
+TEXTURES = ("pattern", "plain")
+_POSITION = {"unit": "m", "minimum": -MAX_COORDINATE, "maximum": MAX_COORDINATE}
+_SIZE = {"unit": "m", "minimum": MIN_SIZE, "maximum": MAX_SIZE}
+_LENGTH = {"unit": "m", "minimum": MIN_SIZE, "maximum": 2 * MAX_COORDINATE}
+_SEED = {"minimum": 0, "maximum": MAX_SEED}
+_YAW = Field("yaw_deg", float, 0.0, "deg", -3600.0, 3600.0, doc="yaw about +z")
+_LOOK = (
+    Field("texture", str, None, choices=TEXTURES, doc="default: the structure's"),
+    Field("color", list, None, minimum=0.0, maximum=1.0, length=3, doc="base colour; default: from the seed"),
+)
+TOP_FIELDS = (
+    Field("name", str, None, doc="default: the file's name"),
+    Field("seed", int, 0, **_SEED, doc="texture seed"),
+    Field("start", dict, doc="where the MAV sits before take-off"),
+    Field("ground", dict, None),
+    Field("geofence", dict, None, doc="the box a campaign flies this world's missions in"),
+    Field("generator", dict, None, doc="how the world was made (flie-bt world generate): kept as written"),
+    Field("structures", list),
+)
+START_FIELDS = (Field("position", list, length=(2, 3), **_POSITION), _YAW)
+GROUND_FIELDS = (
+    Field("size", list, (30.0, 30.0), "m", 1.0, MAX_GROUND, length=2),
+    Field("texture", bool, True),
+)
+GEOFENCE_FIELDS = (Field("min", list, length=3, **_POSITION), Field("max", list, length=3, **_POSITION))
+STRUCTURE_FIELDS = (
+    Field("name", str),
+    Field("seed", int, None, **_SEED, doc="default: from the world's seed"),
+    Field("texture", str, "pattern", choices=TEXTURES),
+    Field("blocks", list, None),
+    Field("walls", list, None),
+    Field("towers", list, None),
+)
+BLOCK_FIELDS = (
+    Field("center", list, length=3, **_POSITION),
+    Field("size", list, DEFAULT_BLOCK, length=3, **_SIZE),
+    _YAW,
+    *_LOOK,
+)
+WALL_FIELDS = (
+    Field("origin", list, length=(2, 3), **_POSITION),
+    _YAW,
+    Field("length", float, **_LENGTH),
+    Field("height", float, **_LENGTH),
+    Field("block", list, DEFAULT_BLOCK, length=3, **_SIZE),
+    Field("missing", list, None, doc="[column, row] of each block left out"),
+    *_LOOK,
+)
+TOWER_FIELDS = (
+    Field("center", list, length=(2, 3), **_POSITION),
+    Field("footprint", list, (0.6, 0.6), length=2, **_SIZE),
+    Field("height", float, **_LENGTH),
+    Field("block_height", float, DEFAULT_BLOCK[2], **_SIZE),
+    _YAW,
+    *_LOOK,
+)
+
+#: A located box: the box, the key path and the mark of the entry that made it.
+_Located = tuple[Box, str, Mark]
 
 
-class _Checker:
-    """Collects located errors while a world document is read."""
+class _Reading:
+    """The errors found so far in one world document, and its blocks against MAX_BLOCKS."""
 
     def __init__(self, file: str) -> None:
-        self.file = file
+        self.top = Mark(file, 1, 1)
         self.errors: list[MissionError] = []
-        self.blocks = 0  # blocks so far, against MAX_BLOCKS
+        self.blocks = 0
 
-    def room_for(self, n: int, mark: Mark | None, path: str) -> bool:
+    def error(self, message: str, mark: Mark | None, path: str, expected: str | None = None) -> None:
+        self.errors.append(MissionError(message, mark or self.top, path, expected))
+
+    def section(self, node: Any, fields: tuple[Field, ...], path: str, mark: Mark) -> dict[str, Any] | None:
+        """Every field's value: as checked, else the default (None for a required key), so that the checks
+        after it still run and report at once; None when ``node`` is not a mapping."""
+        values = check_fields(node, fields, path, getattr(node, "mark", mark), self.errors)
+        if not isinstance(node, Mapping):
+            return None
+        return {f.name: values.get(f.name, None if f.required else f.default) for f in fields}
+
+    def items(self, node: Any, values: dict[str, Any], key: str, path: str) -> list[tuple[Any, str, Mark]]:
+        """The entries of list ``key`` (checked to be a list) with their key paths and marks."""
+        if values[key] is None:
+            return []
+        raw, base = node[key], f"{path}.{key}" if path else key
+        fallback = value_mark(node, key, self.top) or self.top
+        return [(item, f"{base}[{i}]", item_mark(raw, i, fallback) or fallback) for i, item in enumerate(raw)]
+
+    def room_for(self, n: int, mark: Mark, path: str) -> bool:
         """Whether ``n`` more blocks fit under MAX_BLOCKS (an error once they do not)."""
         if self.blocks + n > MAX_BLOCKS:
             if self.blocks <= MAX_BLOCKS:
@@ -270,300 +353,74 @@ class _Checker:
         self.blocks += n
         return True
 
-    def error(self, message: str, mark: Mark | None, path: str, expected: str | None = None, **kw: Any):
-        self.errors.append(MissionError(message, mark or Mark(self.file, 1, 1), path, expected, **kw))
-
-    @staticmethod
-    def key_mark(node: Any, key: Any) -> Mark | None:
-        return node.key_marks.get(key) if isinstance(node, MarkedDict) else None
-
-    @staticmethod
-    def value_mark(node: Any, key: Any) -> Mark | None:
-        if isinstance(node, MarkedDict):
-            return node.value_marks.get(key)
-        if isinstance(node, MarkedList) and isinstance(key, int) and key < len(node.item_marks):
-            return node.item_marks[key]
-        return None
-
-    def mapping(self, node: Any, path: str, allowed: dict[str, bool], mark: Mark | None) -> bool:
-        """Check ``node`` is a mapping with only ``allowed`` keys (value True: required)."""
-        if not isinstance(node, dict):
-            self.error(f"expected a mapping, got {_kind(node)}", mark, path, "a mapping of keys")
-            return False
-        for key in node:
-            if key not in allowed:
-                self.error(
-                    f"unknown key '{key}'",
-                    self.key_mark(node, key),
-                    _join(path, str(key)),
-                    "one of " + ", ".join(sorted(allowed)),
-                    suggestion=suggest(str(key), allowed),
-                )
-        for key, required in allowed.items():
-            if required and key not in node:
-                self.error(f"missing required key '{key}'", getattr(node, "mark", mark), path)
-        return True
-
-    def number(
-        self,
-        node: Any,
-        key: str,
-        path: str,
-        default: float | None = None,
-        positive: bool = False,
-        limits: tuple[float, float] | None = None,
-    ) -> float | None:
-        """``node[key]`` as a finite float (``default`` when absent, or after recording an error)."""
-        if key not in node:
-            return default
-        value = _finite(node[key])
-        mark = self.value_mark(node, key)
-        if value is None:
-            self.error(
-                f"expected a finite number, got {_kind(node[key])}", mark, _join(path, key), "a number"
-            )
-            return default
-        if positive and value <= 0:
-            self.error(f"must be > 0, got {value:g}", mark, _join(path, key), "> 0")
-            return default
-        if limits is not None and not limits[0] <= value <= limits[1]:
-            want = f"a number in [{limits[0]:g}, {limits[1]:g}]"
-            self.error(f"{value:g} is out of range", mark, _join(path, key), want)
-            return default
-        return value
-
-    def seed(self, node: Any, key: str, path: str, default: int) -> int:
-        """A texture seed: a whole number in [0, MAX_SEED]."""
-        if key not in node:
-            return default
-        value = node[key]
-        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
-            self.error(
-                f"expected a seed, got {_kind(value)}",
-                self.value_mark(node, key),
-                _join(path, key),
-                f"a whole number in [0, {MAX_SEED}]",
-            )
-            return default
-        return value
-
-    def vector(
-        self,
-        node: Any,
-        key: str,
-        path: str,
-        n: int | Sequence[int],
-        default: Sequence[float] | None = None,
-        positive: bool = False,
-        limits: tuple[float, float] = (-MAX_COORDINATE, MAX_COORDINATE),
-    ) -> np.ndarray | None:
-        """``node[key]`` as a vector of ``n`` finite numbers within ``limits`` (None after an error)."""
-        if key not in node:
-            return None if default is None else np.asarray(default, dtype=float)
-        value = node[key]
-        sizes = (n,) if isinstance(n, int) else tuple(n)
-        mark = self.value_mark(node, key)
-        want = " or ".join(f"a list of {s} numbers" for s in sizes)
-        if not isinstance(value, list) or len(value) not in sizes:
-            self.error(f"expected {want}, got {_kind(value)}", mark, _join(path, key), want)
-            return None
-        numbers = [_finite(v) for v in value]
-        for i, (v, num) in enumerate(zip(value, numbers, strict=True)):
-            if num is None:
-                self.error(
-                    f"entry {i} is not a finite number: {_kind(v)}",
-                    self.value_mark(value, i) or mark,
-                    f"{_join(path, key)}[{i}]",
-                    want,
-                )
-                return None
-        arr = np.asarray(numbers, dtype=float)
-        if positive and np.any(arr <= 0):
-            self.error(f"every entry must be > 0, got {value}", mark, _join(path, key), "positive sizes")
-            return None
-        if np.any(arr < limits[0]) or np.any(arr > limits[1]):
-            self.error(
-                f"{arr.tolist()} is out of range",
-                mark,
-                _join(path, key),
-                f"numbers in [{limits[0]:g}, {limits[1]:g}] m",
-            )
-            return None
-        return arr
-
-    def string(self, node: Any, key: str, path: str, default: str, choices: Sequence[str] | None = None):
-        if key not in node:
-            return default
-        value = node[key]
-        mark = self.value_mark(node, key)
-        if not isinstance(value, str):
-            self.error(f"expected a string, got {_kind(value)}", mark, _join(path, key))
-            return default
-        if choices is not None and value not in choices:
-            self.error(
-                f"'{value}' is not valid",
-                mark,
-                _join(path, key),
-                "one of " + ", ".join(choices),
-                suggestion=suggest(value, choices),
-            )
-            return default
-        return value
-
-    def list_of(self, node: Any, key: str, path: str) -> list[tuple[int, Any, str, Mark | None]]:
-        if key not in node:
-            return []
-        value = node[key]
-        if not isinstance(value, list):
-            self.error(f"expected a list, got {_kind(value)}", self.value_mark(node, key), _join(path, key))
-            return []
-        return [
-            (i, item, f"{_join(path, key)}[{i}]", self.value_mark(value, i)) for i, item in enumerate(value)
-        ]
-
-
-def _finite(value: Any) -> float | None:
-    """A finite float from an int or float (not a bool), or None (10**400 overflows: None)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    try:
-        number = float(value)
-    except OverflowError:
-        return None
-    return number if math.isfinite(number) else None
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def _kind(value: Any) -> str:
-    if value is None:
-        return "nothing"
-    if isinstance(value, bool):
-        return f"a boolean ({value})"
-    if isinstance(value, (int, float)):
-        return f"a number ({value})"
-    if isinstance(value, str):
-        return f"a string ('{value}')"
-    if isinstance(value, list):
-        return f"a list of {len(value)}"
-    if isinstance(value, dict):
-        return "a mapping"
-    return type(value).__name__
-
-
-_TOP_KEYS = {
-    "name": False,
-    "seed": False,
-    "start": True,
-    "ground": False,
-    "geofence": False,
-    "generator": False,
-    "structures": True,
-}
-_GEOFENCE_KEYS = {"min": True, "max": True}
-_START_KEYS = {"position": True, "yaw_deg": False}
-_GROUND_KEYS = {"size": False, "texture": False}
-_STRUCTURE_KEYS = {
-    "name": True,
-    "seed": False,
-    "texture": False,
-    "blocks": False,
-    "walls": False,
-    "towers": False,
-}
-_LOOK = {"texture": False, "color": False}
-_BLOCK_KEYS = {"center": True, "size": False, "yaw_deg": False, **_LOOK}
-_WALL_KEYS = {
-    "origin": True,
-    "yaw_deg": False,
-    "length": True,
-    "height": True,
-    "block": False,
-    "missing": False,
-    **_LOOK,
-}
-_TOWER_KEYS = {
-    "center": True,
-    "footprint": False,
-    "height": True,
-    "block_height": False,
-    "yaw_deg": False,
-    **_LOOK,
-}
-_TEXTURES = ("pattern", "plain")
-_SIZES = (MIN_SIZE, MAX_SIZE)
-_LENGTHS = (MIN_SIZE, 2 * MAX_COORDINATE)
-_YAWS = (-3600.0, 3600.0)  # degrees
-
-
-def _look(c: _Checker, node: Any, path: str, default_texture: str) -> tuple[str, tuple | None]:
-    texture = c.string(node, "texture", path, default_texture, _TEXTURES)
-    color = c.vector(node, "color", path, 3, limits=(0.0, 1.0))
-    return texture, (None if color is None else tuple(float(x) for x in color))
-
-
-def _count(c: _Checker, node: Any, key: str, path: str, total: float, unit: float) -> int | None:
-    n = total / unit
-    if abs(n - round(n)) > 1e-6 or round(n) < 1:
+    def count(self, node: Any, key: str, path: str, total: float, unit: float) -> int | None:
+        """How many ``unit``-sized blocks make ``total`` (an error unless a whole number)."""
+        n = total / unit
+        if abs(n - round(n)) <= 1e-6 and round(n) >= 1:
+            return round(n)
         near = max(1, round(n)) * unit
-        c.error(
+        self.error(
             f"{total:g} m is not a whole number of {unit:g} m blocks",
-            c.value_mark(node, key),
-            _join(path, key),
+            value_mark(node, key, self.top),
+            f"{path}.{key}",
             f"a multiple of {unit:g} m (e.g. {near:g})",
         )
         return None
-    return round(n)
 
 
-def _parse_blocks(c: _Checker, node: Any, path: str, texture: str) -> list[tuple[Box, str, Mark | None]]:
+def _xyz(v: Sequence[float]) -> np.ndarray:
+    """An xy or xyz position as xyz (z = 0 on the ground)."""
+    return np.array([v[0], v[1], v[2] if len(v) == 3 else 0.0])
+
+
+def _look(v: dict[str, Any], texture: str) -> tuple[str, tuple[float, float, float] | None]:
+    color = v["color"]
+    return v["texture"] or texture, (None if color is None else (color[0], color[1], color[2]))
+
+
+def _parse_blocks(r: _Reading, node: Any, values: dict, path: str, texture: str) -> list[_Located]:
     boxes = []
-    for _i, item, p, mark in c.list_of(node, "blocks", path):
-        if not c.mapping(item, p, _BLOCK_KEYS, mark):
+    for item, p, mark in r.items(node, values, "blocks", path):
+        v = r.section(item, BLOCK_FIELDS, p, mark)
+        if v is None or v["center"] is None or not r.room_for(1, mark, p):
             continue
-        center = c.vector(item, "center", p, 3)
-        size = c.vector(item, "size", p, 3, default=DEFAULT_BLOCK, positive=True, limits=_SIZES)
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
-        tex, color = _look(c, item, p, texture)
-        if center is not None and size is not None and c.room_for(1, mark, p):
-            boxes.append((Box(center, size, yaw, tex, color), p, mark))
+        tex, color = _look(v, texture)
+        box = Box(np.array(v["center"]), np.array(v["size"]), math.radians(v["yaw_deg"]), tex, color)
+        boxes.append((box, p, mark))
     return boxes
 
 
-def _parse_walls(c: _Checker, node: Any, path: str, texture: str) -> list[tuple[Box, str, Mark | None]]:
+def _missing_cells(r: _Reading, item: Any, v: dict, p: str, cols: int, rows: int) -> set[tuple[int, int]]:
+    missing = set()
+    for cell, mp, mmark in r.items(item, v, "missing", p):
+        ok = isinstance(cell, list) and len(cell) == 2 and all(type(c) is int for c in cell)
+        if not ok or not (0 <= cell[0] < cols and 0 <= cell[1] < rows):
+            r.error(
+                f"expected [column, row] with column in 0..{cols - 1} and row in 0..{rows - 1}, got {cell!r}",
+                mmark,
+                mp,
+                "[column, row] of a block (0-based; columns from the origin, rows from the bottom)",
+            )
+            continue
+        missing.add((cell[0], cell[1]))
+    return missing
+
+
+def _parse_walls(r: _Reading, node: Any, values: dict, path: str, texture: str) -> list[_Located]:
     boxes = []
-    for _i, item, p, mark in c.list_of(node, "walls", path):
-        if not c.mapping(item, p, _WALL_KEYS, mark):
+    for item, p, mark in r.items(node, values, "walls", path):
+        v = r.section(item, WALL_FIELDS, p, mark)
+        if v is None or v["origin"] is None or v["length"] is None or v["height"] is None:
             continue
-        origin = c.vector(item, "origin", p, (2, 3))
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
-        block = c.vector(item, "block", p, 3, default=DEFAULT_BLOCK, positive=True, limits=_SIZES)
-        length = c.number(item, "length", p, positive=True, limits=_LENGTHS)
-        height = c.number(item, "height", p, positive=True, limits=_LENGTHS)
-        tex, color = _look(c, item, p, texture)
-        if origin is None or block is None or length is None or height is None:
+        block = np.array(v["block"])
+        cols = r.count(item, "length", p, v["length"], block[0])
+        rows = r.count(item, "height", p, v["height"], block[2])
+        if cols is None or rows is None or not r.room_for(cols * rows, mark, p):
             continue
-        cols = _count(c, item, "length", p, length, block[0])
-        rows = _count(c, item, "height", p, height, block[2])
-        if cols is None or rows is None or not c.room_for(cols * rows, mark, p):
-            continue
-        missing = set()
-        for _j, cell, mp, mmark in c.list_of(item, "missing", p):
-            ok = isinstance(cell, list) and len(cell) == 2 and all(type(v) is int for v in cell)
-            if not ok or not (0 <= cell[0] < cols and 0 <= cell[1] < rows):
-                c.error(
-                    f"expected [column, row] with column in 0..{cols - 1} and row in 0..{rows - 1}, "
-                    f"got {cell!r}",
-                    mmark,
-                    mp,
-                    "[column, row] of a block (0-based; columns from the origin, rows from the bottom)",
-                )
-                continue
-            missing.add((cell[0], cell[1]))
-        base = np.array([origin[0], origin[1], origin[2] if len(origin) == 3 else 0.0])
-        along = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        missing = _missing_cells(r, item, v, p, cols, rows)
+        tex, color = _look(v, texture)
+        yaw = math.radians(v["yaw_deg"])
+        base, along = _xyz(v["origin"]), np.array([math.cos(yaw), math.sin(yaw), 0.0])
         for col in range(cols):
             for row in range(rows):
                 if (col, row) in missing:
@@ -573,153 +430,129 @@ def _parse_walls(c: _Checker, node: Any, path: str, texture: str) -> list[tuple[
     return boxes
 
 
-def _parse_towers(c: _Checker, node: Any, path: str, texture: str) -> list[tuple[Box, str, Mark | None]]:
+def _parse_towers(r: _Reading, node: Any, values: dict, path: str, texture: str) -> list[_Located]:
     boxes = []
-    for _i, item, p, mark in c.list_of(node, "towers", path):
-        if not c.mapping(item, p, _TOWER_KEYS, mark):
+    for item, p, mark in r.items(node, values, "towers", path):
+        v = r.section(item, TOWER_FIELDS, p, mark)
+        if v is None or v["center"] is None or v["height"] is None:
             continue
-        center = c.vector(item, "center", p, (2, 3))
-        footprint = c.vector(item, "footprint", p, 2, default=(0.6, 0.6), positive=True, limits=_SIZES)
-        height = c.number(item, "height", p, positive=True, limits=_LENGTHS)
-        block_h = c.number(item, "block_height", p, DEFAULT_BLOCK[2], positive=True, limits=_SIZES)
-        yaw = math.radians(c.number(item, "yaw_deg", p, 0.0, limits=_YAWS))
-        tex, color = _look(c, item, p, texture)
-        if center is None or footprint is None or height is None or block_h is None:
+        block_h = v["block_height"]
+        rows = r.count(item, "height", p, v["height"], block_h)
+        if rows is None or not r.room_for(rows, mark, p):
             continue
-        rows = _count(c, item, "height", p, height, block_h)
-        if rows is None or not c.room_for(rows, mark, p):
-            continue
-        z0 = center[2] if len(center) == 3 else 0.0
+        tex, color = _look(v, texture)
+        center, size = _xyz(v["center"]), np.array([*v["footprint"], block_h])
         for row in range(rows):
-            ctr = np.array([center[0], center[1], z0 + (row + 0.5) * block_h])
-            boxes.append(
-                (Box(ctr, np.array([footprint[0], footprint[1], block_h]), yaw, tex, color), p, mark)
-            )
+            ctr = center + np.array([0.0, 0.0, (row + 0.5) * block_h])
+            boxes.append((Box(ctr, size.copy(), math.radians(v["yaw_deg"]), tex, color), p, mark))
     return boxes
+
+
+def _parse_structures(r: _Reading, data: Any, top: dict, seed: int) -> tuple[list[Structure], list]:
+    """The structures and every box with its structure's name, key path and mark."""
+    structures: list[Structure] = []
+    located: list[tuple[str, Box, str, Mark]] = []
+    items = r.items(data, top, "structures", "")
+    if top["structures"] == []:
+        r.error("a world needs at least one structure", value_mark(data, "structures", r.top), "structures")
+    names: dict[str, str] = {}
+    for i, (item, p, mark) in enumerate(items):
+        v = r.section(item, STRUCTURE_FIELDS, p, mark)
+        if v is None:
+            continue
+        name = v["name"] if v["name"] is not None else f"structure_{i}"
+        if name in names:
+            r.error(
+                f"duplicate structure name '{name}' (also {names[name]})", value_mark(item, "name", mark), p
+            )
+        names[name] = p
+        sseed = v["seed"] if v["seed"] is not None else (seed * 1000 + i) % (MAX_SEED + 1)
+        found = _parse_blocks(r, item, v, p, v["texture"]) + _parse_walls(r, item, v, p, v["texture"])
+        found += _parse_towers(r, item, v, p, v["texture"])
+        if not found and not any(k in item for k in ("blocks", "walls", "towers")):
+            r.error("a structure needs blocks, walls or towers", mark, p)
+        located += [(name, b, bp, bm) for b, bp, bm in found]
+        if found:
+            structures.append(Structure(name, tuple(b for b, _, _ in found), sseed))
+    return structures, located
+
+
+def _check_overlaps(r: _Reading, located: list[tuple[str, Box, str, Mark]]) -> None:
+    """Blocks may touch but not overlap: overlapping blocks would make the ground-truth volume wrong.
+    A vectorised distance test leaves the exact (separating-axis) test to the pairs that are near."""
+    if not located:
+        return
+    centers = np.array([box.center for _, box, _, _ in located])
+    radii = np.array([np.linalg.norm(box.size) / 2 for _, box, _, _ in located])
+    overlaps = 0
+    for a in range(len(located) - 1):
+        gap = np.linalg.norm(centers[a + 1 :] - centers[a], axis=1) - radii[a + 1 :] - radii[a]
+        for b in np.flatnonzero(gap < 0) + a + 1:
+            _sa, ba, pa, _ = located[a]
+            _sb, bb, pb, mb = located[b]
+            if not boxes_overlap(ba, bb):
+                continue
+            overlaps += 1
+            if overlaps <= MAX_OVERLAP_ERRORS:
+                r.error(
+                    f"a block at {np.round(bb.center, 3).tolist()} overlaps a block of {pa} "
+                    f"at {np.round(ba.center, 3).tolist()}",
+                    mb,
+                    pb,
+                    "blocks that touch at most",
+                )
+    if overlaps > MAX_OVERLAP_ERRORS:
+        _, _, p0, m0 = located[0]
+        r.error(
+            f"{overlaps - MAX_OVERLAP_ERRORS} more overlapping pairs of blocks not listed",
+            m0,
+            p0,
+            "blocks that touch at most",
+        )
 
 
 def parse_world(data: Any, file: str = "<string>") -> World:
     """Build a :class:`World` from a parsed (marked) YAML document; raises :class:`MissionErrors`."""
-    c = _Checker(file)
-    root_mark = getattr(data, "mark", Mark(file, 1, 1))
-    if not c.mapping(data, "", _TOP_KEYS, root_mark):
-        raise MissionErrors(c.errors)
-    name = c.string(data, "name", "", Path(file).stem)
-    seed = c.seed(data, "seed", "", 0)
-
+    r = _Reading(file)
+    top = r.section(data, TOP_FIELDS, "", r.top)
+    if top is None:
+        raise MissionErrors(r.errors)
     start = StartPose(np.zeros(3), 0.0)
-    if "start" in data and c.mapping(data["start"], "start", _START_KEYS, c.value_mark(data, "start")):
-        pos = c.vector(data["start"], "position", "start", (2, 3))
-        yaw = math.radians(c.number(data["start"], "yaw_deg", "start", 0.0, limits=_YAWS))
-        if pos is not None:
-            start = StartPose(np.array([pos[0], pos[1], pos[2] if len(pos) == 3 else 0.0]), yaw)
-
+    if top["start"] is not None:
+        v = r.section(data["start"], START_FIELDS, "start", value_mark(data, "start", r.top))
+        if v is not None and v["position"] is not None:
+            start = StartPose(_xyz(v["position"]), math.radians(v["yaw_deg"]))
     ground_size, ground_texture = (30.0, 30.0), True
-    if "ground" in data and c.mapping(data["ground"], "ground", _GROUND_KEYS, c.value_mark(data, "ground")):
-        size = c.vector(
-            data["ground"], "size", "ground", 2, default=ground_size, positive=True, limits=(1.0, MAX_GROUND)
-        )
-        ground_size = tuple(size) if size is not None else ground_size
-        tex = data["ground"].get("texture", True)
-        if not isinstance(tex, bool):
-            c.error(
-                f"expected true or false, got {_kind(tex)}",
-                c.value_mark(data["ground"], "texture"),
-                "ground.texture",
-            )
-        else:
-            ground_texture = tex
-
-    geofence = _parse_geofence(c, data, start)
-    metadata: dict[str, Any] = {}
-    if "generator" in data:  # how the world was made (flie_bt.worldgen): kept, not interpreted
-        if isinstance(data["generator"], dict):
-            metadata["generator"] = _plain(data["generator"])
-        else:
-            c.error(
-                f"expected a mapping, got {_kind(data['generator'])}",
-                c.value_mark(data, "generator"),
-                "generator",
-                "a mapping (written by `flie-bt world generate`)",
-            )
-
-    structures: list[Structure] = []
-    located: list[tuple[str, Box, str, Mark | None]] = []
-    if "structures" in data:
-        items = c.list_of(data, "structures", "")
-        if not items and isinstance(data["structures"], list):
-            c.error("a world needs at least one structure", c.value_mark(data, "structures"), "structures")
-        names: dict[str, str] = {}
-        for i, item, p, mark in items:
-            if not c.mapping(item, p, _STRUCTURE_KEYS, mark):
-                continue
-            sname = c.string(item, "name", p, f"structure_{i}")
-            if sname in names:
-                c.error(
-                    f"duplicate structure name '{sname}' (also {names[sname]})", c.value_mark(item, "name"), p
-                )
-            names[sname] = p
-            sseed = c.seed(item, "seed", p, (seed * 1000 + i) % (MAX_SEED + 1))
-            texture = c.string(item, "texture", p, "pattern", _TEXTURES)
-            found = _parse_blocks(c, item, p, texture) + _parse_walls(c, item, p, texture)
-            found += _parse_towers(c, item, p, texture)
-            if not found and not any(k in item for k in ("blocks", "walls", "towers")):
-                c.error("a structure needs blocks, walls or towers", mark, p)
-            located += [(sname, b, bp, bm) for b, bp, bm in found]
-            if found:
-                structures.append(Structure(sname, tuple(b for b, _, _ in found), sseed))
-
-    # Blocks may touch but not overlap: overlapping blocks would make the ground-truth volume wrong.
-    # A vectorised distance test leaves the exact (separating-axis) test to the pairs that are near.
-    if located:
-        centers = np.array([box.center for _, box, _, _ in located])
-        radii = np.array([np.linalg.norm(box.size) / 2 for _, box, _, _ in located])
-        overlaps = 0
-        for a in range(len(located) - 1):
-            gap = np.linalg.norm(centers[a + 1 :] - centers[a], axis=1) - radii[a + 1 :] - radii[a]
-            for b in np.flatnonzero(gap < 0) + a + 1:
-                _sa, ba, pa, _ = located[a]
-                _sb, bb, pb, mb = located[b]
-                if not boxes_overlap(ba, bb):
-                    continue
-                overlaps += 1
-                if overlaps <= MAX_OVERLAP_ERRORS:
-                    c.error(
-                        f"a block at {np.round(bb.center, 3).tolist()} overlaps a block of {pa} "
-                        f"at {np.round(ba.center, 3).tolist()}",
-                        mb,
-                        pb,
-                        "blocks that touch at most",
-                    )
-        if overlaps > MAX_OVERLAP_ERRORS:
-            _, _, p0, m0 = located[0]
-            c.error(
-                f"{overlaps - MAX_OVERLAP_ERRORS} more overlapping pairs of blocks not listed",
-                m0,
-                p0,
-                "blocks that touch at most",
-            )
+    if top["ground"] is not None:
+        v = r.section(data["ground"], GROUND_FIELDS, "ground", value_mark(data, "ground", r.top))
+        if v is not None:
+            ground_size, ground_texture = tuple(v["size"]), v["texture"]
+    geofence = _parse_geofence(r, data, top, start)
+    metadata = {} if top["generator"] is None else {"generator": top["generator"]}
+    structures, located = _parse_structures(r, data, top, top["seed"])
+    _check_overlaps(r, located)
     for _, box, p, mark in located:
         if box.corners()[:, 2].min() < -1e-6:
-            c.error("a block reaches below the ground (z < 0)", mark, p, "blocks at z >= 0")
-    if c.errors:
-        raise MissionErrors(c.errors)
-    return World(name, tuple(structures), start, ground_size, ground_texture, seed, file, metadata, geofence)
+            r.error("a block reaches below the ground (z < 0)", mark, p, "blocks at z >= 0")
+    if r.errors:
+        raise MissionErrors(r.errors)
+    name = top["name"] if top["name"] is not None else Path(file).stem
+    return World(
+        name, tuple(structures), start, ground_size, ground_texture, top["seed"], file, metadata, geofence
+    )
 
 
-def _parse_geofence(c: _Checker, data: Any, start: StartPose) -> Any:
+def _parse_geofence(r: _Reading, data: Any, top: dict, start: StartPose) -> Any:
     """The optional ``geofence: {min: [x, y, z], max: [x, y, z]}``: min below max, the start inside."""
-    if "geofence" not in data:
+    if top["geofence"] is None:
         return None
-    node, mark = data["geofence"], c.value_mark(data, "geofence")
-    if not c.mapping(node, "geofence", _GEOFENCE_KEYS, mark):
+    mark = value_mark(data, "geofence", r.top)
+    v = r.section(data["geofence"], GEOFENCE_FIELDS, "geofence", mark)
+    if v is None or v["min"] is None or v["max"] is None:
         return None
-    lower = c.vector(node, "min", "geofence", 3)
-    upper = c.vector(node, "max", "geofence", 3)
-    if lower is None or upper is None:
-        return None
+    lower, upper = np.array(v["min"]), np.array(v["max"])
     if not np.all(lower < upper):
-        c.error(
+        r.error(
             f"min {lower.tolist()} is not below max {upper.tolist()} on every axis",
             mark,
             "geofence",
@@ -727,22 +560,14 @@ def _parse_geofence(c: _Checker, data: Any, start: StartPose) -> Any:
         )
         return None
     if not (np.all(start.position >= lower) and np.all(start.position <= upper)):
-        c.error(
+        r.error(
             f"the start {start.position.tolist()} is outside the geofence",
             mark,
             "geofence",
             "a fence that contains the start",
         )
         return None
-    return tuple(float(v) for v in lower), tuple(float(v) for v in upper)
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    return value
+    return tuple(float(x) for x in lower), tuple(float(x) for x in upper)
 
 
 def load_world(path: str | Path, display_name: str | None = None) -> World:
