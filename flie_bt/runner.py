@@ -4,7 +4,8 @@
 loaded mission, a backend and an optional *recorder* (anything with ``start``/``on_tick``/``finish``, the
 hook through which a run's telemetry, clouds and reports are saved: flie_bt.run_record). However the run
 ends — the tree finishes, the mission time limit, a ``safety:`` rule (flie_bt.safety), Ctrl-C/SIGTERM, an
-exception — a vehicle still in the air is held and landed before the recorder saves (docs/runs.md).
+exception — a vehicle still in the air is held (for the mission's ``safety.hold_time``) and landed before
+the recorder saves (docs/runs.md).
 """
 
 from __future__ import annotations
@@ -147,11 +148,12 @@ def run_mission(
 ) -> RunResult:
     """Tick the mission's tree on ``backend`` until the root is not RUNNING.
 
-    Loop: ``tree.setup(backend=backend)``; then ``tree.tick()``, ``backend.advance(tick_period)`` until
-    done. The tree is rendered whenever a node's status changes (and written to ``tree_log``). Ctrl-C
-    interrupts the tree (running behaviours terminate), holds, lands, and lets the recorder save. So do
-    the mission time limit and the ``safety:`` rules (geofence, controller watchdog: flie_bt.safety),
-    and a tree that ends with the vehicle still in the air is followed by a hold and a landing.
+    Loop: ``tree.setup(backend=backend, safety=params)``; then ``tree.tick()``,
+    ``backend.advance(tick_period)`` until done. The tree is rendered whenever a node's status changes
+    (and written to ``tree_log``). Ctrl-C interrupts the tree (running behaviours terminate), holds for
+    ``safety.hold_time``, lands, and lets the recorder save. So do the mission time limit and the
+    ``safety:`` rules (geofence, controller watchdog: flie_bt.safety), and a tree that ends with the
+    vehicle still in the air is followed by the same hold and landing.
     """
     stream = stream if stream is not None else sys.stdout
     tty = tty if tty is not None else stream.isatty()
@@ -176,13 +178,17 @@ def run_mission(
         if recorder is not None and started:
             recorder.on_tick(tree, tree_backend)
 
+    def land() -> None:  # the one stop: hold for the mission's safety.hold_time, then land
+        hold = safety.params.hold_time
+        land_now(tree_backend, tick_period, messages, on_step=record, raw=backend, hold_time=hold)
+
     ticks = 0
     interrupted = False
     timed_out = False
     started = False
     stopped: Status | None = None  # the root's status when the run was stopped from outside
     try:
-        tree.setup(backend=tree_backend)
+        tree.setup(backend=tree_backend, safety=safety.params)  # GatherFrame's stop holds as long
         if recorder is not None:
             recorder.start(mission, tree_backend, tree)
         started = True
@@ -206,19 +212,19 @@ def run_mission(
                 if violation is not None:
                     messages.append(f"safety: {violation.outcome}")
                     stopped = _stop_tree(tree)
-                    land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                    land()
                     break
                 if tree.root.status != Status.RUNNING:
                     if _airborne(backend):
                         ended = tree.root.status.value
                         messages.append(f"the tree ended ({ended}) with the vehicle in the air")
-                        land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                        land()
                     break
                 if backend.time() - start_time >= max_time:
                     timed_out = True
                     messages.append(f"mission time limit {max_time:g} s reached")
                     stopped = _stop_tree(tree)
-                    land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                    land()
                     break
                 tree_backend.advance(tick_period)  # the safety layer's guard runs in its advance
                 if realtime:
@@ -228,7 +234,7 @@ def run_mission(
             messages.append("interrupted")
             try:
                 stopped = _stop_tree(tree)
-                land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                land()
             except KeyboardInterrupt:  # a second Ctrl-C: stop waiting for the landing, still save
                 messages.append("interrupted again: landing not awaited")
         except Exception as exc:  # a behaviour (or the backend) broke mid-run: stop safely, save, re-raise
@@ -236,7 +242,7 @@ def run_mission(
             with contextlib.suppress(Exception):
                 _stop_tree(tree)
             with contextlib.suppress(Exception, KeyboardInterrupt):
-                land_now(tree_backend, tick_period, messages, on_step=record, raw=backend)
+                land()
             if recorder is not None and started:
                 _finish_recorder(recorder, "error", False, messages)
             raise

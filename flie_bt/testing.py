@@ -32,6 +32,7 @@ from flie_bt.backends.scripted import Box, ScriptedBackend, World
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.sensing import GatherFrame, GatherPose
 from flie_bt.perception.camera import CameraIntrinsics
+from flie_bt.safety.rules import SafetyParams
 
 __all__ = [
     "Box",
@@ -105,6 +106,8 @@ class Harness:
             after setup.
         clean: clear the global blackboard first (recommended: py_trees' blackboard outlives tests).
         record: keep :attr:`events`, every node's transitions to SUCCESS/FAILURE (for branch tests).
+        safety: the mission's ``safety:`` section, as the runner hands it to ``setup`` (GatherFrame's
+            stop holds for its ``hold_time``); None: the defaults.
     """
 
     def __init__(
@@ -118,6 +121,7 @@ class Harness:
         blackboard: Mapping[str, Any] | None = None,
         clean: bool = True,
         record: bool = True,
+        safety: SafetyParams | None = None,
     ) -> None:
         if clean:
             py_trees.blackboard.Blackboard.storage.clear()
@@ -135,7 +139,7 @@ class Harness:
         else:
             self.root = behaviour
         self.tree = py_trees.trees.BehaviourTree(self.root)
-        self.tree.setup(backend=self.backend)
+        self.tree.setup(backend=self.backend, safety=safety if safety is not None else SafetyParams())
         for key, value in (blackboard or {}).items():
             self.set(key, value)
         self.history: list[TickRecord] = []

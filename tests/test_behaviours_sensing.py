@@ -10,6 +10,7 @@ from py_trees.common import Status
 
 from flie_bt.backends.base import FlightState, Reference
 from flie_bt.behaviours import GatherFrame, GatherPose
+from flie_bt.safety import SafetyParams
 from flie_bt.testing import Harness, box, scripted_backend
 
 WALL = box((2.0, 0.0, 1.0), (0.2, 4.0, 2.0))  # face at x = 1.9
@@ -149,19 +150,33 @@ def test_reject_invalid_off_publishes_blank_frames():
     assert harness.get("frame/seq") == 1 and len(harness.get("cloud")) == 0
 
 
-def test_no_valid_frame_within_the_timeout_holds_lands_and_fails():
+def test_no_valid_frame_within_the_timeout_holds_for_the_hold_time_lands_and_fails():
     b = backend()
     b.faults.no_frames = True
-    harness = Harness(GatherFrame(frame_timeout=1.0), b, gather=False)
+    harness = Harness(GatherFrame(frame_timeout=1.0), b, gather=False, safety=SafetyParams(hold_time=0.5))
     harness.set("frame/request", True)
     assert harness.tick(20) == Status.SUCCESS  # 0.95 s: still waiting
     assert harness.tick() == Status.RUNNING
+    failed_at = b.time()
     assert harness.feedback.startswith("camera failed: no valid frame for 1.0 s (last: no frame available)")
+    assert harness.feedback.endswith("holding, then landing")
     assert harness.get("outcome").startswith("camera failed")
     np.testing.assert_allclose(harness.get("reference").position, [1.0, 0.0, 1.0])  # held where it was
+    while b.state().flight_state == FlightState.FLYING:  # the hold: safety.hold_time
+        assert harness.tick() == Status.RUNNING
     assert b.state().flight_state == FlightState.LANDING
+    assert b.time() - failed_at == pytest.approx(0.5)  # landing commanded on the tick 0.5 s after it
     assert harness.tick_until(Status.FAILURE, max_ticks=400) == Status.FAILURE
     assert b.state().flight_state == FlightState.LANDED and harness.feedback.endswith("landed")
+
+
+def test_without_a_hold_time_a_camera_failure_lands_at_once():
+    b = backend()
+    b.faults.no_frames = True
+    harness = Harness(GatherFrame(frame_timeout=1.0), b, gather=False, safety=SafetyParams(hold_time=0.0))
+    harness.set("frame/request", True)
+    assert harness.tick(21) == Status.RUNNING
+    assert b.state().flight_state == FlightState.LANDING and harness.feedback.endswith("; landing")
 
 
 def test_frame_timeout_zero_waits_forever():

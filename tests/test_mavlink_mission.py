@@ -118,12 +118,14 @@ class _CtrlC:
 
     def __init__(self, after):
         self.after = after
+        self.pressed = False
 
     def start(self, mission, backend, tree):
         self.backend = backend
 
-    def on_tick(self, tree, backend):
-        if backend.flight_state is FlightState.FLYING and backend.time() > self.after:
+    def on_tick(self, tree, backend):  # also called during the hold that follows: press only once
+        if not self.pressed and backend.flight_state is FlightState.FLYING and backend.time() > self.after:
+            self.pressed = True
             raise KeyboardInterrupt
 
     def finish(self, outcome, interrupted, messages=()):
@@ -138,6 +140,7 @@ def test_ctrl_c_holds_and_lands_over_mavlink(tmp_path, vehicle_sim):
         result = run_mission(mission, backend, display="none", recorder=_CtrlC(after=8.0))
         assert result.interrupted and result.outcome == "interrupted"
         assert "landed" in result.messages
+        assert any(m.startswith("holding at") and "for 1 s" in m for m in result.messages)  # hold_time
         assert backend.flight_state in (FlightState.LANDED, FlightState.DISARMED)
     finally:
         backend.close()

@@ -59,6 +59,14 @@ def test_land_now_holds_where_the_vehicle_is_then_lands_and_says_so():
     assert backend.state().flight_state is FlightState.LANDED and len(rows) > 1  # a row per step
 
 
+def test_land_now_holds_for_the_hold_time_before_it_lands():
+    backend = scripted_backend(start=(1.0, 0.0, 1.2), flying=True)
+    messages, rows = [], []
+    land_now(backend, 0.1, messages, on_step=lambda: rows.append(backend.state().flight_state), hold_time=0.5)
+    assert messages == ["holding at (1.0, 0.0, 1.2) for 0.5 s, landing", "landed"]
+    assert rows[:5] == [FlightState.FLYING] * 5 and rows[5] is FlightState.LANDING  # 5 steps of 0.1 s
+
+
 def test_land_now_on_the_ground_does_nothing():
     messages = []
     land_now(scripted_backend(), 0.1, messages)

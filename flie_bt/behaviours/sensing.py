@@ -18,7 +18,7 @@ from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
 from flie_bt.planning.trail import extend_trail
-from flie_bt.safety.rules import CameraStallRule, Facts
+from flie_bt.safety.rules import CameraStallRule, Facts, SafetyParams
 from flie_bt.safety.stop import DOWN, HoldThenLand
 
 _AIRBORNE = (FlightState.TAKING_OFF, FlightState.FLYING)
@@ -90,13 +90,14 @@ class GatherFrame(FlieBehaviour):
     tick asks again. A frame only ever becomes a view pose once it is new and has depth.
 
     Camera failure: when a request has stayed pending for ``frame_timeout`` seconds (backend time)
-    without a valid frame (the safety package's camera-stall rule), GatherFrame holds the current pose,
-    lands the vehicle (:class:`~flie_bt.safety.stop.HoldThenLand`, landing at once) and writes the outcome
-    ``camera failed: ...``; the decision subtree behind it is no longer ticked.
+    without a valid frame (the safety package's camera-stall rule), GatherFrame holds the current pose for
+    the mission's ``safety.hold_time`` (handed to ``setup(safety=...)`` by the runner; the ``safety:``
+    default without it), lands the vehicle (:class:`~flie_bt.safety.stop.HoldThenLand`) and writes the
+    outcome ``camera failed: ...``; the decision subtree behind it is no longer ticked.
 
     Status: SUCCESS every tick (also when nothing was requested, or the frame was missing or rejected: the
-    request then stays pending); RUNNING while landing after a camera failure, then FAILURE once landed
-    (the mission ends); FAILURE if the backend or the filter raises.
+    request then stays pending); RUNNING while holding and landing after a camera failure, then FAILURE
+    once landed (the mission ends); FAILURE if the backend or the filter raises.
     """
 
     PARAMETERS = (
@@ -135,8 +136,11 @@ class GatherFrame(FlieBehaviour):
     )
 
     def setup(self, **kwargs: object) -> None:
-        """Keep the backend and publish empty initial values, so readers never find a key missing."""
+        """Keep the backend and the mission's hold time; publish empty initial values, so readers never
+        find a key missing."""
         super().setup(**kwargs)
+        safety = kwargs.get("safety")
+        self._stop = HoldThenLand((safety if isinstance(safety, SafetyParams) else SafetyParams()).hold_time)
         self.filter_params = FilterParams(
             min_range=self.params.min_range,
             max_range=self.params.max_range,
@@ -206,19 +210,21 @@ class GatherFrame(FlieBehaviour):
         self._failed = f"camera failed: {why}"
         self.write(keys.OUTCOME, self._failed)
         state = self.backend.state()
-        if state.flight_state not in DOWN:
-            if state.flight_state != FlightState.LANDING:  # hold, and land at once from there
-                hold = HoldThenLand().start(state, self.backend.time())
-                self.send(hold.position, hold.yaw)
-            self.backend.land()
+        if state.flight_state not in DOWN and state.flight_state != FlightState.LANDING:
+            hold = self._stop.start(state, self.backend.time())  # the landing follows after hold_time
+            self.send(hold.position, hold.yaw)
         self.logger.warning(self._failed)
         return self._land()
 
     def _land(self) -> Status:
+        """Hold until the landing is due, command it once, and wait until the vehicle is down."""
         assert self.backend is not None and self._failed is not None
         state = self.backend.state()
         if state.flight_state in DOWN:
             self.feedback_message = f"{self._failed}; landed"
             return Status.FAILURE
-        self.feedback_message = f"{self._failed}; holding and landing"
+        if self._stop.land_due(self.backend.time()):
+            self.backend.land()
+        landing = self._stop.landing or self._stop.hold is None  # no hold: it was landing already
+        self.feedback_message = f"{self._failed}; {'landing' if landing else 'holding, then landing'}"
         return Status.RUNNING

@@ -8,7 +8,7 @@ A mission's ``safety:`` section sets them (all optional)::
       controller_timeout: 2.0            # s of failed position-controller solves before landing; 0: off
       heartbeat_timeout: 1.5             # MAVLink: s without a flight-controller heartbeat
       camera_timeout: 1.0                # MAVLink: s without a camera frame while airborne
-      hold_time: 1.0                     # MAVLink: s of position hold before the landing command
+      hold_time: 1.0                     # s of position hold before the landing command (every stop)
 
 Each rule is an object with a ``kind`` and ``check(facts) -> message | None``: it reads :class:`Facts`
 (what is known at one instant) and knows nothing of where they came from. A rule that fires becomes a
@@ -101,7 +101,7 @@ class SafetyParams:
     heartbeat_timeout: float = _timeout(1.5, "MAVLink: hold, then land after this long without a heartbeat")
     camera_timeout: float = _timeout(1.0, "MAVLink: hold, then land after this long without a camera frame")
     camera_ready_timeout: float = _timeout(10.0, "MAVLink: arming waits this long for the first camera frame")
-    hold_time: float = _timeout(1.0, "MAVLink: position hold after a link rule fired, before landing")
+    hold_time: float = _timeout(1.0, "position hold of every stop (rule, time limit, Ctrl-C), before landing")
 
     seen_space: bool = field(
         default=True,

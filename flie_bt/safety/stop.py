@@ -1,9 +1,9 @@
 """The one stop sequence after a safety rule (or any end in the air): hold where the vehicle is, then land.
 
 Its users command the vehicle their own way — the runner (:func:`land_now`) and GatherFrame through the
-Backend protocol (a hold reference, then ``land()`` at once), the MAVLink backend through its setpoint
-stream and MAV_CMD_NAV_LAND after ``hold_time`` — but where to hold, for how long, and when the landing
-is due are decided here, once.
+Backend protocol (a hold reference, then ``land()``), the MAVLink backend through its setpoint stream and
+MAV_CMD_NAV_LAND — but where to hold, for how long (the mission's ``safety.hold_time``, for every one of
+them), and when the landing is due are decided here, once.
 """
 
 from __future__ import annotations
@@ -50,9 +50,11 @@ def land_now(
     budget: float = 60.0,
     on_step: Callable[[], None] | None = None,
     raw: Any = None,
+    hold_time: float = 0.0,
 ) -> None:
-    """The runner's stop: hold the current pose, land at once, let backend time pass until landed
-    (bounded by ``budget`` s); what it does is appended to ``messages``.
+    """The runner's stop: hold the current pose for ``hold_time`` s (the mission's ``safety.hold_time``),
+    land, let backend time pass until landed (bounded by ``budget`` s); what it does is appended to
+    ``messages``.
 
     ``backend`` is the tree's (the safety layer's: the hold and the landing are checked like any other
     reference, a blocked landing column flown clear of first). When the layer refuses the landing, the
@@ -75,11 +77,21 @@ def land_now(
         if state.flight_state in DOWN:
             return
         if state.flight_state != FlightState.LANDING:
+            stop = HoldThenLand(hold_time)
             try:
-                backend.set_reference(HoldThenLand().start(state, backend.time()))  # land at once after it
-                messages.append(f"holding at {tuple(round(float(v), 2) for v in state.position)}, landing")
+                backend.set_reference(stop.start(state, backend.time()))
+                where = tuple(round(float(v), 2) for v in state.position)
+                held = f" for {stop.hold_time:g} s" if stop.hold_time > 0 else ""
+                messages.append(f"holding at {where}{held}, landing")
             except Exception as exc:
                 messages.append(f"hold refused ({exc}), landing")
+            else:
+                while not stop.land_due(backend.time()):
+                    backend.advance(tick_period)
+                    record()
+                    if backend.state().flight_state in DOWN:  # came down during the hold (a crash)
+                        messages.append("on the ground during the hold")
+                        return
         try:
             backend.land()
         except BackendError as exc:
