@@ -124,24 +124,43 @@ def test_frames_come_from_the_simulated_camera_at_the_current_pose(sim):
         assert np.allclose(frame.T_world_optical, expected, atol=1e-6)
 
 
+FENCE = SafetyParams(geofence_min=(-3.0, -3.0, -0.5), geofence_max=(3.0, 3.0, 2.5))
+
+
 def test_refusals(sim):
-    fence = SafetyParams(geofence_min=(-3.0, -3.0, -0.5), geofence_max=(3.0, 3.0, 2.5))
-    with connect(sim, safety=fence) as backend:
+    with connect(sim, safety=FENCE) as backend:
         with pytest.raises(BackendError, match="not armed"):
             backend.takeoff(1.0)
         with pytest.raises(BackendError, match="take off first"):
             backend.set_reference(Reference(np.zeros(3), 0.0))
-        with pytest.raises(BackendError, match="geofence"):
-            backend.arm()
-            backend.takeoff(3.0)
-        backend.takeoff(1.0)
-        assert run_until(backend, lambda: backend.flight_state is FlightState.FLYING)
-        with pytest.raises(BackendError, match="geofence"):
-            backend.set_reference(Reference(np.array([5.0, 0.0, 1.0]), 0.0))
+        take_off(backend)
         with pytest.raises(BackendError, match="finite"):
             backend.set_reference(Reference(np.array([math.nan, 0.0, 1.0]), 0.0))
         with pytest.raises(BackendError, match="duration"):
             backend.advance(-1.0)
+        assert backend.events == [] and backend.flight_state is FlightState.FLYING
+
+
+def test_a_reference_outside_the_fence_is_a_safety_event_that_holds_and_lands(sim):
+    with connect(sim, safety=FENCE) as backend:
+        take_off(backend)
+        with pytest.raises(BackendError, match=r"reference \[5.0, 0.0, 1.0\] is outside the fence"):
+            backend.set_reference(Reference(np.array([5.0, 0.0, 1.0]), 0.0))
+        (event,) = backend.events
+        assert (event.kind, event.message) == ("geofence", "reference [5.0, 0.0, 1.0] is outside the fence")
+        backend.advance(0.05)
+        assert backend.flight_state is FlightState.FAILED and backend.phase is Phase.SAFETY_HOLD
+        assert run_until(backend, lambda: backend.phase is Phase.LANDING, 3.0)
+
+
+def test_a_take_off_above_the_fence_is_a_safety_event_that_abandons_the_arming(sim):
+    with connect(sim, safety=FENCE) as backend:
+        backend.arm()
+        with pytest.raises(BackendError, match="outside the fence"):
+            backend.takeoff(3.0)
+        assert [e.kind for e in backend.events] == ["geofence"]
+        backend.advance(0.05)
+        assert backend.flight_state is FlightState.FAILED and backend.phase is Phase.IDLE
 
 
 def test_vision_pose_is_forwarded_in_ned(sim):

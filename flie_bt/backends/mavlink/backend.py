@@ -213,7 +213,7 @@ class MavlinkBackend:
             raise BackendError(f"take-off altitude must be > 0 m, got {altitude}")
         state = self.state()
         target = np.array([state.position[0], state.position[1], self.params.ground_z + altitude])
-        self._check_fence(target)
+        self.safety.check_reference(Reference(target, state.yaw), self.time())  # a refusal is an event
         self._takeoff_target = self._target = Reference(target, state.yaw)
         if self._phase is Phase.ACTIVE and self._flight_state is FlightState.LANDED:
             self._flight_state = FlightState.TAKING_OFF
@@ -264,7 +264,8 @@ class MavlinkBackend:
         return self.camera.frame(self.time())
 
     def set_reference(self, reference: Reference) -> None:
-        """Fly to ``reference``; ignored after a failure; refused outside the geofence or while landing."""
+        """Fly to ``reference``; ignored after a failure; refused while landing, and outside the geofence
+        (a ``geofence`` SafetyEvent, which ends the flight: hold, then land)."""
         if self._flight_state is FlightState.FAILED:
             return
         if (
@@ -277,7 +278,7 @@ class MavlinkBackend:
         position = np.asarray(reference.position, dtype=float).reshape(3)
         if not (np.all(np.isfinite(position)) and math.isfinite(reference.yaw)):
             raise BackendError(f"reference must be finite, got {position.tolist()}, yaw {reference.yaw}")
-        self._check_fence(position)
+        self.safety.check_reference(Reference(position, reference.yaw), self.time())  # as the runner's
         self._target = Reference(position.copy(), wrap_angle(reference.yaw))
         if self._flight_state is FlightState.TAKING_OFF:
             self._flight_state = FlightState.FLYING
@@ -399,10 +400,6 @@ class MavlinkBackend:
     def _airborne(self) -> bool:
         fc = self.link.fc if self.link is not None else None
         return fc is not None and fc.armed and fc.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND
-
-    def _check_fence(self, position: np.ndarray) -> None:
-        if not self.safety.inside(position):
-            raise BackendError(f"reference {np.round(position, 2).tolist()} is outside the geofence")
 
     def _pump(self) -> None:
         if self.link is not None:
