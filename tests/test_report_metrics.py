@@ -9,7 +9,6 @@ import pytest
 
 from flie_bt.report.metrics import (
     behaviour_mask,
-    box_signed_distance,
     coverage,
     faces_a_gap,
     min_clearance,
@@ -65,9 +64,7 @@ def test_clearance_from_boxes_and_from_samples():
     path = np.array([[2.0, 0.0, 0.5], [1.5, 0.0, 0.5], [1.2, 0.3, 0.5], [3.0, 3.0, 3.0]])
     assert min_clearance(path, [BOX]) == pytest.approx(0.7)  # exact, from the box
     assert min_clearance(path, surface_points=BOX.surface_points) == pytest.approx(0.7, abs=0.03)
-    assert box_signed_distance([[0.0, 0.0, 0.5]], BOX.boxes)[0] == pytest.approx(-0.5)  # inside
-    yawed = np.array([[0.0, 0.0, 0.5, 2.0, 0.2, 1.0, math.pi / 2]])
-    assert box_signed_distance([[0.0, 1.5, 0.5]], yawed)[0] == pytest.approx(0.5)
+    assert min_clearance([[0.0, 0.0, 0.5]], [BOX]) == pytest.approx(-0.5)  # inside the block
     assert math.isnan(min_clearance(np.zeros((0, 3)), [BOX]))
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from flie_bt.boxes import nearest_box_distance
 from flie_bt.report.truth import StructureTruth
 
 
@@ -52,24 +53,6 @@ def mission_time(t: np.ndarray) -> float:
     return float(t.max() - t.min()) if len(t) >= 2 else 0.0
 
 
-def box_signed_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """Signed distance (m) of each point (N,3) to the nearest of ``boxes`` (K,7: centre, size, yaw).
-
-    Negative inside a box (the vehicle's centre went into a block).
-    """
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    b = np.asarray(boxes, dtype=float).reshape(-1, 7)
-    best = np.full(len(p), np.inf)
-    for cx, cy, cz, sx, sy, sz, yaw in b:
-        c, s = np.cos(yaw), np.sin(yaw)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        local = (p - [cx, cy, cz]) @ rot
-        q = np.abs(local) - np.array([sx, sy, sz]) / 2.0
-        d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
-        best = np.minimum(best, d)
-    return best
-
-
 def min_clearance(
     positions: np.ndarray,
     structures: Sequence[StructureTruth] = (),
@@ -91,7 +74,7 @@ def min_clearance(
     if len(p) == 0:
         return float("nan")
     if boxes is not None and len(boxes):
-        return float(box_signed_distance(p, boxes).min())
+        return float(nearest_box_distance(p, boxes).min())
     if surface_points is not None and len(surface_points):
         d, _ = cKDTree(np.asarray(surface_points, dtype=float)).query(p)
         return float(d.min())

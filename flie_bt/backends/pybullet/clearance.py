@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flie_bt.backends.pybullet.world import box_signed_distances
+from flie_bt.boxes import box_signed_distances
 
 
 class Clearance:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from flie_bt.boxes import box_signed_distances
 from flie_bt.config.errors import Mark, MissionError, MissionErrors
 from flie_bt.config.fields import Field, check_fields, item_mark, value_mark
 from flie_bt.config.marked_yaml import load_yaml, load_yaml_text
@@ -34,22 +35,6 @@ MAX_GROUND = 10_000.0
 MAX_SEED = 2**31 - 1
 MAX_OVERLAP_ERRORS = 20  # listed one by one; the rest are counted
 _TOUCH = 1e-6  # m: boxes closer than this to overlapping are "touching", not overlapping
-
-
-def box_signed_distances(
-    points: np.ndarray, centers: np.ndarray, halves: np.ndarray, yaws: np.ndarray
-) -> np.ndarray:
-    """Signed distance (m) from each point (N, 3) to each box (K centres, half sizes, yaws about +z):
-    (N, K), negative inside. One formula for :meth:`Box.signed_distance` and the backend's
-    :class:`~flie_bt.backends.pybullet.clearance.Clearance` (which adds the ground)."""
-    centers = np.asarray(centers, dtype=float).reshape(-1, 3)
-    halves = np.asarray(halves, dtype=float).reshape(-1, 3)
-    yaws = np.asarray(yaws, dtype=float).reshape(-1)
-    c, s = np.cos(yaws), np.sin(yaws)
-    d = np.asarray(points, dtype=float).reshape(-1, 1, 3) - centers
-    local = np.stack((c * d[..., 0] + s * d[..., 1], c * d[..., 1] - s * d[..., 0], d[..., 2]), axis=-1)
-    q = np.abs(local) - halves
-    return np.linalg.norm(np.maximum(q, 0.0), axis=-1) + np.minimum(q.max(axis=-1), 0.0)
 
 
 @dataclass(frozen=True)
