@@ -126,7 +126,7 @@ def test_gatherframes_camera_failure_landing_stands_when_the_behaviour_behind_it
     backend.faults.no_frames = True
     wander = Wander()
     harness = Harness(wander, backend, frame={"frame_timeout": 0.5})
-    harness.tick(20)
+    harness.tick(60)  # the camera fails after 0.5 s; the hold lasts safety.hold_time (1 s), then the landing
     assert wander.status == Status.INVALID and backend.state().flight_state == FlightState.FLYING
     assert len(backend.references) == 3  # Wander's, GatherFrame's hold, the landing's spot: no hold after
     np.testing.assert_allclose(backend.references[-1].position, backend.landing_at)
