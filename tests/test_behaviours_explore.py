@@ -168,41 +168,13 @@ def test_e1_gives_up_a_structure_after_too_many_re_engagements():
     e1 = ExploreE1(max_reengagements=2)
     wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
     harness = Harness(e1, at_origin(wall), blackboard={"engaged": True, "base_pose": base})
-
-    def inspected_on(steps: int) -> Status:  # the inspection took ``steps`` steps after the last one
-        harness.set(
-            "inspection/level_pois", [*harness.get("inspection/level_pois", []), *[np.zeros(3)] * steps]
-        )
-        return harness.run()
-
-    assert [harness.run(), inspected_on(5), inspected_on(5)] == [
-        Status.SUCCESS,
-        Status.SUCCESS,
-        Status.FAILURE,
-    ]
+    assert [harness.run(), harness.run(), harness.run()] == [Status.SUCCESS, Status.SUCCESS, Status.FAILURE]
     assert "abandoning" in e1.feedback_message and harness.get("engaged") is False
     # a new structure (another base pose) starts the count again
     harness.set("engaged", True)
     harness.set("base_pose", ViewPose(np.ones(3), 0.0))
     harness.backend.set_reference(Reference(np.array([0.0, 0.0, 1.0]), 0.0))  # face the wall again
     harness.backend.advance(5.0)
-    assert harness.run() == Status.SUCCESS
-
-
-def test_e1_does_not_re_engage_where_the_inspection_was_lost_again_at_once():
-    """A re-engagement after which the inspection took one step at most and was lost again (a turn on
-    the spot, then the same refused step) is not chosen again: E1 takes another view or fails."""
-    base = ViewPose(np.array([0.0, 0.0, 1.0]), 0.0)
-    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
-    harness = Harness(ExploreE1(), at_origin(wall), blackboard={"engaged": True, "base_pose": base})
-    assert harness.run() == Status.SUCCESS
-    harness.set("inspection/level_pois", [np.zeros(3)])  # one step, then lost
-    assert harness.run() == Status.FAILURE and harness.get("engaged") is False
-    assert "blocked" in harness.feedback
-    # after a step or more of progress the same spot is fair game again
-    harness = Harness(ExploreE1(), at_origin(wall), blackboard={"engaged": True, "base_pose": base})
-    assert harness.run() == Status.SUCCESS
-    harness.set("inspection/level_pois", [np.zeros(3)] * 2)
     assert harness.run() == Status.SUCCESS
 
 
@@ -264,31 +236,16 @@ def test_e3_skips_a_view_of_outliers_and_stops_at_the_structure():
     assert harness.get("explore/target").position[1] < 0.0  # towards the structure, not the specks
 
 
-def blocked_scene(low_at: float = 1.0, tall_at: float = 1.8):
+def blocked_scene():
     """A low wall 1 m ahead (already inspected: its POIs are excluded) and a tall wall behind it at 1.8 m.
 
     The tall wall is what counts for G, but its approach pose (0.8 m ahead) is 0.2 m from the low wall:
     backed off until d_safety from everything seen, the target is the vehicle's own position.
     """
-    low = box((low_at + 0.05, 0.0, 0.55), (0.1, 2.0, 0.7))  # x 1.0-1.1 (low_at 1), z 0.2-0.9
-    tall = box((tall_at + 0.1, 0.0, 1.0), (0.2, 2.0, 2.0))  # face at x = 1.8
-    pois = np.array([[low_at, y, 0.8] for y in np.linspace(-1.0, 1.0, 9)])
+    low = box((1.05, 0.0, 0.55), (0.1, 2.0, 0.7))  # x 1.0-1.1, z 0.2-0.9
+    tall = box((1.9, 0.0, 1.0), (0.2, 2.0, 2.0))  # face at x = 1.8
+    pois = np.array([[1.0, y, 0.8] for y in np.linspace(-1.0, 1.0, 9)])
     return at_origin(low, tall), {"inspected/pois": pois}
-
-
-def test_blocked_is_judged_by_how_near_the_target_leaves_its_point():
-    """Backed off 0.15 m short of the low wall's standoff, the target is 1.65 m from the tall wall:
-    StructureInView's P_c (1.5 m deep) would not see it, so the view is blocked though the vehicle
-    would move more than position_tolerance. A tall wall 1.3 m away, behind a low wall that keeps the
-    target where the vehicle is, is in reach: not blocked (a turn to face it is all it takes)."""
-    backend, blackboard = blocked_scene(low_at=1.15)
-    harness = Harness(ExploreE2(), backend, blackboard=blackboard)
-    harness.tick_until(Status.FAILURE, max_ticks=1000)
-    assert harness.feedback == "E2: G = 0 in all 4 views (1 blocked)"
-    backend, blackboard = blocked_scene(low_at=0.7, tall_at=1.3)
-    harness = Harness(ExploreE2(), backend, blackboard=blackboard)
-    harness.tick_until(Status.SUCCESS, max_ticks=1000)
-    np.testing.assert_allclose(harness.get("explore/target").position, [0.0, 0.0, 1.0], atol=0.06)
 
 
 def test_a_view_whose_approach_is_blocked_does_not_count():

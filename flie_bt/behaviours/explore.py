@@ -86,18 +86,8 @@ class _Explore(FlieBehaviour):
             "skip_blocked",
             bool,
             True,
-            doc="A view whose approach is blocked (backed off so far that its target stays farther than "
-            "d_safety + reach_margin from its point) does not count: the next best view is taken.",
-        ),
-        Parameter(
-            "reach_margin",
-            float,
-            0.5,
-            "m",
-            0.0,
-            50.0,
-            doc="With skip_blocked: how much farther than d_safety a backed-off target may leave its point: "
-            "d_safety + this is the depth of the P_c StructureInView sees (GatherFrame's max_range, 1.5 m).",
+            doc="A view whose approach is blocked (backed off to within position_tolerance of the vehicle "
+            "while its point is farther than d_safety) does not count: the next best view is taken.",
         ),
         common.EXCLUDE_RADIUS,
         *common.MOTION,
@@ -303,13 +293,10 @@ class _Explore(FlieBehaviour):
         """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked)
         or was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``).
 
-        Blocked: the approach pose, backed off until d_safety from everything seen, leaves the point
-        farther than d_safety + ``reach_margin``. The StructureInView that follows (shorter range,
-        narrower) need not see the point from there: the tree would loop explore -> approach (a few cm)
-        -> nothing in view -> explore. Judged at the target, not by how far the vehicle moves: a target
-        backed off to 0.14 m from the vehicle, 2.8 m short of a wall piece beyond a tower, passed a
-        "moved < position_tolerance" test, and the structure in hand was abandoned; while a tower 1.15 m
-        away, a turn from being faced, was refused as blocked.
+        Blocked: the approach pose, backed off until d_safety from everything seen, is within
+        ``position_tolerance`` of the vehicle while the point is farther than d_safety. Flying there
+        changes nothing, and the StructureInView that follows (shorter range, narrower) need not see
+        the point: the tree would loop explore -> approach (0 m) -> nothing in view -> explore.
         """
         cloud, position, seen = self.clouds[index]
         yaw, g = self.gains[index]
@@ -317,8 +304,10 @@ class _Explore(FlieBehaviour):
         assert poi is not None
         target = common.approach_pose(position, poi, self.params.d_safety, yaw)
         target = common.back_off(target, position, seen, self.params.d_safety)
-        reach = float(np.linalg.norm(np.asarray(poi)[:2] - np.asarray(target.position)[:2]))
-        if self.params.skip_blocked and reach > self.params.d_safety + self.params.reach_margin:
+        tolerance = self.params.position_tolerance
+        moved = float(np.linalg.norm(np.asarray(target.position) - position))
+        reach = float(np.linalg.norm(np.asarray(poi)[:2] - position[:2]))
+        if self.params.skip_blocked and moved < tolerance and reach > self.params.d_safety + tolerance:
             self.blocked.add(index)
             return None
         if self._rejected(target):
@@ -402,19 +391,12 @@ class ExploreE1(_Explore):
         super().__init__(name=name, remappings=remappings, **parameters)
         self._structure: ViewPose | None = None  # the base pose of the structure re-engaged
         self._reengaged = 0  # successes on it so far
-        self._last: tuple[ViewPose, int] | None = None  # the last target, and the loop's POIs then
-        self._fruitless: list[ViewPose] = []  # targets the inspection failed from again at once
 
     def initialise(self) -> None:
-        """Count re-engagements per structure (identified by its base pose), note whether the last one
-        led anywhere, then plan the sweep."""
+        """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
         base = self.read(keys.BASE_POSE, None)
         if base is not self._structure:
-            self._structure, self._reengaged, self._last, self._fruitless = base, 0, None, []
-        steps = len(self.read(keys.INSPECTION_LEVEL_POIS, []) or [])
-        if self._last is not None and self._last[1] <= steps <= self._last[1] + 1:
-            self._fruitless.append(self._last[0])  # one step at most, then lost again: no way on there
-        self._last = None
+            self._structure, self._reengaged = base, 0
         self._edge = self.read(keys.INSPECTION_EDGE, None)  # Inspect stopped at a convex edge
         self._resumed = False
         super().initialise()
@@ -433,21 +415,10 @@ class ExploreE1(_Explore):
         status = super().update()
         if status == Status.SUCCESS:
             self._reengaged += 1
-            self._last = (self.read(keys.TARGET), len(self.read(keys.INSPECTION_LEVEL_POIS, []) or []))
         elif status == Status.FAILURE and self._resumed:
             self.feedback_message += "; no continuation: back to the edge to wrap around it"
             return Status.SUCCESS
         return status
-
-    def _rejected(self, target: ViewPose) -> bool:
-        """As _Explore._rejected, and near a target whose re-engagement took the inspection one step at
-        most before it was lost again: choosing it again would ping-pong (a turn on the spot at an inner
-        corner, then the same refused step) until ``max_reengagements``."""
-        here = np.asarray(target.position, dtype=float)
-        return super()._rejected(target) or any(
-            float(np.linalg.norm(np.asarray(f.position, dtype=float) - here)) < self.params.d_safety
-            for f in self._fruitless
-        )
 
     def _score(self) -> tuple[np.ndarray, np.ndarray]:
         """As _Explore._score, less the surface of the loop in progress with ``exclude_level``."""
