@@ -105,6 +105,18 @@ def test_each_error_class_is_located_and_explained(registry, name, line, column,
         assert text.endswith(f"did you mean '{suggestion}'?")
 
 
+@pytest.mark.parametrize(("composite", "suggestion"), [("parallel", "synchronise"), ("sequence", None)])
+def test_the_american_spelling_is_pointed_to_the_key_that_exists(registry, composite, suggestion):
+    """A parallel's `synchronize` is its `synchronise`; a sequence has neither, so no hint (the hint once
+    offered the misspelling back: "did you mean 'synchronize'?")."""
+    tree = f"tree:\n  {composite}:\n    synchronize: true\n    children: [Running]\n"
+    text = "backend: {type: scripted}\n" + tree
+    with pytest.raises(MissionErrors) as caught:
+        load_mission_text(text, registry=registry)
+    (error,) = caught.value.errors
+    assert error.path == f"tree.{composite}.synchronize" and error.suggestion == suggestion
+
+
 def test_an_include_cycle_is_reported_where_the_file_includes_back(registry):
     (error,) = errors_of("include_cycle.yaml", registry)
     assert error.file.endswith("include_cycle_c.yaml")

@@ -194,7 +194,7 @@ class TreeBuilder:
         if body is None:
             return None
         allowed = ["name", *composite.keys, "children"]
-        self.log.unknown_keys(body, allowed, node_path, f"a {type_name}", ["synchronize"])
+        self.log.unknown_keys(body, allowed, node_path, f"a {type_name}")
         name = self.log.name(body, node_path, default_name or composite.default_name)
         children = self._children(body, node_path, mark, scope)
         return composite.make(self.log, WrittenNode(type_name, body, node_path, mark), name, children)

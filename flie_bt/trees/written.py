@@ -75,19 +75,16 @@ class NodeErrors:
         self._inherited.add((mark, path))
         return True
 
-    def unknown_keys(
-        self, body: MarkedDict, allowed: list[str], path: str, what: str, extra_hint: list[str] | None = None
-    ) -> None:
-        """An error for each key of ``body`` not in ``allowed``."""
+    def unknown_keys(self, body: MarkedDict, allowed: list[str], path: str, what: str) -> None:
+        """An error for each key of ``body`` not in ``allowed``, with the nearest allowed one as a hint."""
         for key in body:
             if key not in allowed:
-                pool = allowed + (extra_hint or [])
                 self.error(
                     f"unknown key '{key}' in {what}",
                     key_mark(body, key, body.mark),
                     f"{path}.{key}",
                     expected="one of " + ", ".join(allowed) if allowed else "no keys",
-                    suggestion=suggest(str(key), pool),
+                    suggestion=suggest(str(key), allowed),
                 )
 
     def attributes(self, body: Any, node_path: str, body_mark: Mark, what: str) -> MarkedDict | None:
