@@ -28,8 +28,8 @@ tree:
 """
 
 
-class Recorder:
-    """Interrupts the run (as Ctrl-C would) at a given tick and records the calls it gets."""
+class InterruptingObserver:
+    """A RunObserver test double: interrupts the run (as Ctrl-C would) at a given tick, records the calls."""
 
     def __init__(self, interrupt_at: int | None = None) -> None:
         self.interrupt_at = interrupt_at
@@ -61,7 +61,7 @@ def scripted_run(text: str, **kwargs):
 
 
 def test_ctrl_c_holds_lands_and_lets_the_recorder_save():
-    recorder = Recorder(interrupt_at=40)  # 4 s in: flying at 1 m
+    recorder = InterruptingObserver(interrupt_at=40)  # 4 s in: flying at 1 m
     result, backend = scripted_run(MISSION, recorder=recorder)
     assert result.interrupted and result.outcome == "interrupted" and result.exit_code == runner.EXIT_FAILED
     assert recorder.started and recorder.finished == ("interrupted", True)
@@ -130,7 +130,7 @@ def test_tree_log_and_tty_display(tmp_path):
 
 
 def test_ctrl_c_terminates_the_running_behaviours():
-    class Keep(Recorder):
+    class Keep(InterruptingObserver):
         def start(self, mission, backend, tree):
             super().start(mission, backend, tree)
             self.tree = tree
