@@ -13,9 +13,10 @@ from typing import Any
 import py_trees
 
 from flie_bt.config.errors import suggest
+from flie_bt.config.fields import key_mark, value_mark
 from flie_bt.trees.registry import NodeType, is_required
 from flie_bt.trees.scope import OverrideLayer, Scope, remap_layer, short_key
-from flie_bt.trees.written import NodeErrors, WrittenNode, key_mark, value_mark
+from flie_bt.trees.written import NodeErrors, WrittenNode
 
 
 def behaviour_node(

@@ -25,6 +25,7 @@ from typing import Any
 import py_trees
 
 from flie_bt.config.errors import Mark, MissionError, suggest
+from flie_bt.config.fields import item_mark, key_mark, value_mark
 from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.trees.behaviour_nodes import behaviour_node
 from flie_bt.trees.composites import COMPOSITES
@@ -32,7 +33,7 @@ from flie_bt.trees.decorator_args import DECORATOR_ARGS
 from flie_bt.trees.decorators import DECORATORS, BackendTimeout
 from flie_bt.trees.registry import Registry
 from flie_bt.trees.scope import OverrideLayer, Scope, SubtreeDef, remap_layer, report_unused_keys
-from flie_bt.trees.written import NodeErrors, WrittenNode, item_mark, key_mark, value_mark
+from flie_bt.trees.written import NodeErrors, WrittenNode
 
 __all__ = ["BackendTimeout", "TreeBuilder"]  # BackendTimeout: its import path before the split
 

@@ -14,7 +14,8 @@ import py_trees
 from py_trees.common import ParallelPolicy
 
 from flie_bt.config.errors import suggest
-from flie_bt.trees.written import NodeErrors, WrittenNode, item_mark, key_mark, loose_spelling, value_mark
+from flie_bt.config.fields import item_mark, key_mark, value_mark
+from flie_bt.trees.written import NodeErrors, WrittenNode, loose_spelling
 
 Behaviour = py_trees.behaviour.Behaviour
 # (errors, the node as written, its name, its children or None when a child has errors) -> the node

@@ -15,10 +15,10 @@ from typing import Any
 from py_trees.common import OneShotPolicy, Status
 
 from flie_bt.config.errors import suggest
-from flie_bt.config.fields import Field, check_value
+from flie_bt.config.fields import Field, check_value, value_mark
 from flie_bt.config.marked_yaml import MarkedDict
 from flie_bt.trees.registry import OPERATORS, STATUS_NAMES
-from flie_bt.trees.written import NodeErrors, WrittenNode, loose_spelling, value_mark
+from flie_bt.trees.written import NodeErrors, WrittenNode, loose_spelling
 
 # (errors, the decorator as written) -> (py_trees keyword arguments, whether the argument is good)
 ReadArg = Callable[[NodeErrors, WrittenNode], tuple[dict[str, Any], bool]]

@@ -18,7 +18,7 @@ import py_trees
 
 from flie_bt.config import backends
 from flie_bt.config.errors import Mark, MissionError, MissionErrors, display_path, suggest
-from flie_bt.config.fields import Field, build, check_fields, dataclass_fields
+from flie_bt.config.fields import Field, build, check_fields, dataclass_fields, key_mark, value_mark
 from flie_bt.config.marked_yaml import MarkedDict, MarkedList, load_yaml, load_yaml_text, plain
 from flie_bt.faults import FAULT_TYPES
 from flie_bt.quiet import quiet_c_output
@@ -29,7 +29,7 @@ from flie_bt.trees.composites import COMPOSITES
 from flie_bt.trees.decorators import DECORATORS
 from flie_bt.trees.registry import Registry, default_registry
 from flie_bt.trees.scope import OverrideLayer, Scope, SubtreeDef, remap_layer
-from flie_bt.trees.written import NodeErrors, key_mark, value_mark
+from flie_bt.trees.written import NodeErrors
 
 LIBRARY_DIR = Path(__file__).parent / "library"
 

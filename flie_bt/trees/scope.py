@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from flie_bt.config.errors import Mark, suggest
+from flie_bt.config.fields import key_mark, value_mark
 from flie_bt.config.marked_yaml import MarkedDict
-from flie_bt.trees.written import NodeErrors, key_mark, value_mark
+from flie_bt.trees.written import NodeErrors
 
 NAMESPACE = "/flie"
 

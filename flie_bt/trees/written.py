@@ -10,23 +10,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from flie_bt.config.errors import Mark, MissionError, suggest
+from flie_bt.config.fields import key_mark, value_mark
 from flie_bt.config.marked_yaml import MarkedDict
-
-
-def key_mark(d: Any, key: Any, fallback: Mark) -> Mark:
-    """Where ``key`` is written in the mapping ``d`` (the mapping's own mark, or ``fallback``)."""
-    return getattr(d, "key_marks", {}).get(key, getattr(d, "mark", fallback))
-
-
-def value_mark(d: Any, key: Any, fallback: Mark) -> Mark:
-    """Where the value of ``key`` is written in the mapping ``d``."""
-    return getattr(d, "value_marks", {}).get(key, getattr(d, "mark", fallback))
-
-
-def item_mark(seq: Any, i: int, fallback: Mark) -> Mark:
-    """Where item ``i`` of the list ``seq`` is written."""
-    marks = getattr(seq, "item_marks", [])
-    return marks[i] if i < len(marks) else getattr(seq, "mark", fallback)
 
 
 def loose_spelling(word: str) -> str:
