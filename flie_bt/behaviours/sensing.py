@@ -142,6 +142,7 @@ class GatherFrame(FlieBehaviour):
     ) -> None:
         super().__init__(name=name, remappings=remappings, **parameters)
         self._stop = HoldThenLand(SafetyParams().hold_time)  # the mission's, once setup has it
+        self._stall = CameraStallRule(self.params.frame_timeout)
         self.filter_params = FilterParams(
             min_range=self.params.min_range,
             max_range=self.params.max_range,
@@ -182,8 +183,7 @@ class GatherFrame(FlieBehaviour):
         problem = "no frame available" if frame is None else self._invalid(frame)
         if problem is not None:
             waited = now - self._pending_since
-            stall = CameraStallRule(self.params.frame_timeout)
-            if stall.check(Facts(now, camera_waiting_since=self._pending_since)) is not None:
+            if self._stall.check(Facts(now, camera_waiting_since=self._pending_since)) is not None:
                 return self._camera_failed(f"no valid frame for {waited:.1f} s (last: {problem})")
             self.feedback_message = f"{problem}; request pending ({waited:.1f} s)"
             return Status.SUCCESS
