@@ -11,7 +11,9 @@ from flie_bt.planning.levels import (
     LevelState,
     foot_altitude,
     inside_loop,
+    last_loop,
     level_finished,
+    loop_complete,
     observe,
     reaches_top,
 )
@@ -72,3 +74,22 @@ def test_inside_loop_is_what_the_base_loop_went_round():
     doubled = np.insert(ring, 2, [[3.2, -1.2, 0.6], [3.5, -1.5, 0.6]], axis=0)
     np.testing.assert_array_equal(inside_loop(points, doubled), [True, False, False, True])
     assert inside_loop(points, ring[:2]).all()  # two poses enclose nothing: everything counts
+
+
+def test_a_loop_is_complete_on_a_revisit_or_after_max_loop_steps():
+    state = LevelState(top_z=1.0, cut_off=0, steps=7)
+    assert loop_complete(state, visited=True, max_loop_steps=0)
+    assert not loop_complete(state, visited=False, max_loop_steps=0)  # 0: no limit
+    assert not loop_complete(state, visited=False, max_loop_steps=8)
+    assert loop_complete(state, visited=False, max_loop_steps=7)
+
+
+def test_the_last_loop_is_the_max_levels_th_or_one_that_saw_nothing_above_the_next_level():
+    low = LevelState(top_z=1.2, cut_off=0, steps=10)
+    assert last_loop(low, level=0, next_altitude=1.5, max_levels=0, top_fraction=0.5)
+    tall = LevelState(top_z=3.0, cut_off=0, steps=10)
+    assert not last_loop(tall, level=0, next_altitude=1.5, max_levels=0, top_fraction=0.5)
+    assert not last_loop(tall, level=0, next_altitude=1.5, max_levels=2, top_fraction=0.5)
+    assert last_loop(tall, level=1, next_altitude=2.0, max_levels=2, top_fraction=0.5)
+    cut = LevelState(top_z=1.2, cut_off=6, steps=10)  # most frames reached the view's top edge
+    assert not last_loop(cut, level=0, next_altitude=1.5, max_levels=0, top_fraction=0.5)

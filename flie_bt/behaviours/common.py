@@ -1,4 +1,4 @@
-"""Shared parameter declarations and small helpers of the FLIE behaviours.
+"""Shared parameter declarations of the FLIE behaviours, and their feedback format for a point.
 
 Parameters that mean the same thing carry the same name in every behaviour (``d_safety``,
 ``position_tolerance``, ...), so a mission-wide value in YAML reaches all of them.
@@ -11,7 +11,6 @@ import math
 import numpy as np
 
 from flie_bt.behaviours.parameters import Parameter
-from flie_bt.planning.inspection import ViewPose
 
 # --- motion ---------------------------------------------------------------------------------------------
 POSITION_TOLERANCE = Parameter(
@@ -95,86 +94,6 @@ GROUND_MASK = Parameter(
 )
 VOXEL_SIZE = Parameter("voxel_size", float, 0.05, "m", 0.001, 5.0, doc="Voxel-grid leaf size.")
 STRIDE = Parameter("stride", int, 1, "px", 1, 64, doc="Use every stride-th pixel of the depth image.")
-
-
-def exclude_near(cloud: np.ndarray, pois: np.ndarray | None, radius: float) -> np.ndarray:
-    """Points of ``cloud`` whose *horizontal* distance to every POI in ``pois`` is at least ``radius``.
-
-    Why horizontal: POIs of a finished structure are the surface points seen at each level, so a vertical
-    cylinder around each one covers the whole face between levels, below the base loop down to the
-    ground mask, and up to the top, whatever the altitude at which the structure is seen again.
-    """
-    points = np.asarray(cloud, dtype=float).reshape(-1, 3)
-    if pois is None or radius <= 0 or points.shape[0] == 0:
-        return points
-    centres = np.asarray(pois, dtype=float).reshape(-1, 3)
-    if centres.shape[0] == 0:
-        return points
-    keep = np.ones(points.shape[0], dtype=bool)
-    r2 = radius * radius
-    for start in range(0, centres.shape[0], 256):  # bounded memory for long missions
-        block = centres[start : start + 256, :2]
-        d2 = ((points[:, None, :2] - block[None, :, :]) ** 2).sum(axis=2)
-        keep &= (d2 >= r2).all(axis=1)
-    return points[keep]
-
-
-def facing_pois(pois: np.ndarray, views: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """The POIs whose face ``position`` is in front of: those seen (from ``views``, one per POI) on the
-    same side of their face as ``position`` is now.
-
-    The direction from a POI to where it was seen from is its face's outward normal (the POI is the
-    point nearest the camera). Seen from behind that face, what lies around the POI is another face:
-    the far side of a wall thinner than any exclusion radius around it.
-    """
-    q = np.asarray(pois, dtype=float).reshape(-1, 3)
-    if len(q) == 0:
-        return q
-    normals = np.asarray(views, dtype=float).reshape(-1, 3)[:, :2] - q[:, :2]
-    here = np.asarray(position, dtype=float).reshape(3)[:2] - q[:, :2]
-    return q[(normals * here).sum(axis=1) > 0.0]
-
-
-def approach_pose(position: np.ndarray, poi: np.ndarray, d_safety: float, fallback_yaw: float) -> ViewPose:
-    """The pose ``d_safety`` (horizontally) short of ``poi`` on the line from ``position``, facing it.
-
-    Keeps the current altitude; if the vehicle is already within ``d_safety`` it only turns to face the
-    point (never flies backwards toward something unseen).
-    """
-    p = np.asarray(position, dtype=float)
-    offset = np.asarray(poi, dtype=float)[:2] - p[:2]
-    distance = float(np.linalg.norm(offset))
-    if distance < 1e-6:
-        return ViewPose(position=p.copy(), yaw=float(fallback_yaw))
-    direction = offset / distance
-    advance = max(distance - d_safety, 0.0)
-    goal = p.copy()
-    goal[:2] += direction * advance
-    return ViewPose(position=goal, yaw=math.atan2(direction[1], direction[0]))
-
-
-def back_off(target: ViewPose, start: np.ndarray, points: np.ndarray, clearance: float) -> ViewPose:
-    """``target`` moved back along the line towards ``start`` until it is ``clearance`` from ``points``.
-
-    Why: an approach pose is d_safety short of *one* point (the nearest of the scored cloud); with parts
-    of the view left out of the score (finished structures, the face just inspected), another surface
-    may sit closer to it. Steps of 5 cm; never beyond ``start`` (where the vehicle already is).
-    """
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    goal = np.asarray(target.position, dtype=float)
-    back = np.asarray(start, dtype=float) - goal
-    length = float(np.linalg.norm(back))
-    if len(pts) == 0 or length < 1e-6:
-        return target
-    best, best_gap = goal, -1.0
-    for s in np.append(np.arange(0.0, length, 0.05), length):
-        candidate = goal + back * (s / length)
-        gap = float(np.min(np.linalg.norm(pts - candidate, axis=1)))
-        if gap >= clearance:
-            return ViewPose(position=candidate, yaw=target.yaw)
-        if gap > best_gap:
-            best, best_gap = candidate, gap
-    return ViewPose(position=best, yaw=target.yaw)  # nowhere clear: the clearest point of the line
 
 
 def fmt_xyz(p: np.ndarray) -> str:

@@ -8,6 +8,7 @@ from py_trees.common import Status
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
+from flie_bt.planning.exclusion import exclude_near
 
 
 class StructureInView(FlieBehaviour):
@@ -41,7 +42,7 @@ class StructureInView(FlieBehaviour):
             self.feedback_message = "waiting for a fresh frame"
             return Status.RUNNING
         raw = self.read(keys.CLOUD, None)
-        cloud = common.exclude_near(
+        cloud = exclude_near(
             np.zeros((0, 3)) if raw is None else raw,
             self.read(keys.INSPECTED_POIS, None),
             self.params.exclude_radius,

@@ -11,30 +11,76 @@ On success the policy writes ``/flie/explore/target``: the pose d_safety (horizo
 point nearest the MAV in that view's cloud, facing it. Flying there is left to
 ``GoTo(key="/flie/explore/target")``, so every policy ends the same way and the approach can be
 decorated (timeout, retry) in the tree.
+
+One behaviour does all three: each variant's constructor gives it its parts (:class:`Policy`: the
+views, what else the score leaves out, what to do with the outcome), pure functions of ``planning``
+(``sweeps``, ``exclusion``, ``approach``) wrapped in blackboard reads.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
+from flie_bt.backends.base import FlightState, ReferenceRefusedError, VehicleState
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
-from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
+from flie_bt.planning.approach import approach_blocked, approach_pose, back_off, near_any
+from flie_bt.planning.exclusion import continuation, exclude_near
+from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, gain
 from flie_bt.planning.inspection import ViewPose
-from flie_bt.planning.trail import route_along, route_poses
+from flie_bt.planning.sweeps import (
+    Sweep,
+    anchor_correction,
+    backtrack_route,
+    backtrack_sweep,
+    backtrack_views,
+    turn_on_spot,
+)
+
+
+def _unchanged(cloud: np.ndarray, position: np.ndarray) -> np.ndarray:
+    return cloud
+
+
+def _nothing(found: bool) -> None:
+    return None
+
+
+def _turning(
+    headings: Callable[[float, float], np.ndarray], hfov_deg: float
+) -> Callable[[VehicleState], Sweep]:
+    """E1's or E2's sweep: ``headings`` (of the yaw and the FOV) turned through on the spot."""
+    return lambda state: turn_on_spot(state.position, headings(state.yaw, math.radians(hfov_deg)))
+
+
+@dataclass(frozen=True)
+class Policy:
+    """The parts of an exploration policy.
+
+    ``sweep``: the views, from the vehicle state at initialise. ``excluded``: POIs whose surroundings
+    do not count for G. ``narrow``: the scored cloud (seen from a position) less what else does not
+    count. ``finished``: called once with the outcome. ``first_hit``: stop at the first view with
+    G > 0 (E3) instead of sweeping all (E1, E2).
+    """
+
+    name: str
+    sweep: Callable[[VehicleState], Sweep]
+    excluded: Callable[[], np.ndarray | None]
+    narrow: Callable[[np.ndarray, np.ndarray], np.ndarray] = _unchanged
+    finished: Callable[[bool], None] = _nothing
+    first_hit: bool = False
 
 
 class _Explore(FlieBehaviour):
-    """Shared machinery: fly through views, capture, score, choose, publish the target."""
+    """Fly through the policy's views, capture, score, choose, publish the target."""
 
-    POLICY = ""
-    FIRST_HIT = False  # stop at the first view with G > 0 (E3) instead of sweeping all (E1, E2)
     PARAMETERS = (
         common.HFOV,
         common.D_SAFETY,
@@ -96,7 +142,11 @@ class _Explore(FlieBehaviour):
     WRITES = (keys.FRAME_REQUEST, keys.GAINS, keys.TARGET, keys.PHASE, keys.REFERENCE)
 
     def __init__(
-        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+        self,
+        policy: Callable[[], Policy],
+        name: str | None = None,
+        remappings: dict[str, str] | None = None,
+        **parameters: object,
     ):
         super().__init__(name=name, remappings=remappings, **parameters)
         p = self.params
@@ -117,36 +167,35 @@ class _Explore(FlieBehaviour):
             voxel_size=p.voxel_size,
             stride=p.stride,
         )
+        self.policy = policy()  # built by the variant, from self.params
+        self.plan: list[ViewPose] = []
+        self.transits: frozenset[int] = frozenset()  # indices of views only flown through on the way (E3)
+        self.anchors: frozenset[int] = frozenset()  # indices of views that re-anchor instead of scoring (E3)
+        self.gains: list[tuple[float, int]] = []
+        self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
+        self.index = 0
+        self.refused = 0
+        self.blocked: set[int] = set()
+        self.capturing = False
+        self.offset = np.zeros(3)
 
-    # -- to override ----------------------------------------------------------------------------------
-    def views(self, state: object) -> list[ViewPose]:
-        """The views to fly through, from the vehicle state at initialise."""
-        raise NotImplementedError
-
-    def finished(self, found: bool) -> None:
-        """Hook called once with the outcome (E1 clears ``engaged``, E3 empties ξ_insp)."""
-
-    # -- lifecycle -------------------------------------------------------------------------------------
     def initialise(self) -> None:
         """Plan the views and fly to the first."""
         state = self.pose()
-        self.plan = self.views(state)
-        self.gains: list[tuple[float, int]] = []
-        self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
-        self._view_cloud = np.zeros((0, 3))  # the last scored view's whole cloud (set by _score)
+        sweep = self.policy.sweep(state)
+        self.plan, self.transits, self.anchors = list(sweep.views), sweep.transits, sweep.anchors
+        self.gains = []
+        self.clouds = []
         self.index = 0
         self.refused = 0  # views skipped: the safety layer refused them
-        self.blocked: set[int] = set()  # views whose approach is blocked (skip_blocked)
+        self.blocked = set()  # views whose approach is blocked (skip_blocked)
         self.capturing = False
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
-        self.write(keys.PHASE, self.POLICY)
+        self.write(keys.PHASE, self.policy.name)
         self.write(keys.GAINS, [])
         self.write(keys.TARGET, None)
         if self.plan:
             self._fly_view()
-
-    anchors: frozenset[int] = frozenset()  # indices of views that re-anchor instead of scoring (E3)
-    transits: frozenset[int] = frozenset()  # indices of views only flown through on the way (E3)
 
     def _view(self, index: int) -> ViewPose:
         view = self.plan[index]
@@ -166,7 +215,7 @@ class _Explore(FlieBehaviour):
                 return
             except ReferenceRefusedError as refusal:
                 self.refused += 1
-                self.logger.warning(f"{self.POLICY} view {self.index + 1} skipped: {refusal}")
+                self.logger.warning(f"{self.policy.name} view {self.index + 1} skipped: {refusal}")
                 self.index += 1
 
     def _anchor(self) -> str:
@@ -178,13 +227,10 @@ class _Explore(FlieBehaviour):
             return "no frame to re-anchor on"
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.anchor_params)
         poi = nearest_point(cloud, position)
-        if poi is None:
+        anchor = None if poi is None else anchor_correction(position, poi, self.params.d_safety)
+        if anchor is None:
             return "nothing to re-anchor on"
-        offset = np.asarray(poi, dtype=float)[:2] - position[:2]
-        distance = float(np.linalg.norm(offset))
-        if distance < 1e-6:
-            return "nothing to re-anchor on"
-        correction = offset / distance * (distance - self.params.d_safety)
+        distance, correction = anchor
         self.offset[:2] += correction
         return f"re-anchored: standoff {distance:.2f} m, correction {float(np.linalg.norm(correction)):.2f} m"
 
@@ -192,13 +238,15 @@ class _Explore(FlieBehaviour):
         """Turn/fly, capture, score; choose when done."""
         assert self.backend is not None
         if not self.plan:
-            self.finished(False)
-            self.feedback_message = f"{self.POLICY}: no views to explore"
+            self.policy.finished(False)
+            self.feedback_message = f"{self.policy.name}: no views to explore"
             return Status.FAILURE
         if self.index >= len(self.plan):  # the views left were refused
             return self._conclude()
         view = self._view(self.index)
-        label = f"{self.POLICY} view {self.index + 1}/{len(self.plan)} (yaw {math.degrees(view.yaw):.0f}°)"
+        label = (
+            f"{self.policy.name} view {self.index + 1}/{len(self.plan)} (yaw {math.degrees(view.yaw):.0f}°)"
+        )
         if not self.capturing:
             state = self.pose()
             if state.flight_state == FlightState.FAILED:
@@ -216,7 +264,7 @@ class _Explore(FlieBehaviour):
                 return Status.RUNNING
             elapsed = self.backend.time() - self._sent_at
             if self.params.timeout and elapsed > self.params.timeout:
-                self.finished(False)
+                self.policy.finished(False)
                 self.feedback_message = f"{label}: not reached in {elapsed:.1f} s"
                 return Status.FAILURE
             self.feedback_message = f"{label}: turning/flying"
@@ -230,14 +278,14 @@ class _Explore(FlieBehaviour):
             self._fly_view()
             self.feedback_message = f"{label}: {note}"
             return Status.RUNNING
-        cloud, position = self._score()
+        cloud, position, whole = self._score()
         cloud = cluster_points(cloud, self.params.cluster_radius, self.params.min_cluster)
         g = gain(cloud)
         g = g if g >= self.params.min_gain else 0
         self.gains.append((float(view.yaw), g))
-        self.clouds.append((cloud, position, self._view_cloud))
+        self.clouds.append((cloud, position, whole))
         self.write(keys.GAINS, list(self.gains))
-        if self.FIRST_HIT and g > 0:
+        if self.policy.first_hit and g > 0:
             chosen = self._choose(len(self.gains) - 1)
             if chosen is not None:
                 return chosen
@@ -257,66 +305,55 @@ class _Explore(FlieBehaviour):
             if chosen is not None:
                 return chosen
             remaining[best] = 0
-        self.finished(False)
+        self.policy.finished(False)
         blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
         refused = f" ({self.refused} refused by the safety layer)" if self.refused else ""
-        self.feedback_message = f"{self.POLICY}: G = 0 in all {len(self.gains)} views{blocked}{refused}"
+        self.feedback_message = f"{self.policy.name}: G = 0 in all {len(self.gains)} views{blocked}{refused}"
         return Status.FAILURE
 
-    def _rejected(self, target: ViewPose) -> bool:
-        """Was an approach to about ``target`` tried and failed (``/flie/explore/rejected``)?"""
-        here = np.asarray(target.position, dtype=float)
-        return any(
-            float(np.linalg.norm(np.asarray(r.position, dtype=float) - here)) < self.params.d_safety
-            for r in self.read(keys.REJECTED, None) or []
-        )
-
-    def excluded(self) -> np.ndarray | None:
-        """POIs whose surroundings do not count for G (finished structures)."""
+    def _finished_structures(self) -> np.ndarray | None:
+        """POIs of the finished structures: their surroundings do not count for G."""
         return self.read(keys.INSPECTED_POIS, None)
 
-    def _score(self) -> tuple[np.ndarray, np.ndarray]:
+    def _score(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The captured view's cloud that counts for G, where it was seen from, and everything seen
+        (excluded or not, and what the safety layer saw near: the approach clears it all)."""
         frame = self.read(keys.FRAME)
         capture = self.read(keys.CAPTURE_POSE)
         position = np.asarray(capture.position, dtype=float)
         if frame is None:
-            self._view_cloud = np.zeros((0, 3))
-            return np.zeros((0, 3)), position
+            return np.zeros((0, 3)), position, np.zeros((0, 3))
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
-        # everything seen, excluded or not, and what the safety layer saw near: the approach clears it all
         obstacles = frame.obstacles if frame.obstacles is not None else np.zeros((0, 3))
-        self._view_cloud = np.vstack([cloud, np.asarray(obstacles, dtype=float).reshape(-1, 3)])
-        cloud = common.exclude_near(cloud, self.excluded(), self.params.exclude_radius)
-        return cloud, position
+        whole = np.vstack([cloud, np.asarray(obstacles, dtype=float).reshape(-1, 3)])
+        cloud = exclude_near(cloud, self.policy.excluded(), self.params.exclude_radius)
+        return self.policy.narrow(cloud, position), position, whole
 
     def _choose(self, index: int) -> Status | None:
         """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked)
         or was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``).
 
         Blocked: the approach pose, backed off until d_safety from everything seen, is within
-        ``position_tolerance`` of the vehicle while the point is farther than d_safety. Flying there
-        changes nothing, and the StructureInView that follows (shorter range, narrower) need not see
-        the point: the tree would loop explore -> approach (0 m) -> nothing in view -> explore.
+        ``position_tolerance`` of the vehicle while the point is farther than d_safety
+        (``planning.approach.approach_blocked``).
         """
         cloud, position, seen = self.clouds[index]
         yaw, g = self.gains[index]
         poi = nearest_point(cloud, position)
         assert poi is not None
-        target = common.approach_pose(position, poi, self.params.d_safety, yaw)
-        target = common.back_off(target, position, seen, self.params.d_safety)
-        tolerance = self.params.position_tolerance
-        moved = float(np.linalg.norm(np.asarray(target.position) - position))
-        reach = float(np.linalg.norm(np.asarray(poi)[:2] - position[:2]))
-        if self.params.skip_blocked and moved < tolerance and reach > self.params.d_safety + tolerance:
+        p = self.params
+        target = approach_pose(position, poi, p.d_safety, yaw)
+        target = back_off(target, position, seen, p.d_safety)
+        if p.skip_blocked and approach_blocked(target, position, poi, p.d_safety, p.position_tolerance):
             self.blocked.add(index)
             return None
-        if self._rejected(target):
+        if near_any(self.read(keys.REJECTED, None) or [], target, p.d_safety):  # tried before, failed
             self.blocked.add(index)
             return None
         self.write(keys.TARGET, target)
-        self.finished(True)
+        self.policy.finished(True)
         where = common.fmt_xyz(target.position)
-        self.feedback_message = f"{self.POLICY}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
+        self.feedback_message = f"{self.policy.name}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
         return Status.SUCCESS
 
 
@@ -340,7 +377,6 @@ class ExploreE1(_Explore):
     when G = 0 at every heading, on timeout or on an error.
     """
 
-    POLICY = "E1"
     PARAMETERS = (
         *_Explore.PARAMETERS,
         Parameter(
@@ -388,9 +424,21 @@ class ExploreE1(_Explore):
     def __init__(
         self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
     ):
-        super().__init__(name=name, remappings=remappings, **parameters)
+        super().__init__(self._policy, name=name, remappings=remappings, **parameters)
         self._structure: ViewPose | None = None  # the base pose of the structure re-engaged
         self._reengaged = 0  # successes on it so far
+        self._edge: ViewPose | None = None  # where Inspect stopped at a convex edge, if it did
+        self._resumed = False  # nothing beyond that edge: the target is the edge pose
+
+    def _policy(self) -> Policy:
+        """Headings about the current yaw; less the face just inspected and beyond the widest gap."""
+        return Policy(
+            "E1",
+            sweep=_turning(e1_headings, self.params.hfov_deg),
+            excluded=self._finished_structures,
+            narrow=self._continuation,
+            finished=self._finished,
+        )
 
     def initialise(self) -> None:
         """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
@@ -409,7 +457,7 @@ class ExploreE1(_Explore):
         limit = self.params.max_reengagements
         if limit and self._reengaged >= limit:
             self._edge = None
-            self.finished(False)
+            self.policy.finished(False)
             self.feedback_message = f"E1: re-engaged this structure {self._reengaged} times; abandoning it"
             return Status.FAILURE
         status = super().update()
@@ -420,25 +468,16 @@ class ExploreE1(_Explore):
             return Status.SUCCESS
         return status
 
-    def _score(self) -> tuple[np.ndarray, np.ndarray]:
-        """As _Explore._score, less the surface of the loop in progress with ``exclude_level``."""
-        cloud, position = super()._score()
-        level = np.asarray(self.read(keys.INSPECTION_LEVEL_POIS, []) or [], dtype=float).reshape(-1, 3)
-        if self.params.exclude_level:
-            views = np.asarray(self.read(keys.INSPECTION_LEVEL_VIEWS, []) or [], dtype=float).reshape(-1, 3)
-            faced = common.facing_pois(level, views, position) if len(views) == len(level) else level
-            cloud = common.exclude_near(cloud, faced, self.params.level_exclude_radius)
-        if self.params.max_gap > 0 and len(level) and len(cloud):
-            reach = np.linalg.norm(cloud[:, :2] - level[-1, :2], axis=1)
-            cloud = cloud[reach <= self.params.max_gap]
-        return cloud, position
+    def _continuation(self, cloud: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """``cloud`` less the surface of the loop in progress with ``exclude_level``, within ``max_gap``
+        of its last POI (``planning.exclusion.continuation``)."""
+        p = self.params
+        level_pois = self.read(keys.INSPECTION_LEVEL_POIS, []) or []
+        level_views = self.read(keys.INSPECTION_LEVEL_VIEWS, []) or []
+        radius = p.level_exclude_radius if p.exclude_level else None
+        return continuation(cloud, position, level_pois, level_views, radius, p.max_gap)
 
-    def views(self, state: object) -> list[ViewPose]:
-        """Headings about the current yaw, at the current position."""
-        p = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
-        return [ViewPose(p, float(y)) for y in e1_headings(state.yaw, math.radians(self.params.hfov_deg))]  # type: ignore[attr-defined]
-
-    def finished(self, found: bool) -> None:
+    def _finished(self, found: bool) -> None:
         """Abandon the engaged structure when nothing was found, unless Inspect stopped at an edge.
 
         After an edge check (``/flie/inspection/edge``) nothing beyond the edge means the surface
@@ -461,12 +500,16 @@ class ExploreE2(_Explore):
     heading has G > 0; FAILURE when G = 0 at every heading, on timeout or on an error.
     """
 
-    POLICY = "E2"
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(self._policy, name=name, remappings=remappings, **parameters)
 
-    def views(self, state: object) -> list[ViewPose]:
+    def _policy(self) -> Policy:
         """Headings of a full turn at the current position."""
-        p = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
-        return [ViewPose(p, float(y)) for y in e2_headings(state.yaw, math.radians(self.params.hfov_deg))]  # type: ignore[attr-defined]
+        return Policy(
+            "E2", sweep=_turning(e2_headings, self.params.hfov_deg), excluded=self._finished_structures
+        )
 
 
 class ExploreE3(_Explore):
@@ -496,8 +539,6 @@ class ExploreE3(_Explore):
     with G > 0; FAILURE when ξ_insp is empty, when G = 0 at every view, on timeout or on an error.
     """
 
-    POLICY = "E3"
-    FIRST_HIT = True
     PARAMETERS = (
         *_Explore.PARAMETERS,
         Parameter(
@@ -522,7 +563,22 @@ class ExploreE3(_Explore):
     READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
     WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES)
 
-    def excluded(self) -> np.ndarray | None:
+    def __init__(
+        self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
+    ):
+        super().__init__(self._policy, name=name, remappings=remappings, **parameters)
+
+    def _policy(self) -> Policy:
+        """Backtrack the base loop, less it and the finished structures; forget it when done."""
+        return Policy(
+            "E3",
+            sweep=self._backtrack,
+            excluded=self._backtracked,
+            finished=lambda found: self.write(keys.INSPECTION_POSES, []),
+            first_hit=True,
+        )
+
+    def _backtracked(self) -> np.ndarray:
         """Finished structures and the structure whose loop is backtracked (even if unfinished)."""
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         current = np.asarray(self.read(keys.INSPECTION_POIS, []) or np.zeros((0, 3)), dtype=float).reshape(
@@ -530,36 +586,22 @@ class ExploreE3(_Explore):
         )
         return np.vstack([finished, current])
 
-    def views(self, state: object) -> list[ViewPose]:
+    def _backtrack(self, state: VehicleState) -> Sweep:
         """The route along the flown path, then the backtracking poses (each preceded by a re-anchoring
         view facing the structure if asked)."""
         stored = list(self.read(keys.INSPECTION_POSES, []) or [])
-        outward = e3_poses(stored, self.params.backtrack_margin)
-        views: list[ViewPose] = []
-        if not self.params.reanchor:
-            views = outward
-        else:
-            for facing, away in zip(reversed(stored), outward, strict=True):
-                views += [ViewPose(facing.position, facing.yaw), away]
+        views = backtrack_views(stored, self.params.backtrack_margin, self.params.reanchor)
         transit = self._route(state, views[0]) if views else []
-        self.transits = frozenset(range(len(transit)))
-        anchors = range(0, len(views), 2) if self.params.reanchor else ()  # the facing views
-        self.anchors = frozenset(len(transit) + i for i in anchors)
-        return transit + views
+        return backtrack_sweep(transit, views, self.params.reanchor)
 
-    def _route(self, state: object, first: ViewPose) -> list[ViewPose]:
-        """Waypoints along the flown path from the vehicle to the first view (that view excluded)."""
+    def _route(self, state: VehicleState, first: ViewPose) -> list[ViewPose]:
+        """Waypoints along the flown path (``/flie/trail`` and ξ_insp) to the first view."""
         trail = self.read(keys.TRAIL, None)
         loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
         paths = [loop] if trail is None else [np.asarray(trail, dtype=float), loop]
-        here = np.asarray(state.position, dtype=float)  # type: ignore[attr-defined]
+        here = np.asarray(state.position, dtype=float)
         p = self.params
-        waypoints = route_along(paths, here, first.position, p.link_radius, p.route_tolerance)
-        return route_poses(waypoints, state.yaw, first.yaw)[:-1]  # type: ignore[attr-defined]
-
-    def finished(self, found: bool) -> None:
-        """The base loop has been backtracked: forget it."""
-        self.write(keys.INSPECTION_POSES, [])
+        return backtrack_route(paths, here, state.yaw, first, p.link_radius, p.route_tolerance)
 
 
 class RejectTarget(FlieBehaviour):

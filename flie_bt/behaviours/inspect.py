@@ -18,10 +18,12 @@ from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
-from flie_bt.planning.exploration import wrap_angle
-from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, overlaps
-from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, level_finished, observe
-from flie_bt.planning.standoff import clear_of, clearance, corner_turn, pass_narrow_gap
+from flie_bt.planning import edges
+from flie_bt.planning.approach import near_any
+from flie_bt.planning.exclusion import exclude_near
+from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stalled
+from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
+from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, last_loop, loop_complete, observe
 
 
 class Inspect(FlieBehaviour):
@@ -289,11 +291,18 @@ class Inspect(FlieBehaviour):
             if p.inspect_foot
             else None
         )
-        self._last_edge: ViewPose | None = None  # capture pose of the last edge stopped at (this level)
-        self._turned = 0.0  # rad, the view's net turn since then
-        self._prev_yaw: float | None = None  # capture yaw of the previous step
-        self._prev_poi: np.ndarray | None = None  # horizontal POI of the previous step (edge check)
-        self._moving = False  # the POI moved along the surface at the previous step
+        self.holding = HoldParams(
+            d_safety=p.d_safety,
+            gap_tolerance=p.gap_tolerance,
+            gap_turn_deg=p.gap_turn_deg,
+            passage_standoff=p.passage_standoff or None,
+            corner_turn_deg=p.corner_turn_deg,
+            corner_view=p.corner_view,
+            stall_steps=p.stall_steps,
+            position_tolerance=p.position_tolerance,
+            yaw_tolerance=p.yaw_tolerance,
+        )
+        self._edges = edges.EdgeTrack()  # the edge test's state, from step to step
         self._steps = 0
         self._sent_at = 0.0
         self.target: ViewPose | None = None
@@ -312,13 +321,12 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.INSPECTION_REFUSED, [])
-            self._last_edge = None
-        elif self._last_edge is not None and not self._at(self._last_edge):
-            self._last_edge = None  # E1 crossed to a continuation: a new section, its ends are new
+            keep = False
+        else:  # back at the last edge after E1 found nothing; else E1 crossed to a new section
+            last = self._edges.last_edge
+            keep = last is not None and self._at(last)
+        self._edges = edges.resume(self._edges, keep)
         self.write(keys.INSPECTION_EDGE, None)
-        self._prev_poi = None
-        self._prev_yaw = None
-        self._moving = False
         self._steps = 0
         self.target = None
         self._after_corner_view = None
@@ -360,7 +368,7 @@ class Inspect(FlieBehaviour):
         assert self.backend is not None
         seen = np.asarray(self.read(keys.CLOUD), dtype=float).reshape(-1, 3)
         # What to inspect: P_c less the finished structures. What to keep clear of: all of P_c.
-        cloud = common.exclude_near(seen, self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius)
+        cloud = exclude_near(seen, self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius)
         if len(cloud) == 0:
             self.feedback_message = "structure lost: P_c is empty"
             return Status.FAILURE
@@ -390,8 +398,7 @@ class Inspect(FlieBehaviour):
         seen_loop = self.read(keys.INSPECTION_LOOP, LevelState())
         seen_loop = observe(seen_loop, cloud, position, p.vfov_deg, p.top_margin_deg)
         visited = bool(self.read(keys.VISITED_SCENE, False))
-        forced = bool(p.max_loop_steps) and seen_loop.steps >= p.max_loop_steps
-        climb = visited or forced
+        climb = loop_complete(seen_loop, visited, p.max_loop_steps)
         queued, self._after_corner_view = self._after_corner_view, None
         turning = queued is not None and not climb  # this frame is a corner's view: on to the wing's
         if turning:
@@ -401,14 +408,10 @@ class Inspect(FlieBehaviour):
             if p.hold_standoff:
                 nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)
-        if climb:  # the loop is complete: is it the last?
-            last_level = bool(p.max_levels) and level + 1 >= p.max_levels
-            if last_level or level_finished(seen_loop, float(nxt.position[2]), p.top_fraction):
-                return self._finish(pois, level)
+        if climb and last_loop(seen_loop, level, float(nxt.position[2]), p.max_levels, p.top_fraction):
+            return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
-        if self._prev_yaw is not None:
-            self._turned += float(wrap_angle(capture.yaw - self._prev_yaw))
-        self._prev_yaw = float(capture.yaw)
+        self._edges = edges.turn(self._edges, capture.yaw)
         if not (climb or turning) and self._at_new_edge(np.asarray(poi, dtype=float), here):
             self.write(keys.INSPECTION_EDGE, here)
             self.feedback_message = (
@@ -417,8 +420,7 @@ class Inspect(FlieBehaviour):
             return Status.FAILURE
         if climb:
             level += 1
-            self._last_edge = None
-            self._turned = 0.0
+            self._edges = edges.new_level(self._edges)
             self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
@@ -446,75 +448,49 @@ class Inspect(FlieBehaviour):
         return Status.RUNNING
 
     def _held(self, position: np.ndarray, planned: ViewPose, seen: np.ndarray) -> ViewPose:
-        """The planned pose at d_safety from what was seen (finished structures included: they are
-        obstacles), turned to a concave corner's next wing; with ``corner_view`` the corner's view
-        comes first and the wing's is queued."""
-        p = self.params
+        """The planned pose held at d_safety (``planning.holding.held_view``); a corner's wing view,
+        when the corner's comes first, is queued for the next step."""
+        held, self._after_corner_view = held_view(position, planned, seen, self._obstacles(), self.holding)
+        return held
+
+    def _obstacles(self) -> np.ndarray | None:
+        """The safety layer's seen obstacles near the camera, of the last frame."""
         frame = self.read(keys.FRAME, None)
-        obstacles = None if frame is None else frame.obstacles
-        held = pass_narrow_gap(
-            position,
-            planned.position,
-            seen,
-            p.d_safety,
-            obstacles,
-            p.gap_tolerance,
-            p.gap_turn_deg,
-            p.passage_standoff or None,
-        )
-        wing = corner_turn(held, planned.yaw, p.corner_turn_deg)
-        if wing is None:
-            return ViewPose(position=held.position, yaw=planned.yaw)
-        if not p.corner_view:
-            return ViewPose(position=held.position, yaw=wing)
-        self._after_corner_view = ViewPose(position=held.position, yaw=wing)
-        halfway = planned.yaw + 0.5 * float(wrap_angle(wing - planned.yaw))
-        return ViewPose(position=held.position, yaw=float(wrap_angle(halfway)))
+        return None if frame is None else frame.obstacles
 
     def _clear_of(
         self, refusal: ReferenceRefusedError, planned: ViewPose, seen: np.ndarray
     ) -> ViewPose | None:
-        """``planned`` moved ``clear_margin`` beyond the clearance from the seen obstacle it was refused
-        for (a near miss by a corner's voxels), if that keeps as clear of everything else seen; else None."""
+        """``planned`` moved just clear of the seen obstacle it was refused for
+        (``planning.holding.cleared``), with ``hold_standoff`` and a ``clear_margin``; else None."""
         margin = self.params.clear_margin
         if not (self.params.hold_standoff and margin > 0 and refusal.obstacle is not None):
             return None
-        distance = float(refusal.clearance) + margin
-        moved = clear_of(planned.position, refusal.obstacle, distance)
-        frame = self.read(keys.FRAME, None)
-        obstacles = None if frame is None else frame.obstacles
-        if clearance(moved, seen, obstacles) < distance - 0.5 * margin:
-            return None  # moved into something else
-        self.logger.info(
-            f"view pose {common.fmt_xyz(planned.position)} refused ({refusal}); "
-            f"moved to {common.fmt_xyz(moved)}, clear of {common.fmt_xyz(refusal.obstacle)}"
-        )
-        return ViewPose(position=moved, yaw=planned.yaw)
+        retry = cleared(planned, refusal.obstacle, refusal.clearance, margin, seen, self._obstacles())
+        if retry is not None:
+            self.logger.info(
+                f"view pose {common.fmt_xyz(planned.position)} refused ({refusal}); "
+                f"moved to {common.fmt_xyz(retry.position)}, clear of {common.fmt_xyz(refusal.obstacle)}"
+            )
+        return retry
 
     def _refused_here_before(self, here: ViewPose) -> bool:
         """Was a view pose refused within d_safety of ``here`` before, on this level (the loop came back
         to the same refusal after exploring)? Records this one."""
         refused = list(self.read(keys.INSPECTION_REFUSED, []))
-        before = any(
-            float(np.linalg.norm(pose.position - here.position)) < self.params.d_safety for pose in refused
-        )
         self.write(keys.INSPECTION_REFUSED, [*refused, here])
-        return before
+        return near_any(refused, here, self.params.d_safety)
 
     def _unless_stalled(self, here: ViewPose, planned: ViewPose, held: ViewPose) -> ViewPose:
-        """``held``, unless it has been where the vehicle is for ``stall_steps`` steps in a row: then the
-        paper's ``planned`` step, once (it moves O_h along the face; the safety layer checks its path)."""
-        p = self.params
-        moved = float(np.linalg.norm(held.position - here.position))
-        turned = abs(float(wrap_angle(held.yaw - here.yaw)))
-        still = moved < p.position_tolerance and turned < p.yaw_tolerance
-        self._stalled = self._stalled + 1 if still else 0
-        if not p.stall_steps or self._stalled < p.stall_steps:
-            return held
-        self._stalled = 0
-        self._after_corner_view = None
-        self.logger.warning(f"the loop stood still {p.stall_steps} steps at {common.fmt_xyz(here.position)}")
-        return planned
+        """``held``, unless the loop stood still ``stall_steps`` steps (``planning.holding``): then
+        ``planned``, once, and no wing view queued."""
+        pose, self._stalled, fired = unless_stalled(self._stalled, here, planned, held, self.holding)
+        if fired:
+            self._after_corner_view = None
+            self.logger.warning(
+                f"the loop stood still {self.params.stall_steps} steps at {common.fmt_xyz(here.position)}"
+            )
+        return pose
 
     def _fly_to(self, pose: ViewPose) -> None:
         assert self.backend is not None
@@ -537,28 +513,13 @@ class Inspect(FlieBehaviour):
         return Status.RUNNING
 
     def _at_new_edge(self, poi: np.ndarray, capture: ViewPose) -> bool:
-        """Has the POI just stopped moving along the surface (a convex edge) at a new end?
-
-        On a face the nearest point advances about O_h a step; around a convex edge (a wall's end, the
-        side of a gap) it stays on the edge while the planner wraps around it. Only the step where it
-        *stops* counts, and only once the view has turned ``edge_turn_deg`` since the last edge
-        stopped at on this level (a wall end's second corner is the same end).
-        """
+        """With ``edge_check``: has the POI just stopped at a new convex edge (``planning.edges``)?"""
         if not self.params.edge_check:
             return False
-        here = poi[:2].copy()
-        prev, self._prev_poi = self._prev_poi, here
-        if prev is None:
-            return False
-        o_h, _ = overlaps(float(np.linalg.norm(poi - capture.position)), self.planner)
-        stuck = float(np.linalg.norm(here - prev)) < 0.5 * o_h
-        was_moving, self._moving = self._moving, not stuck
-        if not (stuck and was_moving):
-            return False
-        if self._last_edge is not None and abs(self._turned) < math.radians(self.params.edge_turn_deg):
-            return False
-        self._last_edge, self._turned = capture, 0.0
-        return True
+        found, self._edges = edges.at_new_edge(
+            self._edges, poi, capture, self.planner, self.params.edge_turn_deg
+        )
+        return found
 
     def _at(self, pose: ViewPose) -> bool:
         """Is the vehicle within d_safety of ``pose`` (back where it stopped, after E1 found nothing)?"""

@@ -103,3 +103,19 @@ def inside_loop(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
     up = (a[..., 1] <= pts[None, :, 1]) & (b[..., 1] > pts[None, :, 1]) & (left > 0)
     down = (b[..., 1] <= pts[None, :, 1]) & (a[..., 1] > pts[None, :, 1]) & (left < 0)
     return (up.sum(axis=0) - down.sum(axis=0)) != 0
+
+
+def loop_complete(state: LevelState, visited: bool, max_loop_steps: int) -> bool:
+    """Is the loop in progress complete: a revisit (``visited``, scene recognition), or ``max_loop_steps``
+    frames observed (0 = no limit)? Then it climbs, unless it is the last."""
+    forced = bool(max_loop_steps) and state.steps >= max_loop_steps
+    return visited or forced
+
+
+def last_loop(
+    state: LevelState, level: int, next_altitude: float, max_levels: int, top_fraction: float
+) -> bool:
+    """Is the completed loop at ``level`` the last: ``max_levels`` loops flown (0 = no limit), or
+    :func:`level_finished` at ``next_altitude``?"""
+    last_level = bool(max_levels) and level + 1 >= max_levels
+    return last_level or level_finished(state, next_altitude, top_fraction)

@@ -1,0 +1,81 @@
+"""The views an exploration policy flies through (pure functions; the Explore behaviour flies them).
+
+E1 and E2 turn on the spot through their headings. E3 backtracks the base loop (``e3_poses``): reached
+along the flown path first (route waypoints, flown through without scoring: the *transits*), each
+outward view optionally preceded by a view facing the structure that corrects the standoff against
+pose drift instead of scoring (the *anchors*); the correction carries over to the later views.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flie_bt.planning.exploration import e3_poses
+from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.trail import route_along, route_poses
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The views in flight order, and the indices of those only flown through (``transits``) or that
+    re-anchor instead of scoring (``anchors``)."""
+
+    views: tuple[ViewPose, ...] = ()
+    transits: frozenset[int] = frozenset()
+    anchors: frozenset[int] = frozenset()
+
+
+def turn_on_spot(position: np.ndarray, headings: Sequence[float] | np.ndarray) -> Sweep:
+    """Views at ``position`` with each of ``headings`` (E1, E2)."""
+    p = np.asarray(position, dtype=float)
+    return Sweep(tuple(ViewPose(p, float(y)) for y in headings))
+
+
+def backtrack_views(stored: Sequence[ViewPose], margin: float, reanchor: bool) -> list[ViewPose]:
+    """E3's views of the base loop ``stored``: the outward poses ``margin`` farther out, each preceded by
+    the stored pose itself (facing the structure) with ``reanchor``."""
+    outward = e3_poses(stored, margin)
+    if not reanchor:
+        return outward
+    views: list[ViewPose] = []
+    for facing, away in zip(reversed(stored), outward, strict=True):
+        views += [ViewPose(facing.position, facing.yaw), away]
+    return views
+
+
+def backtrack_route(
+    paths: Sequence[np.ndarray],
+    position: np.ndarray,
+    yaw: float,
+    first: ViewPose,
+    link_radius: float,
+    tolerance: float,
+) -> list[ViewPose]:
+    """Waypoints along the flown ``paths`` from the vehicle to the ``first`` view (that view excluded)."""
+    waypoints = route_along(paths, position, first.position, link_radius, tolerance)
+    return route_poses(waypoints, yaw, first.yaw)[:-1]
+
+
+def backtrack_sweep(transit: Sequence[ViewPose], views: Sequence[ViewPose], reanchor: bool) -> Sweep:
+    """``transit`` then ``views``; with ``reanchor`` every other view (the facing ones) re-anchors."""
+    anchors = range(0, len(views), 2) if reanchor else ()
+    return Sweep(
+        tuple(transit) + tuple(views),
+        transits=frozenset(range(len(transit))),
+        anchors=frozenset(len(transit) + i for i in anchors),
+    )
+
+
+def anchor_correction(
+    position: np.ndarray, poi: np.ndarray, d_safety: float
+) -> tuple[float, np.ndarray] | None:
+    """(standoff, horizontal correction) that brings ``position`` to ``d_safety`` from ``poi`` along the
+    line between them; None when the point is straight above or below."""
+    offset = np.asarray(poi, dtype=float)[:2] - position[:2]
+    distance = float(np.linalg.norm(offset))
+    if distance < 1e-6:
+        return None
+    return distance, offset / distance * (distance - d_safety)
