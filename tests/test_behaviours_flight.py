@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
+from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import GoTo, Land, ReturnToBase, TakeOff
 from flie_bt.behaviours.parameters import ParameterError
 from flie_bt.planning.inspection import ViewPose
@@ -163,3 +163,28 @@ def test_land_descends_and_records_the_outcome():
     harness.tick_until(Status.SUCCESS, max_ticks=200)
     assert b.state().flight_state == FlightState.LANDED
     assert harness.get("outcome") == "done" and "landed" in land.feedback_message
+
+
+def test_return_along_the_trail_skips_a_waypoint_the_safety_layer_refuses():
+    # the flown path passed a corner at (1, 0.4): its waypoint is refused as too near it, the next is not
+    b = air()
+    corner = np.array([1.0, 0.4, 1.0])
+    send = b.set_reference
+
+    def refuse_near_corner(reference):
+        if float(np.linalg.norm(reference.position - corner)) < 0.5:
+            raise ReferenceRefusedError("too near a seen obstacle", obstacle=corner, clearance=0.5)
+        send(reference)
+
+    b.set_reference = refuse_near_corner
+    trail = np.array([[2.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    home = ViewPose(np.array([2.0, 0.0, 1.0]), 0.0)
+    r = ReturnToBase(goal="home", along_trail=True)
+    harness = Harness(r, b, blackboard={"home": home, "trail": trail})
+    harness.tick_until(Status.SUCCESS, max_ticks=400)
+    np.testing.assert_allclose(b.true_position, home.position, atol=0.1)
+    assert all(float(np.linalg.norm(ref.position - corner)) >= 0.5 for ref in b.references)
+    refused_goal = Harness(
+        ReturnToBase(goal="home", transit_climb=0.0), b, blackboard={"home": ViewPose(corner, 0.0)}
+    )
+    assert refused_goal.tick() == Status.FAILURE and "too near" in refused_goal.feedback

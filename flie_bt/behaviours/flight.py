@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from py_trees.common import Access, Status
 
-from flie_bt.backends.base import FlightState
+from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
@@ -291,11 +291,22 @@ class ReturnToBase(FlieBehaviour):
         return bool(np.min(np.linalg.norm(pois[:, :2] - nearest, axis=1)) >= self.params.clearance)
 
     def _fly_leg(self) -> None:
+        """Send the current leg. A waypoint on the way (not the goal) that the safety layer refuses is
+        skipped: the flown path may have passed a corner closer than the clearance, and the path on to
+        the next waypoint is checked (and re-routed) in turn. A refused goal fails the behaviour."""
         assert self.backend is not None
         self.arrival.reset()
         self._start = self.backend.time()
-        leg = self.legs[self._leg]
-        self.send(leg.position, leg.yaw)
+        while True:
+            leg = self.legs[self._leg]
+            try:
+                self.send(leg.position, leg.yaw)
+                return
+            except ReferenceRefusedError as refusal:
+                if self._leg == len(self.legs) - 1:
+                    raise
+                self.logger.warning(f"waypoint {self._leg + 1}/{len(self.legs)} skipped: {refusal}")
+                self._leg += 1
 
     def update(self) -> Status:
         """Fly the legs in turn."""
