@@ -165,7 +165,8 @@ def test_views_that_cannot_be_reached_time_out():
 
 def test_e1_gives_up_a_structure_after_too_many_re_engagements():
     base = ViewPose(np.array([0.0, 0.0, 1.0]), 0.0)
-    e1 = ExploreE1(max_reengagements=2)
+    # re-engaged from the same spot each time: without fruitless_steps -1 the second would be rejected
+    e1 = ExploreE1(max_reengagements=2, fruitless_steps=-1)
     wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
     harness = Harness(e1, at_origin(wall), blackboard={"engaged": True, "base_pose": base})
     assert [harness.run(), harness.run(), harness.run()] == [Status.SUCCESS, Status.SUCCESS, Status.FAILURE]
@@ -341,3 +342,40 @@ def test_e1_exclude_level_counts_the_far_side_of_a_thin_wall_seen_from_behind_th
     harness = Harness(ExploreE1(exclude_level=True), near_side, blackboard=loop)
     harness.tick_until(Status.FAILURE, max_ticks=1000)  # only the face just inspected is in view
     assert all(g == 0 for _, g in harness.get("explore/gains"))
+
+
+def test_a_target_after_which_nothing_was_inspected_is_rejected_by_the_next_exploration():
+    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
+    harness = Harness(ExploreE2(), at_origin(wall))
+    assert harness.run() == Status.SUCCESS
+    target = harness.get("explore/target")
+    assert harness.get("explore/last_choice")[0] is target
+    # no view pose inspected since: explore, approach, explore would loop here
+    assert harness.run() == Status.FAILURE and "blocked" in harness.feedback
+    assert [r.position.tolist() for r in harness.get("explore/rejected")] == [target.position.tolist()]
+    assert harness.get("explore/target") is None
+
+
+def test_the_same_target_again_is_rejected_even_after_some_inspection():
+    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
+    harness = Harness(ExploreE2(), at_origin(wall))
+    assert harness.run() == Status.SUCCESS
+    target = harness.get("explore/target")
+    harness.set("inspection/steps", 4)  # the inspection got on, and was lost where it started
+    assert harness.run() == Status.SUCCESS  # once again: a step refused there is moved clear this time
+    assert harness.get("explore/last_choice")[2] == 1
+    harness.set("inspection/steps", 8)
+    assert harness.run() == Status.FAILURE and "blocked" in harness.feedback  # lost there each time
+    assert [r.position.tolist() for r in harness.get("explore/rejected")] == [target.position.tolist()]
+    # from elsewhere the target is another one: chosen
+    harness = Harness(ExploreE2(), at_origin(wall), blackboard={"explore/last_choice": (target, 0, 1)})
+    harness.backend.set_reference(Reference(np.array([0.0, 0.5, 1.0]), 0.0))
+    harness.backend.advance(5.0)
+    assert harness.run() == Status.SUCCESS and harness.get("explore/rejected", []) == []
+
+
+def test_fruitless_steps_minus_one_never_rejects():
+    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
+    harness = Harness(ExploreE2(fruitless_steps=-1), at_origin(wall))
+    assert [harness.run(), harness.run()] == [Status.SUCCESS, Status.SUCCESS]
+    assert harness.get("explore/rejected", []) == []

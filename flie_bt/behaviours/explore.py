@@ -135,11 +135,49 @@ class _Explore(FlieBehaviour):
             doc="A view whose approach is blocked (backed off to within position_tolerance of the vehicle "
             "while its point is farther than d_safety) does not count: the next best view is taken.",
         ),
+        Parameter(
+            "fruitless_steps",
+            int,
+            0,
+            "view poses",
+            -1,
+            1000,
+            doc="The target approached last led nowhere when the inspection after it flew at most this "
+            "many view poses before exploration ran again: it joins the rejected targets, as does the "
+            "target chosen last when it comes up again more than max_repeats times; -1 = neither.",
+        ),
+        Parameter(
+            "max_repeats",
+            int,
+            1,
+            "",
+            0,
+            1000,
+            doc="The target chosen last may come up again (within 2 position_tolerance) this many times "
+            "in a row: on its second visit Inspect moves a step refused there before clear of the "
+            "obstacle. One more, and the inspection is lost at the same place each time: rejected.",
+        ),
         common.EXCLUDE_RADIUS,
         *common.MOTION,
     )
-    READS = (keys.POSE, keys.FRAME_SEQ, keys.FRAME, keys.CAPTURE_POSE, keys.INSPECTED_POIS, keys.REJECTED)
-    WRITES = (keys.FRAME_REQUEST, keys.GAINS, keys.TARGET, keys.PHASE, keys.REFERENCE)
+    READS = (
+        keys.POSE,
+        keys.FRAME_SEQ,
+        keys.FRAME,
+        keys.CAPTURE_POSE,
+        keys.INSPECTED_POIS,
+        keys.REJECTED,
+        keys.INSPECTION_STEPS,
+    )
+    WRITES = (
+        keys.FRAME_REQUEST,
+        keys.GAINS,
+        keys.TARGET,
+        keys.LAST_CHOICE,
+        keys.REJECTED,
+        keys.PHASE,
+        keys.REFERENCE,
+    )
 
     def __init__(
         self,
@@ -193,9 +231,28 @@ class _Explore(FlieBehaviour):
         self.offset = np.zeros(3)  # drift correction learnt by re-anchoring (E3), added to later views
         self.write(keys.PHASE, self.policy.name)
         self.write(keys.GAINS, [])
+        self._reject_if_fruitless()
         self.write(keys.TARGET, None)
         if self.plan:
             self._fly_view()
+
+    def _reject_if_fruitless(self) -> None:
+        """The target approached last led nowhere if the inspection flew ``fruitless_steps`` view poses
+        at most since it was chosen (nothing to inspect there, or the first step refused): it joins
+        ``/flie/explore/rejected``, so that no policy chooses it again. Chosen again from the same spot
+        it would loop explore, approach, explore until the time limit. (E1's return to an edge is not
+        a choice: it is not judged.)"""
+        target = self.read(keys.TARGET, None)
+        last = self.read(keys.LAST_CHOICE, None)
+        if target is None or last is None or last[0] is not target or self.params.fruitless_steps < 0:
+            return
+        flown = int(self.read(keys.INSPECTION_STEPS, 0)) - last[1]
+        if flown <= self.params.fruitless_steps:
+            self._reject(target, f"led nowhere ({flown} view poses inspected after it)")
+
+    def _reject(self, target: ViewPose, why: str) -> None:
+        self.write(keys.REJECTED, [*(self.read(keys.REJECTED, None) or []), target])
+        self.logger.info(f"the target {common.fmt_xyz(target.position)} {why}: rejected")
 
     def _view(self, index: int) -> ViewPose:
         view = self.plan[index]
@@ -330,8 +387,11 @@ class _Explore(FlieBehaviour):
         return self.policy.narrow(cloud, position), position, whole
 
     def _choose(self, index: int) -> Status | None:
-        """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked)
-        or was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``).
+        """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked),
+        was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``), or is
+        the target chosen last again more than ``max_repeats`` times in a row (within 2
+        ``position_tolerance``: the inspection after it is lost at the same place each time, and the tree
+        would go round explore, approach, inspect, explore there).
 
         Blocked: the approach pose, backed off until d_safety from everything seen, is within
         ``position_tolerance`` of the vehicle while the point is farther than d_safety
@@ -350,7 +410,15 @@ class _Explore(FlieBehaviour):
         if near_any(self.read(keys.REJECTED, None) or [], target, p.d_safety):  # tried before, failed
             self.blocked.add(index)
             return None
+        last = self.read(keys.LAST_CHOICE, None)
+        again = last is not None and near_any([last[0]], target, 2.0 * p.position_tolerance)
+        repeats = last[2] + 1 if again else 0
+        if p.fruitless_steps >= 0 and repeats > p.max_repeats:
+            self._reject(target, f"came up {repeats} times again: the inspection is lost there each time")
+            self.blocked.add(index)
+            return None
         self.write(keys.TARGET, target)
+        self.write(keys.LAST_CHOICE, (target, int(self.read(keys.INSPECTION_STEPS, 0)), repeats))
         self.policy.finished(True)
         where = common.fmt_xyz(target.position)
         self.feedback_message = f"{self.policy.name}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"

@@ -264,6 +264,7 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_LEVEL_VIEWS,
         keys.INSPECTION_EDGE,
         keys.INSPECTION_REFUSED,
+        keys.INSPECTION_STEPS,
         keys.INSPECTED_POIS,
         keys.STRUCTURES,
         keys.BASE_POSE,
@@ -499,6 +500,7 @@ class Inspect(FlieBehaviour):
         self.arrival.reset()
         self._sent_at = self.backend.time()
         self.send(pose.position, pose.yaw)
+        self.write(keys.INSPECTION_STEPS, int(self.read(keys.INSPECTION_STEPS, 0)) + 1)
 
     def _descend(self, here: ViewPose) -> Status:
         """Before a new structure's base loop: straight down to the lowest level, the foot in view."""

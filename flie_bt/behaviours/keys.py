@@ -156,6 +156,13 @@ INSPECTION_REFUSED = _k(
     "obstacle (`clear_margin`).",
     "Inspect",
 )
+INSPECTION_STEPS = _k(
+    "inspection/steps",
+    "int",
+    "View poses Inspect has flown in the whole mission (never reset): how far the inspection got since an "
+    "exploration target was chosen.",
+    "Inspect",
+)
 INSPECTION_EDGE = _k(
     "inspection/edge",
     "ViewPose | None",
@@ -196,9 +203,18 @@ TARGET = _k(
 REJECTED = _k(
     "explore/rejected",
     "list[ViewPose]",
-    "Exploration targets whose approach failed (refused by the safety layer, blocked, not reached): "
-    "exploration does not choose a view whose target is within d_safety of one of them.",
-    "RejectTarget",
+    "Exploration targets whose approach failed (refused by the safety layer, blocked, not reached) or led "
+    "nowhere (the inspection that followed flew `fruitless_steps` view poses at most, or the same target "
+    "came up again): exploration does not choose a view whose target is within d_safety of one of them.",
+    "RejectTarget, ExploreE1/E2/E3",
+)
+LAST_CHOICE = _k(
+    "explore/last_choice",
+    "tuple[ViewPose, int, int] | None",
+    "The target chosen last by any policy, `/flie/inspection/steps` then, and how many times in a row it "
+    "came up again; kept when the target is cleared. The next exploration finds from it whether the "
+    "approach led to an inspection, and whether a target is the same again.",
+    "ExploreE1, ExploreE2, ExploreE3",
 )
 PHASE = _k("explore/phase", "str", "Last exploration policy run ('E1', 'E2', 'E3').", "ExploreE1/E2/E3")
 
