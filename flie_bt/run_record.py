@@ -9,7 +9,7 @@ frame was gathered, one :meth:`~flie_bt.report.run_dir.RunDirWriter.add_cloud` c
 It reads the blackboard through its own py_trees :class:`~py_trees.blackboard.Client` with READ access
 to the documented keys (:mod:`flie_bt.behaviours.keys`), never writing. The behaviours publish no loop or
 view-pose counters, so they are derived here (see :class:`BlackboardRecorder`). From the backend it uses
-the :class:`~flie_bt.backends.base.Backend` protocol plus four optional, structural extras declared
+the :class:`~flie_bt.platform.Backend` protocol plus four optional, structural extras declared
 below (:class:`NmpcTelemetry`, :class:`TrueStateSource`, :class:`FailureReport`,
 :class:`WorldTruthSource`): a backend that has the attributes gets the richer telemetry, one that has not
 gets empty columns. ``PybulletBackend`` has all four; ``ScriptedBackend`` its true state and a world of
@@ -32,9 +32,9 @@ import numpy as np
 import py_trees
 from py_trees.common import Access
 
-from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import keys
 from flie_bt.faults import FaultInjector
+from flie_bt.platform import FlightState
 from flie_bt.report.events import MissionSubscriber
 from flie_bt.report.run_dir import RunDirWriter
 from flie_bt.report.summary import ReportParams

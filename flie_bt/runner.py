@@ -111,7 +111,7 @@ def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
 
 def _airborne(backend: Any) -> bool:
     """True when the vehicle is off the ground (or on its way up or down)."""
-    from flie_bt.backends.base import FlightState
+    from flie_bt.platform import FlightState
 
     try:
         state = backend.state().flight_state

@@ -9,10 +9,10 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, VehicleState
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
+from flie_bt.platform import FlightState, VehicleState
 from flie_bt.testing import Harness, clean_blackboard, scripted_backend
 
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import Reference, ReferenceRefusedError
 from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3, RejectTarget
 from flie_bt.planning.exploration import e1_headings, e2_headings
 from flie_bt.planning.inspection import ViewPose
+from flie_bt.platform import Reference, ReferenceRefusedError
 from flie_bt.testing import Harness, box, scripted_backend
 
 BEHIND = box((-2.5, 0.0, 1.0), (1.0, 1.0, 2.0))  # face at x = -2.0, 2 m behind the start

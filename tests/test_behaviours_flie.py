@@ -15,7 +15,6 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import (
     ExploreE1,
     ExploreE2,
@@ -32,6 +31,7 @@ from flie_bt.behaviours import (
     StructureInView,
     TakeOff,
 )
+from flie_bt.platform import FlightState, ReferenceRefusedError
 from flie_bt.testing import Harness, World, box, scripted_backend
 
 Sequence = py_trees.composites.Sequence

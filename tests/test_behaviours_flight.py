@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import GoTo, Land, ReturnToBase, TakeOff
 from flie_bt.behaviours.parameters import ParameterError
 from flie_bt.planning.inspection import ViewPose
+from flie_bt.platform import FlightState, ReferenceRefusedError
 from flie_bt.testing import Harness, box, scripted_backend
 
 

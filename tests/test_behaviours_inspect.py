@@ -10,10 +10,10 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import ReferenceRefusedError
 from flie_bt.behaviours import Inspect as _Inspect
 from flie_bt.behaviours import SceneRecog
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
+from flie_bt.platform import ReferenceRefusedError
 from flie_bt.testing import Harness, box, scripted_backend
 
 BOX = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))  # face at x = 1.5

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import DeferredImage, SensorFrame
 from flie_bt.behaviours import SceneRecog
 from flie_bt.perception.camera import CameraIntrinsics
+from flie_bt.platform import DeferredImage, SensorFrame
 from flie_bt.testing import Harness, box, scripted_backend
 
 BOX = box((2.0, 0.0, 0.8), (1.0, 1.0, 1.6))
@@ -55,7 +55,7 @@ class Feed:
 
 
 def pose(x: float, y: float, yaw: float):
-    from flie_bt.backends.base import VehicleState
+    from flie_bt.platform import VehicleState
 
     return VehicleState(np.array([x, y, 1.0]), yaw, 0.0)
 
@@ -166,7 +166,7 @@ DARK = START * 0  # a black image: ORB finds nothing
 
 def loop_poses(n: int = 12, radius: float = 1.5):
     """Capture poses on a circle around BOX's centre, each facing it, starting at (0.5, 0, 1)."""
-    from flie_bt.backends.base import VehicleState
+    from flie_bt.platform import VehicleState
 
     poses = []
     for k in range(n + 1):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, Reference
 from flie_bt.behaviours import GatherFrame, GatherPose
+from flie_bt.platform import FlightState, Reference
 from flie_bt.safety import SafetyParams
 from flie_bt.testing import Harness, box, scripted_backend
 

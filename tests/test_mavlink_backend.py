@@ -8,10 +8,10 @@ import pytest
 
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
-from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
 from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
 from flie_bt.backends.pybullet import CameraParams
 from flie_bt.perception.camera import optical_pose, rotation_rpy
+from flie_bt.platform import Backend, BackendError, FlightState, Reference
 from flie_bt.safety import SafetyParams
 from flie_bt.vehicle_sim.sim import FcParams, VehicleSim
 

@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
-from flie_bt.backends.base import FlightState
 from flie_bt.cli import backend_config, make_backend
+from flie_bt.platform import FlightState
 from flie_bt.runner import run_mission
 from flie_bt.trees import check_mission
 

@@ -8,9 +8,9 @@ import pytest
 
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
-from flie_bt.backends.base import FlightState
 from flie_bt.backends.mavlink.backend import MavlinkBackend, MavlinkParams, Phase
 from flie_bt.backends.pybullet import CameraParams
+from flie_bt.platform import FlightState
 from flie_bt.safety import SafetyParams
 from flie_bt.vehicle_sim.sim import VehicleSim
 

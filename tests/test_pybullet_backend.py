@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
 from flie_bt.backends.pybullet import (
     CameraParams,
     PoseNoiseParams,
@@ -19,6 +18,7 @@ from flie_bt.backends.pybullet import (
 )
 from flie_bt.backends.pybullet import backend as pybullet_backend
 from flie_bt.config.errors import MissionErrors
+from flie_bt.platform import Backend, BackendError, FlightState, Reference
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 SMALL_CAMERA = CameraParams(width=212, height=120)

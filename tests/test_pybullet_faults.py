@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from flie_bt.backends.base import Reference
 from flie_bt.backends.pybullet import CameraParams, PybulletBackend, world_from_text
 from flie_bt.faults import CameraStall, Faults, MocapDrift, NmpcFailure, WindGust
+from flie_bt.platform import Reference
 
 WORLD = world_from_text(
     """

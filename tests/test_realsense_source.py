@@ -11,10 +11,10 @@ REASON = (
 )
 rs = pytest.importorskip("pyrealsense2", exc_type=ImportError, reason=REASON)
 
-from flie_bt.backends.base import VehicleState  # noqa: E402
 from flie_bt.backends.realsense import RealSenseCamera, RealSenseParams, align_frameset  # noqa: E402
 from flie_bt.perception.camera import optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import depth_to_points  # noqa: E402
+from flie_bt.platform import VehicleState  # noqa: E402
 
 W, H = 848, 480
 UNITS = 0.0001  # 0.1 mm per unit: not the default 1 mm, so that reading it from the device matters

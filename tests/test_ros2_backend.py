@@ -11,10 +11,10 @@ import pytest
 pytest.importorskip("pymavlink")  # the `vehicle` extra
 pytest.importorskip("rclpy")  # the `ros2` extra
 
-from flie_bt.backends.base import BackendError, FlightState, Reference
 from flie_bt.backends.mavlink import px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams
+from flie_bt.platform import BackendError, FlightState, Reference
 from flie_bt.ros2.backend import Ros2Backend, Ros2BackendParams
 from flie_bt.ros2.params import Ros2Params
 from flie_bt.vehicle_sim.sim import VehicleSim

@@ -17,8 +17,8 @@ from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
-from flie_bt.backends.base import FlightState
 from flie_bt.cli import backend_config, make_backend
+from flie_bt.platform import FlightState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.camera import Ros2Camera
 from flie_bt.ros2.mission_out import MissionPublisher

@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent / "data"))
 from toy_behaviours import TOYS
 
 from flie_bt import cli, runner
-from flie_bt.backends.base import FlightState
+from flie_bt.platform import FlightState
 from flie_bt.trees import default_registry, load_mission_text
 
 MISSION = """

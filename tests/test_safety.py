@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flie_bt import cli, runner
-from flie_bt.backends.base import BackendError, FlightState, Reference, VehicleState
+from flie_bt.platform import BackendError, FlightState, Reference, VehicleState
 from flie_bt.safety import Facts, FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees import MissionErrors, load_mission_text
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from flie_bt.backends.base import BackendError, Reference
 from flie_bt.behaviours.flight import GoTo
+from flie_bt.platform import BackendError, Reference
 from flie_bt.safety import SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.testing import Harness, box, scripted_backend
 

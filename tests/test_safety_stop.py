@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from flie_bt.backends.base import FlightState, Reference, VehicleState
+from flie_bt.platform import FlightState, Reference, VehicleState
 from flie_bt.safety.stop import HoldThenLand, land_now
 from flie_bt.testing import scripted_backend
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from flie_bt.backends.base import Backend, BackendError, FlightState, Reference
 from flie_bt.backends.scripted import Box, ScriptedBackend, World
 from flie_bt.perception.camera import CameraIntrinsics
+from flie_bt.platform import Backend, BackendError, FlightState, Reference
 
 K = CameraIntrinsics.from_fov(64, 40, 86.0, 57.0)
 WALL = Box(center=(3.0, 0.0, 1.5), size=(1.0, 10.0, 3.0))  # face at x = 2.5

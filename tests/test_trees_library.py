@@ -15,8 +15,8 @@ import py_trees
 import pytest
 
 from flie_bt import cli, runner
-from flie_bt.backends.base import FlightState
 from flie_bt.backends.scripted import Box, World
+from flie_bt.platform import FlightState
 from flie_bt.trees import load_mission, load_mission_text
 from flie_bt.trees.loader import LIBRARY_DIR, library_names
 

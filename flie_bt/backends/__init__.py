@@ -1,1 +1,1 @@
-"""Backends: the Backend protocol and its implementations (simulation, real vehicle)."""
+"""Backends: implementations of the Backend protocol (flie_bt.platform): simulation, real vehicle."""

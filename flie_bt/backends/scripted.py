@@ -6,7 +6,7 @@ and a procedurally textured RGB image (a random colour per 10 cm cell of each fa
 corners and a revisited face looks the same). The vehicle moves straight toward its reference at a bounded
 speed and turns at a bounded yaw rate: no dynamics, no controller, no noise unless asked for.
 
-It implements :class:`flie_bt.backends.base.Backend`; time passes only through :meth:`advance`. For
+It implements :class:`flie_bt.platform.Backend`; time passes only through :meth:`advance`. For
 tests it also records what happened (references sent, frames rendered, minimum clearance to the boxes)
 and can inject faults (frames unavailable, a method raising :class:`BackendError`).
 
@@ -28,17 +28,17 @@ from typing import Any
 import numpy as np
 
 from flie_bt.angles import wrap_angle
-from flie_bt.backends.base import (
+from flie_bt.config.backends import BackendSchema, BackendType
+from flie_bt.config.errors import Mark, MissionError
+from flie_bt.config.fields import Field, check_fields, value_mark
+from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
+from flie_bt.platform import (
     BackendError,
     FlightState,
     Reference,
     SensorFrame,
     VehicleState,
 )
-from flie_bt.config.backends import BackendSchema, BackendType
-from flie_bt.config.errors import Mark, MissionError
-from flie_bt.config.fields import Field, check_fields, value_mark
-from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 from flie_bt.ros2.params import Ros2Params
 
 SKY_RGB = (170, 200, 235)

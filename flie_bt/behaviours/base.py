@@ -29,9 +29,9 @@ import py_trees
 from py_trees.common import Access, Status
 
 from flie_bt.angles import wrap_angle
-from flie_bt.backends.base import Backend, BackendError, FlightState, Reference, VehicleState
 from flie_bt.behaviours import formatting, keys
 from flie_bt.behaviours.parameters import Parameter, resolve
+from flie_bt.platform import Backend, BackendError, FlightState, Reference, VehicleState
 
 _MISSING: Any = object()
 

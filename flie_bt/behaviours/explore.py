@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError, VehicleState
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -43,6 +42,7 @@ from flie_bt.planning.sweeps import (
     backtrack_views,
     turn_on_spot,
 )
+from flie_bt.platform import FlightState, ReferenceRefusedError, VehicleState
 
 
 def _unchanged(cloud: np.ndarray, position: np.ndarray) -> np.ndarray:

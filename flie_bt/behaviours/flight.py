@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 from py_trees.common import Access, Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.planning.inspection import ViewPose
 from flie_bt.planning.trail import route_along, route_poses
+from flie_bt.platform import FlightState, ReferenceRefusedError
 
 
 def _as_pose(value: Any, fallback_yaw: float) -> ViewPose | None:

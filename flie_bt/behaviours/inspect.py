@@ -13,7 +13,6 @@ import math
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState, ReferenceRefusedError
 from flie_bt.behaviours import common, keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
@@ -24,6 +23,7 @@ from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stalled
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
 from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, last_loop, loop_complete, observe
+from flie_bt.platform import FlightState, ReferenceRefusedError
 
 
 class Inspect(FlieBehaviour):

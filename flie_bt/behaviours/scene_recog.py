@@ -7,12 +7,12 @@ from typing import Any
 
 from py_trees.common import Status
 
-from flie_bt.backends.base import SensorFrame
 from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.scene import SceneRecognizer
 from flie_bt.planning.loop import LoopProgress, advance, closed_by_geometry, gone_round, start_loop
+from flie_bt.platform import SensorFrame
 
 
 class SceneRecog(FlieBehaviour):

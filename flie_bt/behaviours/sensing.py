@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import common, formatting, keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
 from flie_bt.planning.trail import extend_trail
+from flie_bt.platform import FlightState
 from flie_bt.safety.rules import CameraStallRule, Facts, SafetyParams
 from flie_bt.safety.stop import DOWN, HoldThenLand
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
-from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
+from flie_bt.platform import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.camera import Ros2Camera
 from flie_bt.ros2.node import RELIABLE, Ros2Node

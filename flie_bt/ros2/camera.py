@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
 
-from flie_bt.backends.base import SensorFrame, VehicleState
 from flie_bt.perception.camera import optical_pose, rotation_rpy
+from flie_bt.platform import SensorFrame, VehicleState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.node import RELIABLE, SENSOR
 from flie_bt.ros2.params import Ros2Params

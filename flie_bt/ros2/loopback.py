@@ -20,7 +20,7 @@ from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from sensor_msgs.msg import CameraInfo, Image
 
-from flie_bt.backends.base import SensorFrame, VehicleState
+from flie_bt.platform import SensorFrame, VehicleState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.node import RELIABLE, SENSOR
 from flie_bt.ros2.params import Ros2Params

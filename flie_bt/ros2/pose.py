@@ -18,8 +18,8 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 
-from flie_bt.backends.base import FlightState, VehicleState
 from flie_bt.perception.camera import rotation_rpy
+from flie_bt.platform import FlightState, VehicleState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.node import SENSOR
 from flie_bt.ros2.params import Ros2Params

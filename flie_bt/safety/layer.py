@@ -12,7 +12,7 @@ whatever the tree does:
   ``clearance`` from every occupied voxel is forwarded as it is; a blocked one is re-routed (through
   seen-free space, or over the top of what was seen) and the layer flies the route's waypoints one after
   the other, looking along each horizontal leg and taking a frame at each waypoint, then the reference
-  itself; with no route, :class:`~flie_bt.backends.base.ReferenceRefusedError` with the reason (the
+  itself; with no route, :class:`~flie_bt.platform.ReferenceRefusedError` with the reason (the
   behaviour that sent it fails with it, or tries its next place). The path is checked from the
   vehicle's estimated position (the governor's set point is within its tracking lag of it, which the
   voxel bound's margin absorbs). Take-off (the climb)
@@ -41,13 +41,6 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import (
-    FlightState,
-    Reference,
-    ReferenceRefusedError,
-    SensorFrame,
-    VehicleState,
-)
 from flie_bt.perception.seen_space import MapParams, SeenSpaceMap
 from flie_bt.planning.routes import (
     NoRouteError,
@@ -56,6 +49,13 @@ from flie_bt.planning.routes import (
     clearance_of,
     plan_route,
     required_clearance,
+)
+from flie_bt.platform import (
+    FlightState,
+    Reference,
+    ReferenceRefusedError,
+    SensorFrame,
+    VehicleState,
 )
 from flie_bt.safety.rules import SafetyEvent, SafetyMonitor, SafetyParams
 

@@ -40,7 +40,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from flie_bt.backends.base import BackendError, Reference, VehicleState
+from flie_bt.platform import BackendError, Reference, VehicleState
 
 #: The keys a backend with link rules reads (MAVLink); the only ones its ``backend.safety:`` may hold.
 LINK_KEYS = (

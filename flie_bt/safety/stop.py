@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import BackendError, FlightState, Reference, VehicleState
+from flie_bt.platform import BackendError, FlightState, Reference, VehicleState
 
 #: The flight states in which there is nothing left to stop.
 DOWN = (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED)

@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from flie_bt.backends.base import FlightState, Reference, VehicleState
 from flie_bt.backends.pybullet import PybulletBackend, World
+from flie_bt.platform import FlightState, Reference, VehicleState
 
 
 class Airframe(PybulletBackend):

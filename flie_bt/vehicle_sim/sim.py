@@ -55,11 +55,11 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import FlightState, Reference
 from flie_bt.backends.mavlink import ardupilot, channel, enu_ned, px4
 from flie_bt.backends.mavlink.link import mavlink, mavutil
 from flie_bt.backends.pybullet import CameraParams, PoseNoiseParams, SimulationParams, load_world
 from flie_bt.backends.pybullet.world import World
+from flie_bt.platform import FlightState, Reference
 from flie_bt.vehicle_sim.airframe import Airframe
 from flie_bt.vehicle_sim.params import ParamTable, ardupilot_params, param_name, px4_params
 from flie_bt.vehicle_sim.telemetry import ONBOARD_RATES, ORIGIN_ALT, Telemetry, message_id

@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import FlightState
 from flie_bt.backends.mavlink import enu_ned
 from flie_bt.backends.mavlink.link import mavlink
 from flie_bt.perception.camera import rotation_rpy
+from flie_bt.platform import FlightState
 
 ORIGIN_LAT, ORIGIN_LON, ORIGIN_ALT = 47.397742, 8.545594, 488.0  # deg, deg, m AMSL (PX4 SITL home)
 EARTH_RADIUS = 6_378_137.0  # m (WGS-84 equatorial)

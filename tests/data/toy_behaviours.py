@@ -11,10 +11,10 @@ import math
 
 from py_trees.common import Status
 
-from flie_bt.backends.base import FlightState
 from flie_bt.behaviours import keys as K  # noqa: N812 - the behaviours package's own alias
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import REQUIRED, Parameter
+from flie_bt.platform import FlightState
 
 
 class Climb(FlieBehaviour):

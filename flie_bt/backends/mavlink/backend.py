@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from flie_bt.angles import wrap_angle
-from flie_bt.backends.base import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.backends.mavlink import enu_ned
 from flie_bt.backends.mavlink.ardupilot import ArduPilot
 from flie_bt.backends.mavlink.camera import CameraSource, SimCamera
@@ -47,6 +46,7 @@ from flie_bt.backends.mavlink.link import MavlinkLink, mavlink
 from flie_bt.backends.mavlink.px4 import MAV_CMD_DO_SET_MODE, Px4
 from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
+from flie_bt.platform import BackendError, FlightState, Reference, SensorFrame, VehicleState
 from flie_bt.safety.rules import Facts, SafetyEvent, SafetyMonitor, SafetyParams
 from flie_bt.safety.stop import HoldThenLand
 

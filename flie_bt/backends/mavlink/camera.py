@@ -13,8 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
-from flie_bt.backends.base import SensorFrame
 from flie_bt.backends.mavlink.channel import ChannelClient, decode_frame
+from flie_bt.platform import SensorFrame
 
 
 class CameraSource(Protocol):

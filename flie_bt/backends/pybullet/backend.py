@@ -1,5 +1,5 @@
 """The PyBullet backend: world, quadrotor, emulated flight controller, NMPC, D455 and pose source wired
-behind :class:`flie_bt.backends.base.Backend`.
+behind :class:`flie_bt.platform.Backend`.
 
 Time passes only in :meth:`PybulletBackend.advance`: it steps physics at ``physics_rate`` (240 Hz by
 default) and, every ``1 / control_rate`` seconds (0.05 s), runs the position loop
@@ -31,14 +31,6 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from flie_bt.backends.base import (
-    BackendError,
-    DeferredImage,
-    FlightState,
-    Reference,
-    SensorFrame,
-    VehicleState,
-)
 from flie_bt.backends.pybullet.camera import BoxDepth, CameraParams, D455Camera
 from flie_bt.backends.pybullet.clearance import Clearance
 from flie_bt.backends.pybullet.flight_controller import FlightController, FlightControllerParams
@@ -50,6 +42,14 @@ from flie_bt.control.nmpc import Nmpc, NmpcParams, NmpcResult, YawController
 from flie_bt.control.position_loop import PositionLoop, PositionLoopParams
 from flie_bt.faults import FaultInjector, Faults
 from flie_bt.perception.camera import optical_pose, rotation_rpy
+from flie_bt.platform import (
+    BackendError,
+    DeferredImage,
+    FlightState,
+    Reference,
+    SensorFrame,
+    VehicleState,
+)
 from flie_bt.quiet import quiet_c_output
 
 GRAVITY = 9.81

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from flie_bt.backends.base import Reference
 from flie_bt.backends.pybullet import make_backend
+from flie_bt.platform import Reference
 
 WORLD = Path(__file__).resolve().parents[3] / "missions" / "worlds" / "single_structure.yaml"
 

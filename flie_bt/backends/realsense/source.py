@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from flie_bt.backends.base import SensorFrame, VehicleState
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
+from flie_bt.platform import SensorFrame, VehicleState
 
 
 class RealSenseUnavailableError(RuntimeError):

@@ -1,6 +1,8 @@
-"""The Backend protocol: the handful of hooks a behaviour tree needs from a vehicle.
+"""The platform interface: the Backend protocol, the handful of hooks a behaviour tree needs from a vehicle.
 
-Modelled on Aerostack2's aerial platform: one small interface, many platforms, missions unchanged.
+Modelled on Aerostack2's aerial platform: one small interface, many platforms, missions unchanged. It
+sits below every layer that speaks it (behaviours, safety, the backends, ros2, the loopback flight
+controller), so none of them imports another to reach it.
 Every call is non-blocking; time passes only through :meth:`Backend.advance`. Frames are world ENU
 (z up, yaw about +z from +x); a real-vehicle backend converts to NED/FRD at its own edge.
 """
