@@ -63,7 +63,7 @@ import flie_bt.behaviours.conditions as conditions_mod  # noqa: E402
 import flie_bt.behaviours.explore as explore_mod  # noqa: E402
 import flie_bt.behaviours.inspect as inspect_mod  # noqa: E402
 import flie_bt.behaviours.sensing as sensing_mod  # noqa: E402
-from flie_bt.cli import backend_config, make_backend  # noqa: E402
+from flie_bt.mission_run import backend_config, make_backend  # noqa: E402
 from flie_bt.perception.scene import SceneRecognizer  # noqa: E402
 from flie_bt.runner import run_mission  # noqa: E402
 from flie_bt.trees import load_mission_text  # noqa: E402

@@ -29,7 +29,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from flie_bt.cli import backend_config, make_backend  # noqa: E402
+from flie_bt.mission_run import backend_config, make_backend  # noqa: E402
 from flie_bt.report.mcap_sink import MCAP_FILE, McapSink  # noqa: E402
 from flie_bt.run_record import BlackboardRecorder  # noqa: E402
 from flie_bt.runner import run_mission  # noqa: E402

@@ -1,7 +1,7 @@
 """The run recorder behind ``flie-bt run``: reads the tree and the backend, feeds :mod:`flie_bt.report`.
 
 Why an adapter of its own: :mod:`flie_bt.report` is pure (no py_trees, no backend) so that a run directory
-can be judged anywhere, and :mod:`flie_bt.cli` only drives the tick loop. This module is the one place that
+can be judged anywhere, and :mod:`flie_bt.runner` only drives the tick loop. This module is the one place that
 knows both sides: it implements the runner's ``RunObserver`` hook (``start`` / ``on_tick`` / ``finish``)
 and turns each tick into one :meth:`~flie_bt.report.run_dir.RunDirWriter.step` row plus, when a new
 frame was gathered, one :meth:`~flie_bt.report.run_dir.RunDirWriter.add_cloud` call.

@@ -14,7 +14,7 @@ ROOT = Path(__file__).parent.parent
 DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
 
-from flie_bt import cli  # noqa: E402
+from flie_bt import mission_run  # noqa: E402
 from flie_bt.config import backends  # noqa: E402
 
 
@@ -187,12 +187,16 @@ def test_a_backend_that_fails_to_import_is_named(monkeypatch):
         raise ImportError("No module named 'pybullet'")
 
     monkeypatch.setitem(sys.modules, "flie_bt.backends.pybullet", None)  # its package cannot be imported
-    config = cli.BackendConfig(type="pybullet", options={}, vehicle={}, camera={}, base_dir=ROOT)
-    with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ModuleNotF"):
-        cli.make_backend(config)
+    config = mission_run.BackendConfig(type="pybullet", options={}, vehicle={}, camera={}, base_dir=ROOT)
+    with pytest.raises(
+        mission_run.BackendUnavailableError, match="backend 'pybullet' is not available: ModuleNotF"
+    ):
+        mission_run.make_backend(config)
     schema = backends.BackendSchema(None)
     monkeypatch.setitem(
         backends._registered, "pybullet", backends.BackendType("pybullet", lambda: schema, broken)
     )
-    with pytest.raises(cli.BackendUnavailableError, match="backend 'pybullet' is not available: ImportError"):
-        cli.make_backend(config)
+    with pytest.raises(
+        mission_run.BackendUnavailableError, match="backend 'pybullet' is not available: ImportError"
+    ):
+        mission_run.make_backend(config)

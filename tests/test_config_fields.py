@@ -94,7 +94,7 @@ def test_pybullet_keys_come_from_its_dataclasses():
 
 
 def test_a_registered_backend_type_is_validated_and_built(tmp_path):
-    from flie_bt.cli import backend_config, make_backend
+    from flie_bt.mission_run import backend_config, make_backend
     from flie_bt.trees import load_mission_text
 
     def factory(config):

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flie_bt.backends.pybullet.trace import MissionTrace
-from flie_bt.cli import backend_config, make_backend
+from flie_bt.mission_run import backend_config, make_backend
 from flie_bt.report.telemetry import read_telemetry
 from flie_bt.run_record import BlackboardRecorder
 from flie_bt.runner import run_mission

@@ -16,7 +16,7 @@ import pytest
 from py_trees.common import Status
 from rich.console import Console
 
-from flie_bt import cli, runner
+from flie_bt import mission_run, runner
 from flie_bt.behaviours import formatting
 from flie_bt.live_view import ASCII, Node, Screen, TerminalView, layout, nodes_of, open_display
 from flie_bt.planning.inspection import ViewPose
@@ -33,7 +33,7 @@ def flie_mission(boxes: str = BOX):
         "tree: FlieMission\n"
     )
     mission = load_mission_text(text, "scenario.yaml")
-    return mission, cli.make_backend(cli.backend_config(mission))
+    return mission, mission_run.make_backend(mission_run.backend_config(mission))
 
 
 class Clock:

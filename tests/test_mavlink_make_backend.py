@@ -114,7 +114,7 @@ def test_make_backend_connects_with_the_simulated_camera(sim):
 
 
 def test_the_cli_factory_takes_the_backend_section(sim, tmp_path):
-    from flie_bt.cli import backend_config
+    from flie_bt.mission_run import backend_config
     from flie_bt.trees import check_mission
 
     text = (

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("pymavlink", exc_type=ImportError)  # the `vehicle` extra
 
-from flie_bt.cli import backend_config, make_backend
+from flie_bt.mission_run import backend_config, make_backend
 from flie_bt.platform import FlightState
 from flie_bt.runner import run_mission
 from flie_bt.trees import check_mission

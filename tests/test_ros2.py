@@ -18,7 +18,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import MarkerArray
 
-from flie_bt import cli, runner
+from flie_bt import cli, mission_run, runner
 from flie_bt.backends.pybullet import CameraParams, PybulletBackend, load_world
 from flie_bt.perception.camera import CameraIntrinsics
 from flie_bt.ros2 import convert
@@ -185,7 +185,7 @@ def test_mission_out_topics_carry_the_flown_mission(nodes, tmp_path):
     out = MissionPublisher(companion.node, params)
     wait_for("mission-out subscriptions matched", lambda: out.pub["outcome"].get_subscription_count() > 0)
     mission = load_mission_text(FLIE, str(tmp_path / "m.yaml"))
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     with open(os.devnull, "w") as stream:
         result = runner.run_mission(mission, backend, stream=stream, recorder=out)
     wait_for("the outcome", lambda: got["outcome"])

@@ -17,7 +17,7 @@ from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
-from flie_bt.cli import backend_config, make_backend
+from flie_bt.mission_run import backend_config, make_backend
 from flie_bt.platform import FlightState
 from flie_bt.ros2 import convert
 from flie_bt.ros2.camera import Ros2Camera

@@ -10,7 +10,7 @@ import numpy as np
 import py_trees
 import pytest
 
-from flie_bt import cli, runner
+from flie_bt import mission_run, runner
 from flie_bt.backends.scripted import ScriptedBackend
 from flie_bt.report import metrics
 from flie_bt.report.summary import SUMMARY_KEYS, read_run_info, read_summary, rebuild_summary
@@ -31,7 +31,7 @@ FLIE = (Path(__file__).parent / "data" / "scripted_flie.yaml").read_text(encodin
 
 def _run(tmp_path, text=FLIE, backend=None, **kwargs):
     mission = load_mission_text(text, str(tmp_path / "m.yaml"))
-    backend = backend or cli.make_backend(cli.backend_config(mission))
+    backend = backend or mission_run.make_backend(mission_run.backend_config(mission))
     recorder = BlackboardRecorder(tmp_path / "run", {"mission": "m.yaml"}, plots=False)
     with open(os.devnull, "w") as stream:
         result = runner.run_mission(mission, backend, stream=stream, recorder=recorder, **kwargs)
@@ -90,7 +90,7 @@ def test_the_client_has_read_access_only(tmp_path):
             super().on_tick(tree, backend)
 
     mission = load_mission_text(FLIE, str(tmp_path / "m.yaml"))
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     with open(os.devnull, "w") as stream:
         runner.run_mission(
             mission, backend, stream=stream, recorder=Spy(tmp_path / "r", plots=False), max_time=1
@@ -138,7 +138,7 @@ class NmpcScripted(ScriptedBackend):
 
 def test_nmpc_status_comes_from_a_backend_that_offers_it(tmp_path):
     mission = load_mission_text(FLIE, str(tmp_path / "m.yaml"))
-    plain = cli.make_backend(cli.backend_config(mission))
+    plain = mission_run.make_backend(mission_run.backend_config(mission))
     backend = NmpcScripted(plain.world, intrinsics=plain.intrinsics, start=(0.5, 0.0, 0.0))
     assert isinstance(backend, NmpcTelemetry) and isinstance(backend, FailureReport)
     assert not isinstance(plain, NmpcTelemetry) and not isinstance(plain, FailureReport)
@@ -155,7 +155,7 @@ def test_nmpc_status_comes_from_a_backend_that_offers_it(tmp_path):
 def test_a_collision_is_recorded_and_the_failure_kept(tmp_path):
     text = FLIE.replace("start_position: [0.5, 0.0, 0.0]", "start_position: [1.3, 0.0, 0.0]")
     mission = load_mission_text(text, str(tmp_path / "m.yaml"))
-    plain = cli.make_backend(cli.backend_config(mission))
+    plain = mission_run.make_backend(mission_run.backend_config(mission))
 
     class Crashing(NmpcScripted):
         def advance(self, duration):
@@ -195,7 +195,7 @@ def test_an_exception_mid_run_still_saves_with_outcome_error(tmp_path):
                 raise RuntimeError("boom")
 
     mission = load_mission_text(FLIE, str(tmp_path / "m.yaml"))
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     recorder = Broken(tmp_path / "run", plots=False)
     with open(os.devnull, "w") as stream, pytest.raises(RuntimeError, match="boom"):
         runner.run_mission(mission, backend, stream=stream, recorder=recorder)
@@ -208,7 +208,7 @@ def test_an_exception_mid_run_still_saves_with_outcome_error(tmp_path):
 
 def test_world_truth_and_desired_standoff(tmp_path):
     mission = load_mission_text(FLIE.replace("d_safety: 1.0", "d_safety: 0.8"), str(tmp_path / "m.yaml"))
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     (truth,) = world_truth(backend)
     assert truth.volume == pytest.approx(1.6) and truth.boxes.shape == (1, 7)
     assert world_truth(object()) == []

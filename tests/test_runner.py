@@ -13,7 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent / "data"))
 from toy_behaviours import TOYS
 
-from flie_bt import cli, runner
+from flie_bt import mission_run, runner
 from flie_bt.platform import FlightState
 from flie_bt.trees import default_registry, load_mission_text
 
@@ -52,7 +52,7 @@ class InterruptingObserver:
 
 def scripted_run(text: str, **kwargs):
     mission = load_mission_text(text, "m.yaml", default_registry(TOYS))
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     stream = open(os.devnull, "w")  # noqa: SIM115 - closed below
     try:
         return runner.run_mission(mission, backend, stream=stream, **kwargs), backend
@@ -92,7 +92,7 @@ tree:
             - GoTo: {name: Far, position: [30.0, 0.0, 1.0], timeout: 0}
 """
     mission = load_mission_text(text, "m.yaml", default_registry())  # the real GoTo, not the toy
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     with open(os.devnull, "w") as stream:
         result = runner.run_mission(mission, backend, stream=stream, max_time=6.0)
     assert result.outcome == "timeout" and "landed" in result.messages
@@ -119,7 +119,7 @@ def test_tree_log_and_tty_display(tmp_path):
     mission = load_mission_text(
         MISSION.replace("Running: {name: Forever}", "Success"), "m.yaml", default_registry(TOYS)
     )
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     stream = io.StringIO()
     result = runner.run_mission(mission, backend, stream=stream, tty=True, tree_log=tmp_path / "tree.log")
     assert result.exit_code == runner.EXIT_OK

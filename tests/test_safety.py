@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from flie_bt import cli, runner
+from flie_bt import mission_run, runner
 from flie_bt.platform import BackendError, FlightState, Reference, VehicleState
 from flie_bt.safety import Facts, FencedBackend, SafetyMonitor, SafetyParams
 from flie_bt.trees import MissionErrors, load_mission_text
@@ -179,7 +179,9 @@ tree:
 
 def run(text: str, backend=None):
     mission = load_mission_text(text, "m.yaml")
-    backend = backend if backend is not None else cli.make_backend(cli.backend_config(mission))
+    backend = (
+        backend if backend is not None else mission_run.make_backend(mission_run.backend_config(mission))
+    )
     recorder = Messages()
     with open(os.devnull, "w") as stream:
         result = runner.run_mission(mission, backend, stream=stream, recorder=recorder)
@@ -238,7 +240,7 @@ def test_a_controller_failing_for_good_holds_and_lands():
     text = HEADER.replace("DRIFT", "0").replace("safety: {", "safety: {controller_timeout: 1.5, ")
     text += "            - Running\n"
     mission = load_mission_text(text, "m.yaml")
-    backend = FailingController(cli.make_backend(cli.backend_config(mission)), at=5.0)
+    backend = FailingController(mission_run.make_backend(mission_run.backend_config(mission)), at=5.0)
     result, _, recorder = run(text, backend)
     assert result.outcome == "controller failed: no good position-controller solve for 1.5 s"
     assert backend.state().flight_state == FlightState.LANDED

@@ -14,7 +14,7 @@ import numpy as np
 import py_trees
 import pytest
 
-from flie_bt import cli, runner
+from flie_bt import mission_run, runner
 from flie_bt.backends.scripted import Box, World
 from flie_bt.platform import FlightState
 from flie_bt.trees import load_mission, load_mission_text
@@ -55,7 +55,7 @@ def fly(boxes: str, hook=None):
         "tree: FlieMission\n"
     )
     mission = load_mission_text(text, "scenario.yaml")
-    backend = cli.make_backend(cli.backend_config(mission))
+    backend = mission_run.make_backend(mission_run.backend_config(mission))
     # The recorder sees the backend through the runner's safety layer; the hooks change the world itself.
     recorder = Statuses(None if hook is None else lambda rec, _seen_through: hook(rec, backend))
     result = runner.run_mission(mission, backend, display="none", recorder=recorder, max_time=2000.0)

@@ -478,8 +478,8 @@ def _defaults(fields: tuple[Field, ...], given: dict[str, Any]) -> dict[str, Any
 
 
 def backend_factory(config: Any) -> ScriptedBackend:
-    """The ``type: scripted`` factory: the checked sections of the CLI's BackendConfig, defaults filled
-    from the fields above."""
+    """The ``type: scripted`` factory: the checked sections of a flie_bt.mission_run.BackendConfig,
+    defaults filled from the fields above."""
     opts = _defaults(SCRIPTED_FIELDS, config.options)
     cam, veh = _defaults(CAMERA_FIELDS, config.camera), _defaults(VEHICLE_FIELDS, config.vehicle)
     world = World(boxes=tuple(Box(**box) for box in opts["boxes"]), ground=bool(opts["ground"]))

@@ -1,6 +1,6 @@
 """One run of a campaign, as a worker flies it: write its files, ``flie-bt run`` it, read its row.
 
-The run is the ordinary ``flie-bt run`` (flie_bt.cli) into ``runs/<id>/run`` with its output in
+The run is the ordinary ``flie-bt run`` (flie_bt.mission_run) into ``runs/<id>/run`` with its output in
 ``runs/<id>/run.log``, so a campaign's run directory is exactly what a single run leaves. A directory
 left by an interrupted or killed attempt is kept, renamed ``run.interrupted-N`` (nothing recorded is
 lost), and the run starts afresh.
@@ -57,7 +57,7 @@ def _interruptible() -> Any:
 
 def execute_run(task: RunTask) -> dict[str, Any]:
     """Fly ``task`` and return its results row; never raises for a failed mission."""
-    from flie_bt.cli import main
+    from flie_bt.mission_run import RunOptions, run
 
     root = Path(task.root)
     if Path(task.stop_file).exists():  # the campaign was stopped before this run began
@@ -71,9 +71,9 @@ def execute_run(task: RunTask) -> dict[str, Any]:
         while (root / f"run.interrupted-{n}").exists():
             n += 1
         out.rename(root / f"run.interrupted-{n}")
-    args = ["run", str(root / "mission.yaml"), "--out", str(out), "--display", "none"]
-    args += [] if task.plots else ["--no-plots"]
-    args += [] if task.mcap else ["--no-mcap"]
+    options = RunOptions(
+        str(root / "mission.yaml"), str(out), display="none", no_plots=not task.plots, no_mcap=not task.mcap
+    )
     wall0 = time.perf_counter()
     with (
         (root / "run.log").open("a", encoding="utf-8") as log,
@@ -81,10 +81,10 @@ def execute_run(task: RunTask) -> dict[str, Any]:
         contextlib.redirect_stderr(log),
         _interruptible(),
     ):
-        log.write(f"=== attempt {task.attempt}: flie-bt {' '.join(args)}\n")
+        log.write(f"=== attempt {task.attempt}: flie-bt {' '.join(options.command_line())}\n")
         log.flush()
         try:
-            code = main(args)
+            code = run(options)
         except KeyboardInterrupt:  # before or after the runner's own handling: the record is on disk
             code = 1
         except Exception as exc:  # a bug outside the runner's net: still a row, with the reason

@@ -67,7 +67,7 @@ Check = Callable[[dict[str, Any], Any, Mark, Path, list[MissionError]], None]
 @dataclass(frozen=True)
 class BackendType:
     """One backend type: its name, its keys (``schema()``, which may import optional dependencies), its
-    factory (the CLI's BackendConfig -> a Backend) and an optional check across keys."""
+    factory (a flie_bt.mission_run.BackendConfig -> a Backend) and an optional check across keys."""
 
     name: str
     schema: Callable[[], BackendSchema]

@@ -216,8 +216,8 @@ def _attach_ros2(backend: Any, ros2: Ros2Params, camera: bool, pose: bool) -> No
 def backend_factory(config: Any) -> Any:
     """The ``flie-bt run`` factory (``backend: {type: flie_bt.backends.mavlink:backend_factory}``).
 
-    Takes the CLI's BackendConfig: the ``backend:`` section as written (marks kept for errors) and the
-    checked ``safety:`` section.
+    Takes a flie_bt.mission_run.BackendConfig: the ``backend:`` section as written (marks kept for errors)
+    and the checked ``safety:`` section.
     """
     raw = config.raw.get("backend") if hasattr(config, "raw") else None
     section = raw if isinstance(raw, Mapping) else getattr(config, "options", config)

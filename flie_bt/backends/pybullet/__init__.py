@@ -153,8 +153,8 @@ def make_backend(
 
 
 def backend_factory(config: Any) -> PybulletBackend:
-    """The ``type: pybullet`` factory: the CLI's BackendConfig -> :func:`make_backend`, with the
-    section as written (its marks: the backend's errors point at the file), the mission's top-level
+    """The ``type: pybullet`` factory: a flie_bt.mission_run.BackendConfig -> :func:`make_backend`, with
+    the section as written (its marks: the backend's errors point at the file), the mission's top-level
     vehicle/camera sections, the command line's ``--gui``/``--realtime`` and the mission's faults."""
     from flie_bt.faults import faults_from_config
 
