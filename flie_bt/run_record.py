@@ -7,7 +7,7 @@ and turns each tick into one :meth:`~flie_bt.report.run_dir.RunDirWriter.step` r
 frame was gathered, one :meth:`~flie_bt.report.run_dir.RunDirWriter.add_cloud` call.
 
 It reads the blackboard through its own py_trees :class:`~py_trees.blackboard.Client` with READ access
-to the documented keys (:mod:`flie_bt.behaviours.keys`), never writing. The behaviours publish no loop or
+to the documented keys (:mod:`flie_bt.keys`), never writing. The behaviours publish no loop or
 view-pose counters, so they are derived here (see :class:`BlackboardRecorder`). From the backend it uses
 the :class:`~flie_bt.platform.Backend` protocol plus four optional, structural extras declared
 below (:class:`NmpcTelemetry`, :class:`TrueStateSource`, :class:`FailureReport`,
@@ -32,7 +32,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Access
 
-from flie_bt.behaviours import keys
+from flie_bt import keys
 from flie_bt.faults import FaultInjector
 from flie_bt.platform import FlightState
 from flie_bt.report.events import MissionSubscriber

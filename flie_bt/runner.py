@@ -21,7 +21,7 @@ from typing import IO, Any, Protocol, runtime_checkable
 import py_trees
 from py_trees.common import Status
 
-from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
+from flie_bt.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
 from flie_bt.safety import Facts, FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.safety.stop import land_now

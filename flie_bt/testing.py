@@ -27,8 +27,8 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
+from flie_bt import keys
 from flie_bt.backends.scripted import Box, ScriptedBackend, World
-from flie_bt.behaviours import keys
 from flie_bt.behaviours.sensing import GatherFrame, GatherPose
 from flie_bt.perception.camera import CameraIntrinsics
 from flie_bt.platform import Backend

@@ -9,7 +9,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.behaviours import keys
+from flie_bt import keys
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.platform import FlightState, VehicleState

@@ -8,8 +8,9 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from flie_bt import keys
 from flie_bt.backends.scripted import ScriptedBackend
-from flie_bt.behaviours import GoTo, keys
+from flie_bt.behaviours import GoTo
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.platform import FlightState, Reference
 from flie_bt.testing import Harness, clean_blackboard, scripted_backend

@@ -142,7 +142,7 @@ def test_ctrl_c_terminates_the_running_behaviours():
 
 
 def test_each_safety_intervention_is_a_message_and_counted_on_the_blackboard():
-    from flie_bt.behaviours.keys import SAFETY_INTERVENTIONS
+    from flie_bt.keys import SAFETY_INTERVENTIONS
     from flie_bt.runner import _intervention_sink
 
     py_trees.blackboard.Blackboard.storage.clear()

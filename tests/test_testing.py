@@ -7,7 +7,8 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from flie_bt.behaviours import FlieBehaviour, GoTo, Parameter, keys
+from flie_bt import keys
+from flie_bt.behaviours import FlieBehaviour, GoTo, Parameter
 from flie_bt.testing import Harness, box, clean_blackboard, scripted_backend
 
 

@@ -1,12 +1,11 @@
 """FLIE behaviours for py_trees: sensing, inspection, scene recognition, exploration, flight, conditions.
 
 ``BEHAVIOURS`` maps the YAML names (the class names) to the classes; the mission loader builds its registry
-from it. See docs/behaviours.md for parameters, blackboard keys and statuses.
+from it. See docs/behaviours.md for parameters, blackboard keys (flie_bt.keys) and statuses.
 """
 
 from __future__ import annotations
 
-from flie_bt.behaviours import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.conditions import InspectionEngaged, StructureInView
 from flie_bt.behaviours.explore import ExploreE1, ExploreE2, ExploreE3, RejectTarget
@@ -57,5 +56,4 @@ __all__ = [
     "SceneRecog",
     "StructureInView",
     "TakeOff",
-    "keys",
 ]

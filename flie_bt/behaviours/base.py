@@ -3,7 +3,7 @@
 It gives each behaviour, once, what py_trees leaves to every author:
 
 - **declared parameters** (``PARAMETERS``) validated in the constructor and exposed as ``self.params``;
-- **declared blackboard keys** (``READS``/``WRITES`` of :class:`~flie_bt.behaviours.keys.Key`) registered on
+- **declared blackboard keys** (``READS``/``WRITES`` of :class:`~flie_bt.keys.Key`) registered on
   one client with the constructor's ``remappings`` applied (py_trees ``register_key(remap_to=...)``);
 - **the backend** handed to every node by ``BehaviourTree.setup(backend=...)``, kept as ``self.backend``;
 - **a safety net**: an exception raised in ``initialise()`` or ``update()`` turns into ``FAILURE`` with the
@@ -28,8 +28,9 @@ import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
+from flie_bt import keys
 from flie_bt.angles import wrap_angle
-from flie_bt.behaviours import formatting, keys
+from flie_bt.behaviours import formatting
 from flie_bt.behaviours.parameters import Parameter, resolve
 from flie_bt.platform import Backend, BackendError, FlightState, Reference, VehicleState
 
@@ -91,7 +92,7 @@ class FlieBehaviour(py_trees.behaviour.Behaviour):
 
     Class attributes a subclass sets:
         PARAMETERS: the :class:`Parameter` declarations (validated by the constructor).
-        READS / WRITES: the :class:`~flie_bt.behaviours.keys.Key` s it reads / writes.
+        READS / WRITES: the :class:`~flie_bt.keys.Key` s it reads / writes.
         NEEDS_BACKEND: whether ``setup()`` must receive ``backend=``.
 
     Args:

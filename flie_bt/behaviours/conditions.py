@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.behaviours import common, keys
+from flie_bt import keys
+from flie_bt.behaviours import common
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.planning.exclusion import exclude_near

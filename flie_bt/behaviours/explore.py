@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.behaviours import common, keys
+from flie_bt import keys
+from flie_bt.behaviours import common
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 from py_trees.common import Access, Status
 
-from flie_bt.behaviours import common, formatting, keys
+from flie_bt import keys
+from flie_bt.behaviours import common, formatting
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter, ParameterError
 from flie_bt.planning.inspection import ViewPose

@@ -7,7 +7,7 @@ from typing import Any
 
 from py_trees.common import Status
 
-from flie_bt.behaviours import keys
+from flie_bt import keys
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.scene import SceneRecognizer

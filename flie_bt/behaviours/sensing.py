@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 from py_trees.common import Status
 
-from flie_bt.behaviours import common, formatting, keys
+from flie_bt import keys
+from flie_bt.behaviours import common, formatting
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame

@@ -9,7 +9,7 @@ from typing import Any
 
 import py_trees
 
-from flie_bt.behaviours import keys
+from flie_bt import keys
 
 
 @dataclass(frozen=True)

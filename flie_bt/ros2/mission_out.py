@@ -28,7 +28,7 @@ from py_trees.common import Access
 from std_msgs.msg import Float64, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from flie_bt.behaviours import keys
+from flie_bt import keys
 from flie_bt.ros2 import convert
 from flie_bt.ros2.node import LATCHED, RELIABLE
 from flie_bt.ros2.params import Ros2Params

@@ -11,7 +11,7 @@ import math
 
 from py_trees.common import Status
 
-from flie_bt.behaviours import keys as K  # noqa: N812 - the behaviours package's own alias
+from flie_bt import keys as K  # noqa: N812 - a short alias
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import REQUIRED, Parameter
 from flie_bt.platform import FlightState

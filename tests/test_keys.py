@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from flie_bt.behaviours import BEHAVIOURS, keys
+from flie_bt import keys
+from flie_bt.behaviours import BEHAVIOURS
 
 
 def test_keys_are_unique_documented_and_under_flie():

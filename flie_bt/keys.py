@@ -1,5 +1,8 @@
 """Every blackboard key the FLIE behaviours share, in one place.
 
+A bottom module of its own: the behaviours write these keys and the runner, the recorder, the live view
+and the ROS 2 mission output read them, none of them by importing a behaviour.
+
 All keys live under ``/flie/``. A behaviour registers the keys it uses (with read or write access) in
 its constructor; a mission can remap any of them (``remappings={"/flie/pose": "/uav2/pose"}``, or the
 short form ``{"pose": "/uav2/pose"}``), e.g. to run two vehicles in one tree.
