@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.errors import FileErrors, Mark, MissionError, MissionErrors, suggest
 
 
 def test_format_is_editor_clickable():
@@ -35,3 +35,13 @@ def test_suggest_the_nearest_name():
     assert suggest("inspect", names) == "Inspect"  # case slips too
     assert suggest("Takeoff", names) is None
     assert suggest("x", []) is None
+
+
+def test_a_file_s_errors_without_a_mark_point_at_its_first_line():
+    found = FileErrors("w.yaml")
+    found.error("expected a mapping", None, "", "a mapping of structures")
+    found.error("unknown family 'twoer'", Mark("w.yaml", 3, 9), "families[0]", suggestion="tower")
+    assert [str(e) for e in found.errors] == [
+        "w.yaml:1:1: error: expected a mapping; expected a mapping of structures",
+        "w.yaml:3:9: error: families[0]: unknown family 'twoer'; did you mean 'tower'?",
+    ]

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from flie_bt.config.backends import RUN_LOOP_FIELDS
-from flie_bt.config.errors import Mark, MissionError, MissionErrors, suggest
+from flie_bt.config.errors import FileErrors, Mark, MissionError, MissionErrors, suggest
 from flie_bt.config.fields import Field, check_fields, check_value, item_mark, value_mark
 from flie_bt.config.marked_yaml import load_yaml
 
@@ -97,17 +97,8 @@ class CampaignSpec:
         return len(self.missions) * len(self.worlds) * len(self.seeds) * max(1, len(self.faults or {}))
 
 
-class _Check:
-    """The errors found so far in one campaign file."""
-
-    def __init__(self, file: str) -> None:
-        self.top = Mark(file, 1, 1)
-        self.errors: list[MissionError] = []
-
-    def error(
-        self, message: str, mark: Mark | None, path: str, expected: str | None = None, **kw: Any
-    ) -> None:
-        self.errors.append(MissionError(message, mark or self.top, path, expected, **kw))
+class _Check(FileErrors):
+    """The errors found so far in one campaign file, and its seed lists' check."""
 
     def seeds(self, node: Any, key: str, path: str) -> tuple[int, ...]:
         """``node[key]``: a seed or a non-empty list of distinct seeds."""

@@ -113,6 +113,29 @@ class MissionError(Exception):
         return self.format()
 
 
+class FileErrors:
+    """The errors found so far in one file, each located: one without a mark of its own points at line 1.
+
+    A checker of one kind of file (a world, a campaign) adds its own checks to it and raises
+    :class:`MissionErrors` with ``errors`` at the end, so that one reading reports every problem.
+    """
+
+    def __init__(self, file: str) -> None:
+        self.top = Mark(file, 1, 1)
+        self.errors: list[MissionError] = []
+
+    def error(
+        self,
+        message: str,
+        mark: Mark | None,
+        path: str,
+        expected: str | None = None,
+        suggestion: str | None = None,
+    ) -> None:
+        """Record one error at ``mark`` (else the file's top)."""
+        self.errors.append(MissionError(message, mark or self.top, path, expected, suggestion))
+
+
 class MissionErrors(Exception):  # noqa: N818 - a collection of MissionError
     """All the problems found in one load; raised once the loader has looked at everything it could."""
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from flie_bt.boxes import box_signed_distances
-from flie_bt.config.errors import Mark, MissionError, MissionErrors
+from flie_bt.config.errors import FileErrors, Mark, MissionErrors
 from flie_bt.config.fields import Field, check_fields, item_mark, value_mark
 from flie_bt.config.marked_yaml import load_yaml, load_yaml_text
 
@@ -296,16 +296,12 @@ TOWER_FIELDS = (
 _Located = tuple[Box, str, Mark]
 
 
-class _Reading:
+class _Reading(FileErrors):
     """The errors found so far in one world document, and its blocks against MAX_BLOCKS."""
 
     def __init__(self, file: str) -> None:
-        self.top = Mark(file, 1, 1)
-        self.errors: list[MissionError] = []
+        super().__init__(file)
         self.blocks = 0
-
-    def error(self, message: str, mark: Mark | None, path: str, expected: str | None = None) -> None:
-        self.errors.append(MissionError(message, mark or self.top, path, expected))
 
     def section(self, node: Any, fields: tuple[Field, ...], path: str, mark: Mark) -> dict[str, Any] | None:
         """Every field's value: as checked, else the default (None for a required key), so that the checks
