@@ -21,7 +21,7 @@ from typing import IO, Any, Protocol, runtime_checkable
 import py_trees
 from py_trees.common import Status
 
-from flie_bt.behaviours.keys import OUTCOME, SAFETY_INTERVENTIONS
+from flie_bt.keys import OUTCOME, SAFETY_INTERVENTIONS
 from flie_bt.live_view import open_display
 from flie_bt.safety import Facts, FencedBackend, SafeBackend, SafetyMonitor, SafetyParams
 from flie_bt.safety.stop import land_now
@@ -111,7 +111,7 @@ def _stop_tree(tree: py_trees.trees.BehaviourTree) -> Status:
 
 def _airborne(backend: Any) -> bool:
     """True when the vehicle is off the ground (or on its way up or down)."""
-    from flie_bt.backends.base import FlightState
+    from flie_bt.platform import FlightState
 
     try:
         state = backend.state().flight_state
