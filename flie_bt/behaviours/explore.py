@@ -54,6 +54,10 @@ def _nothing(found: bool) -> None:
     return None
 
 
+def _none() -> str | None:
+    return None
+
+
 def _turning(
     headings: Callable[[float, float], np.ndarray], hfov_deg: float
 ) -> Callable[[VehicleState], Sweep]:
@@ -67,7 +71,10 @@ class Policy:
 
     ``sweep``: the views, from the vehicle state at initialise. ``excluded``: POIs whose surroundings
     do not count for G. ``narrow``: the scored cloud (seen from a position) less what else does not
-    count. ``finished``: called once with the outcome. ``first_hit``: stop at the first view with
+    count. ``finished``: called once with the outcome. ``started``: called at the end of initialise,
+    the first view under way; a reason returned fails the policy at once (E1's re-engagement limit).
+    ``resumed``: asked when the policy fails; a note returned makes it succeed instead, with the
+    target ``finished`` set (E1's return to an edge). ``first_hit``: stop at the first view with
     G > 0 (E3) instead of sweeping all (E1, E2).
     """
 
@@ -76,6 +83,8 @@ class Policy:
     excluded: Callable[[], np.ndarray | None]
     narrow: Callable[[np.ndarray, np.ndarray], np.ndarray] = _unchanged
     finished: Callable[[bool], None] = _nothing
+    started: Callable[[], str | None] = _none
+    resumed: Callable[[], str | None] = _none
     first_hit: bool = False
 
 
@@ -217,6 +226,7 @@ class _Explore(FlieBehaviour):
         self.blocked: set[int] = set()
         self.capturing = False
         self.offset = np.zeros(3)
+        self._refusal: str | None = None  # why the policy fails at once (Policy.started)
 
     def initialise(self) -> None:
         """Plan the views and fly to the first."""
@@ -236,6 +246,9 @@ class _Explore(FlieBehaviour):
         self.write(keys.TARGET, None)
         if self.plan:
             self._fly_view()
+        self._refusal = self.policy.started()
+        if self._refusal is not None:
+            self.plan = []  # update() fails at once
 
     def _reject_if_fruitless(self) -> None:
         """The target approached last led nowhere if the inspection flew ``fruitless_steps`` view poses
@@ -296,9 +309,7 @@ class _Explore(FlieBehaviour):
         """Turn/fly, capture, score; choose when done."""
         assert self.backend is not None
         if not self.plan:
-            self.policy.finished(False)
-            self.feedback_message = f"{self.policy.name}: no views to explore"
-            return Status.FAILURE
+            return self._fail(self._refusal or f"{self.policy.name}: no views to explore")
         if self.index >= len(self.plan):  # the views left were refused
             return self._conclude()
         view = self._view(self.index)
@@ -322,9 +333,7 @@ class _Explore(FlieBehaviour):
                 return Status.RUNNING
             elapsed = self.backend.time() - self._sent_at
             if self.params.timeout and elapsed > self.params.timeout:
-                self.policy.finished(False)
-                self.feedback_message = f"{label}: not reached in {elapsed:.1f} s"
-                return Status.FAILURE
+                return self._fail(f"{label}: not reached in {elapsed:.1f} s")
             self.feedback_message = f"{label}: turning/flying"
             return Status.RUNNING
         if not self.frame_arrived():
@@ -363,11 +372,16 @@ class _Explore(FlieBehaviour):
             if chosen is not None:
                 return chosen
             remaining[best] = 0
-        self.policy.finished(False)
         blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
         refused = f" ({self.refused} refused by the safety layer)" if self.refused else ""
-        self.feedback_message = f"{self.policy.name}: G = 0 in all {len(self.gains)} views{blocked}{refused}"
-        return Status.FAILURE
+        return self._fail(f"{self.policy.name}: G = 0 in all {len(self.gains)} views{blocked}{refused}")
+
+    def _fail(self, message: str) -> Status:
+        """FAILURE with ``message``, the policy told; SUCCESS instead if it resumes (E1's edge)."""
+        self.policy.finished(False)
+        note = self.policy.resumed()
+        self.feedback_message = message if note is None else message + note
+        return Status.FAILURE if note is None else Status.SUCCESS
 
     def _finished_structures(self) -> np.ndarray | None:
         """POIs of the finished structures: their surroundings do not count for G."""
@@ -507,35 +521,26 @@ class ExploreE1(_Explore):
             excluded=self._finished_structures,
             narrow=self._continuation,
             finished=self._finished,
+            started=self._started,
+            resumed=self._resumed_at_edge,
         )
 
-    def initialise(self) -> None:
-        """Count re-engagements per structure (identified by its base pose), then plan the sweep."""
+    def _started(self) -> str | None:
+        """Count re-engagements per structure (identified by its base pose) and note whether Inspect
+        stopped at an edge; past ``max_reengagements`` the structure is abandoned at once."""
         base = self.read(keys.BASE_POSE, None)
         if base is not self._structure:
             self._structure, self._reengaged = base, 0
         self._edge = self.read(keys.INSPECTION_EDGE, None)  # Inspect stopped at a convex edge
         self._resumed = False
-        super().initialise()
         limit = self.params.max_reengagements
-        if limit and self._reengaged >= limit:
-            self.plan = []  # update() fails at once
+        if not (limit and self._reengaged >= limit):
+            return None
+        self._edge = None  # abandoned, not resumed
+        return f"E1: re-engaged this structure {self._reengaged} times; abandoning it"
 
-    def update(self) -> Status:
-        """As _Explore.update, with the re-engagement limit and the return to a checked edge."""
-        limit = self.params.max_reengagements
-        if limit and self._reengaged >= limit:
-            self._edge = None
-            self.policy.finished(False)
-            self.feedback_message = f"E1: re-engaged this structure {self._reengaged} times; abandoning it"
-            return Status.FAILURE
-        status = super().update()
-        if status == Status.SUCCESS:
-            self._reengaged += 1
-        elif status == Status.FAILURE and self._resumed:
-            self.feedback_message += "; no continuation: back to the edge to wrap around it"
-            return Status.SUCCESS
-        return status
+    def _resumed_at_edge(self) -> str | None:
+        return "; no continuation: back to the edge to wrap around it" if self._resumed else None
 
     def _continuation(self, cloud: np.ndarray, position: np.ndarray) -> np.ndarray:
         """``cloud`` less the surface of the loop in progress with ``exclude_level``, within ``max_gap``
@@ -554,6 +559,8 @@ class ExploreE1(_Explore):
         next round resumes the inspection and wraps around the edge.
         """
         self.write(keys.INSPECTION_EDGE, None)
+        if found:
+            self._reengaged += 1
         if not found and self._edge is not None:
             self.write(keys.TARGET, self._edge)
             self._resumed = True
