@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -150,6 +151,40 @@ def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
     assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
     # refused: the waypoint on the way along the flown path and the 3 views
     assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"
+
+
+class BlockingOnce:
+    """A test double of the safety layer: the way to the first reference sent is blocked on the next
+    step (a re-route found no way on: the vehicle holds, ``safety_block`` set until the next reference)."""
+
+    def __init__(self, backend) -> None:
+        self._backend, self.sent, self._block = backend, 0, None
+
+    def set_reference(self, reference) -> None:
+        self.sent += 1
+        self._block = None
+        self._backend.set_reference(reference)
+
+    def advance(self, duration) -> None:
+        self._backend.advance(duration)
+        if self.sent == 1 and self._block is None:
+            self._block = (self._backend.time(), "the re-route to the view is blocked (test double)")
+
+    def state(self):
+        state = self._backend.state()
+        if self._block is None:
+            return state
+        return dataclasses.replace(state, safety_block=self._block[1], safety_block_since=self._block[0])
+
+    def __getattr__(self, name):
+        return getattr(self._backend, name)
+
+
+def test_a_view_whose_way_the_safety_layer_blocks_is_skipped_and_the_sweep_goes_on():
+    b = BlockingOnce(at_origin(BEHIND))
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert b.sent >= 2 and harness.get("explore/target") is not None
 
 
 def test_e3_without_a_base_loop_fails_at_once():

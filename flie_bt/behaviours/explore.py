@@ -274,7 +274,8 @@ class _Explore(FlieBehaviour):
 
     def _fly_view(self) -> None:
         """Head for the current view; one the safety layer refuses (no safe route to it: E3's
-        backtracking past a structure seen since) is skipped, and the next is tried."""
+        backtracking past a structure seen since) is skipped, and the next is tried. So is one whose
+        way the safety layer blocks later, on the way (``update``): the sweep goes on rather than fail."""
         assert self.backend is not None
         self.arrival.reset()
         self.capturing = False
@@ -321,6 +322,14 @@ class _Explore(FlieBehaviour):
             if state.flight_state == FlightState.FAILED:
                 self.feedback_message = "vehicle failed"
                 return Status.FAILURE
+            blocked = self._safety_block()
+            if blocked is not None:  # stopped on the way (a re-route blocked, a reactive stop): skip it
+                self.refused += 1
+                self.logger.warning(f"{label} skipped: {blocked}")
+                self.index += 1
+                self._fly_view()
+                self.feedback_message = f"{label}: skipped ({blocked})"
+                return Status.RUNNING
             if self.arrival.update(state, view.position, view.yaw):
                 if self.index in self.transits:
                     self.index += 1
