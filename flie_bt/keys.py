@@ -151,6 +151,28 @@ INSPECTION_LEVEL_VIEWS = _k(
     "side of the face each POI is on, for ExploreE1's `exclude_level`.",
     "Inspect",
 )
+INSPECTION_LEVEL_CUT = _k(
+    "inspection/level_cut",
+    "list[int]",
+    "Indices into `/flie/inspection/pois` of the current loop's POIs whose frame reached the top of the "
+    "view (the structure may continue above them): the next loop should go round them.",
+    "Inspect",
+)
+INSPECTION_BELOW_CUT = _k(
+    "inspection/below_cut",
+    "list[int]",
+    "The loop below's `level_cut`, waiting for the current loop to be complete: those of them it did not "
+    "go round (seen from above) join `/flie/inspection/open`.",
+    "Inspect",
+)
+INSPECTION_OPEN = _k(
+    "inspection/open",
+    "list[int]",
+    "Indices into `/flie/inspection/pois` of POIs seen cut off by the top of the view that no higher loop "
+    "went round (a taller part beside the structure, passed with the camera on the structure): left out "
+    "of `/flie/inspected/pois` when the inspection finishes, for exploration to find.",
+    "Inspect",
+)
 INSPECTION_REFUSED = _k(
     "inspection/refused",
     "list[ViewPose]",

@@ -300,6 +300,32 @@ def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     assert all(p[1] < 1.5 for p in harness.get("inspection/pois"))
 
 
+def test_a_part_seen_cut_off_that_the_next_loop_did_not_go_round_is_left_open():
+    """The base loop went round BOX and a taller part beside it, whose frames were cut off by the top of
+    the view; the second loop went round BOX only. The taller part's POIs are not finished with BOX:
+    exploration finds them, and their own loops see the top. BOX's cut-off POI, gone round, is."""
+    ring = [ViewPose(np.array((*xy, 0.6)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
+    second = [np.array((*xy, 1.2)) for xy in ((0.5, -1.5), (2.5, -1.5), (2.5, 0.8))]
+    ours = [np.array([1.5, 0.0, 0.6]), np.array([2.0, -0.5, 0.6])]
+    taller = [np.array([3.0, 1.2, 0.6]), np.array([3.2, 1.0, 0.6])]
+    state = {
+        "engaged": True,
+        "inspection/poses": ring,
+        "inspection/level": 1,
+        "inspection/pois": ours + taller,
+        "inspection/level_views": second,
+        "inspection/below_cut": [0, 2, 3],
+        "base_pose": ring[0],
+        "visited_scene": True,
+    }
+    harness = Harness(Inspect(max_levels=2), facing(BOX), blackboard=state)
+    harness.tick_until(Status.SUCCESS, max_ticks=10)
+    assert sorted(harness.get("inspection/open")) == [2, 3]
+    finished = harness.get("inspected/pois")
+    assert len(finished) == 3 and np.all(finished[:, 0] < 2.5)  # BOX's two and this last view's POI
+    assert all(p[0] < 2.5 for p in harness.get("inspection/pois"))
+
+
 class RefusesNear:
     """A test double of the safety layer: refuses every reference within ``clearance`` of ``obstacle``
     (ReferenceRefusedError carrying the obstacle, as SafeBackend's refusal of a reference too near a

@@ -22,6 +22,7 @@ def _params(corner_view: bool = False, stall_steps: int = 3) -> HoldParams:
         stall_steps=stall_steps,
         position_tolerance=0.1,
         yaw_tolerance=0.1,
+        exclude_radius=0.5,
     )
 
 
@@ -55,6 +56,20 @@ def test_at_a_concave_corner_the_view_turns_to_the_next_wing_or_looks_half_way_f
     assert first.yaw == pytest.approx(math.pi / 4)
     assert then is not None and then.yaw == pytest.approx(math.pi / 2)
     np.testing.assert_array_equal(then.position, first.position)
+
+
+def test_a_wing_that_is_a_finished_structure_holds_the_standoff_but_keeps_the_view():
+    """The same corner, the wing being a finished structure's face (its POIs along y = 1): the pose is
+    held d_safety from it as before, but the view stays on the wall it follows."""
+    corner = np.vstack([_face(0, 0.0, -2.0, 1.0), _face(1, 1.0, -2.0, 0.0)])
+    finished = np.array([[x, 1.0, 1.0] for x in (-1.5, -1.0, -0.5)])
+    here, planned = np.array([-1.0, 0.0, 1.0]), ViewPose(np.array([-1.0, 0.37, 1.0]), 0.0)
+    held, wing = held_view(here, planned, corner, None, _params(corner_view=True), finished)
+    np.testing.assert_allclose(held.position, [-1.0, 0.0, 1.0], atol=1e-6)
+    assert wing is None and held.yaw == 0.0
+    far = finished + np.array([0.0, 3.0, 0.0])  # another structure's POIs, not this wing's
+    held, wing = held_view(here, planned, corner, None, _params(), far)
+    assert held.yaw == pytest.approx(math.pi / 2)
 
 
 def test_a_loop_standing_still_takes_the_planned_step_once_every_stall_steps():

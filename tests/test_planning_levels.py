@@ -15,6 +15,7 @@ from flie_bt.planning.levels import (
     level_finished,
     loop_complete,
     observe,
+    open_part,
     reaches_top,
 )
 
@@ -93,3 +94,17 @@ def test_the_last_loop_is_the_max_levels_th_or_one_that_saw_nothing_above_the_ne
     assert last_loop(tall, level=1, next_altitude=2.0, max_levels=2, top_fraction=0.5)
     cut = LevelState(top_z=1.2, cut_off=6, steps=10)  # most frames reached the view's top edge
     assert not last_loop(cut, level=0, next_altitude=1.5, max_levels=0, top_fraction=0.5)
+
+
+def test_a_part_cut_off_below_that_this_loop_did_not_go_round_is_left_open_with_its_neighbours():
+    """The loop below saw POIs 0, 2 and 3 cut off by the top of the view; this loop went round the square
+    x, y in [0, 2] only. POI 0 is inside it (gone round); 2 and 3 are outside, and 4, outside within the
+    radius of 3 (the same part seen uncut), goes with them; 5, outside but far, does not."""
+    pois = np.array(
+        [[1.0, 1.0, 0.6], [1.5, 0.5, 0.6], [3.0, 1.0, 0.6], [3.0, 1.3, 0.6], [3.2, 1.5, 0.6], [6.0, 6.0, 0.6]]
+    )
+    views = np.array([[x, y, 1.2] for x, y in ((-0.5, -0.5), (2.5, -0.5), (2.5, 2.5), (-0.5, 2.5))])
+    assert open_part(pois, [0, 2, 3], views, 0.5) == [2, 3, 4]
+    assert open_part(pois, [0], views, 0.5) == []
+    assert open_part(pois, [], views, 0.5) == []
+    assert open_part(pois, [2], views[:2], 0.5) == []  # two positions enclose nothing

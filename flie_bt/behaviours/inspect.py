@@ -23,7 +23,15 @@ from flie_bt.planning.approach import near_any
 from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stalled
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
-from flie_bt.planning.levels import LevelState, foot_altitude, inside_loop, last_loop, loop_complete, observe
+from flie_bt.planning.levels import (
+    LevelState,
+    foot_altitude,
+    inside_loop,
+    last_loop,
+    loop_complete,
+    observe,
+    open_part,
+)
 from flie_bt.platform import FlightState, ReferenceRefusedError
 
 
@@ -263,6 +271,9 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_POIS,
         keys.INSPECTION_LEVEL_POIS,
         keys.INSPECTION_LEVEL_VIEWS,
+        keys.INSPECTION_LEVEL_CUT,
+        keys.INSPECTION_BELOW_CUT,
+        keys.INSPECTION_OPEN,
         keys.INSPECTION_EDGE,
         keys.INSPECTION_REFUSED,
         keys.INSPECTION_STEPS,
@@ -303,6 +314,7 @@ class Inspect(FlieBehaviour):
             stall_steps=p.stall_steps,
             position_tolerance=p.position_tolerance,
             yaw_tolerance=p.yaw_tolerance,
+            exclude_radius=p.exclude_radius,
         )
         self._edges = edges.EdgeTrack()  # the edge test's state, from step to step
         self._steps = 0
@@ -323,6 +335,8 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.INSPECTION_REFUSED, [])
+            for key in (keys.INSPECTION_LEVEL_CUT, keys.INSPECTION_BELOW_CUT, keys.INSPECTION_OPEN):
+                self.write(key, [])
             keep = False
         else:  # back at the last edge after E1 found nothing; else E1 crossed to a new section
             last = self._edges.last_edge
@@ -397,8 +411,10 @@ class Inspect(FlieBehaviour):
         self.write(keys.INSPECTION_LEVEL_VIEWS, [*self.read(keys.INSPECTION_LEVEL_VIEWS, []), position])
 
         p = self.params
-        seen_loop = self.read(keys.INSPECTION_LOOP, LevelState())
-        seen_loop = observe(seen_loop, cloud, position, p.vfov_deg, p.top_margin_deg)
+        before = self.read(keys.INSPECTION_LOOP, LevelState())
+        seen_loop = observe(before, cloud, position, p.vfov_deg, p.top_margin_deg)
+        if seen_loop.cut_off > before.cut_off:  # this frame's P_c reached the top of the view
+            self.write(keys.INSPECTION_LEVEL_CUT, [*self.read(keys.INSPECTION_LEVEL_CUT, []), len(pois) - 1])
         visited = bool(self.read(keys.VISITED_SCENE, False))
         climb = loop_complete(seen_loop, visited, p.max_loop_steps)
         queued, self._after_corner_view = self._after_corner_view, None
@@ -410,6 +426,8 @@ class Inspect(FlieBehaviour):
             if p.hold_standoff:
                 nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)
+        if climb:
+            self._close_below()
         if climb and last_loop(seen_loop, level, float(nxt.position[2]), p.max_levels, p.top_fraction):
             return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
@@ -427,6 +445,8 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.INSPECTION_REFUSED, [])
+            self.write(keys.INSPECTION_BELOW_CUT, self.read(keys.INSPECTION_LEVEL_CUT, []))
+            self.write(keys.INSPECTION_LEVEL_CUT, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
             why = "revisit" if visited else f"{p.max_loop_steps} steps in the loop"
@@ -452,7 +472,10 @@ class Inspect(FlieBehaviour):
     def _held(self, position: np.ndarray, planned: ViewPose, seen: np.ndarray) -> ViewPose:
         """The planned pose held at d_safety (``planning.holding.held_view``); a corner's wing view,
         when the corner's comes first, is queued for the next step."""
-        held, self._after_corner_view = held_view(position, planned, seen, self._obstacles(), self.holding)
+        finished = self.read(keys.INSPECTED_POIS, None)
+        held, self._after_corner_view = held_view(
+            position, planned, seen, self._obstacles(), self.holding, finished
+        )
         return held
 
     def _obstacles(self) -> np.ndarray | None:
@@ -529,16 +552,35 @@ class Inspect(FlieBehaviour):
         here = np.asarray(self.pose().position, dtype=float)
         return float(np.linalg.norm(here - np.asarray(pose.position, dtype=float))) < self.params.d_safety
 
+    def _close_below(self) -> None:
+        """The loop just completed: what the loop below saw cut off and this loop did not go round stays
+        open (:func:`open_part`)."""
+        views = self.read(keys.INSPECTION_LEVEL_VIEWS, [])
+        pois = self.read(keys.INSPECTION_POIS, [])
+        below = list(self.read(keys.INSPECTION_BELOW_CUT, []))
+        part = open_part(
+            np.asarray(pois, dtype=float), below, np.asarray(views, dtype=float), self.params.exclude_radius
+        )
+        if part:
+            self.write(keys.INSPECTION_OPEN, sorted({*self.read(keys.INSPECTION_OPEN, []), *part}))
+
     def _finish(self, pois: list[np.ndarray], level: int) -> Status:
-        """The structure is finished: what its base loop went round joins the inspected POIs. A neighbour
-        a higher loop took in on the way is left out, so that exploration finds it and its own base
-        loop sees its foot."""
+        """The structure is finished: what its base loop went round joins the inspected POIs. Left out,
+        so that exploration finds them and their own base loop sees them whole: a neighbour a higher loop
+        took in on the way (its foot unseen), and a part seen cut off by the top of the view that the
+        next loop did not go round (its top unseen)."""
         points = np.asarray(pois, dtype=float).reshape(-1, 3)
         loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
         ours = inside_loop(points, loop)
         if not ours.all():
             outside = int((~ours).sum())
             self.logger.info(f"{outside} of {len(points)} views saw a neighbour, outside the base loop")
+        open_ = sorted({i for i in self.read(keys.INSPECTION_OPEN, []) if ours[i]})
+        if open_:
+            ours[open_] = False
+            self.logger.info(
+                f"{len(open_)} of {len(points)} views saw a part cut off that no higher loop went round"
+            )
         self.write(keys.INSPECTION_POIS, list(points[ours]))
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         self.write(keys.INSPECTED_POIS, np.vstack([finished, points[ours]]))

@@ -31,15 +31,27 @@ class HoldParams:
     stall_steps: int
     position_tolerance: float
     yaw_tolerance: float
+    exclude_radius: float = 0.0
 
 
 def held_view(
-    position: np.ndarray, planned: ViewPose, seen: np.ndarray, obstacles: np.ndarray | None, p: HoldParams
+    position: np.ndarray,
+    planned: ViewPose,
+    seen: np.ndarray,
+    obstacles: np.ndarray | None,
+    p: HoldParams,
+    finished: np.ndarray | None = None,
 ) -> tuple[ViewPose, ViewPose | None]:
     """The ``planned`` pose at d_safety from what was ``seen`` (finished structures included: they are
     obstacles) and the safety layer's ``obstacles``, turned to a concave corner's next wing; with
     ``corner_view`` the corner's view (half-way round) comes first, and the wing's is returned second,
-    to fly after it."""
+    to fly after it.
+
+    A wing within ``exclude_radius`` (horizontally) of a ``finished`` structure's POIs is no wing: it is
+    that structure, beside the one inspected (a 0.6 m wall piece 1 m from a finished L: turned to the L,
+    the next frame held nothing to inspect, and the piece was lost). The pose still keeps d_safety from
+    it; the view stays on the face it follows.
+    """
     held = pass_narrow_gap(
         position,
         planned.position,
@@ -51,6 +63,8 @@ def held_view(
         p.passage_standoff,
     )
     wing = corner_turn(held, planned.yaw, p.corner_turn_deg)
+    if wing is not None and _finished_point(held.decided_by, finished, p.exclude_radius):
+        wing = None
     if wing is None:
         return ViewPose(position=held.position, yaw=planned.yaw), None
     if not p.corner_view:
@@ -59,6 +73,15 @@ def held_view(
     return ViewPose(position=held.position, yaw=float(wrap_angle(halfway))), ViewPose(
         position=held.position, yaw=wing
     )
+
+
+def _finished_point(point: np.ndarray | None, finished: np.ndarray | None, radius: float) -> bool:
+    """Is ``point`` within ``radius`` (horizontally) of a ``finished`` structure's POIs?"""
+    if point is None or finished is None or radius <= 0:
+        return False
+    centres = np.asarray(finished, dtype=float).reshape(-1, 3)
+    gaps = np.linalg.norm(centres[:, :2] - np.asarray(point, dtype=float)[:2], axis=1)
+    return bool(len(gaps) and gaps.min() < radius)
 
 
 def unless_stalled(

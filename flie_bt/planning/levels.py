@@ -105,6 +105,28 @@ def inside_loop(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
     return (up.sum(axis=0) - down.sum(axis=0)) != 0
 
 
+def open_part(pois: np.ndarray, below_cut: list[int], views: np.ndarray, radius: float) -> list[int]:
+    """Indices of ``pois`` left open when a loop completes: those of the loop below's frames cut off by
+    the top of the view (``below_cut``) that this loop, from its capture positions ``views``, did not go
+    round (seen from above), and the POIs outside it within ``radius`` (horizontally) of those: the same
+    part seen uncut from its side, one of which left finished would hide the whole part from exploration.
+
+    A taller part beside the structure is gone round by the base loop and passed by the next, whose camera
+    is on the structure (issue 13: a 1.8 m wall piece 1 m from a 1.2 m L, its upper 0.5 m never seen).
+    Fewer than three positions enclose nothing: nothing is left open.
+    """
+    points = np.asarray(pois, dtype=float).reshape(-1, 3)
+    ring = np.asarray(views, dtype=float).reshape(-1, 3)
+    if not below_cut or len(ring) < 3:
+        return []
+    outside = ~inside_loop(points, ring)
+    left = [i for i in below_cut if outside[i]]
+    if not left:
+        return []
+    gap = np.linalg.norm(points[:, None, :2] - points[None, left, :2], axis=2).min(axis=1)
+    return sorted({*left, *np.flatnonzero(outside & (gap < radius)).tolist()})
+
+
 def loop_complete(state: LevelState, visited: bool, max_loop_steps: int) -> bool:
     """Is the loop in progress complete: a revisit (``visited``, scene recognition), or ``max_loop_steps``
     frames observed (0 = no limit)? Then it climbs, unless it is the last."""
