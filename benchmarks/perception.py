@@ -198,8 +198,10 @@ def clutter_frame(rng: np.random.Generator) -> Frame:
 # --------------------------------------------------------------------------------------- pipelines
 
 
-def fast_step(frame: Frame, params: FilterParams, planner: InspectionParams) -> tuple[ViewPose, np.ndarray]:
-    cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
+def fast_step(
+    frame: Frame, params: FilterParams, planner: InspectionParams, compiled: bool = True
+) -> tuple[ViewPose, np.ndarray]:
+    cloud = filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=compiled)
     poi = nearest_point(cloud, frame.position)
     if poi is None:
         raise RuntimeError(f"{frame.name}: empty P_c")
@@ -263,9 +265,9 @@ def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
 def filter_stages(frame: Frame, params: FilterParams) -> list[tuple[str, Callable[[], object]]]:
     """``filter_frame``'s stages, each re-run alone on the workspace that one call on ``frame`` filled
     (inputs hot in cache, so each is a lower bound of its cost inside the step)."""
-    filter_frame(frame.depth, CAMERA, frame.transform, params)
+    filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=False)
     geo = _geometry(CAMERA, params)
-    buf = geo.workspace.cached
+    buf = geo.workspace.cached(False)
     rotation, translation = frame.transform[:3, :3], frame.transform[:3, 3]
     z, mask, xs, ys = buf["z"], buf["mask"], buf["xs"], buf["ys"]
 
@@ -427,14 +429,27 @@ def main() -> None:
         valid = np.isfinite(frame.depth) & (frame.depth > 0)
         cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
         pose_f, poi_f = fast_step(frame, params, planner)
+        _, poi_n = fast_step(frame, params, planner, compiled=False)
+        numpy_cloud = filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=False)
+        assert numpy_cloud.shape == cloud.shape, "the kernel and the numpy path keep different voxels"
         pose_l, poi_l = literal_step(frame, params, planner)
         print(
             f"{frame.name}: {valid.sum()} valid pixels, P_c {len(cloud)} voxels; "
             f"POI fast {np.round(poi_f, 3)} literal {np.round(poi_l, 3)} "
             f"(|diff| {np.linalg.norm(poi_f - poi_l) * 1e3:.1f} mm); next pose |diff| "
             f"{np.linalg.norm(pose_f.position - pose_l.position) * 1e3:.1f} mm, "
-            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg"
+            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg; kernel against numpy path: "
+            f"centroids |diff| <= {np.abs(cloud - numpy_cloud).max():.1e} m, POI |diff| "
+            f"{np.linalg.norm(poi_f - poi_n):.1e} m"
         )
+        kernel = interleaved(
+            lambda f=frame: fast_step(f, params, planner),
+            lambda f=frame: fast_step(f, params, planner, compiled=False),
+            args.repeats,
+            args.repeats // 2,
+        )
+        figures.append(figure(f"planning_step_{frame.name}_848x480_vs_numpy", kernel))
+        print(f"  planning step: fast {kernel.text()} (the numpy path)")
         timing = interleaved(
             lambda f=frame: fast_step(f, params, planner),
             lambda f=frame: literal_step(f, params, planner),
@@ -449,12 +464,17 @@ def main() -> None:
         )
         figures.append(figure(f"planning_step_{frame.name}_848x480", timing, floor.wall_ms))
         print(f"  planning step: fast {timing.text()} (literal)")
-        print(f"  floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} (the fast step)")
+        print(
+            f"  numpy path's floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} "
+            f"(the fast step)"
+        )
         stage_ms = []
-        for label, stage in filter_stages(frame, params):
+        for label, stage in filter_stages(frame, params):  # the numpy path's
             stage_ms.append(interleaved(stage, lambda f=frame: fast_step(f, params, planner), 60, 10).wall_ms)
-            print(f"    stage, {label}: {stage_ms[-1]:.3f} ms")
-        print(f"    stages alone sum to {sum(stage_ms):.3f} ms of the step's {timing.wall_ms:.3f} ms")
+            print(f"    numpy stage, {label}: {stage_ms[-1]:.3f} ms")
+        print(
+            f"    numpy stages alone sum to {sum(stage_ms):.3f} ms of its step's {kernel.base_wall_ms:.3f} ms"
+        )
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]

@@ -1,7 +1,11 @@
-"""Tests of flie_bt.perception.cloud against hand-worked numbers and a literal reference pipeline."""
+"""Tests of flie_bt.perception.cloud against hand-worked numbers and a literal reference pipeline.
+
+Every ``test_filter_frame_*`` runs twice: on the compiled kernel and on the numpy path (the fallback
+without a C compiler)."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -10,11 +14,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from flie_bt.perception import cloud, kernels
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy
 from flie_bt.perception.cloud import (
     FilterParams,
     _filter,
     _geometry,
+    _ground_rows,
     cluster_points,
     depth_to_points,
     filter_frame,
@@ -26,6 +32,22 @@ from flie_bt.perception.cloud import (
 #   a_u = (u - 3.5) / 4 = -0.875, -0.625, ..., 0.875 for u = 0..7
 #   b_v = (v - 2.5) / 4 = -0.625, -0.375, ..., 0.625 for v = 0..5
 SMALL = CameraIntrinsics(width=8, height=6, fx=4.0, fy=4.0, cx=3.5, cy=2.5)
+
+
+def pytest_generate_tests(metafunc):
+    if metafunc.function.__name__.startswith("test_filter_frame"):
+        metafunc.parametrize("filter_path", ["kernel", "numpy"], indirect=True)
+
+
+@pytest.fixture(autouse=True)
+def filter_path(request, monkeypatch):
+    """``kernel``: filter_frame runs the C kernel; ``numpy``: it runs the numpy path."""
+    path = getattr(request, "param", None)
+    if path == "kernel" and kernels.library() is None:
+        pytest.skip("no working C compiler on this machine")
+    if path == "numpy":
+        monkeypatch.setattr(cloud.kernels, "library", lambda: None)
+    return path
 
 
 def level_pose(x: float = 0.0, y: float = 0.0, height: float = 1.0, yaw: float = 0.0) -> np.ndarray:
@@ -341,13 +363,80 @@ def test_filter_frame_scatter_order_equals_image_order_on_a_noisy_frame(stride):
     image_order = _geometry(camera, params, block=1)
     z = depth[::stride, ::stride]
     slow = _filter(
-        z, image_order, transform[:3, :3], transform[:3, 3], params, image_order.workspace.buffers()
+        z, image_order, transform[:3, :3], transform[:3, 3], params, image_order.workspace.buffers(False)
     )
     fast = filter_frame(depth, camera, transform, params)
     assert fast.shape == slow.shape and len(fast) > 500
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-8)
     position = np.array([0.0, 0.0, 0.9])
     np.testing.assert_array_equal(nearest_point(fast, position), nearest_point(slow, position))
+
+
+D455 = CameraIntrinsics.from_fov(848, 480, 86.0, 57.0)
+
+
+def noisy_frame(kind: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A D455-sized depth frame with z^2 noise (2 mm at 1 m), dropouts (NaN), no returns (0) and
+    specular holes, and a camera pose whose ground mask cuts some rows pixel by pixel. ``face``: a wall
+    on the 1 m voxel face with a protrusion at 0.8 m; ``clutter``: 30 boxes at 0.3-4 m over a floor."""
+    h, w = D455.height, D455.width
+    if kind == "face":
+        depth = np.full((h, w), 1.0)
+        depth[150:330, 300:500] = 0.8
+        pose = optical_pose(np.array([0.0, 0.0, 0.7]), rotation_rpy(0.0, 0.15, 0.0))
+    else:
+        depth = np.broadcast_to(np.linspace(4.0, 0.6, h)[:, None], (h, w)).copy()  # the floor
+        for _ in range(30):
+            v0, u0 = rng.integers(0, h - 20), rng.integers(0, w - 20)
+            depth[v0 : v0 + rng.integers(10, 150), u0 : u0 + rng.integers(10, 200)] = rng.uniform(0.3, 4.0)
+        pose = optical_pose(np.array([0.0, 0.0, 1.2]), rotation_rpy(0.05, 0.2, 0.0))
+    depth += rng.normal(0.0, 1.0, depth.shape) * 0.002 * depth**2
+    drop = rng.random(depth.shape)
+    depth[drop < 0.05] = np.nan
+    depth[(drop >= 0.05) & (drop < 0.07)] = 0.0
+    for _ in range(12):
+        v0, u0 = rng.integers(0, h - 40), rng.integers(0, w - 60)
+        depth[v0 : v0 + rng.integers(5, 40), u0 : u0 + rng.integers(5, 60)] = np.nan
+    return depth.astype(np.float32), pose
+
+
+@pytest.mark.parametrize("stride", [1, 2])
+@pytest.mark.parametrize("kind", ["face", "clutter"])
+def test_kernel_equals_the_numpy_path_on_noisy_full_frames(kind, stride):
+    if kernels.library() is None:
+        pytest.skip("no working C compiler on this machine")
+    depth, pose = noisy_frame(kind, np.random.default_rng(5))
+    params = FilterParams(stride=stride)
+    geo = _geometry(D455, params)
+    row_pass, row_fail, *_ = _ground_rows(geo.a, geo.b, params.min_range, pose[2, :3], pose[2, 3], params)
+    assert (~(row_pass | row_fail)).sum() > 10  # the ground mask is tested pixel by pixel on some rows
+    fast = filter_frame(depth, D455, pose, params)
+    slow = filter_frame(depth, D455, pose, params, compiled=False)
+    assert fast.shape == slow.shape and len(fast) > 300
+    # Voxel for voxel (rows in bin order); the numpy path's float64 sums, count packed with the sum of
+    # z, round ~1e-9 m: the kernel sums each voxel's own.
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-8)
+    again = filter_frame(depth, D455, pose, params)  # the kernel's accumulators come back zeroed
+    np.testing.assert_array_equal(again, fast)
+
+
+def test_no_compiler_runs_the_numpy_path_with_one_warning(tmp_path, monkeypatch, caplog):
+    monkeypatch.setenv("FLIE_BT_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("FLIE_BT_CC", str(tmp_path / "no-such-cc"))
+    monkeypatch.setattr(kernels.FALLBACK, "warned", False)
+    kernels.library.cache_clear()
+    try:
+        with caplog.at_level(logging.WARNING, logger="flie_bt.perception.kernels"):
+            clouds = [filter_frame(hand_depth(), SMALL, level_pose()) for _ in range(2)]
+            kernels.library.cache_clear()
+            clouds.append(filter_frame(hand_depth(), SMALL, level_pose()))
+        assert kernels.library() is None
+    finally:
+        kernels.library.cache_clear()  # the next test builds with the real compiler again
+    assert len([r for r in caplog.records if "no C compiler" in r.message]) == 1
+    assert list(tmp_path.iterdir()) == []
+    for c in clouds:
+        np.testing.assert_array_equal(c, filter_frame(hand_depth(), SMALL, level_pose(), compiled=False))
 
 
 def test_filter_frame_is_reentrant_across_cameras():

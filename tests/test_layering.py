@@ -19,7 +19,7 @@ import pytest
 SOURCE = Path(__file__).resolve().parents[1] / "flie_bt"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("__init__", "angles", "boxes", "config", "faults", "keys", "quiet"),  # import nothing of flie_bt
+    ("__init__", "angles", "boxes", "config", "faults", "keys", "native", "quiet"),  # nothing of flie_bt
     ("control", "perception"),  # pure
     ("planning", "platform", "report"),  # pure; the Backend protocol; run directories judged anywhere
     ("ros2", "run_events", "safety"),  # ROS 2 transport; what the recorder publishes; below both users

@@ -10,6 +10,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
+from flie_bt import native
 from flie_bt.control import nmpc_codegen
 from flie_bt.control.model import discrete_model
 from flie_bt.control.nmpc import Nmpc, NmpcParams
@@ -105,7 +106,7 @@ def test_cache_hit_does_not_recompile(pair, cache, monkeypatch):
     new, _ = pair
     assert new.compiled.path.parent == cache
     calls = []
-    monkeypatch.setattr(nmpc_codegen, "_compile", lambda *a: calls.append(a))
+    monkeypatch.setattr(native, "_compile", lambda *a: calls.append(a))
     again = Nmpc(P, solver="rti")
     assert calls == []
     assert again.compiled is not None and again.compiled.path == new.compiled.path
@@ -115,7 +116,7 @@ def test_cache_hit_does_not_recompile(pair, cache, monkeypatch):
 def test_no_compiler_falls_back_in_process_with_one_warning(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("FLIE_BT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("FLIE_BT_CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.setattr(nmpc_codegen, "_warned", False)
+    monkeypatch.setattr(nmpc_codegen.FALLBACK, "warned", False)
     with caplog.at_level(logging.WARNING, logger="flie_bt.control.nmpc_codegen"):
         first = Nmpc(P, solver="rti")
         Nmpc(P, solver="rti")
@@ -129,7 +130,7 @@ def test_failing_compiler_falls_back(tmp_path, monkeypatch):
     """A compiler that exists but fails (here: ``false``) leaves no library behind."""
     monkeypatch.setenv("FLIE_BT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("FLIE_BT_CC", "false")
-    monkeypatch.setattr(nmpc_codegen, "_warned", True)
+    monkeypatch.setattr(nmpc_codegen.FALLBACK, "warned", True)
     ctrl = Nmpc(P, solver="rti")
     assert ctrl.compiled is None
     assert list(tmp_path.iterdir()) == []
@@ -141,7 +142,7 @@ def test_unloadable_library_falls_back(tmp_path, monkeypatch):
     bad = tmp_path / "rti_bad.so"
     bad.write_bytes(b"not a shared library")
     monkeypatch.setattr(nmpc_codegen, "build", lambda src: bad)
-    monkeypatch.setattr(nmpc_codegen, "_warned", True)
+    monkeypatch.setattr(nmpc_codegen.FALLBACK, "warned", True)
     ctrl = Nmpc(P, solver="rti")
     assert ctrl.compiled is None
     assert ctrl.solve(*STATES[0][:2]).ok

@@ -13,10 +13,8 @@ initial-state equality as two of them). Here:
   to the same tolerances by the same Riccati IPM in hpipm's ``speed_abs`` mode;
 * Python hands it numpy buffers through ctypes: no DM, no per-call allocation besides the result.
 
-The shared library is compiled with the machine's C compiler (``$FLIE_BT_CC``, default ``cc``) into
-``$FLIE_BT_CACHE_DIR`` (default ``$XDG_CACHE_HOME/flie_bt/nmpc`` or ``~/.cache/flie_bt/nmpc``), named by a
-hash of the C source and the compiler command, written under a temporary name and renamed into place,
-so parallel processes compiling the same key at once each get a whole library. :func:`load` returns
+The shared library is compiled and cached by :mod:`flie_bt.native` (``$FLIE_BT_CC``,
+``$FLIE_BT_CACHE_DIR``), keyed also by the casadi install whose hpipm it links. :func:`build` returns
 None (and logs one warning per process) when no compiler works; the caller then keeps the in-process
 path.
 """
@@ -24,22 +22,16 @@ path.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
-import os
-import shlex
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-log = logging.getLogger(__name__)
+from flie_bt import native
 
 CFLAGS = ("-O2", "-fPIC", "-shared")
-_warned = False
+FALLBACK = native.Fallback(logging.getLogger(__name__), "the NMPC runs in process (slower)")
 
 _DRIVER = r"""
 #include <math.h>
@@ -212,19 +204,6 @@ CASADI_SYMBOL_EXPORT int rti_solve(rti_t *m, const double *w_prev, const double 
 """
 
 
-def cache_dir() -> Path:
-    """Where compiled libraries live: $FLIE_BT_CACHE_DIR, else the user's cache dir."""
-    if env := os.environ.get("FLIE_BT_CACHE_DIR"):
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "flie_bt" / "nmpc"
-
-
-def compiler() -> list[str]:
-    """The C compiler command ($FLIE_BT_CC, e.g. ``gcc`` or ``clang``; default ``cc``)."""
-    return shlex.split(os.environ.get("FLIE_BT_CC", "cc"))
-
-
 def _casadi_lib_dir() -> Path:
     return Path(ca.__file__).parent
 
@@ -256,68 +235,29 @@ def source(qp_data: ca.Function) -> str:
     return cg.dump() + _DRIVER
 
 
-def _compile(src: str, cmd: list[str], target: Path) -> None:
-    """Compile into a temporary file next to ``target`` and rename it into place (atomic on POSIX)."""
+def _flags() -> tuple[str, ...]:
     lib = _casadi_lib_dir()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=target.stem + ".", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    c_file = tmp + ".c"
-    try:
-        Path(c_file).write_text(src)
-        full = [
-            *cmd,
-            *CFLAGS,
-            "-o",
-            tmp,
-            c_file,
-            f"-I{lib / 'include'}",
-            f"-L{lib}",
-            "-lhpipm",
-            "-lblasfeo",
-            "-lm",
-            f"-Wl,-rpath,{lib}",
-        ]
-        subprocess.run(full, check=True, capture_output=True, text=True)
-        os.replace(tmp, target)
-    finally:
-        for leftover in (tmp, c_file):
-            if os.path.exists(leftover):
-                os.unlink(leftover)
+    return (*CFLAGS, f"-I{lib / 'include'}", f"-L{lib}", "-lhpipm", "-lblasfeo", "-lm", f"-Wl,-rpath,{lib}")
 
 
 def library_path(src: str) -> Path:
     """The cache entry for this source, compiler command and the hpipm it links (CasADi's, by path)."""
-    parts = [src, *compiler(), *CFLAGS, str(_casadi_lib_dir())]
-    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
-    return cache_dir() / f"rti_{key}.so"
+    return native.library_path(src, "rti", _flags())
 
 
 def warn_once(problem: str) -> None:
     """Log that the NMPC runs in process, once per process."""
-    global _warned
-    if not _warned:
-        log.warning("%s; the NMPC runs in process (slower)", problem)
-        _warned = True
+    FALLBACK.warn(problem)
 
 
 def build(src: str) -> Path | None:
     """The compiled library for ``src``, compiling it on a cache miss; None (one warning per process)
     when the compiler is missing or fails."""
-    target = library_path(src)
-    if target.exists():
-        return target
-    cmd = compiler()
-    if shutil.which(cmd[0]) is None:
-        problem = f"no C compiler {cmd[0]!r} (set FLIE_BT_CC)"
-    else:
-        try:
-            _compile(src, cmd, target)
-            return target
-        except (OSError, subprocess.CalledProcessError) as exc:
-            problem = f"compiling the NMPC failed: {getattr(exc, 'stderr', '') or exc}"
-    warn_once(problem)
-    return None
+    try:
+        return native.build(src, "rti", _flags())
+    except native.BuildError as exc:
+        warn_once(str(exc))
+        return None
 
 
 class CompiledRti:

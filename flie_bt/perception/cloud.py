@@ -30,9 +30,15 @@ few milliseconds because it never materialises the points it will throw away:
   once into that order (every per-pixel table is built in it); the result does not depend on it but for
   float64 summation order.
 * Per-camera tables and per-frame buffers are cached (fresh 1.6 MB arrays cost more in page faults
-  than the arithmetic). About 5 ms per 848x480 frame on one core at stride 1 (6.2 ms in image order),
-  1.2 ms at stride 2 (``python benchmarks/perception.py``); each of the ~20 numpy passes over the frame
-  costs ~0.1-0.2 ms, so going much lower needs fewer passes than numpy can fuse.
+  than the arithmetic). In numpy about 5 ms per 848x480 frame on one core at stride 1 (6.2 ms in image
+  order), 1.2 ms at stride 2; each of its ~20 passes over the frame costs ~0.1-0.2 ms.
+* So by default the whole filter runs as one C loop (``kernels.c``, compiled at first use by
+  :mod:`flie_bt.native`; ``compiled=False`` or no C compiler runs the numpy path): per row, a
+  vectorised pass makes each pixel's bounds, ground test and bin in the same float32 arithmetic, then
+  the row's pixels are added, in the scatter order above, into per-voxel count and float64 sums; the
+  occupied voxels come out of a bitmap in bin order. Same voxels, same rows; the centroids differ from
+  the numpy path's by its float64 rounding only (~1e-9 m: it packs the count with the sum of z).
+  About 1.5 ms a frame (``python benchmarks/perception.py`` times both in one run).
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
 or a bound may land on either side of it. The result equals
@@ -41,6 +47,7 @@ or a bound may land on either side of it. The result equals
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
 import threading
@@ -52,6 +59,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from flie_bt.perception import kernels
 from flie_bt.perception.camera import CameraIntrinsics
 
 __all__ = [
@@ -66,6 +74,8 @@ __all__ = [
 # Dense voxel-index tables up to this many bins; beyond it (very long ranges or tiny leaves) the
 # occupied voxels are found by sorting instead.
 _MAX_DENSE_BINS = 1 << 22
+# The compiled kernel keeps 32 bytes of accumulators a bin; beyond this many bins the numpy path runs.
+_MAX_KERNEL_BINS = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -218,13 +228,28 @@ class _Workspace:
     """Reusable per-frame buffers. Fresh 1.6 MB arrays every frame cost more in page faults than the
     arithmetic; a lock keeps concurrent callers correct (the loser allocates its own)."""
 
-    def __init__(self, h: int, w: int, key_dtype: type) -> None:
+    def __init__(self, h: int, w: int, key_dtype: type, n_bins: int) -> None:
         self.lock = threading.Lock()
         self.shape = (h, w)
         self.key_dtype = key_dtype
+        self.n_bins = n_bins
+        self._cached: dict[bool, dict[str, np.ndarray]] = {}
 
-    def buffers(self) -> dict[str, np.ndarray]:
+    def buffers(self, compiled: bool) -> dict[str, np.ndarray]:
+        """Fresh buffers for the numpy path, or for the kernel (its accumulators zero, as it needs)."""
         h, w = self.shape
+        if compiled:
+            nb = self.n_bins
+            return {
+                "z": np.empty((h, w), np.float32),  # a contiguous float32 copy, when the frame is not
+                "acc": np.zeros((nb + 16, 4)),  # n, sum x, sum y, sum z per bin, 16 trash bins
+                "occupied": np.zeros((nb + 16 + 63) // 64, np.uint64),
+                "key": np.empty(w, np.int32),
+                "xs": np.empty(w, np.float32),
+                "ys": np.empty(w, np.float32),
+                "zs": np.empty(w, np.float32),
+                "out": np.empty((min(nb, h * w), 3)),
+            }
         kdt = self.key_dtype
         return {
             "z": np.empty((h, w), np.float32),
@@ -239,9 +264,21 @@ class _Workspace:
             "w64": np.empty((h, w), np.float64),
         }
 
-    @functools.cached_property
-    def cached(self) -> dict[str, np.ndarray]:
-        return self.buffers()
+    def cached(self, compiled: bool) -> dict[str, np.ndarray]:
+        """The buffers kept from frame to frame (hold :attr:`lock` while using them)."""
+        if compiled not in self._cached:
+            self._cached[compiled] = self.buffers(compiled)
+        return self._cached[compiled]
+
+
+@dataclass(frozen=True)
+class _ImageOrder:
+    """The per-column tables of a :class:`_Geometry` in image order, as the kernel reads the frame."""
+
+    a: np.ndarray  # (w,) float64
+    ax: np.ndarray  # (w,) float32
+    hi: np.ndarray  # (w,) float32
+    by: np.ndarray  # (h,) float32
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,6 +302,24 @@ class _Geometry:
     key_dtype: type
     pack: float  # power of two > any voxel's sum of z: one bincount gives count and sum
     workspace: _Workspace
+
+    @property
+    def n_bins(self) -> int:
+        return self.shape[0] * self.shape[1] * self.shape[2]
+
+    @functools.cached_property
+    def image_order(self) -> _ImageOrder:
+        w = len(self.a)
+        order = _to_scatter_order(np.arange(w)[None, :], self.block, np.empty((1, w), np.intp))[0]
+
+        def unpermute(table: np.ndarray) -> np.ndarray:
+            out = np.empty_like(table)
+            out[order] = table
+            return out
+
+        return _ImageOrder(
+            unpermute(self.a), unpermute(self.ax), unpermute(self.hi[0]), self.by[:, 0].astype(np.float32)
+        )
 
 
 def _scatter_block(width: int) -> int:
@@ -335,7 +390,7 @@ def _geometry(intrinsics: CameraIntrinsics, params: FilterParams, block: int | N
         weights=(wx, wy, const),
         key_dtype=key_dtype,
         pack=2.0 ** math.ceil(math.log2(2.0 * h * w * params.max_range + 2.0)),
-        workspace=_Workspace(h, w, key_dtype),
+        workspace=_Workspace(h, w, key_dtype, total),
     )
 
 
@@ -347,6 +402,25 @@ def _trash_bins(h: int, w: int, shape: tuple[int, int, int], key_dtype: type) ->
     return trash.astype(key_dtype)
 
 
+def _ground_rows(
+    a: np.ndarray, b: np.ndarray, z_lo: float, rotation_z: np.ndarray, height: float, params: FilterParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Where the ground mask world z > ground_mask cuts the frame: world z = height + z * g(u, v), g
+    linear in a, b. Returns (rows it accepts whole, rows it rejects whole, g per row, g per column,
+    c): a pixel of the other rows is kept where z * (g_row + g_col), in float32, > float32(c)."""
+    c = params.ground_mask - height
+    r20, r21, r22 = (float(x) for x in rotation_z)
+    g_row = r21 * b + r22
+    ga = r20 * a
+    g_min = g_row + float(ga.min())
+    g_max = g_row + float(ga.max())
+    z_hi = params.max_range
+    # z * g is increasing in g (z > 0) and linear in z: test the corners of [z_lo, z_hi] x [g_min, g_max].
+    row_pass = (z_lo * g_min > c) & (z_hi * g_min > c)
+    row_fail = (z_lo * g_max <= c) & (z_hi * g_max <= c)
+    return row_pass, row_fail, g_row, ga, c
+
+
 def _apply_ground_mask(
     mask: np.ndarray,
     z: np.ndarray,
@@ -355,18 +429,10 @@ def _apply_ground_mask(
     height: float,
     params: FilterParams,
 ) -> None:
-    """Clear ``mask`` where world z <= ground_mask: world z = height + z * g(u, v), g linear in a, b."""
-    c = params.ground_mask - height
-    r20, r21, r22 = (float(x) for x in rotation_z)
-    g_row = r21 * geo.b + r22
-    ga = r20 * geo.a
-    g_min = g_row + float(ga.min())
-    g_max = g_row + float(ga.max())
-    z_lo = float(geo.lo[0, 0])
-    z_hi = params.max_range
-    # z * g is increasing in g (z > 0) and linear in z: test the corners of [z_lo, z_hi] x [g_min, g_max].
-    row_pass = (z_lo * g_min > c) & (z_hi * g_min > c)
-    row_fail = (z_lo * g_max <= c) & (z_hi * g_max <= c)
+    """Clear ``mask`` where world z <= ground_mask (see :func:`_ground_rows`)."""
+    row_pass, row_fail, g_row, ga, c = _ground_rows(
+        geo.a, geo.b, float(geo.lo[0, 0]), rotation_z, height, params
+    )
     mask[row_fail] = 0
     test = np.flatnonzero(~(row_pass | row_fail))
     if len(test) == 0:
@@ -383,6 +449,8 @@ def filter_frame(
     intrinsics: CameraIntrinsics,
     T_world_optical: np.ndarray,  # noqa: N803  (the conventional name of a transform)
     params: FilterParams = FilterParams(),
+    *,
+    compiled: bool = True,
 ) -> np.ndarray:
     """The paper's filtered cloud P_c of one depth frame, in the world frame, float64 ``(M, 3)``.
 
@@ -390,6 +458,8 @@ def filter_frame(
     metres) and world z > ``ground_mask``; drops NaN, +-Inf and zero depth; returns the centroid of each
     occupied optical-frame voxel of edge ``voxel_size``, mapped by ``T_world_optical`` (4x4, world from
     optical). Rows are in voxel-index order. See the module docstring for how it is made fast.
+    ``compiled`` runs the C kernel (:mod:`flie_bt.perception.kernels`) when it builds; False (or no C
+    compiler) runs the numpy path, the same voxels with centroids equal to float64 rounding.
     """
     depth = _check_depth(depth, intrinsics)
     transform = np.asarray(T_world_optical, dtype=np.float64)
@@ -400,13 +470,69 @@ def filter_frame(
     z = depth[::s, ::s] if s > 1 else depth
     rotation, translation = transform[:3, :3], transform[:3, 3]
 
+    lib = kernels.library() if compiled and geo.n_bins <= _MAX_KERNEL_BINS else None
+    run = _filter if lib is None else functools.partial(_filter_compiled, lib)
     ws = geo.workspace
     if ws.lock.acquire(blocking=False):
         try:
-            return _filter(z, geo, rotation, translation, params, ws.cached)
+            return run(z, geo, rotation, translation, params, ws.cached(lib is not None))
         finally:
             ws.lock.release()
-    return _filter(z, geo, rotation, translation, params, ws.buffers())
+    return run(z, geo, rotation, translation, params, ws.buffers(lib is not None))
+
+
+def _filter_compiled(
+    lib: ctypes.CDLL,
+    depth: np.ndarray,
+    geo: _Geometry,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    params: FilterParams,
+    buf: dict[str, np.ndarray],
+) -> np.ndarray:
+    """:func:`_filter` in one C pass (``kernels.c``: ``flie_voxel_filter``): the same bounds, keys and
+    bins in the same float32 arithmetic, each voxel's sums in float64 registers of its own bin."""
+    z = depth
+    if z.dtype != np.float32 or not z.flags.c_contiguous:
+        z = buf["z"]
+        np.copyto(z, depth, casting="unsafe")
+    img = geo.image_order
+    lo = float(geo.lo[0, 0])
+    row_pass, row_fail, g_row, ga, c = _ground_rows(
+        img.a, geo.b, lo, rotation[2], float(translation[2]), params
+    )
+    row_mode = np.where(row_fail, 0, np.where(row_pass, 1, 2)).astype(np.uint8)
+    wx, wy, const = geo.weights
+    h, w = z.shape
+    out = buf["out"]
+    m = lib.flie_voxel_filter(
+        z.ctypes.data,
+        h,
+        w,
+        img.ax.ctypes.data,
+        img.hi.ctypes.data,
+        lo,
+        img.by.ctypes.data,
+        geo.inv_leaf,
+        row_mode.ctypes.data,
+        g_row.ctypes.data,
+        ga.ctypes.data,
+        c,
+        int(wx),
+        int(wy),
+        int(const),
+        geo.n_bins,
+        geo.block,
+        buf["acc"].ctypes.data,
+        buf["occupied"].ctypes.data,
+        buf["key"].ctypes.data,
+        buf["xs"].ctypes.data,
+        buf["ys"].ctypes.data,
+        buf["zs"].ctypes.data,
+        params.voxel_size,
+        out.ctypes.data,
+    )
+    return out[:m] @ rotation.T + translation
 
 
 def _filter(

@@ -1,0 +1,93 @@
+/* Perception's compiled kernels (flie_bt/perception/kernels.py loads them with ctypes).
+
+   flie_voxel_filter: flie_bt.perception.cloud's depth filter in one pass over the frame.
+   flie_unique_matches: flie_bt.perception.scene's matcher over the Hamming key matrix.
+   Both compute what the numpy paths compute, in the same float32 arithmetic where those decide
+   (bounds, voxel keys, the ratio test); compiled with -ffp-contract=off so no product is fused. */
+
+#include <stdint.h>
+#include <string.h>
+
+/* floor of a float known to lie well inside int range, exact, and vectorisable (no SSE4.1 needed). */
+static inline int32_t floor_i(float x) {
+  int32_t t = (int32_t)x;
+  return t - (x < (float)t);
+}
+
+/* One row's voxel keys, image order: the bin of each kept pixel, a trash slot nbins + (u & 15) for
+   the others (rejected, NaN, Inf, 0). ground: test world z > ground (z * g > c, g = g_row + ga[u] in
+   float32) on this row. Branch-free, so the compiler vectorises it. */
+static inline void row_keys(const float *restrict src, int32_t w, const float *restrict ax,
+    const float *restrict hi, float lo, float byv, float inv_leaf, int ground, double grow,
+    const double *restrict ga, float c, int32_t wx, int32_t wy, int32_t konst, int32_t nbins,
+    int32_t *restrict key, float *restrict xs, float *restrict ys, float *restrict zs) {
+  for (int32_t u = 0; u < w; ++u) {
+    float z = src[u];
+    int32_t ok = (z >= lo) & (z <= hi[u]);
+    if (ground) ok &= z * (float)(grow + ga[u]) > c;
+    float zk = ok ? z : 0.0f;
+    float x = zk * ax[u], y = zk * byv;
+    int32_t k = floor_i(x) * wx + floor_i(y) * wy + floor_i(zk * inv_leaf) + konst;
+    ok &= (uint32_t)k < (uint32_t)nbins;  /* always, by the key ranges; kept for memory safety */
+    key[u] = ok ? k : nbins + (u & 15);
+    xs[u] = x;
+    ys[u] = y;
+    zs[u] = zk;
+  }
+}
+
+/* The centroids of the occupied voxels of a (h, w) float32 depth frame, optical frame, in bin order:
+   out[i] = (sum x * leaf / n, sum y * leaf / n, sum z / n), x and y in voxels (float32 z * ax, z * by).
+   row_mode[v]: 0 the ground mask rejects the row, 1 accepts it, 2 test its pixels. Pixels are summed
+   in the scatter order of cloud._scatter_block (block columns; consecutive adds hit different voxels,
+   so none waits on the one before). acc ((nbins + 16) x 4 doubles: n, sum x, sum y, sum z) and
+   occupied ((nbins + 16 + 63) / 64 words) are all zero on entry and are left so. Returns the count. */
+int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, const float *ax, const float *hi,
+    float lo, const float *by, float inv_leaf, const uint8_t *row_mode, const double *g_row,
+    const double *ga, float c, int32_t wx, int32_t wy, int32_t konst, int32_t nbins, int32_t block,
+    double *restrict acc, uint64_t *restrict occupied, int32_t *key, float *xs, float *ys, float *zs,
+    double leaf, double *restrict out) {
+  const int32_t nq = w / block;
+  for (int32_t v = 0; v < h; ++v) {
+    if (row_mode[v] == 0) continue;
+    if (row_mode[v] == 2)
+      row_keys(depth + (int64_t)v * w, w, ax, hi, lo, by[v], inv_leaf, 1, g_row[v], ga, c, wx, wy,
+          konst, nbins, key, xs, ys, zs);
+    else
+      row_keys(depth + (int64_t)v * w, w, ax, hi, lo, by[v], inv_leaf, 0, 0.0, ga, c, wx, wy, konst,
+          nbins, key, xs, ys, zs);
+    for (int32_t q = 0; q < nq; ++q) {
+      for (int32_t r = 0; r < block; ++r) {
+        const int32_t u = r * nq + q;
+        const int32_t k = key[u];
+        double *a = acc + 4 * (int64_t)k;
+        if (a[0] == 0.0) occupied[k >> 6] |= (uint64_t)1 << (k & 63);
+        a[0] += 1.0;
+        a[1] += xs[u];
+        a[2] += ys[u];
+        a[3] += zs[u];
+      }
+    }
+  }
+  int64_t m = 0;
+  const int32_t nwords = (nbins + 16 + 63) / 64;
+  for (int32_t i = 0; i < nwords; ++i) {
+    uint64_t bits = occupied[i];
+    if (!bits) continue;
+    occupied[i] = 0;
+    while (bits) {
+      const int64_t k = (int64_t)i * 64 + __builtin_ctzll(bits);
+      bits &= bits - 1;
+      double *a = acc + 4 * k;
+      if (k < nbins) {
+        const double n = a[0];
+        out[3 * m] = a[1] * leaf / n;
+        out[3 * m + 1] = a[2] * leaf / n;
+        out[3 * m + 2] = a[3] / n;
+        ++m;
+      }
+      a[0] = a[1] = a[2] = a[3] = 0.0;
+    }
+  }
+  return m;
+}
