@@ -22,7 +22,7 @@ as on a real sensor.
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
 a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
-with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_keys``). Baseline
+with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_product``). Baseline
 (``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
 from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
 ``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
@@ -94,6 +94,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
+from flie_bt.perception import kernels  # noqa: E402
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import (  # noqa: E402
     FilterParams,
@@ -108,7 +109,13 @@ from flie_bt.perception.cloud import (  # noqa: E402
     nearest_point,
     voxel_downsample,
 )
-from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _query_rows  # noqa: E402
+from flie_bt.perception.scene import (  # noqa: E402
+    _DIGIT_MASK,
+    SceneRecognizer,
+    _candidate_rows,
+    _query_rows,
+    _unique_matches,
+)
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -493,19 +500,22 @@ def main() -> None:
     candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
     recognizer = SceneRecognizer()
     previous = SceneRecognizer(packed=False)  # the ±1 product over all 256 bits
-    for r in (recognizer, previous):
+    numpy_path = SceneRecognizer(compiled=False)  # the packed product, rows and matcher in numpy
+    for r in (recognizer, previous, numpy_path):
         r.set_query(query)
     textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
     similarity, n_matches, n_desc = recognizer.score(candidate)
     print(
         f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), previous (±1 product) γ = "
-        f"{previous.score(candidate)[0]:.3f}, textbook γ = {textbook.score(candidate):.3f}, "
+        f"{previous.score(candidate)[0]:.3f}, numpy path γ = {numpy_path.score(candidate)[0]:.3f}, "
+        f"textbook γ = {textbook.score(candidate):.3f}, "
         f"self γ = {recognizer.score(query)[0]:.3f}"
     )
     score = lambda: recognizer.score(candidate)  # noqa: E731
     orb_repeats, orb_baseline_repeats = max(30, args.repeats // 4), max(10, args.baseline_repeats)
     timing = interleaved(score, lambda: previous.score(candidate), orb_repeats, orb_baseline_repeats)
     vs_textbook = interleaved(score, lambda: textbook.score(candidate), orb_repeats, orb_baseline_repeats)
+    vs_numpy = interleaved(score, lambda: numpy_path.score(candidate), orb_repeats, orb_repeats // 2)
     orb = cv2.ORB_create(nfeatures=recognizer.n_features)
     gray = cv2.cvtColor(candidate, cv2.COLOR_RGB2GRAY)
     _, desc_c = orb.detectAndCompute(gray, None)
@@ -514,9 +524,28 @@ def main() -> None:
     detect = interleaved(lambda: orb.detectAndCompute(gray, None), score, 40, 10)
     gemm = interleaved(lambda: rows_c @ rows_q.T, score, 40, 10)
     gflops = 2.0 * len(rows_c) * len(rows_q) * rows_c.shape[1] / gemm.cpu_ms * 1e-6
+    lib = kernels.library()
+    stages: list[tuple[str, Timing]] = []
+    if lib is not None:  # the compiled stages against their numpy versions, on the same inputs
+        product = (rows_c @ rows_q.T).astype(np.float32)
+
+        def numpy_matches() -> int:
+            keys = np.bitwise_and(product.view(np.int32), _DIGIT_MASK)
+            return _unique_matches(keys, 128 * 256, 128, recognizer.max_distance, recognizer.ratio)
+
+        stages = [
+            (
+                "matcher (distances from the product's bits, row best, column max, second best)",
+                interleaved(lambda: recognizer._kernel_matches(lib, product), numpy_matches, 60, 30),
+            ),
+        ]
     figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
     figures.append(figure("orb_score_848x480_vs_textbook", vs_textbook))
+    figures.append(figure("orb_score_848x480_vs_numpy", vs_numpy))
     print(f"  ORB score: recogniser {timing.text()} (previous: the ±1 product)")
+    print(f"  ORB score: recogniser {vs_numpy.text()} (the numpy path)")
+    for label, t in stages:
+        print(f"    stage, {label}: C {t.wall_ms:.3f} ms, numpy {t.base_wall_ms:.3f} ms")
     print(f"  ORB score: recogniser {vs_textbook.text()} (textbook OpenCV)")
     print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
     print(

@@ -17,6 +17,7 @@ from scene_images import (
     view_width_m,
 )
 
+from flie_bt.perception import kernels
 from flie_bt.perception.scene import SceneRecognizer, SceneResult, _Features
 
 TEXTURE_SHAPE = (640, 3200)  # 1.28 m x 6.4 m of facade at 2 mm a texel
@@ -81,15 +82,22 @@ def _descriptor_sets(rng):
         yield query, candidate
 
 
+def _needs_kernel():
+    if kernels.library() is None:
+        pytest.skip("no working C compiler on this machine")
+
+
 @pytest.mark.parametrize("ratio", [0.8, 1.0, None])
 @pytest.mark.parametrize("max_distance", [0, 64, 256])
 def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_distance):
+    _needs_kernel()
     rng = np.random.default_rng(7)
-    packed = SceneRecognizer(max_distance=max_distance, ratio=ratio)
+    compiled = SceneRecognizer(max_distance=max_distance, ratio=ratio)
+    packed = SceneRecognizer(max_distance=max_distance, ratio=ratio, compiled=False)
     unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False)
     for query, candidate in _descriptor_sets(rng):
         expected = _reference_matches(candidate, query, max_distance, ratio)
-        for recognizer in (packed, unpacked):
+        for recognizer in (compiled, packed, unpacked):
             recognizer._start_loop(_Features(query))
             assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
 
@@ -110,11 +118,13 @@ def test_full_bit_pairs_are_left_to_the_unpacked_product(candidate_byte, query_b
 
 @pytest.mark.parametrize("name", FAMILIES)
 def test_packed_and_unpacked_products_score_views_alike(textures, query_views, name):
-    packed = _recognizer_with_query(query_views[name])
+    _needs_kernel()
+    compiled = _recognizer_with_query(query_views[name])
+    packed = _recognizer_with_query(query_views[name], compiled=False)
     unpacked = _recognizer_with_query(query_views[name], packed=False)
     for k, offset in enumerate((0.0, 0.1, STEP_M, 1.0)):
         view = render_view(textures[name], START_M + offset, noise_seed=10 + k)
-        assert packed.score(view) == unpacked.score(view)
+        assert compiled.score(view) == packed.score(view) == unpacked.score(view)
 
 
 # ---------------------------------------------------------------------------------------------- similarity

@@ -8,6 +8,16 @@
 #include <stdint.h>
 #include <string.h>
 
+/* On x86-64 Linux each kernel is compiled twice, for AVX2 and for the baseline, and the loader picks
+   one for the CPU it runs on (an ifunc): the vectorised loops run ~2x faster on 8 lanes, and a cached
+   library stays right on any x86-64 machine. Both compute bit for bit the same (no float reduction is
+   vectorised; -ffp-contract=off). */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
+#define FLIE_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define FLIE_CLONES
+#endif
+
 /* floor of a float known to lie well inside int range, exact, and vectorisable (no SSE4.1 needed). */
 static inline int32_t floor_i(float x) {
   int32_t t = (int32_t)x;
@@ -42,7 +52,7 @@ static inline void row_keys(const float *restrict src, int32_t w, const float *r
    in the scatter order of cloud._scatter_block (block columns; consecutive adds hit different voxels,
    so none waits on the one before). acc ((nbins + 16) x 4 doubles: n, sum x, sum y, sum z) and
    occupied ((nbins + 16 + 63) / 64 words) are all zero on entry and are left so. Returns the count. */
-int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, const float *ax, const float *hi,
+FLIE_CLONES int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, const float *ax, const float *hi,
     float lo, const float *by, float inv_leaf, const uint8_t *row_mode, const double *g_row,
     const double *ga, float c, int32_t wx, int32_t wy, int32_t konst, int32_t nbins, int32_t block,
     double *restrict acc, uint64_t *restrict occupied, int32_t *key, float *xs, float *ys, float *zs,
@@ -90,4 +100,51 @@ int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, const float 
     }
   }
   return m;
+}
+
+/* Unique matches from the packed Hamming product of scene.SceneRecognizer._packed_product: n x m float32
+   whose bit patterns hold 256 - d (d the Hamming distance) in bits 7-15. A candidate row i counts when
+   its best query column j (the first of the row's largest) has no larger value in its column (the
+   cross-check), d <= max_distance and, with ratio > 0 and m > 1, 2 d < ratio * 2 d2 in float32 (d2 the
+   distance of the row's second best, another column); each query column counts once. colmax (m),
+   best (n), second (n) and seen (m) are work space. scene._unique_matches computes the same in numpy. */
+FLIE_CLONES int32_t flie_unique_matches(const float *product, int32_t n, int32_t m, int32_t max_distance,
+    float ratio, int32_t *restrict colmax, int32_t *restrict best, int32_t *restrict second,
+    uint8_t *restrict seen) {
+  const uint32_t *bits = (const uint32_t *)product;
+  for (int32_t j = 0; j < m; ++j) colmax[j] = -1;
+  for (int32_t i = 0; i < n; ++i) {
+    const uint32_t *row = bits + (int64_t)i * m;
+    /* code = (256 - d) << 15 | (32767 - j): the largest code is the row's largest value, leftmost. */
+    int32_t top = -1;
+    for (int32_t j = 0; j < m; ++j) {
+      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
+      colmax[j] = digit > colmax[j] ? digit : colmax[j];
+      const int32_t code = (digit << 15) | (32767 - j);
+      top = code > top ? code : top;
+    }
+    const int32_t jbest = 32767 - (top & 0x7FFF);
+    int32_t next = -1;  /* the largest value of the other columns (two loops: both vectorise) */
+    for (int32_t j = 0; j < jbest; ++j) {
+      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
+      next = digit > next ? digit : next;
+    }
+    for (int32_t j = jbest + 1; j < m; ++j) {
+      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
+      next = digit > next ? digit : next;
+    }
+    best[i] = top;
+    second[i] = next;
+  }
+  memset(seen, 0, (size_t)m);
+  int32_t count = 0;
+  for (int32_t i = 0; i < n; ++i) {
+    const int32_t digit = best[i] >> 15, j = 32767 - (best[i] & 0x7FFF);
+    const int32_t d = 256 - digit;
+    if (digit < colmax[j] || d > max_distance) continue;
+    if (ratio > 0.0f && m > 1 && !((float)(2 * d) < ratio * (float)(2 * (256 - second[i])))) continue;
+    count += !seen[j];
+    seen[j] = 1;
+  }
+  return count;
 }

@@ -2,7 +2,9 @@
 :mod:`flie_bt.native` and loaded with ctypes.
 
 Why: the depth filter's exact numpy pipeline needs ~18 passes over the frame and three scatter-adds
-(~5 ms at 848x480); the kernel does it in one pass (``python benchmarks/perception.py`` times both).
+(~5 ms at 848x480); the kernel does it in one pass. The ORB matcher's row maxima, column maxima and
+second bests take three numpy passes over the 1000 x 1000 product; the kernel one, reading the distances
+straight from the product's bits (``python benchmarks/perception.py`` times both against numpy).
 :func:`library` is None (one warning per process) when no C compiler works; the callers then run their
 numpy paths, which stay the reference the tests compare the kernels with.
 """
@@ -32,6 +34,8 @@ _SIGNATURES = {
         ctypes.c_int64,
         [_P, _I, _I, _P, _P, _F, _P, _F, _P, _P, _P, _F, _I, _I, _I, _I, _I, _P, _P, _P, _P, _P, _P, _D, _P],
     ),
+    # product, n, m, max_distance, ratio, colmax, best, second, seen
+    "flie_unique_matches": (ctypes.c_int32, [_P, _I, _I, _I, _F, _P, _P, _P, _P]),
 }
 
 

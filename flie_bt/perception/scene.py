@@ -32,10 +32,13 @@ lives in one method, ``SceneRecognizer._featureless``, which marks the result ``
 fallback for a dark or blurred camera (a full turn of the heading since I_q, issue 7) is SceneRecog's, which
 knows the capture poses.
 
-The module is pure (numpy and OpenCV only). Hamming distances come from one float32 matrix product (BLAS
-runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming matcher with
-cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the product is
-half as long as one over ±1-unpacked bits; see ``SceneRecognizer._packed_keys`` for why it is exact.
+The module is pure (numpy and OpenCV, and a C kernel). Hamming distances come from one float32 matrix
+product (BLAS runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming
+matcher with cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the
+product is half as long as one over ±1-unpacked bits; see ``SceneRecognizer._packed_product`` for why
+it is exact. The matcher's row maxima, column maxima and second bests are one pass of a compiled loop
+over the product (``flie_unique_matches`` in ``kernels.c``; the numpy path, :func:`_unique_matches`,
+without a C compiler: the same count).
 
 Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
 the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
@@ -50,6 +53,8 @@ from typing import Any
 
 import cv2
 import numpy as np
+
+from flie_bt.perception import kernels
 
 __all__ = ["SceneRecognizer", "SceneResult"]
 
@@ -88,6 +93,7 @@ _PAIR_BITS = (0xAA, 0x55)
 _POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.float32)
 _PACKED_WIDTH = 128 + 2  # a packed row: the bit pairs, then two popcount columns
 _DIGIT_MASK = 0x1FF << 7  # bits 7-15 of a packed product: 128 (256 - Hamming distance)
+_MAX_KERNEL_QUERY = 1 << 15  # the kernel codes a query column in 15 bits
 
 
 class SceneRecognizer:
@@ -104,8 +110,10 @@ class SceneRecognizer:
         ratio: Lowe's ratio: best distance must be < ratio x second best (None disables the test).
         min_descriptors: fewer descriptors than this on the candidate or the query make it featureless.
         orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
-        packed: match on the packed product (:meth:`_packed_keys`); False multiplies ±1-unpacked bits
+        packed: match on the packed product (:meth:`_packed_product`); False multiplies ±1-unpacked bits
             (the previous path, twice the work: ``benchmarks/perception.py`` times one against the other).
+        compiled: match the packed product in the C kernel when it builds; False runs the numpy path
+            (the same matches).
     """
 
     def __init__(
@@ -121,6 +129,7 @@ class SceneRecognizer:
         min_descriptors: int = 10,
         orb_options: Mapping[str, Any] | None = None,
         packed: bool = True,
+        compiled: bool = True,
     ) -> None:
         if n_features < 1:
             raise ValueError(f"n_features must be >= 1, got {n_features}")
@@ -150,10 +159,12 @@ class SceneRecognizer:
         self.min_descriptors = int(min_descriptors)
         self._orb = cv2.ORB_create(nfeatures=self.n_features, **dict(orb_options or {}))
         self.packed = bool(packed)
+        self.compiled = bool(compiled)
         self._query: _Features | None = None
         self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)
         self._query_bit_counts = (0, 0)
         self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffer
+        self._work = np.empty(0, np.int32)  # the kernel's work space, reused
         self._scores: list[float] = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -275,7 +286,12 @@ class SceneRecognizer:
         if candidate.count == 0 or query.count == 0:
             return 0
         if self.packed and self._packing_is_exact(candidate.descriptors):
-            keys, top, scale = self._packed_keys(candidate.descriptors), 128 * 256, 128
+            product = self._packed_product(candidate.descriptors)
+            lib = kernels.library() if self.compiled and query.count < _MAX_KERNEL_QUERY else None
+            if lib is not None:
+                return self._kernel_matches(lib, product)
+            keys = product.view(np.int32)
+            keys, top, scale = np.bitwise_and(keys, _DIGIT_MASK, out=keys), 128 * 256, 128
         else:
             signs_q = _signs(query.descriptors) if self.packed else self._query_rows
             keys = _signs(candidate.descriptors) @ signs_q.T  # 256 - 2 x distance, exact in float32
@@ -284,7 +300,7 @@ class SceneRecognizer:
 
     def _packing_is_exact(self, candidate: np.ndarray) -> bool:
         """Whether the packed product's junk sums stay in their digits: Z <= 127 and X <= 126 (see
-        :meth:`_packed_keys`). Z is at most the candidate's count of set h bits and the query row's of
+        :meth:`_packed_product`). Z is at most the candidate's count of set h bits and the query row's of
         set l bits, X the same with h and l swapped; only rows with (almost) all 128 set reach the bounds,
         which ORB never makes (about half its bits are set), and then the ±1 product is used."""
         query_low, query_high = self._query_bit_counts
@@ -293,8 +309,23 @@ class SceneRecognizer:
         high, low = (_POPCOUNT[np.bitwise_and(candidate, bits)].sum(axis=1).max() for bits in _PAIR_BITS)
         return min(high, query_low) <= 127 and min(low, query_high) <= 126
 
-    def _packed_keys(self, candidate: np.ndarray) -> np.ndarray:
-        """128 (256 - Hamming distance) for every candidate x query pair, int32, in a reused buffer.
+    def _kernel_matches(self, lib: Any, product: np.ndarray) -> int:
+        """:func:`_unique_matches` on the packed product, in C (``flie_unique_matches``)."""
+        n, m = product.shape
+        if self._work.size < 2 * (n + m):
+            self._work = np.empty(2 * (n + m), np.int32)
+        work = self._work.ctypes.data
+        colmax, best, second, seen = work, work + 4 * m, work + 4 * (m + n), work + 4 * (m + 2 * n)
+        ratio = 0.0 if self.ratio is None else self.ratio
+        return int(
+            lib.flie_unique_matches(
+                product.ctypes.data, n, m, self.max_distance, ratio, colmax, best, second, seen
+            )
+        )
+
+    def _packed_product(self, candidate: np.ndarray) -> np.ndarray:
+        """The packed product of every candidate x query pair, float32, in a reused buffer: bits 7-15
+        of each float's bit pattern are 128 (256 - Hamming distance).
 
         Two bits (h, l) of a candidate row become one float ``h + 256 l``; the query's matching pair
         becomes ``256 h' + l'``, and two more columns carry the popcounts p, p' and a bias. A row of the
@@ -312,11 +343,9 @@ class SceneRecognizer:
         n, m = len(candidate), len(self._query_rows)
         if self._product.size < n * m:
             self._product = np.empty(n * m, np.float32)
-        product = np.matmul(
+        return np.matmul(
             _candidate_rows(candidate), self._query_rows.T, out=self._product[: n * m].reshape(n, m)
         )
-        keys = product.view(np.int32)
-        return np.bitwise_and(keys, _DIGIT_MASK, out=keys)
 
 
 def _candidate_rows(descriptors: np.ndarray) -> np.ndarray:
