@@ -438,16 +438,15 @@ def main() -> None:
         pose_f, poi_f = fast_step(frame, params, planner)
         _, poi_n = fast_step(frame, params, planner, compiled=False)
         numpy_cloud = filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=False)
-        assert numpy_cloud.shape == cloud.shape, "the kernel and the numpy path keep different voxels"
+        assert np.array_equal(numpy_cloud, cloud), "the kernel and the numpy path differ"
         pose_l, poi_l = literal_step(frame, params, planner)
         print(
             f"{frame.name}: {valid.sum()} valid pixels, P_c {len(cloud)} voxels; "
             f"POI fast {np.round(poi_f, 3)} literal {np.round(poi_l, 3)} "
             f"(|diff| {np.linalg.norm(poi_f - poi_l) * 1e3:.1f} mm); next pose |diff| "
             f"{np.linalg.norm(pose_f.position - pose_l.position) * 1e3:.1f} mm, "
-            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg; kernel against numpy path: "
-            f"centroids |diff| <= {np.abs(cloud - numpy_cloud).max():.1e} m, POI |diff| "
-            f"{np.linalg.norm(poi_f - poi_n):.1e} m"
+            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg; kernel and numpy path: the "
+            f"same P_c and POI, bit for bit ({np.array_equal(poi_f, poi_n)})"
         )
         kernel = interleaved(
             lambda f=frame: fast_step(f, params, planner),

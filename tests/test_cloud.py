@@ -412,12 +412,23 @@ def test_kernel_equals_the_numpy_path_on_noisy_full_frames(kind, stride):
     assert (~(row_pass | row_fail)).sum() > 10  # the ground mask is tested pixel by pixel on some rows
     fast = filter_frame(depth, D455, pose, params)
     slow = filter_frame(depth, D455, pose, params, compiled=False)
-    assert fast.shape == slow.shape and len(fast) > 300
-    # Voxel for voxel (rows in bin order); the numpy path's float64 sums, count packed with the sum of
-    # z, round ~1e-9 m: the kernel sums each voxel's own.
-    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-8)
+    assert len(fast) > 300
+    # Voxel for voxel, bit for bit: the same keys, the same float64 sums added in the same order.
+    np.testing.assert_array_equal(fast, slow)
     again = filter_frame(depth, D455, pose, params)  # the kernel's accumulators come back zeroed
     np.testing.assert_array_equal(again, fast)
+
+
+def test_the_baseline_build_equals_the_default_one(monkeypatch):
+    """On x86-64 the default library picks an AVX2 clone at load; the baseline code alone (as on a CPU
+    without AVX2) gives the very same cloud."""
+    build = kernels.library
+    if build() is None or build(("-DFLIE_NO_CLONES",)) is None:
+        pytest.skip("no working C compiler on this machine")
+    depth, pose = noisy_frame("clutter", np.random.default_rng(6))
+    default = filter_frame(depth, D455, pose)
+    monkeypatch.setattr(kernels, "library", lambda: build(("-DFLIE_NO_CLONES",)))
+    np.testing.assert_array_equal(filter_frame(depth, D455, pose), default)
 
 
 def test_no_compiler_runs_the_numpy_path_with_one_warning(tmp_path, monkeypatch, caplog):

@@ -102,6 +102,19 @@ def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_dis
             assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
 
 
+def test_the_baseline_build_counts_the_reference_matches(monkeypatch):
+    """The kernels' baseline x86-64 code alone (no AVX2 clone) matches as the default library does."""
+    build = kernels.library
+    if build() is None or build(("-DFLIE_NO_CLONES",)) is None:
+        pytest.skip("no working C compiler on this machine")
+    monkeypatch.setattr(kernels, "library", lambda: build(("-DFLIE_NO_CLONES",)))
+    recognizer = SceneRecognizer()
+    for query, candidate in _descriptor_sets(np.random.default_rng(8)):
+        recognizer._start_loop(_Features(query))
+        expected = _reference_matches(candidate, query, recognizer.max_distance, recognizer.ratio)
+        assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
+
+
 @pytest.mark.parametrize(
     "candidate_byte, query_byte, distance", [(0xAA, 0x55, 256), (0xAA, 0xFF, 128), (0xFF, 0xAA, 128)]
 )

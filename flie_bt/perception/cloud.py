@@ -35,10 +35,10 @@ few milliseconds because it never materialises the points it will throw away:
 * So by default the whole filter runs as one C loop (``kernels.c``, compiled at first use by
   :mod:`flie_bt.native`; ``compiled=False`` or no C compiler runs the numpy path): per row, a
   vectorised pass makes each pixel's bounds, ground test and bin in the same float32 arithmetic, then
-  the row's pixels are added, in the scatter order above, into per-voxel count and float64 sums; the
-  occupied voxels come out of a bitmap in bin order. Same voxels, same rows; the centroids differ from
-  the numpy path's by its float64 rounding only (~1e-9 m: it packs the count with the sum of z).
-  About 1.5 ms a frame (``python benchmarks/perception.py`` times both in one run).
+  the row's pixels are added, in the scatter order above, into each voxel's three float64 sums (no
+  per-pixel frame is written; rejected pixels go to 16 trash slots); the occupied voxels come out of a bitmap
+  in bin order. The same cloud as the numpy path's, bit for bit (the same sums in the same order).
+  About 1-1.5 ms a frame (``python benchmarks/perception.py`` times both in one run).
 
 The arithmetic is float32 (the sensor's own precision); a point within ~1e-7 relative of a voxel face
 or a bound may land on either side of it. The result equals
@@ -242,7 +242,7 @@ class _Workspace:
             nb = self.n_bins
             return {
                 "z": np.empty((h, w), np.float32),  # a contiguous float32 copy, when the frame is not
-                "acc": np.zeros((nb + 16, 4)),  # n, sum x, sum y, sum z per bin, 16 trash bins
+                "acc": np.zeros((nb + 16, 3)),  # sum z + pack, sum x, sum y per bin; 16 trash bins
                 "occupied": np.zeros((nb + 16 + 63) // 64, np.uint64),
                 "key": np.empty(w, np.int32),
                 "xs": np.empty(w, np.float32),
@@ -459,7 +459,7 @@ def filter_frame(
     occupied optical-frame voxel of edge ``voxel_size``, mapped by ``T_world_optical`` (4x4, world from
     optical). Rows are in voxel-index order. See the module docstring for how it is made fast.
     ``compiled`` runs the C kernel (:mod:`flie_bt.perception.kernels`) when it builds; False (or no C
-    compiler) runs the numpy path, the same voxels with centroids equal to float64 rounding.
+    compiler) runs the numpy path: the same result, bit for bit.
     """
     depth = _check_depth(depth, intrinsics)
     transform = np.asarray(T_world_optical, dtype=np.float64)
@@ -530,6 +530,7 @@ def _filter_compiled(
         buf["ys"].ctypes.data,
         buf["zs"].ctypes.data,
         params.voxel_size,
+        geo.pack,
         out.ctypes.data,
     )
     return out[:m] @ rotation.T + translation

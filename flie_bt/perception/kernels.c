@@ -11,8 +11,8 @@
 /* On x86-64 Linux each kernel is compiled twice, for AVX2 and for the baseline, and the loader picks
    one for the CPU it runs on (an ifunc): the vectorised loops run ~2x faster on 8 lanes, and a cached
    library stays right on any x86-64 machine. Both compute bit for bit the same (no float reduction is
-   vectorised; -ffp-contract=off). */
-#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__)
+   vectorised; -ffp-contract=off); -DFLIE_NO_CLONES builds the baseline alone (the tests compare). */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__) && !defined(FLIE_NO_CLONES)
 #define FLIE_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define FLIE_CLONES
@@ -50,13 +50,15 @@ static inline void row_keys(const float *restrict src, int32_t w, const float *r
    out[i] = (sum x * leaf / n, sum y * leaf / n, sum z / n), x and y in voxels (float32 z * ax, z * by).
    row_mode[v]: 0 the ground mask rejects the row, 1 accepts it, 2 test its pixels. Pixels are summed
    in the scatter order of cloud._scatter_block (block columns; consecutive adds hit different voxels,
-   so none waits on the one before). acc ((nbins + 16) x 4 doubles: n, sum x, sum y, sum z) and
-   occupied ((nbins + 16 + 63) / 64 words) are all zero on entry and are left so. Returns the count. */
+   so none waits on the one before), as cloud._centroids sums them, and into the same float64 sums
+   (z + pack, the count riding on the sum of z; x; y): the same centroids, bit for bit. acc
+   ((nbins + 16) x 3 doubles) and occupied ((nbins + 16 + 63) / 64 words) are all zero on entry and
+   are left so. Returns the count. */
 FLIE_CLONES int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, const float *ax, const float *hi,
     float lo, const float *by, float inv_leaf, const uint8_t *row_mode, const double *g_row,
     const double *ga, float c, int32_t wx, int32_t wy, int32_t konst, int32_t nbins, int32_t block,
     double *restrict acc, uint64_t *restrict occupied, int32_t *key, float *xs, float *ys, float *zs,
-    double leaf, double *restrict out) {
+    double leaf, double pack, double *restrict out) {
   const int32_t nq = w / block;
   for (int32_t v = 0; v < h; ++v) {
     if (row_mode[v] == 0) continue;
@@ -70,12 +72,11 @@ FLIE_CLONES int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, 
       for (int32_t r = 0; r < block; ++r) {
         const int32_t u = r * nq + q;
         const int32_t k = key[u];
-        double *a = acc + 4 * (int64_t)k;
+        double *a = acc + 3 * (int64_t)k;
         if (a[0] == 0.0) occupied[k >> 6] |= (uint64_t)1 << (k & 63);
-        a[0] += 1.0;
+        a[0] += (double)zs[u] + pack;
         a[1] += xs[u];
         a[2] += ys[u];
-        a[3] += zs[u];
       }
     }
   }
@@ -88,15 +89,15 @@ FLIE_CLONES int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, 
     while (bits) {
       const int64_t k = (int64_t)i * 64 + __builtin_ctzll(bits);
       bits &= bits - 1;
-      double *a = acc + 4 * k;
+      double *a = acc + 3 * k;
       if (k < nbins) {
-        const double n = a[0];
+        const double n = (double)(int64_t)(a[0] / pack + 0.25); /* floor: positive */
         out[3 * m] = a[1] * leaf / n;
         out[3 * m + 1] = a[2] * leaf / n;
-        out[3 * m + 2] = a[3] / n;
+        out[3 * m + 2] = (a[0] - n * pack) / n;
         ++m;
       }
-      a[0] = a[1] = a[2] = a[3] = 0.0;
+      a[0] = a[1] = a[2] = 0.0;
     }
   }
   return m;

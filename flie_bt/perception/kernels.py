@@ -29,10 +29,37 @@ _F = ctypes.c_float
 _D = ctypes.c_double
 _SIGNATURES = {
     # depth, h, w, ax, hi, lo, by, inv_leaf, row_mode, g_row, ga, c, wx, wy, konst, nbins, block,
-    # acc, occupied, key, xs, ys, zs, leaf, out
+    # acc, occupied, key, xs, ys, zs, leaf, pack, out
     "flie_voxel_filter": (
         ctypes.c_int64,
-        [_P, _I, _I, _P, _P, _F, _P, _F, _P, _P, _P, _F, _I, _I, _I, _I, _I, _P, _P, _P, _P, _P, _P, _D, _P],
+        [
+            _P,
+            _I,
+            _I,
+            _P,
+            _P,
+            _F,
+            _P,
+            _F,
+            _P,
+            _P,
+            _P,
+            _F,
+            _I,
+            _I,
+            _I,
+            _I,
+            _I,
+            _P,
+            _P,
+            _P,
+            _P,
+            _P,
+            _P,
+            _D,
+            _D,
+            _P,
+        ],
     ),
     # product, n, m, max_distance, ratio, colmax, best, second, seen
     "flie_unique_matches": (ctypes.c_int32, [_P, _I, _I, _I, _F, _P, _P, _P, _P]),
@@ -40,10 +67,11 @@ _SIGNATURES = {
 
 
 @functools.cache
-def library() -> ctypes.CDLL | None:
-    """The compiled kernels, built on the first call of the process; None without a working compiler."""
+def library(defines: tuple[str, ...] = ()) -> ctypes.CDLL | None:
+    """The compiled kernels, built on the first call of the process; None without a working compiler.
+    ``defines``: extra ``-D`` flags (``("-DFLIE_NO_CLONES",)``: the baseline x86-64 code alone)."""
     try:
-        path = native.build(SOURCE.read_text(), "perception", CFLAGS)
+        path = native.build(SOURCE.read_text(), "perception", (*CFLAGS, *defines))
         lib = ctypes.CDLL(str(path))
     except (native.BuildError, OSError) as exc:
         FALLBACK.warn(str(exc))
