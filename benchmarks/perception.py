@@ -4,7 +4,11 @@ baseline timed in the same run.
 Planning step (depth frame -> P_c -> nearest point of interest -> next view pose):
 
 * ``fast``: ``filter_frame`` (crop on the depth image, voxel keys per pixel, centroids moved to the world
-  after averaging), ``nearest_point`` (exact argmin), ``next_view_pose`` (H3's planner).
+  after averaging), by default in its compiled kernel (``flie_bt/perception/kernels.c``), ``nearest_point``
+  (exact argmin), ``next_view_pose`` (H3's planner).
+* ``numpy`` baseline (figures ``..._vs_numpy``): the same step on ``filter_frame``'s numpy path
+  (``compiled=False``, what runs without a C compiler); the script checks that both give the same P_c,
+  bit for bit.
 * ``literal`` baseline, the paper's pipeline written plainly in vectorised numpy/scipy: deproject every
   valid pixel, transform the whole cloud to the world, voxelise the whole cloud (world-aligned grid,
   ``voxel_downsample``), crop the voxels by the camera-frame bounds and the ground mask, build a scipy
@@ -31,14 +35,14 @@ same ratio test, the same distance cap and a cross-check by a reverse ``BFMatche
 descriptors precomputed, as the recogniser stores them). Issue 15's target is 10 ms per frame.
 
 Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
-from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
-the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame needs (the sums
-of x, y and z; the count rides with z), in the filter's scatter order (each row's columns block-transposed,
-so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order on a quiet core). Three
-sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy.sparse`` products were no
-faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
-order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
-on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
+from. Planning, the numpy path's: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs
+prepared outside the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame
+needs (the sums of x, y and z; the count rides with z), in the filter's scatter order (each row's columns
+block-transposed, so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order on a quiet
+core). Three sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy.sparse``
+products were no faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms
+in scatter order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it
+saves on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
 Above that floor the step spends ~2.5 ms making the scatter-adds' inputs. The script times each stage of
 ``filter_frame`` alone on its hot workspace (``stage, ...`` lines; figures for the face, shared core):
 reorder the frame into scatter order (one strided copy, ~0.2 ms: the order that saves ~0.8 ms in the
@@ -54,14 +58,34 @@ chunks (intermediates in L2), x and y written straight to float64 (two copies fe
 all), the last combine straight to int32 (``cv2.addWeighted`` with an int32 output), scalar bounds for
 ``cv2.inRange`` (it is compute-bound: same 0.15 ms). 3 ms would need these ~18 passes in ~1 ms, i.e.
 fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
+The compiled kernel (issue 15) goes below that floor: per row, one vectorised pass makes every pixel's
+bounds, ground test, x, y and bin (float32, as numpy: the same bins), then a scalar pass adds the row's
+pixels in scatter order into each bin's three float64 sums (z + pack, x, y: numpy's sums in numpy's
+order, so the cloud is the numpy path's bit for bit); a bitmap of touched bins gives the occupied ones in
+bin order and zeroes them for the next frame. No frame-sized intermediate is written. Measured in a C
+harness on the face frame (shared core, so minima): ~0.95 ms for the kernel, ~0.3 ms of it the key pass
+with AVX2 (0.7 ms on SSE2: the library carries both, ``target_clones``, picked at load). Tried and not
+kept: summing runs of equal key in registers (53 % of consecutive kept pixels of the face frame change
+voxel in image order: the face sits on a voxel face and its keys flicker, so the branch mispredicts on
+every other pixel); the scatter in image order (~15 % slower than scatter order in C too); one 32-byte
+record (1, x, y, z as doubles) per pixel for a single vector add per pixel (2.5x slower: the 27 kB row of
+records leaves L1).
 ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
 and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
 packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
 conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
 masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
-and second-best row maximum (~0.7 ms: three passes over the 4 MB matrix; the second best only on the
-rows still in was slower on a related pair, the copy costing what the pass saves). ORB on 4 pyramid
+and second-best row maximum (~0.7 ms in numpy: three passes over the 4 MB matrix; the second best only on
+the rows still in was slower on a related pair, the copy costing what the pass saves). Since issue 15
+the mask and the matcher are one compiled loop over the product's bits (``flie_unique_matches``: per row
+the largest of (256 - d) << 15 | (32767 - j), so the leftmost best as argmax, the column maxima in the
+same pass, the second best in a second pass over the row in L1): ~0.2 against ~0.65 ms (the ``stage,
+matcher`` line), the same count; the numpy path is the figure ``orb_score_848x480_vs_numpy``. Tried and
+not kept: the candidate's packed rows in C (0.16 against np.unpackbits' 0.15 ms), the grey conversion
+into a reused buffer (no faster), 128 product columns with the bias added in the matcher (~3 % off the
+sgemm, ~0.1 ms, for a second exactness argument), the product and the matcher in L2-sized row blocks
+(no faster on the shared core). ORB on 4 pyramid
 levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
 but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
 not taken, the paper's ORB is kept.
