@@ -351,19 +351,34 @@ class SceneRecognizer:
 def _candidate_rows(descriptors: np.ndarray) -> np.ndarray:
     """The candidate side of the packed product: ``h + 256 l`` per bit pair, 1, p."""
     rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
-    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view("<u2")  # h + 256 l
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view("<u2")  # h + 256 l
     rows[:, -2] = 1.0
-    rows[:, -1] = _POPCOUNT[descriptors].sum(axis=1)
+    rows[:, -1] = _popcounts(bits)
     return rows
 
 
 def _query_rows(descriptors: np.ndarray) -> np.ndarray:
     """The query side of the packed product: ``256 h + l`` per bit pair, 2^23 + 128 (256 - p), -128."""
     rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
-    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view(">u2")  # 256 h + l
-    rows[:, -2] = 2.0**23 + 128.0 * (256.0 - _POPCOUNT[descriptors].sum(axis=1))
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view(">u2")  # 256 h + l
+    rows[:, -2] = 2.0**23 + 128.0 * (256.0 - _popcounts(bits))
     rows[:, -1] = -128.0
     return rows
+
+
+_BYTES, _SHORTS, _EIGHT, _FORTY_EIGHT = (
+    np.uint64(x) for x in (0x00FF00FF00FF00FF, 0x0001000100010001, 8, 48)
+)
+
+
+def _popcounts(bits: np.ndarray) -> np.ndarray:
+    """Set bits per row of np.unpackbits' (n, 256) 0/1 bytes, as uint64: the rows' 32 words summed (each
+    byte lane counts to <= 32), the lanes paired into 16 bits (<= 64) and summed by one multiply (<= 256).
+    A third of ``_POPCOUNT[descriptors].sum(axis=1)``'s time."""
+    lanes = bits.view(np.uint64).sum(axis=1, dtype=np.uint64)
+    return (((lanes & _BYTES) + ((lanes >> _EIGHT) & _BYTES)) * _SHORTS) >> _FORTY_EIGHT
 
 
 def _bit_counts(descriptors: np.ndarray) -> tuple[int, int]:
