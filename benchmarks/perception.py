@@ -25,10 +25,12 @@ as on a real sensor.
 
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
-a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
-with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_product``). Baseline
-(``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
-from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
+a shifted and slightly rotated view of the query). The recogniser counts the matches in C from popcounts
+(``flie_hamming_matches``). Baseline ``..._vs_numpy``: its numpy path, ``SceneRecognizer(compiled=False)``,
+whose Hamming matrix is one float32 product with two descriptor bits packed per float (130 columns,
+exact: ``SceneRecognizer._packed_product``). Baseline (``orb_score_848x480``): the recogniser before issue
+15's packing, ``SceneRecognizer(packed=False, compiled=False)``, the same matches from the ±1 product
+over all 256 bits (the script prints both γ: they are equal, as on every pair
 ``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
 the same score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the
 same ratio test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's
@@ -70,22 +72,27 @@ voxel in image order: the face sits on a voxel face and its keys flicker, so the
 every other pixel); the scatter in image order (~15 % slower than scatter order in C too); one 32-byte
 record (1, x, y, z as doubles) per pixel for a single vector add per pixel (2.5x slower: the 27 kB row of
 records leaves L1).
-ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
-1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
-and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
-packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
-conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
-masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
-and second-best row maximum (~0.7 ms in numpy: three passes over the 4 MB matrix; the second best only on
-the rows still in was slower on a related pair, the copy costing what the pass saves). Since issue 15
-the mask and the matcher are one compiled loop over the product's bits (``flie_unique_matches``: per row
-the largest of (256 - d) << 15 | (32767 - j), so the leftmost best as argmax, the column maxima in the
-same pass, the second best in a second pass over the row in L1): ~0.2 against ~0.65 ms (the ``stage,
-matcher`` line), the same count; the numpy path is the figure ``orb_score_848x480_vs_numpy``. Tried and
-not kept: the candidate's packed rows in C (0.16 against np.unpackbits' 0.15 ms), the grey conversion
-into a reused buffer (no faster), 128 product columns with the bias added in the matcher (~3 % off the
-sgemm, ~0.1 ms, for a second exactness argument), the product and the matcher in L2-sized row blocks
-(no faster on the shared core). ORB on 4 pyramid
+ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) for the recogniser;
+the numpy path adds the packed 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's
+peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower than the 256-column product,
+which takes twice as long as the packed one; three bits a float do not fit float32's 24 bits). Above
+that floor the numpy path spent ~1.5 ms: the grey conversion (~0.2 ms), the candidate's packed rows
+(~0.15 ms), one elementwise pass (the distance's bits masked out of the product's float32 bit pattern,
+~0.15 ms), the matcher's row argmax, column maximum and second-best row maximum (~0.7 ms: three passes
+over the 4 MB matrix; the second best only on the rows still in was slower on a related pair, the copy
+costing what the pass saves). Since issue 15 the compiled recogniser skips the product: per candidate
+descriptor one loop over the query's takes four 64-bit popcounts of the XOR (x86-64-v3 clone: POPCNT)
+and keeps every query descriptor's nearest distance on the way, then two vectorised passes over the
+row's 1000 distances (in L1) find the leftmost nearest (the smallest d << 15 | j) and the second
+nearest; ~1.8 ms for the 1000 x 988 pairs in a C harness (shared core), ~2.6 against ~4.0 ms for the
+numpy path's rows, product and matcher in the script (the ``matches alone`` line); the same count
+(tests/test_scene.py against a plain reference, ties and all-ones rows included). A first step kept
+the product and moved only the mask and the matcher into C (~0.2 against ~0.65 ms); the popcounts
+replaced it. Tried and not kept: 4 candidate rows a pass over the query (no faster: the popcounts are
+the bound; an AVX2 nibble-table popcount with intrinsics might reach ~1.1 ms), the candidate's packed
+rows in C (0.16 against np.unpackbits' 0.15 ms), the grey conversion into a reused buffer (no faster).
+The numpy path's popcounts come from the unpacked bits' words (0.04 against 0.12 ms for the table
+lookup). ORB on 4 pyramid
 levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
 but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
 not taken, the paper's ORB is kept.
@@ -133,13 +140,7 @@ from flie_bt.perception.cloud import (  # noqa: E402
     nearest_point,
     voxel_downsample,
 )
-from flie_bt.perception.scene import (  # noqa: E402
-    _DIGIT_MASK,
-    SceneRecognizer,
-    _candidate_rows,
-    _query_rows,
-    _unique_matches,
-)
+from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _Features, _query_rows  # noqa: E402
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -522,8 +523,8 @@ def main() -> None:
     query = view(tex, 0.0, 0.0, 1.0)
     candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
     recognizer = SceneRecognizer()
-    previous = SceneRecognizer(packed=False)  # the ±1 product over all 256 bits
-    numpy_path = SceneRecognizer(compiled=False)  # the packed product, rows and matcher in numpy
+    previous = SceneRecognizer(packed=False, compiled=False)  # numpy, the ±1 product over all 256 bits
+    numpy_path = SceneRecognizer(compiled=False)  # numpy, the packed product
     for r in (recognizer, previous, numpy_path):
         r.set_query(query)
     textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
@@ -548,32 +549,29 @@ def main() -> None:
     gemm = interleaved(lambda: rows_c @ rows_q.T, score, 40, 10)
     gflops = 2.0 * len(rows_c) * len(rows_q) * rows_c.shape[1] / gemm.cpu_ms * 1e-6
     lib = kernels.library()
-    stages: list[tuple[str, Timing]] = []
-    if lib is not None:  # the compiled stages against their numpy versions, on the same inputs
-        product = (rows_c @ rows_q.T).astype(np.float32)
-
-        def numpy_matches() -> int:
-            keys = np.bitwise_and(product.view(np.int32), _DIGIT_MASK)
-            return _unique_matches(keys, 128 * 256, 128, recognizer.max_distance, recognizer.ratio)
-
-        stages = [
-            (
-                "matcher (distances from the product's bits, row best, column max, second best)",
-                interleaved(lambda: recognizer._kernel_matches(lib, product), numpy_matches, 60, 30),
-            ),
-        ]
-    figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
+    if lib is not None:  # the compiled matcher against the numpy path's, on the same descriptors
+        features_c = _Features(desc_c)
+        matcher = interleaved(
+            lambda: recognizer._kernel_matches(lib, desc_c, recognizer._query.descriptors),
+            lambda: numpy_path._count_matches(features_c, numpy_path._query),
+            60,
+            30,
+        )
+    figures.append(figure("orb_score_848x480", timing, detect.wall_ms))
     figures.append(figure("orb_score_848x480_vs_textbook", vs_textbook))
-    figures.append(figure("orb_score_848x480_vs_numpy", vs_numpy))
+    figures.append(figure("orb_score_848x480_vs_numpy", vs_numpy, detect.wall_ms + gemm.wall_ms))
     print(f"  ORB score: recogniser {timing.text()} (previous: the ±1 product)")
     print(f"  ORB score: recogniser {vs_numpy.text()} (the numpy path)")
-    for label, t in stages:
-        print(f"    stage, {label}: C {t.wall_ms:.3f} ms, numpy {t.base_wall_ms:.3f} ms")
+    if lib is not None:
+        print(
+            f"    the matches alone: C (popcounts, one pass) {matcher.wall_ms:.3f} ms, numpy (packed rows, "
+            f"sgemm, mask, row best, column max, second best) {matcher.base_wall_ms:.3f} ms"
+        )
     print(f"  ORB score: recogniser {vs_textbook.text()} (textbook OpenCV)")
     print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
     print(
-        f"  floor, {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming product as sgemm "
-        f"({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
+        f"  the numpy path's floor adds the {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming "
+        f"product as sgemm ({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
     )
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3

@@ -94,7 +94,7 @@ def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_dis
     rng = np.random.default_rng(7)
     compiled = SceneRecognizer(max_distance=max_distance, ratio=ratio)
     packed = SceneRecognizer(max_distance=max_distance, ratio=ratio, compiled=False)
-    unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False)
+    unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False, compiled=False)
     for query, candidate in _descriptor_sets(rng):
         expected = _reference_matches(candidate, query, max_distance, ratio)
         for recognizer in (compiled, packed, unpacked):
@@ -121,7 +121,7 @@ def test_the_baseline_build_counts_the_reference_matches(monkeypatch):
 def test_full_bit_pairs_are_left_to_the_unpacked_product(candidate_byte, query_byte, distance):
     # Every h bit of one side and every l bit of the other set: the packed product's junk sums reach 128
     # and would carry into the distance's bits (Z) or past float32's 24 bits (X).
-    recognizer = SceneRecognizer(max_distance=distance - 1, ratio=None)
+    recognizer = SceneRecognizer(max_distance=distance - 1, ratio=None, compiled=False)
     recognizer._start_loop(_Features(np.full((1, 32), query_byte, np.uint8)))
     candidate = _Features(np.full((1, 32), candidate_byte, np.uint8))
     assert recognizer._count_matches(candidate, recognizer._query) == 0
@@ -134,7 +134,7 @@ def test_packed_and_unpacked_products_score_views_alike(textures, query_views, n
     _needs_kernel()
     compiled = _recognizer_with_query(query_views[name])
     packed = _recognizer_with_query(query_views[name], compiled=False)
-    unpacked = _recognizer_with_query(query_views[name], packed=False)
+    unpacked = _recognizer_with_query(query_views[name], packed=False, compiled=False)
     for k, offset in enumerate((0.0, 0.1, STEP_M, 1.0)):
         view = render_view(textures[name], START_M + offset, noise_seed=10 + k)
         assert compiled.score(view) == packed.score(view) == unpacked.score(view)

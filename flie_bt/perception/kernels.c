@@ -1,19 +1,21 @@
 /* Perception's compiled kernels (flie_bt/perception/kernels.py loads them with ctypes).
 
    flie_voxel_filter: flie_bt.perception.cloud's depth filter in one pass over the frame.
-   flie_unique_matches: flie_bt.perception.scene's matcher over the Hamming key matrix.
+   flie_hamming_matches: flie_bt.perception.scene's unique matches, from the descriptors.
    Both compute what the numpy paths compute, in the same float32 arithmetic where those decide
    (bounds, voxel keys, the ratio test); compiled with -ffp-contract=off so no product is fused. */
 
 #include <stdint.h>
 #include <string.h>
 
-/* On x86-64 Linux each kernel is compiled twice, for AVX2 and for the baseline, and the loader picks
-   one for the CPU it runs on (an ifunc): the vectorised loops run ~2x faster on 8 lanes, and a cached
-   library stays right on any x86-64 machine. Both compute bit for bit the same (no float reduction is
-   vectorised; -ffp-contract=off); -DFLIE_NO_CLONES builds the baseline alone (the tests compare). */
+/* On x86-64 Linux each kernel is compiled twice, for x86-64-v3 (AVX2, POPCNT: most CPUs since 2013)
+   and for the baseline, and the loader picks one for the CPU it runs on (an ifunc): the vectorised
+   loops run ~2x faster on 8 lanes, the popcounts ~4x, and a cached library stays right on any x86-64
+   machine. Both compute bit for bit the same (no float reduction is vectorised; -ffp-contract=off, so
+   no FMA either); -DFLIE_NO_CLONES builds the baseline alone (the tests compare; kernels.py falls
+   back to it for a compiler without target_clones). */
 #if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__) && !defined(FLIE_NO_CLONES)
-#define FLIE_CLONES __attribute__((target_clones("avx2", "default")))
+#define FLIE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define FLIE_CLONES
 #endif
@@ -103,47 +105,47 @@ FLIE_CLONES int64_t flie_voxel_filter(const float *depth, int32_t h, int32_t w, 
   return m;
 }
 
-/* Unique matches from the packed Hamming product of scene.SceneRecognizer._packed_product: n x m float32
-   whose bit patterns hold 256 - d (d the Hamming distance) in bits 7-15. A candidate row i counts when
-   its best query column j (the first of the row's largest) has no larger value in its column (the
-   cross-check), d <= max_distance and, with ratio > 0 and m > 1, 2 d < ratio * 2 d2 in float32 (d2 the
-   distance of the row's second best, another column); each query column counts once. colmax (m),
-   best (n), second (n) and seen (m) are work space. scene._unique_matches computes the same in numpy. */
-FLIE_CLONES int32_t flie_unique_matches(const float *product, int32_t n, int32_t m, int32_t max_distance,
-    float ratio, int32_t *restrict colmax, int32_t *restrict best, int32_t *restrict second,
+/* scene.SceneRecognizer's unique matches between ORB descriptors (32 bytes a row; n candidates, m
+   query rows), computed from the Hamming distances themselves (popcount of the XOR) in one pass, no
+   n x m matrix: a candidate row i counts when its nearest query row j (the first of the row's nearest)
+   has no nearer candidate (the cross-check), d <= max_distance and, with ratio > 0 and m > 1,
+   2 d < ratio * 2 d2 in float32 (d2 the distance of the row's second nearest, another query row);
+   each query row counts once. colmin, dist (m), best, second (n) and seen (m) are work space.
+   scene._unique_matches counts the same from the float32 products of the numpy path. */
+FLIE_CLONES int32_t flie_hamming_matches(const uint8_t *restrict cand, int32_t n,
+    const uint8_t *restrict query, int32_t m, int32_t max_distance, float ratio,
+    int32_t *restrict colmin, int32_t *restrict dist, int32_t *restrict best, int32_t *restrict second,
     uint8_t *restrict seen) {
-  const uint32_t *bits = (const uint32_t *)product;
-  for (int32_t j = 0; j < m; ++j) colmax[j] = -1;
+  for (int32_t j = 0; j < m; ++j) colmin[j] = 257;
   for (int32_t i = 0; i < n; ++i) {
-    const uint32_t *row = bits + (int64_t)i * m;
-    /* code = (256 - d) << 15 | (32767 - j): the largest code is the row's largest value, leftmost. */
-    int32_t top = -1;
+    uint64_t c[4];
+    memcpy(c, cand + 32 * (int64_t)i, 32);
     for (int32_t j = 0; j < m; ++j) {
-      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
-      colmax[j] = digit > colmax[j] ? digit : colmax[j];
-      const int32_t code = (digit << 15) | (32767 - j);
-      top = code > top ? code : top;
+      uint64_t q[4];
+      memcpy(q, query + 32 * (int64_t)j, 32);
+      const int32_t d = __builtin_popcountll(c[0] ^ q[0]) + __builtin_popcountll(c[1] ^ q[1]) +
+                        __builtin_popcountll(c[2] ^ q[2]) + __builtin_popcountll(c[3] ^ q[3]);
+      dist[j] = d;
+      colmin[j] = d < colmin[j] ? d : colmin[j];
     }
-    const int32_t jbest = 32767 - (top & 0x7FFF);
-    int32_t next = -1;  /* the largest value of the other columns (two loops: both vectorise) */
-    for (int32_t j = 0; j < jbest; ++j) {
-      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
-      next = digit > next ? digit : next;
+    int32_t low = 1 << 30; /* d << 15 | j: the smallest is the nearest, leftmost */
+    for (int32_t j = 0; j < m; ++j) {
+      const int32_t code = (dist[j] << 15) | j;
+      low = code < low ? code : low;
     }
-    for (int32_t j = jbest + 1; j < m; ++j) {
-      const int32_t digit = (int32_t)((row[j] >> 7) & 0x1FF);
-      next = digit > next ? digit : next;
-    }
-    best[i] = top;
+    const int32_t jbest = low & 0x7FFF;
+    int32_t next = 1 << 30; /* the other rows' nearest (two loops: both vectorise) */
+    for (int32_t j = 0; j < jbest; ++j) next = dist[j] < next ? dist[j] : next;
+    for (int32_t j = jbest + 1; j < m; ++j) next = dist[j] < next ? dist[j] : next;
+    best[i] = low;
     second[i] = next;
   }
   memset(seen, 0, (size_t)m);
   int32_t count = 0;
   for (int32_t i = 0; i < n; ++i) {
-    const int32_t digit = best[i] >> 15, j = 32767 - (best[i] & 0x7FFF);
-    const int32_t d = 256 - digit;
-    if (digit < colmax[j] || d > max_distance) continue;
-    if (ratio > 0.0f && m > 1 && !((float)(2 * d) < ratio * (float)(2 * (256 - second[i])))) continue;
+    const int32_t d = best[i] >> 15, j = best[i] & 0x7FFF;
+    if (d > colmin[j] || d > max_distance) continue;
+    if (ratio > 0.0f && m > 1 && !((float)(2 * d) < ratio * (float)(2 * second[i]))) continue;
     count += !seen[j];
     seen[j] = 1;
   }

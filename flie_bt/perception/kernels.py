@@ -2,9 +2,10 @@
 :mod:`flie_bt.native` and loaded with ctypes.
 
 Why: the depth filter's exact numpy pipeline needs ~18 passes over the frame and three scatter-adds
-(~5 ms at 848x480); the kernel does it in one pass. The ORB matcher's row maxima, column maxima and
-second bests take three numpy passes over the 1000 x 1000 product; the kernel one, reading the distances
-straight from the product's bits (``python benchmarks/perception.py`` times both against numpy).
+(~5 ms at 848x480); the kernel does it in one pass. The ORB matcher's Hamming distances are a float32
+product in numpy, then three passes over the 1000 x 1000 result; the kernel counts the matches from
+popcounts of the descriptors' XOR in one pass, no matrix (``python benchmarks/perception.py`` times both
+against numpy).
 :func:`library` is None (one warning per process) when no C compiler works; the callers then run their
 numpy paths, which stay the reference the tests compare the kernels with.
 """
@@ -21,6 +22,7 @@ from flie_bt import native
 # -O3 vectorises the key loop; no FMA contraction, so every product rounds as numpy's does.
 CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
 SOURCE = Path(__file__).with_name("kernels.c")
+NO_CLONES = "-DFLIE_NO_CLONES"
 FALLBACK = native.Fallback(logging.getLogger(__name__), "perception runs its numpy paths (slower)")
 
 _P = ctypes.c_void_p
@@ -61,17 +63,24 @@ _SIGNATURES = {
             _P,
         ],
     ),
-    # product, n, m, max_distance, ratio, colmax, best, second, seen
-    "flie_unique_matches": (ctypes.c_int32, [_P, _I, _I, _I, _F, _P, _P, _P, _P]),
+    # candidates, n, query, m, max_distance, ratio, colmin, dist, best, second, seen
+    "flie_hamming_matches": (ctypes.c_int32, [_P, _I, _P, _I, _I, _F, _P, _P, _P, _P, _P]),
 }
 
 
 @functools.cache
 def library(defines: tuple[str, ...] = ()) -> ctypes.CDLL | None:
     """The compiled kernels, built on the first call of the process; None without a working compiler.
-    ``defines``: extra ``-D`` flags (``("-DFLIE_NO_CLONES",)``: the baseline x86-64 code alone)."""
+    ``defines``: extra ``-D`` flags (``("-DFLIE_NO_CLONES",)``: the baseline x86-64 code alone, which is
+    also what a compiler that fails on the clones gets)."""
+    src = SOURCE.read_text()
     try:
-        path = native.build(SOURCE.read_text(), "perception", (*CFLAGS, *defines))
+        try:
+            path = native.build(src, "perception", (*CFLAGS, *defines))
+        except native.BuildError:
+            if NO_CLONES in defines:
+                raise
+            path = native.build(src, "perception", (*CFLAGS, *defines, NO_CLONES))
         lib = ctypes.CDLL(str(path))
     except (native.BuildError, OSError) as exc:
         FALLBACK.warn(str(exc))

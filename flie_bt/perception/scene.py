@@ -32,13 +32,14 @@ lives in one method, ``SceneRecognizer._featureless``, which marks the result ``
 fallback for a dark or blurred camera (a full turn of the heading since I_q, issue 7) is SceneRecog's, which
 knows the capture poses.
 
-The module is pure (numpy and OpenCV, and a C kernel). Hamming distances come from one float32 matrix
-product (BLAS runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming
-matcher with cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the
-product is half as long as one over ±1-unpacked bits; see ``SceneRecognizer._packed_product`` for why
-it is exact. The matcher's row maxima, column maxima and second bests are one pass of a compiled loop
-over the product (``flie_unique_matches`` in ``kernels.c``; the numpy path, :func:`_unique_matches`,
-without a C compiler: the same count).
+The module is pure (numpy and OpenCV, and a C kernel). The matches are counted in one compiled pass
+(``flie_hamming_matches`` in ``kernels.c``): each candidate descriptor's Hamming distance to every query
+descriptor by popcount of their XOR, its nearest and second nearest and every query descriptor's nearest
+tracked on the way, no distance matrix stored. Without a C compiler (or with ``compiled=False``) numpy
+counts the same matches from one float32 matrix product (BLAS runs it near the core's peak, about three
+times faster than OpenCV's brute-force Hamming matcher with cross-check on a single core; the kernel
+twice as fast again), the descriptors' 256 bits packed two to a float, so the product is half as long as
+one over ±1-unpacked bits; see ``SceneRecognizer._packed_product`` for why it is exact.
 
 Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
 the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
@@ -93,7 +94,7 @@ _PAIR_BITS = (0xAA, 0x55)
 _POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.float32)
 _PACKED_WIDTH = 128 + 2  # a packed row: the bit pairs, then two popcount columns
 _DIGIT_MASK = 0x1FF << 7  # bits 7-15 of a packed product: 128 (256 - Hamming distance)
-_MAX_KERNEL_QUERY = 1 << 15  # the kernel codes a query column in 15 bits
+_MAX_KERNEL_QUERY = 1 << 15  # the kernel codes a query row in 15 bits
 
 
 class SceneRecognizer:
@@ -112,8 +113,8 @@ class SceneRecognizer:
         orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
         packed: match on the packed product (:meth:`_packed_product`); False multiplies ±1-unpacked bits
             (the previous path, twice the work: ``benchmarks/perception.py`` times one against the other).
-        compiled: match the packed product in the C kernel when it builds; False runs the numpy path
-            (the same matches).
+        compiled: count the matches in the C kernel when it builds; False runs the numpy path, the
+            product ``packed`` selects (the same matches).
     """
 
     def __init__(
@@ -285,12 +286,11 @@ class SceneRecognizer:
         """Unique matches: mutual nearest neighbours within ``max_distance``, passing the ratio test."""
         if candidate.count == 0 or query.count == 0:
             return 0
+        lib = kernels.library() if self.compiled and query.count < _MAX_KERNEL_QUERY else None
+        if lib is not None:
+            return self._kernel_matches(lib, candidate.descriptors, query.descriptors)
         if self.packed and self._packing_is_exact(candidate.descriptors):
-            product = self._packed_product(candidate.descriptors)
-            lib = kernels.library() if self.compiled and query.count < _MAX_KERNEL_QUERY else None
-            if lib is not None:
-                return self._kernel_matches(lib, product)
-            keys = product.view(np.int32)
+            keys = self._packed_product(candidate.descriptors).view(np.int32)
             keys, top, scale = np.bitwise_and(keys, _DIGIT_MASK, out=keys), 128 * 256, 128
         else:
             signs_q = _signs(query.descriptors) if self.packed else self._query_rows
@@ -309,17 +309,29 @@ class SceneRecognizer:
         high, low = (_POPCOUNT[np.bitwise_and(candidate, bits)].sum(axis=1).max() for bits in _PAIR_BITS)
         return min(high, query_low) <= 127 and min(low, query_high) <= 126
 
-    def _kernel_matches(self, lib: Any, product: np.ndarray) -> int:
-        """:func:`_unique_matches` on the packed product, in C (``flie_unique_matches``)."""
-        n, m = product.shape
-        if self._work.size < 2 * (n + m):
-            self._work = np.empty(2 * (n + m), np.int32)
+    def _kernel_matches(self, lib: Any, candidate: np.ndarray, query: np.ndarray) -> int:
+        """The unique matches of :meth:`_count_matches`, counted in C (``flie_hamming_matches``)."""
+        n, m = len(candidate), len(query)
+        if self._work.size < 4 * (n + m):
+            self._work = np.empty(4 * (n + m), np.int32)
         work = self._work.ctypes.data
-        colmax, best, second, seen = work, work + 4 * m, work + 4 * (m + n), work + 4 * (m + 2 * n)
+        colmin, dist, best, second = (work + 4 * k for k in (0, m, 2 * m, 2 * m + n))
+        seen = work + 4 * (2 * m + 2 * n)
         ratio = 0.0 if self.ratio is None else self.ratio
+        cand, qry = np.ascontiguousarray(candidate), np.ascontiguousarray(query)
         return int(
-            lib.flie_unique_matches(
-                product.ctypes.data, n, m, self.max_distance, ratio, colmax, best, second, seen
+            lib.flie_hamming_matches(
+                cand.ctypes.data,
+                n,
+                qry.ctypes.data,
+                m,
+                self.max_distance,
+                ratio,
+                colmin,
+                dist,
+                best,
+                second,
+                seen,
             )
         )
 
