@@ -423,11 +423,11 @@ def test_the_baseline_build_equals_the_default_one(monkeypatch):
     """On x86-64 the default library picks an AVX2 clone at load; the baseline code alone (as on a CPU
     without AVX2) gives the very same cloud."""
     build = kernels.library
-    if build() is None or build(("-DFLIE_NO_CLONES",)) is None:
+    if build() is None or build((kernels.NO_CLONES,)) is None:
         pytest.skip("no working C compiler on this machine")
     depth, pose = noisy_frame("clutter", np.random.default_rng(6))
     default = filter_frame(depth, D455, pose)
-    monkeypatch.setattr(kernels, "library", lambda: build(("-DFLIE_NO_CLONES",)))
+    monkeypatch.setattr(kernels, "library", lambda: build((kernels.NO_CLONES,)))
     np.testing.assert_array_equal(filter_frame(depth, D455, pose), default)
 
 

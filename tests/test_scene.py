@@ -102,12 +102,16 @@ def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_dis
             assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
 
 
-def test_the_baseline_build_counts_the_reference_matches(monkeypatch):
-    """The kernels' baseline x86-64 code alone (no AVX2 clone) matches as the default library does."""
+@pytest.mark.parametrize("flags", [(kernels.NO_CLONES,), (kernels.NO_CLONES, "-mpopcnt")])
+def test_each_build_of_the_kernels_counts_the_reference_matches(monkeypatch, flags):
+    """The kernels' baseline code alone, and with POPCNT alone (x86-64), as the CPU picks them from the
+    default library's clones where it has no x86-64-v3."""
     build = kernels.library
-    if build() is None or build(("-DFLIE_NO_CLONES",)) is None:
+    if build() is None:
         pytest.skip("no working C compiler on this machine")
-    monkeypatch.setattr(kernels, "library", lambda: build(("-DFLIE_NO_CLONES",)))
+    if build(flags) is None:
+        pytest.skip(f"the compiler takes no {flags} (not x86-64)")
+    monkeypatch.setattr(kernels, "library", lambda: build(flags))
     recognizer = SceneRecognizer()
     for query, candidate in _descriptor_sets(np.random.default_rng(8)):
         recognizer._start_loop(_Features(query))

@@ -8,14 +8,15 @@
 #include <stdint.h>
 #include <string.h>
 
-/* On x86-64 Linux each kernel is compiled twice, for x86-64-v3 (AVX2, POPCNT: most CPUs since 2013)
-   and for the baseline, and the loader picks one for the CPU it runs on (an ifunc): the vectorised
-   loops run ~2x faster on 8 lanes, the popcounts ~4x, and a cached library stays right on any x86-64
-   machine. Both compute bit for bit the same (no float reduction is vectorised; -ffp-contract=off, so
-   no FMA either); -DFLIE_NO_CLONES builds the baseline alone (the tests compare; kernels.py falls
-   back to it for a compiler without target_clones). */
+/* On x86-64 Linux each kernel is compiled three times, for x86-64-v3 (AVX2, POPCNT: most CPUs since
+   2013), for POPCNT alone and for the baseline, and the loader picks one for the CPU it runs on (an
+   ifunc): the vectorised loops run ~2x faster on 8 lanes, the popcounts ~4x (without POPCNT the
+   matcher is slower than numpy's), and a cached library stays right on any x86-64 machine. All three
+   compute bit for bit the same (no float reduction is vectorised; -ffp-contract=off, so no FMA
+   either); -DFLIE_NO_CLONES builds the baseline alone (the tests compare; kernels.py falls back to it
+   for a compiler without target_clones). */
 #if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__) && !defined(FLIE_NO_CLONES)
-#define FLIE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define FLIE_CLONES __attribute__((target_clones("arch=x86-64-v3", "popcnt", "default")))
 #else
 #define FLIE_CLONES
 #endif

@@ -69,18 +69,18 @@ _SIGNATURES = {
 
 
 @functools.cache
-def library(defines: tuple[str, ...] = ()) -> ctypes.CDLL | None:
+def library(flags: tuple[str, ...] = ()) -> ctypes.CDLL | None:
     """The compiled kernels, built on the first call of the process; None without a working compiler.
-    ``defines``: extra ``-D`` flags (``("-DFLIE_NO_CLONES",)``: the baseline x86-64 code alone, which is
-    also what a compiler that fails on the clones gets)."""
+    ``flags``: extra compiler flags (``(NO_CLONES,)``: the baseline code alone, which is also what a
+    compiler that fails on the clones gets)."""
     src = SOURCE.read_text()
     try:
         try:
-            path = native.build(src, "perception", (*CFLAGS, *defines))
+            path = native.build(src, "perception", (*CFLAGS, *flags))
         except native.BuildError:
-            if NO_CLONES in defines:
+            if NO_CLONES in flags:
                 raise
-            path = native.build(src, "perception", (*CFLAGS, *defines, NO_CLONES))
+            path = native.build(src, "perception", (*CFLAGS, *flags, NO_CLONES))
         lib = ctypes.CDLL(str(path))
     except (native.BuildError, OSError) as exc:
         FALLBACK.warn(str(exc))
