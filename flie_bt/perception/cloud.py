@@ -74,7 +74,7 @@ __all__ = [
 # Dense voxel-index tables up to this many bins; beyond it (very long ranges or tiny leaves) the
 # occupied voxels are found by sorting instead.
 _MAX_DENSE_BINS = 1 << 22
-# The compiled kernel keeps 32 bytes of accumulators a bin; beyond this many bins the numpy path runs.
+# The compiled kernel keeps 24 bytes of sums a bin (24 MB here); beyond this many bins numpy runs.
 _MAX_KERNEL_BINS = 1 << 20
 
 
@@ -309,6 +309,7 @@ class _Geometry:
 
     @functools.cached_property
     def image_order(self) -> _ImageOrder:
+        """The kernel's tables: it reads the frame in image order and sums in scatter order itself."""
         w = len(self.a)
         order = _to_scatter_order(np.arange(w)[None, :], self.block, np.empty((1, w), np.intp))[0]
 
@@ -491,7 +492,7 @@ def _filter_compiled(
     buf: dict[str, np.ndarray],
 ) -> np.ndarray:
     """:func:`_filter` in one C pass (``kernels.c``: ``flie_voxel_filter``): the same bounds, keys and
-    bins in the same float32 arithmetic, each voxel's sums in float64 registers of its own bin."""
+    bins in the same float32 arithmetic, each voxel's float64 sums added in the same order."""
     z = depth
     if z.dtype != np.float32 or not z.flags.c_contiguous:
         z = buf["z"]
