@@ -4,7 +4,11 @@ baseline timed in the same run.
 Planning step (depth frame -> P_c -> nearest point of interest -> next view pose):
 
 * ``fast``: ``filter_frame`` (crop on the depth image, voxel keys per pixel, centroids moved to the world
-  after averaging), ``nearest_point`` (exact argmin), ``next_view_pose`` (H3's planner).
+  after averaging), by default in its compiled kernel (``flie_bt/perception/kernels.c``), ``nearest_point``
+  (exact argmin), ``next_view_pose`` (H3's planner).
+* ``numpy`` baseline (figures ``..._vs_numpy``): the same step on ``filter_frame``'s numpy path
+  (``compiled=False``, what runs without a C compiler); the script checks that both give the same P_c,
+  bit for bit.
 * ``literal`` baseline, the paper's pipeline written plainly in vectorised numpy/scipy: deproject every
   valid pixel, transform the whole cloud to the world, voxelise the whole cloud (world-aligned grid,
   ``voxel_downsample``), crop the voxels by the camera-frame bounds and the ground mask, build a scipy
@@ -21,24 +25,26 @@ as on a real sensor.
 
 ORB score (H2's ``SceneRecognizer.score``: ORB detect+compute on the candidate, then unique matches
 against the stored query) on a rendered-like textured image pair (procedural texture, the candidate
-a shifted and slightly rotated view of the query). The recogniser's Hamming matrix is one float32 product
-with two descriptor bits packed per float (130 columns, exact: ``SceneRecognizer._packed_keys``). Baseline
-(``orb_score_848x480``): the previous recogniser, ``SceneRecognizer(packed=False)``, the same matches
-from the ±1 product over all 256 bits (the script prints both γ: they are equal, as on every pair
+a shifted and slightly rotated view of the query). The recogniser counts the matches in C from popcounts
+(``flie_hamming_matches``). Baseline ``..._vs_numpy``: its numpy path, ``SceneRecognizer(compiled=False)``,
+whose Hamming matrix is one float32 product with two descriptor bits packed per float (130 columns,
+exact: ``SceneRecognizer._packed_product``). Baseline (``orb_score_848x480``): the recogniser before issue
+15's packing, ``SceneRecognizer(packed=False, compiled=False)``, the same matches from the ±1 product
+over all 256 bits (the script prints both γ: they are equal, as on every pair
 ``tests/test_scene.py`` draws). Second baseline (``..._vs_textbook``): the textbook implementation of
 the same score, ``cv2.ORB.detectAndCompute`` + ``cv2.BFMatcher(NORM_HAMMING).knnMatch(k=2)`` with the
 same ratio test, the same distance cap and a cross-check by a reverse ``BFMatcher.match`` (the query's
 descriptors precomputed, as the recogniser stores them). Issue 15's target is 10 ms per frame.
 
 Floors, timed in the same run: what the exact pipelines cannot go below with the primitives they are built
-from. Planning: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs prepared outside
-the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame needs (the sums
-of x, y and z; the count rides with z), in the filter's scatter order (each row's columns block-transposed,
-so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order on a quiet core). Three
-sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy.sparse`` products were no
-faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms in scatter
-order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it saves
-on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
+from. Planning, the numpy path's: the three weighted scatter-adds (``np.bincount``, float64 weights, inputs
+prepared outside the timing) over every pixel's voxel index that any exact voxel-centroid filter of the frame
+needs (the sums of x, y and z; the count rides with z), in the filter's scatter order (each row's columns
+block-transposed, so consecutive adds hit different voxels: ~1.9 ms against ~2.7 ms in image order on a quiet
+core). Three sums of 24-bit reals per voxel do not fit one float64; ``np.add.at`` and ``scipy.sparse``
+products were no faster; a fused C loop doing the whole filter in one pass took ~4 ms in image order, ~3.3 ms
+in scatter order; scattering only the kept pixels saves nothing on the face (99 % kept) and costs more than it
+saves on the clutter frame (42 % kept: compaction + 3 scatter-adds 2.9 ms against 1.9 ms).
 Above that floor the step spends ~2.5 ms making the scatter-adds' inputs. The script times each stage of
 ``filter_frame`` alone on its hot workspace (``stage, ...`` lines; figures for the face, shared core):
 reorder the frame into scatter order (one strided copy, ~0.2 ms: the order that saves ~0.8 ms in the
@@ -54,14 +60,39 @@ chunks (intermediates in L2), x and y written straight to float64 (two copies fe
 all), the last combine straight to int32 (``cv2.addWeighted`` with an int32 output), scalar bounds for
 ``cv2.inRange`` (it is compute-bound: same 0.15 ms). 3 ms would need these ~18 passes in ~1 ms, i.e.
 fewer passes than numpy can fuse (the fused C loop above: 3.3 ms).
-ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) plus the packed
-1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's peak; OpenCV's ``batchDistance``
-and numpy's ``bitwise_count`` were slower than the 256-column product, which takes twice as long as the
-packed one; three bits a float do not fit float32's 24 bits). Above the floor, ~1.5 ms: the grey
-conversion (~0.2 ms), the candidate's packed rows (~0.15 ms), one elementwise pass (the distance's bits
-masked out of the product's float32 bit pattern, ~0.15 ms), the matcher's row argmax, column maximum
-and second-best row maximum (~0.7 ms: three passes over the 4 MB matrix; the second best only on the
-rows still in was slower on a related pair, the copy costing what the pass saves). ORB on 4 pyramid
+The compiled kernel (issue 15) goes below that floor: per row, one vectorised pass makes every pixel's
+bounds, ground test, x, y and bin (float32, as numpy: the same bins), then a scalar pass adds the row's
+pixels in scatter order into each bin's three float64 sums (z + pack, x, y: numpy's sums in numpy's
+order, so the cloud is the numpy path's bit for bit); a bitmap of touched bins gives the occupied ones in
+bin order and zeroes them for the next frame. No frame-sized intermediate is written. Measured in a C
+harness on the face frame (shared core, so minima): ~0.95 ms for the kernel, ~0.3 ms of it the key pass
+with AVX2 (0.7 ms on SSE2: the library carries both, ``target_clones``, picked at load). Tried and not
+kept: summing runs of equal key in registers (53 % of consecutive kept pixels of the face frame change
+voxel in image order: the face sits on a voxel face and its keys flicker, so the branch mispredicts on
+every other pixel); the scatter in image order (~15 % slower than scatter order in C too); one 32-byte
+record (1, x, y, z as doubles) per pixel for a single vector add per pixel (2.5x slower: the 27 kB row of
+records leaves L1).
+ORB: ``cv2.ORB.detectAndCompute`` alone (the paper's ORB at 848x480, 8 levels: ~5 ms) for the recogniser;
+the numpy path adds the packed 1000 x 1000 x 130 product as one float32 ``sgemm`` (BLAS near the core's
+peak; OpenCV's ``batchDistance`` and numpy's ``bitwise_count`` were slower than the 256-column product,
+which takes twice as long as the packed one; three bits a float do not fit float32's 24 bits). Above
+that floor the numpy path spent ~1.5 ms: the grey conversion (~0.2 ms), the candidate's packed rows
+(~0.15 ms), one elementwise pass (the distance's bits masked out of the product's float32 bit pattern,
+~0.15 ms), the matcher's row argmax, column maximum and second-best row maximum (~0.7 ms: three passes
+over the 4 MB matrix; the second best only on the rows still in was slower on a related pair, the copy
+costing what the pass saves). Since issue 15 the compiled recogniser skips the product: per candidate
+descriptor one loop over the query's takes four 64-bit popcounts of the XOR (x86-64-v3 clone: POPCNT)
+and keeps every query descriptor's nearest distance on the way, then two vectorised passes over the
+row's 1000 distances (in L1) find the leftmost nearest (the smallest d << 15 | j) and the second
+nearest; ~1.8 ms for the 1000 x 988 pairs in a C harness (shared core), ~2.6 against ~4.0 ms for the
+numpy path's rows, product and matcher in the script (the ``matches alone`` line); the same count
+(tests/test_scene.py against a plain reference, ties and all-ones rows included). A first step kept
+the product and moved only the mask and the matcher into C (~0.2 against ~0.65 ms); the popcounts
+replaced it. Tried and not kept: 4 candidate rows a pass over the query (no faster: the popcounts are
+the bound; an AVX2 nibble-table popcount with intrinsics might reach ~1.1 ms), the candidate's packed
+rows in C (0.16 against np.unpackbits' 0.15 ms), the grey conversion into a reused buffer (no faster).
+The numpy path's popcounts come from the unpacked bits' words (0.04 against 0.12 ms for the table
+lookup). ORB on 4 pyramid
 levels instead of 8 detects ~17 % faster and left the single-structure mission's revisits unchanged,
 but moves every γ (a shifted view in ``tests/test_scene.py`` falls to 0.347 against its bound 0.35):
 not taken, the paper's ORB is kept.
@@ -94,6 +125,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
+from flie_bt.perception import kernels  # noqa: E402
 from flie_bt.perception.camera import CameraIntrinsics, optical_pose, rotation_rpy  # noqa: E402
 from flie_bt.perception.cloud import (  # noqa: E402
     FilterParams,
@@ -108,7 +140,7 @@ from flie_bt.perception.cloud import (  # noqa: E402
     nearest_point,
     voxel_downsample,
 )
-from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _query_rows  # noqa: E402
+from flie_bt.perception.scene import SceneRecognizer, _candidate_rows, _Features, _query_rows  # noqa: E402
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -198,8 +230,10 @@ def clutter_frame(rng: np.random.Generator) -> Frame:
 # --------------------------------------------------------------------------------------- pipelines
 
 
-def fast_step(frame: Frame, params: FilterParams, planner: InspectionParams) -> tuple[ViewPose, np.ndarray]:
-    cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
+def fast_step(
+    frame: Frame, params: FilterParams, planner: InspectionParams, compiled: bool = True
+) -> tuple[ViewPose, np.ndarray]:
+    cloud = filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=compiled)
     poi = nearest_point(cloud, frame.position)
     if poi is None:
         raise RuntimeError(f"{frame.name}: empty P_c")
@@ -263,9 +297,9 @@ def scatter_floor(frame: Frame, params: FilterParams) -> Callable[[], object]:
 def filter_stages(frame: Frame, params: FilterParams) -> list[tuple[str, Callable[[], object]]]:
     """``filter_frame``'s stages, each re-run alone on the workspace that one call on ``frame`` filled
     (inputs hot in cache, so each is a lower bound of its cost inside the step)."""
-    filter_frame(frame.depth, CAMERA, frame.transform, params)
+    filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=False)
     geo = _geometry(CAMERA, params)
-    buf = geo.workspace.cached
+    buf = geo.workspace.cached(False)
     rotation, translation = frame.transform[:3, :3], frame.transform[:3, 3]
     z, mask, xs, ys = buf["z"], buf["mask"], buf["xs"], buf["ys"]
 
@@ -427,14 +461,26 @@ def main() -> None:
         valid = np.isfinite(frame.depth) & (frame.depth > 0)
         cloud = filter_frame(frame.depth, CAMERA, frame.transform, params)
         pose_f, poi_f = fast_step(frame, params, planner)
+        _, poi_n = fast_step(frame, params, planner, compiled=False)
+        numpy_cloud = filter_frame(frame.depth, CAMERA, frame.transform, params, compiled=False)
+        assert np.array_equal(numpy_cloud, cloud), "the kernel and the numpy path differ"
         pose_l, poi_l = literal_step(frame, params, planner)
         print(
             f"{frame.name}: {valid.sum()} valid pixels, P_c {len(cloud)} voxels; "
             f"POI fast {np.round(poi_f, 3)} literal {np.round(poi_l, 3)} "
             f"(|diff| {np.linalg.norm(poi_f - poi_l) * 1e3:.1f} mm); next pose |diff| "
             f"{np.linalg.norm(pose_f.position - pose_l.position) * 1e3:.1f} mm, "
-            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg"
+            f"yaw diff {math.degrees(abs(pose_f.yaw - pose_l.yaw)):.2f} deg; kernel and numpy path: the "
+            f"same P_c and POI, bit for bit ({np.array_equal(poi_f, poi_n)})"
         )
+        kernel = interleaved(
+            lambda f=frame: fast_step(f, params, planner),
+            lambda f=frame: fast_step(f, params, planner, compiled=False),
+            args.repeats,
+            args.repeats // 2,
+        )
+        figures.append(figure(f"planning_step_{frame.name}_848x480_vs_numpy", kernel))
+        print(f"  planning step: fast {kernel.text()} (the numpy path)")
         timing = interleaved(
             lambda f=frame: fast_step(f, params, planner),
             lambda f=frame: literal_step(f, params, planner),
@@ -449,12 +495,17 @@ def main() -> None:
         )
         figures.append(figure(f"planning_step_{frame.name}_848x480", timing, floor.wall_ms))
         print(f"  planning step: fast {timing.text()} (literal)")
-        print(f"  floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} (the fast step)")
+        print(
+            f"  numpy path's floor, 3 scatter-adds over {frame.depth.size} pixels: {floor.text()} "
+            f"(the fast step)"
+        )
         stage_ms = []
-        for label, stage in filter_stages(frame, params):
+        for label, stage in filter_stages(frame, params):  # the numpy path's
             stage_ms.append(interleaved(stage, lambda f=frame: fast_step(f, params, planner), 60, 10).wall_ms)
-            print(f"    stage, {label}: {stage_ms[-1]:.3f} ms")
-        print(f"    stages alone sum to {sum(stage_ms):.3f} ms of the step's {timing.wall_ms:.3f} ms")
+            print(f"    numpy stage, {label}: {stage_ms[-1]:.3f} ms")
+        print(
+            f"    numpy stages alone sum to {sum(stage_ms):.3f} ms of its step's {kernel.base_wall_ms:.3f} ms"
+        )
 
     # The same step subsampling every other pixel (stride 2): an operating option, not the default.
     frame = frames[0]
@@ -472,20 +523,23 @@ def main() -> None:
     query = view(tex, 0.0, 0.0, 1.0)
     candidate = view(tex, 0.2 * CAMERA.width, 3.0, 1.03)  # the next view: 80 % overlap, turned a bit
     recognizer = SceneRecognizer()
-    previous = SceneRecognizer(packed=False)  # the ±1 product over all 256 bits
-    for r in (recognizer, previous):
+    previous = SceneRecognizer(packed=False, compiled=False)  # numpy, the ±1 product over all 256 bits
+    numpy_path = SceneRecognizer(compiled=False)  # numpy, the packed product
+    for r in (recognizer, previous, numpy_path):
         r.set_query(query)
     textbook = TextbookScore(query, recognizer.n_features, recognizer.ratio or 1.0, recognizer.max_distance)
     similarity, n_matches, n_desc = recognizer.score(candidate)
     print(
         f"ORB: recogniser γ = {similarity:.3f} ({n_matches}/{n_desc}), previous (±1 product) γ = "
-        f"{previous.score(candidate)[0]:.3f}, textbook γ = {textbook.score(candidate):.3f}, "
+        f"{previous.score(candidate)[0]:.3f}, numpy path γ = {numpy_path.score(candidate)[0]:.3f}, "
+        f"textbook γ = {textbook.score(candidate):.3f}, "
         f"self γ = {recognizer.score(query)[0]:.3f}"
     )
     score = lambda: recognizer.score(candidate)  # noqa: E731
     orb_repeats, orb_baseline_repeats = max(30, args.repeats // 4), max(10, args.baseline_repeats)
     timing = interleaved(score, lambda: previous.score(candidate), orb_repeats, orb_baseline_repeats)
     vs_textbook = interleaved(score, lambda: textbook.score(candidate), orb_repeats, orb_baseline_repeats)
+    vs_numpy = interleaved(score, lambda: numpy_path.score(candidate), orb_repeats, orb_repeats // 2)
     orb = cv2.ORB_create(nfeatures=recognizer.n_features)
     gray = cv2.cvtColor(candidate, cv2.COLOR_RGB2GRAY)
     _, desc_c = orb.detectAndCompute(gray, None)
@@ -494,14 +548,30 @@ def main() -> None:
     detect = interleaved(lambda: orb.detectAndCompute(gray, None), score, 40, 10)
     gemm = interleaved(lambda: rows_c @ rows_q.T, score, 40, 10)
     gflops = 2.0 * len(rows_c) * len(rows_q) * rows_c.shape[1] / gemm.cpu_ms * 1e-6
-    figures.append(figure("orb_score_848x480", timing, detect.wall_ms + gemm.wall_ms))
+    lib = kernels.library()
+    if lib is not None:  # the compiled matcher against the numpy path's, on the same descriptors
+        features_c = _Features(desc_c)
+        matcher = interleaved(
+            lambda: recognizer._kernel_matches(lib, desc_c, recognizer._query.descriptors),
+            lambda: numpy_path._count_matches(features_c, numpy_path._query),
+            60,
+            30,
+        )
+    figures.append(figure("orb_score_848x480", timing, detect.wall_ms))
     figures.append(figure("orb_score_848x480_vs_textbook", vs_textbook))
+    figures.append(figure("orb_score_848x480_vs_numpy", vs_numpy, detect.wall_ms + gemm.wall_ms))
     print(f"  ORB score: recogniser {timing.text()} (previous: the ±1 product)")
+    print(f"  ORB score: recogniser {vs_numpy.text()} (the numpy path)")
+    if lib is not None:
+        print(
+            f"    the matches alone: C (popcounts, one pass) {matcher.wall_ms:.3f} ms, numpy (packed rows, "
+            f"sgemm, mask, row best, column max, second best) {matcher.base_wall_ms:.3f} ms"
+        )
     print(f"  ORB score: recogniser {vs_textbook.text()} (textbook OpenCV)")
     print(f"  floor, ORB detect+describe: {detect.text()} (the score)")
     print(
-        f"  floor, {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming product as sgemm "
-        f"({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
+        f"  the numpy path's floor adds the {len(rows_c)}x{len(rows_q)}x{rows_c.shape[1]} packed Hamming "
+        f"product as sgemm ({gflops:.0f} GFLOP/s of CPU time): {gemm.text()} (the score)"
     )
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3

@@ -17,6 +17,7 @@ from scene_images import (
     view_width_m,
 )
 
+from flie_bt.perception import kernels
 from flie_bt.perception.scene import SceneRecognizer, SceneResult, _Features
 
 TEXTURE_SHAPE = (640, 3200)  # 1.28 m x 6.4 m of facade at 2 mm a texel
@@ -81,17 +82,41 @@ def _descriptor_sets(rng):
         yield query, candidate
 
 
+def _needs_kernel():
+    if kernels.library() is None:
+        pytest.skip("no working C compiler on this machine")
+
+
 @pytest.mark.parametrize("ratio", [0.8, 1.0, None])
 @pytest.mark.parametrize("max_distance", [0, 64, 256])
 def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_distance):
+    _needs_kernel()
     rng = np.random.default_rng(7)
-    packed = SceneRecognizer(max_distance=max_distance, ratio=ratio)
-    unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False)
+    compiled = SceneRecognizer(max_distance=max_distance, ratio=ratio)
+    packed = SceneRecognizer(max_distance=max_distance, ratio=ratio, compiled=False)
+    unpacked = SceneRecognizer(max_distance=max_distance, ratio=ratio, packed=False, compiled=False)
     for query, candidate in _descriptor_sets(rng):
         expected = _reference_matches(candidate, query, max_distance, ratio)
-        for recognizer in (packed, unpacked):
+        for recognizer in (compiled, packed, unpacked):
             recognizer._start_loop(_Features(query))
             assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
+
+
+@pytest.mark.parametrize("flags", [(kernels.NO_CLONES,), (kernels.NO_CLONES, "-mpopcnt")])
+def test_each_build_of_the_kernels_counts_the_reference_matches(monkeypatch, flags):
+    """The kernels' baseline code alone, and with POPCNT alone (x86-64), as the CPU picks them from the
+    default library's clones where it has no x86-64-v3."""
+    build = kernels.library
+    if build() is None:
+        pytest.skip("no working C compiler on this machine")
+    if build(flags) is None:
+        pytest.skip(f"the compiler takes no {flags} (not x86-64)")
+    monkeypatch.setattr(kernels, "library", lambda: build(flags))
+    recognizer = SceneRecognizer()
+    for query, candidate in _descriptor_sets(np.random.default_rng(8)):
+        recognizer._start_loop(_Features(query))
+        expected = _reference_matches(candidate, query, recognizer.max_distance, recognizer.ratio)
+        assert recognizer._count_matches(_Features(candidate), recognizer._query) == expected
 
 
 @pytest.mark.parametrize(
@@ -100,7 +125,7 @@ def test_packed_and_unpacked_products_count_the_reference_matches(ratio, max_dis
 def test_full_bit_pairs_are_left_to_the_unpacked_product(candidate_byte, query_byte, distance):
     # Every h bit of one side and every l bit of the other set: the packed product's junk sums reach 128
     # and would carry into the distance's bits (Z) or past float32's 24 bits (X).
-    recognizer = SceneRecognizer(max_distance=distance - 1, ratio=None)
+    recognizer = SceneRecognizer(max_distance=distance - 1, ratio=None, compiled=False)
     recognizer._start_loop(_Features(np.full((1, 32), query_byte, np.uint8)))
     candidate = _Features(np.full((1, 32), candidate_byte, np.uint8))
     assert recognizer._count_matches(candidate, recognizer._query) == 0
@@ -110,11 +135,13 @@ def test_full_bit_pairs_are_left_to_the_unpacked_product(candidate_byte, query_b
 
 @pytest.mark.parametrize("name", FAMILIES)
 def test_packed_and_unpacked_products_score_views_alike(textures, query_views, name):
-    packed = _recognizer_with_query(query_views[name])
-    unpacked = _recognizer_with_query(query_views[name], packed=False)
+    _needs_kernel()
+    compiled = _recognizer_with_query(query_views[name])
+    packed = _recognizer_with_query(query_views[name], compiled=False)
+    unpacked = _recognizer_with_query(query_views[name], packed=False, compiled=False)
     for k, offset in enumerate((0.0, 0.1, STEP_M, 1.0)):
         view = render_view(textures[name], START_M + offset, noise_seed=10 + k)
-        assert packed.score(view) == unpacked.score(view)
+        assert compiled.score(view) == packed.score(view) == unpacked.score(view)
 
 
 # ---------------------------------------------------------------------------------------------- similarity

@@ -32,10 +32,14 @@ lives in one method, ``SceneRecognizer._featureless``, which marks the result ``
 fallback for a dark or blurred camera (a full turn of the heading since I_q, issue 7) is SceneRecog's, which
 knows the capture poses.
 
-The module is pure (numpy and OpenCV only). Hamming distances come from one float32 matrix product (BLAS
-runs it near the core's peak, about three times faster than OpenCV's brute-force Hamming matcher with
-cross-check on a single core). The descriptors' 256 bits are packed two to a float, so the product is
-half as long as one over ±1-unpacked bits; see ``SceneRecognizer._packed_keys`` for why it is exact.
+The module is pure (numpy and OpenCV, and a C kernel). The matches are counted in one compiled pass
+(``flie_hamming_matches`` in ``kernels.c``): each candidate descriptor's Hamming distance to every query
+descriptor by popcount of their XOR, its nearest and second nearest and every query descriptor's nearest
+tracked on the way, no distance matrix stored. Without a C compiler (or with ``compiled=False``) numpy
+counts the same matches from one float32 matrix product (BLAS runs it near the core's peak, about three
+times faster than OpenCV's brute-force Hamming matcher with cross-check on a single core; the kernel
+twice as fast again), the descriptors' 256 bits packed two to a float, so the product is half as long as
+one over ±1-unpacked bits; see ``SceneRecognizer._packed_product`` for why it is exact.
 
 Feed it one candidate per view pose (the paper scores each inspection view), not one per control tick:
 the horizon counts candidates, so twenty frames of hovering would fill it with copies of one view.
@@ -50,6 +54,8 @@ from typing import Any
 
 import cv2
 import numpy as np
+
+from flie_bt.perception import kernels
 
 __all__ = ["SceneRecognizer", "SceneResult"]
 
@@ -88,6 +94,7 @@ _PAIR_BITS = (0xAA, 0x55)
 _POPCOUNT = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1).sum(axis=1).astype(np.float32)
 _PACKED_WIDTH = 128 + 2  # a packed row: the bit pairs, then two popcount columns
 _DIGIT_MASK = 0x1FF << 7  # bits 7-15 of a packed product: 128 (256 - Hamming distance)
+_MAX_KERNEL_QUERY = 1 << 15  # the kernel codes a query row in 15 bits
 
 
 class SceneRecognizer:
@@ -104,8 +111,10 @@ class SceneRecognizer:
         ratio: Lowe's ratio: best distance must be < ratio x second best (None disables the test).
         min_descriptors: fewer descriptors than this on the candidate or the query make it featureless.
         orb_options: further keyword arguments for ``cv2.ORB_create`` (e.g. ``nlevels``, ``fastThreshold``).
-        packed: match on the packed product (:meth:`_packed_keys`); False multiplies ±1-unpacked bits
+        packed: match on the packed product (:meth:`_packed_product`); False multiplies ±1-unpacked bits
             (the previous path, twice the work: ``benchmarks/perception.py`` times one against the other).
+        compiled: count the matches in the C kernel when it builds; False runs the numpy path, the
+            product ``packed`` selects (the same matches).
     """
 
     def __init__(
@@ -121,6 +130,7 @@ class SceneRecognizer:
         min_descriptors: int = 10,
         orb_options: Mapping[str, Any] | None = None,
         packed: bool = True,
+        compiled: bool = True,
     ) -> None:
         if n_features < 1:
             raise ValueError(f"n_features must be >= 1, got {n_features}")
@@ -150,10 +160,12 @@ class SceneRecognizer:
         self.min_descriptors = int(min_descriptors)
         self._orb = cv2.ORB_create(nfeatures=self.n_features, **dict(orb_options or {}))
         self.packed = bool(packed)
+        self.compiled = bool(compiled)
         self._query: _Features | None = None
         self._query_rows = np.empty((0, _PACKED_WIDTH), np.float32)
         self._query_bit_counts = (0, 0)
         self._product = np.empty(0, np.float32)  # reused (n_candidate x n_query) buffer
+        self._work = np.empty(0, np.int32)  # the kernel's work space, reused
         self._scores: list[float] = []
         self._threshold = self.initial_threshold
         self._departed = False
@@ -274,8 +286,12 @@ class SceneRecognizer:
         """Unique matches: mutual nearest neighbours within ``max_distance``, passing the ratio test."""
         if candidate.count == 0 or query.count == 0:
             return 0
+        lib = kernels.library() if self.compiled and query.count < _MAX_KERNEL_QUERY else None
+        if lib is not None:
+            return self._kernel_matches(lib, candidate.descriptors, query.descriptors)
         if self.packed and self._packing_is_exact(candidate.descriptors):
-            keys, top, scale = self._packed_keys(candidate.descriptors), 128 * 256, 128
+            keys = self._packed_product(candidate.descriptors).view(np.int32)
+            keys, top, scale = np.bitwise_and(keys, _DIGIT_MASK, out=keys), 128 * 256, 128
         else:
             signs_q = _signs(query.descriptors) if self.packed else self._query_rows
             keys = _signs(candidate.descriptors) @ signs_q.T  # 256 - 2 x distance, exact in float32
@@ -284,7 +300,7 @@ class SceneRecognizer:
 
     def _packing_is_exact(self, candidate: np.ndarray) -> bool:
         """Whether the packed product's junk sums stay in their digits: Z <= 127 and X <= 126 (see
-        :meth:`_packed_keys`). Z is at most the candidate's count of set h bits and the query row's of
+        :meth:`_packed_product`). Z is at most the candidate's count of set h bits and the query row's of
         set l bits, X the same with h and l swapped; only rows with (almost) all 128 set reach the bounds,
         which ORB never makes (about half its bits are set), and then the ±1 product is used."""
         query_low, query_high = self._query_bit_counts
@@ -293,8 +309,35 @@ class SceneRecognizer:
         high, low = (_POPCOUNT[np.bitwise_and(candidate, bits)].sum(axis=1).max() for bits in _PAIR_BITS)
         return min(high, query_low) <= 127 and min(low, query_high) <= 126
 
-    def _packed_keys(self, candidate: np.ndarray) -> np.ndarray:
-        """128 (256 - Hamming distance) for every candidate x query pair, int32, in a reused buffer.
+    def _kernel_matches(self, lib: Any, candidate: np.ndarray, query: np.ndarray) -> int:
+        """The unique matches of :meth:`_count_matches`, counted in C (``flie_hamming_matches``)."""
+        n, m = len(candidate), len(query)
+        if self._work.size < 4 * (n + m):
+            self._work = np.empty(4 * (n + m), np.int32)
+        work = self._work.ctypes.data
+        colmin, dist, best, second = (work + 4 * k for k in (0, m, 2 * m, 2 * m + n))
+        seen = work + 4 * (2 * m + 2 * n)
+        ratio = 0.0 if self.ratio is None else self.ratio
+        cand, qry = np.ascontiguousarray(candidate), np.ascontiguousarray(query)
+        return int(
+            lib.flie_hamming_matches(
+                cand.ctypes.data,
+                n,
+                qry.ctypes.data,
+                m,
+                self.max_distance,
+                ratio,
+                colmin,
+                dist,
+                best,
+                second,
+                seen,
+            )
+        )
+
+    def _packed_product(self, candidate: np.ndarray) -> np.ndarray:
+        """The packed product of every candidate x query pair, float32, in a reused buffer: bits 7-15
+        of each float's bit pattern are 128 (256 - Hamming distance).
 
         Two bits (h, l) of a candidate row become one float ``h + 256 l``; the query's matching pair
         becomes ``256 h' + l'``, and two more columns carry the popcounts p, p' and a bias. A row of the
@@ -312,29 +355,42 @@ class SceneRecognizer:
         n, m = len(candidate), len(self._query_rows)
         if self._product.size < n * m:
             self._product = np.empty(n * m, np.float32)
-        product = np.matmul(
+        return np.matmul(
             _candidate_rows(candidate), self._query_rows.T, out=self._product[: n * m].reshape(n, m)
         )
-        keys = product.view(np.int32)
-        return np.bitwise_and(keys, _DIGIT_MASK, out=keys)
 
 
 def _candidate_rows(descriptors: np.ndarray) -> np.ndarray:
     """The candidate side of the packed product: ``h + 256 l`` per bit pair, 1, p."""
     rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
-    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view("<u2")  # h + 256 l
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view("<u2")  # h + 256 l
     rows[:, -2] = 1.0
-    rows[:, -1] = _POPCOUNT[descriptors].sum(axis=1)
+    rows[:, -1] = _popcounts(bits)
     return rows
 
 
 def _query_rows(descriptors: np.ndarray) -> np.ndarray:
     """The query side of the packed product: ``256 h + l`` per bit pair, 2^23 + 128 (256 - p), -128."""
     rows = np.empty((len(descriptors), _PACKED_WIDTH), np.float32)
-    rows[:, :-2] = np.unpackbits(descriptors, axis=1).view(">u2")  # 256 h + l
-    rows[:, -2] = 2.0**23 + 128.0 * (256.0 - _POPCOUNT[descriptors].sum(axis=1))
+    bits = np.unpackbits(descriptors, axis=1)
+    rows[:, :-2] = bits.view(">u2")  # 256 h + l
+    rows[:, -2] = 2.0**23 + 128.0 * (256.0 - _popcounts(bits))
     rows[:, -1] = -128.0
     return rows
+
+
+_BYTES, _SHORTS, _EIGHT, _FORTY_EIGHT = (
+    np.uint64(x) for x in (0x00FF00FF00FF00FF, 0x0001000100010001, 8, 48)
+)
+
+
+def _popcounts(bits: np.ndarray) -> np.ndarray:
+    """Set bits per row of np.unpackbits' (n, 256) 0/1 bytes, as uint64: the rows' 32 words summed (each
+    byte lane counts to <= 32), the lanes paired into 16 bits (<= 64) and summed by one multiply (<= 256).
+    A third of ``_POPCOUNT[descriptors].sum(axis=1)``'s time."""
+    lanes = bits.view(np.uint64).sum(axis=1, dtype=np.uint64)
+    return (((lanes & _BYTES) + ((lanes >> _EIGHT) & _BYTES)) * _SHORTS) >> _FORTY_EIGHT
 
 
 def _bit_counts(descriptors: np.ndarray) -> tuple[int, int]:
