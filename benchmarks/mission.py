@@ -114,7 +114,6 @@ def patched(timers: Timers) -> Iterator[None]:
         for name in ("filter_frame", "nearest_point", "exclude_near"):
             if hasattr(module, name):
                 patch(module, name, "perception")
-    patch(inspect_mod.common, "exclude_near", "perception")
     patch(SceneRecognizer, "set_query", "scene")
     patch(SceneRecognizer, "update", "scene")
     try:
