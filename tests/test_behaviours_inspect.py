@@ -13,6 +13,7 @@ from py_trees.common import Status
 from flie_bt.behaviours import Inspect as _Inspect
 from flie_bt.behaviours import SceneRecog
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
+from flie_bt.planning.levels import LevelState
 from flie_bt.platform import ReferenceRefusedError
 from flie_bt.testing import Harness, box, scripted_backend
 
@@ -166,6 +167,29 @@ def test_empty_cloud_means_structure_lost_and_engaged_stays():
     assert harness.run() == Status.FAILURE
     assert harness.feedback == "structure lost: P_c is empty"
     assert harness.get("engaged") is True
+
+
+def test_nothing_to_inspect_just_after_a_climb_finishes_the_structure_below():
+    """The loop at level 1 climbed to 3 m, 1.4 m above BOX's top: its roof lies below the view, so
+    P_c is empty. On the level's first frame that ends the inspection (the structure ends
+    below this level), not a lost structure; later in a loop it is still lost."""
+    ring = [ViewPose(np.array((*xy, 1.0)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
+    state = {
+        "engaged": True,
+        "inspection/poses": ring,
+        "inspection/level": 2,
+        "inspection/loop": LevelState(),
+        "inspection/pois": [np.array([1.5, 0.0, 1.0]), np.array([2.0, -0.5, 1.0])],
+        "base_pose": ring[0],
+    }
+    above = scripted_backend([BOX], start=(0.5, 0.0, 3.0), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(), above, blackboard=dict(state))
+    assert harness.run() == Status.SUCCESS
+    assert harness.feedback.startswith("inspection finished: 2 level(s)")
+    assert harness.get("engaged") is False and len(harness.get("inspected/pois")) == 2
+    above = scripted_backend([BOX], start=(0.5, 0.0, 3.0), flying=True, resolution=(160, 100))
+    later = Harness(Inspect(), above, blackboard={**state, "inspection/loop": LevelState(steps=3)})
+    assert later.run() == Status.FAILURE and later.feedback == "structure lost: P_c is empty"
 
 
 def test_re_engaging_continues_the_same_inspection():

@@ -386,6 +386,10 @@ class Inspect(FlieBehaviour):
         # What to inspect: P_c less the finished structures. What to keep clear of: all of P_c.
         cloud = exclude_near(seen, self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius)
         if len(cloud) == 0:
+            level = int(self.read(keys.INSPECTION_LEVEL, 0))
+            if level > 0 and self.read(keys.INSPECTION_LOOP, LevelState()).steps == 0:
+                # Just climbed, and nothing to inspect at the new level: the structure ends below it.
+                return self._finish(list(self.read(keys.INSPECTION_POIS, [])), level - 1)
             self.feedback_message = "structure lost: P_c is empty"
             return Status.FAILURE
         capture = self.read(keys.CAPTURE_POSE)
