@@ -431,7 +431,7 @@ class Inspect(FlieBehaviour):
                 nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)
         if climb:
-            self._close_below()
+            self._close_below(pois)
         if climb and last_loop(seen_loop, level, float(nxt.position[2]), p.max_levels, p.top_fraction):
             return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
@@ -556,11 +556,10 @@ class Inspect(FlieBehaviour):
         here = np.asarray(self.pose().position, dtype=float)
         return float(np.linalg.norm(here - np.asarray(pose.position, dtype=float))) < self.params.d_safety
 
-    def _close_below(self) -> None:
+    def _close_below(self, pois: list[np.ndarray]) -> None:
         """The loop just completed: what the loop below saw cut off and this loop did not go round stays
         open (:func:`open_part`)."""
         views = self.read(keys.INSPECTION_LEVEL_VIEWS, [])
-        pois = self.read(keys.INSPECTION_POIS, [])
         below = list(self.read(keys.INSPECTION_BELOW_CUT, []))
         part = open_part(
             np.asarray(pois, dtype=float), below, np.asarray(views, dtype=float), self.params.exclude_radius

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flie_bt.angles import wrap_angle
+from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.inspection import ViewPose
 from flie_bt.planning.standoff import clear_of, clearance, corner_turn, pass_narrow_gap
 
@@ -63,8 +64,10 @@ def held_view(
         p.passage_standoff,
     )
     wing = corner_turn(held, planned.yaw, p.corner_turn_deg)
-    if wing is not None and _finished_point(held.decided_by, finished, p.exclude_radius):
-        wing = None
+    if wing is not None and held.decided_by is not None:
+        point = np.asarray(held.decided_by, dtype=float).reshape(1, 3)
+        if len(exclude_near(point, finished, p.exclude_radius)) == 0:  # a finished structure's point
+            wing = None
     if wing is None:
         return ViewPose(position=held.position, yaw=planned.yaw), None
     if not p.corner_view:
@@ -73,15 +76,6 @@ def held_view(
     return ViewPose(position=held.position, yaw=float(wrap_angle(halfway))), ViewPose(
         position=held.position, yaw=wing
     )
-
-
-def _finished_point(point: np.ndarray | None, finished: np.ndarray | None, radius: float) -> bool:
-    """Is ``point`` within ``radius`` (horizontally) of a ``finished`` structure's POIs?"""
-    if point is None or finished is None or radius <= 0:
-        return False
-    centres = np.asarray(finished, dtype=float).reshape(-1, 3)
-    gaps = np.linalg.norm(centres[:, :2] - np.asarray(point, dtype=float)[:2], axis=1)
-    return bool(len(gaps) and gaps.min() < radius)
 
 
 def unless_stalled(
