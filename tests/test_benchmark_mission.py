@@ -4,21 +4,13 @@ failed at start unnoticed: no test ran it (a whole mission is too slow for a tes
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
+from benchmark_script import load
 
 import flie_bt.behaviours.inspect as inspect_mod
 from flie_bt.perception.scene import SceneRecognizer
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "mission.py"
-_SPEC = importlib.util.spec_from_file_location("flie_mission_benchmark", _PATH)
-assert _SPEC is not None and _SPEC.loader is not None
-bench = importlib.util.module_from_spec(_SPEC)
-sys.modules[_SPEC.name] = bench
-_SPEC.loader.exec_module(bench)
+bench = load("mission", "flie_mission_benchmark")
 
 
 def test_the_timers_wrap_the_behaviours_perception_and_scene_calls_and_put_them_back():

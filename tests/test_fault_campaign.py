@@ -9,18 +9,12 @@ holds and lands, with the outcome saying why, and no collision; so it does when 
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
+from benchmark_script import load
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "faults.py"
-_SPEC = importlib.util.spec_from_file_location("flie_fault_campaign", _PATH)
-assert _SPEC is not None and _SPEC.loader is not None
-campaign = importlib.util.module_from_spec(_SPEC)
-sys.modules[_SPEC.name] = campaign
-_SPEC.loader.exec_module(campaign)
+campaign = load("faults", "flie_fault_campaign")
 
 
 @pytest.mark.parametrize("fault", ["mocap_drift", "depth_dropout"])
