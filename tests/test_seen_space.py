@@ -50,6 +50,42 @@ def test_a_voxel_seen_through_three_times_is_free_again_once_is_not_enough() -> 
         assert seen.states(ghost).tolist() == [expected], passes
 
 
+def test_a_far_hit_is_undecided_until_another_frame_confirms_it_a_near_hit_counts_at_once() -> None:
+    """Beyond 3.16 m (the D455's σ = 0.005·Z² over half a 0.1 m voxel) one frame's hit is a guess."""
+    seen = SeenSpaceMap()
+    assert seen.params.far_range == pytest.approx(10**0.5)
+    origin = np.array([0.0, 0.0, 1.0])
+    far, near = np.array([[4.05, 0.05, 1.05]]), np.array([[2.05, 0.05, 1.05]])
+    seen.insert_points(origin, np.vstack([far, near]))
+    assert seen.states(np.vstack([far, near])).tolist() == [UNKNOWN, OCCUPIED]
+    assert len(seen.occupied_in(np.array([3.5, -1, 0]), np.array([4.5, 1, 2]))) == 0
+    seen.insert_points(origin + np.array([0.0, 0.3, 0.0]), far)  # another frame sees it there too
+    assert seen.states(far).tolist() == [OCCUPIED]
+    seen = SeenSpaceMap(MapParams(depth_noise=0.0))  # off: every hit at once, as before
+    seen.insert_points(origin, far)
+    assert seen.states(far).tolist() == [OCCUPIED]
+
+
+def test_a_noisy_wall_seen_from_far_leaves_fewer_ghosts_in_front_of_it() -> None:
+    """Frames of a wall 5 m away with the D455's noise: the hits 2-3 σ in front of it (0.25-0.4 m)
+    stay obstacles where each lands once; with far hits confirmed by a second frame almost none do."""
+    wall = box(center=(5.1, 0.0, 1.5), size=(0.2, 6.0, 3.0))  # near face at x = 5.0
+    ghosts = {}
+    for noise in (0.0, 0.005):
+        backend = scripted_backend(
+            [wall], start=(0, 0, 1.5), flying=True, resolution=(424, 240), max_depth=6.0, depth_noise=0.005
+        )
+        seen = SeenSpaceMap(MapParams(depth_noise=noise))
+        for _ in range(4):
+            frame = backend.frame()
+            seen.insert_depth(frame.depth, frame.intrinsics, frame.T_world_optical)
+            backend.advance(0.5)
+        occupied = seen.occupied_in(np.array([0, -10, 0.3]), np.array([10, 10, 10]))
+        assert np.count_nonzero(np.abs(occupied[:, 0] - 5.05) < 0.11) > 500  # the wall's face is there
+        ghosts[noise] = np.count_nonzero(occupied[:, 0] < 4.75)
+    assert ghosts[0.0] > 20 and ghosts[0.005] * 5 < ghosts[0.0], ghosts
+
+
 def test_the_occupied_query_follows_every_change_it_caches_per_chunk() -> None:
     """occupied_in after hits, misses and mark_free: what the voxel states say, each time."""
     seen = SeenSpaceMap()
@@ -101,7 +137,7 @@ def test_memory_never_exceeds_the_bound_the_farthest_chunks_go_first() -> None:
 
 
 def test_a_50_by_50_by_10_m_mission_fits_in_200_mb() -> None:
-    seen = SeenSpaceMap()  # the defaults: 0.1 m voxels, 200 MB
+    seen = SeenSpaceMap(MapParams(depth_noise=0.0))  # 0.1 m voxels, 200 MB; every hit counts at once
     # Every chunk of the volume a 50 x 50 x 10 m mission can see (6 m beyond it on every side) touched.
     axes = [np.arange(-6.0, 56.0, 1.6), np.arange(-6.0, 56.0, 1.6), np.arange(0.3, 16.0, 1.6)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3) + 0.05

@@ -7,6 +7,12 @@ camera has seen, at the sensor's full range, so that no reference leads into som
   miss (a ray passed through) subtracts 0.4, clamped to [-2.0, 3.5]; > 0 is occupied, < 0 free, a voxel
   never observed is unknown. A voxel once hit needs three rays through it to become free again, so
   depth noise does not erase a surface, and a ghost point does not stay forever.
+* **Far hits** are weaker: where the sensor's depth noise σ(Z) = ``depth_noise``·Z² exceeds half a voxel
+  (beyond 3.16 m for the D455's 0.005/m and 0.1 m voxels) a pixel's voxel is a guess, and one frame's
+  outliers (2–3 σ: 0.3–0.5 m in front of a wall seen from 5 m) would stay as obstacles where nothing
+  looks again. A far hit takes a voxel that is unknown or free only to undecided (log-odds 0, neither
+  free nor occupied); a second far hit (another frame: one frame counts once per voxel) or a near one
+  makes it occupied. A real surface is hit frame after frame; a ghost rarely twice in the same voxel.
 * **Insertion** of an 848x480 frame: every ``stride``-th pixel (6: at 6 m the pixels are 8 cm apart, under
   a voxel, so every voxel a surface covers is hit) with a depth in [min_range, max_range] marks its voxel
   occupied; points at or below ``ground_z`` (world z) are the ground, not an obstacle (take-off and landing
@@ -62,6 +68,14 @@ class MapParams:
     free_stride: int = 18  # pixel stride of the free-space rays
     ground_z: float = 0.2  # m, world z at or below which a hit is the ground (not an obstacle)
     max_memory_mb: float = 200.0  # bound on the voxel storage
+    depth_noise: float = 0.005  # 1/m: the sensor's σ(Z) = depth_noise·Z² (the D455's spec); 0: no far hits
+
+    @property
+    def far_range(self) -> float:
+        """Depth beyond which a hit is far: σ(Z) > half a voxel."""
+        if self.depth_noise <= 0:
+            return math.inf
+        return math.sqrt(0.5 * self.voxel_size / self.depth_noise)
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.voxel_size <= 1.0:
@@ -70,6 +84,8 @@ class MapParams:
             raise ValueError(f"need 0 <= min_range < max_range, got {self.min_range}, {self.max_range}")
         if self.stride < 1 or self.free_stride < 1:
             raise ValueError("stride and free_stride must be >= 1")
+        if self.depth_noise < 0:
+            raise ValueError(f"depth_noise must be >= 0, got {self.depth_noise}")
         if self.max_memory_mb * 2**20 < 16 * _CELLS:
             raise ValueError(f"max_memory_mb {self.max_memory_mb} is too small (>= 64 KiB)")
 
@@ -133,10 +149,8 @@ class SeenSpaceMap:
         if len(free[0]):
             self._update(free, _MISS, origin)
         above = world[2] > prm.ground_z
-        hits = [w[above] for w in world]
-        if len(hits[0]):
-            self._update(hits, _HIT, origin)
-        return len(hits[0]), len(free[0])
+        self._hit([w[above] for w in world], zv[above], origin)
+        return int(above.sum()), len(free[0])
 
     def insert_points(self, origin: np.ndarray, points: np.ndarray) -> None:
         """Fuse world-frame hits seen from ``origin`` (a point cloud sensor; same rules as a frame)."""
@@ -147,8 +161,14 @@ class SeenSpaceMap:
         if len(free[0]):
             self._update(free, _MISS, origin)
         hits = points[points[:, 2] > self.params.ground_z]
-        if len(hits):
-            self._update([hits[:, i] for i in range(3)], _HIT, origin)
+        self._hit([hits[:, i] for i in range(3)], np.linalg.norm(hits - origin, axis=1), origin)
+
+    def _hit(self, hits: list[np.ndarray], ranges: np.ndarray, origin: np.ndarray) -> None:
+        """Mark ``hits`` (seen at ``ranges``) hit: near ones fully, far ones tentatively."""
+        far = ranges > self.params.far_range
+        for part, tentative in ((~far, False), (far, True)):
+            if part.any():
+                self._update([h[part] for h in hits], _HIT, origin, tentative)
 
     def mark_free(self, center: np.ndarray, radius: float) -> None:
         """Mark the voxels within ``radius`` of ``center`` certainly free (where the vehicle's body is)."""
@@ -198,13 +218,18 @@ class SeenSpaceMap:
             self._rays[key] = table
         return table
 
-    def _update(self, points: list[np.ndarray], delta: int | None, origin: np.ndarray) -> None:
+    def _update(
+        self, points: list[np.ndarray], delta: int | None, origin: np.ndarray, tentative: bool = False
+    ) -> None:
         inv = 1.0 / self.res
-        self._update_coords([np.floor(p * inv).astype(np.int64) for p in points], delta, origin)
+        self._update_coords([np.floor(p * inv).astype(np.int64) for p in points], delta, origin, tentative)
 
-    def _update_coords(self, coords: list[np.ndarray], delta: int | None, origin: np.ndarray) -> None:
-        """Add ``delta`` to the voxels at ``coords`` (None: set them certainly free), once each; the
-        cached occupied centres of a chunk are dropped only when one of its voxels changed sides."""
+    def _update_coords(
+        self, coords: list[np.ndarray], delta: int | None, origin: np.ndarray, tentative: bool = False
+    ) -> None:
+        """Add ``delta`` to the voxels at ``coords`` (None: set them certainly free), once each; a
+        ``tentative`` (far) hit takes an unknown or free voxel only to undecided. The cached occupied
+        centres of a chunk are dropped only when one of its voxels changed sides."""
         flat = self._flat(coords, origin, create=True)
         self._updates += 1
         pool = self._pool.reshape(-1)
@@ -214,7 +239,10 @@ class SeenSpaceMap:
             changed = old > _EVEN
         else:
             wide = old.astype(np.int16)
-            new = np.clip(np.where(wide == 0, _EVEN, wide) + delta, _LO, _HI).astype(np.uint8)
+            new = np.clip(np.where(wide == 0, _EVEN, wide) + delta, _LO, _HI)
+            if tentative:  # unknown (stored 0) or free: only to undecided
+                new = np.where(wide < _EVEN, _EVEN, new)
+            new = new.astype(np.uint8)
             pool[flat] = new
             changed = (old > _EVEN) != (new > _EVEN)
         if changed.any():

@@ -97,6 +97,7 @@ class SafeBackend:
                 voxel_size=self.safety_params.voxel_size,
                 max_range=self.safety_params.map_range,
                 max_memory_mb=self.safety_params.map_memory_mb,
+                depth_noise=self.safety_params.map_depth_noise,
             )
         )
         self.route_params = RouteParams(clearance=self.safety_params.clearance)

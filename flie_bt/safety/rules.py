@@ -142,6 +142,16 @@ class SafetyParams:
         default=200.0,
         metadata={"unit": "MB", "minimum": 1.0, "maximum": 1e5, "doc": "bound on the map's voxel storage"},
     )
+    map_depth_noise: float = field(
+        default=0.005,
+        metadata={
+            "unit": "1/m",
+            "minimum": 0.0,
+            "maximum": 1.0,
+            "doc": "the camera's depth noise σ(Z) = map_depth_noise·Z²: a hit whose σ exceeds half a voxel "
+            "counts once another frame confirms it; 0 = every hit at once",
+        },
+    )
 
     def __post_init__(self) -> None:
         Geofence.from_corners(self.geofence_min, self.geofence_max)  # both or neither, min < max
