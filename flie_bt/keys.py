@@ -195,6 +195,13 @@ INSPECTION_EDGE = _k(
     "capture pose to resume the inspection from (wrapping around the edge) if E1 finds none.",
     "Inspect (set), ExploreE1 (clear)",
 )
+INSPECTION_DEAD_END = _k(
+    "inspection/dead_end",
+    "ViewPose | None",
+    "Set by E1 when it found no continuation beyond the edge Inspect stopped at and sent the vehicle back "
+    "to it: Inspect, resuming there, remembers the edge as a dead end and does not stop at it again.",
+    "ExploreE1 (set), Inspect (clear)",
+)
 INSPECTED_POIS = _k(
     "inspected/pois",
     "np.ndarray (K,3)",

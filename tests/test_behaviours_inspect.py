@@ -286,6 +286,29 @@ def test_edge_check_stops_at_both_ends_of_a_short_thin_section_not_at_an_end_s_s
     assert turned > math.radians(135.0)  # from the far face: not the first end's second corner
 
 
+@pytest.mark.parametrize("radius", [0.3, 0.0])
+def test_an_edge_e1_found_no_continuation_beyond_is_wrapped_around_at_once_when_met_again(radius):
+    """The same 0.6 m section: E1 found nothing beyond its first end (``inspection/dead_end``), and
+    something beyond the second. Round the loop, the first end is wrapped around without stopping, so
+    the next stop is the second end again; with ``dead_end_radius`` 0 the loop stops at the first."""
+    piece = box((1.575, 0.0, 1.0), (0.15, 0.6, 2.0))
+    harness = Harness(
+        Inspect(edge_check=True, hold_standoff=True, max_loop_steps=200, dead_end_radius=radius),
+        facing(piece, x=0.5),
+    )
+    harness.tick_until(Status.FAILURE, max_ticks=3000)
+    first = harness.get("poi").copy()
+    harness.set("inspection/dead_end", harness.get("inspection/edge"))  # E1: back to the edge
+    harness.tick_until(Status.FAILURE, max_ticks=3000)
+    second = harness.get("poi").copy()
+    assert second[1] * first[1] < 0
+    harness.tick_until(Status.FAILURE, max_ticks=6000)  # E1 crossed beyond it: no dead end
+    third = harness.get("poi")
+    assert "convex edge" in harness.behaviour.feedback_message
+    met_again = second if radius else first
+    assert third[1] * met_again[1] > 0 and abs(third[1]) == pytest.approx(0.3, abs=0.06)
+
+
 def test_a_loop_that_stands_still_takes_the_paper_s_step_after_stall_steps():
     """Issue 13 (gen900): beside a pillar 0.47 m off a block every corrected pose was the capture pose,
     and the loop stood still until the time limit. After ``stall_steps`` such steps in a row the paper's

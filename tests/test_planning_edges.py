@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from flie_bt.planning.edges import EdgeTrack, at_new_edge, new_level, resume, turn
+from flie_bt.planning.edges import EdgeTrack, at_new_edge, is_dead_end, new_level, resume, turn
 from flie_bt.planning.inspection import InspectionParams, ViewPose, overlaps
 
 PLANNER = InspectionParams()
@@ -61,3 +61,16 @@ def test_resume_forgets_the_steps_and_keeps_the_edge_only_when_asked():
     assert resume(turned, keep_edge=False).turned == 1.0  # the net turn survives a resume
     climbed = new_level(turned)
     assert climbed.last_edge is None and climbed.turned == 0.0 and climbed.prev_yaw == 1.0
+
+
+def test_a_dead_end_is_remembered_on_every_level_and_restart_once_e1_said_so():
+    _, track = _walk(EdgeTrack(), [0.0, O_H, 2 * O_H, 2 * O_H])
+    assert track.last_poi is not None and track.last_poi[1] == 2 * O_H
+    assert resume(track, keep_edge=True).dead_ends == ()  # back at it, E1 did not say: not yet
+    ended = resume(track, keep_edge=True, dead_end=True)
+    assert len(ended.dead_ends) == 1
+    edge = np.array([0.0, 2 * O_H, 2.5])  # the same edge seen from the next level
+    assert is_dead_end(ended, edge, 0.3) and not is_dead_end(ended, edge + np.array([0.0, 0.4, 0.0]), 0.3)
+    later = resume(new_level(ended), keep_edge=False)
+    assert is_dead_end(later, edge, 0.3)  # climbs and restarts keep it: the world does not change
+    assert not is_dead_end(EdgeTrack(), edge, 0.3)

@@ -462,7 +462,8 @@ class ExploreE1(_Explore):
 
     After Inspect stopped at a convex edge (``edge_check``: ``/flie/inspection/edge`` is set), a sweep
     that finds nothing is not a lost structure but the end of a face: E1 then succeeds with the target
-    set to that edge pose, and the next round's inspection wraps around the edge. E1 clears the key.
+    set to that edge pose (and ``/flie/inspection/dead_end``: Inspect does not stop at that edge again),
+    and the next round's inspection wraps around the edge. E1 clears the key.
 
     Status: RUNNING while turning and capturing; SUCCESS with ``/flie/explore/target`` set when some
     heading has G > 0 (or, after an edge check, always: the target is then the edge pose); FAILURE
@@ -511,7 +512,7 @@ class ExploreE1(_Explore):
         ),
     )
     READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS, keys.INSPECTION_LEVEL_VIEWS)
-    WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE)
+    WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE, keys.INSPECTION_DEAD_END)
 
     def __init__(
         self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
@@ -572,6 +573,7 @@ class ExploreE1(_Explore):
             self._reengaged += 1
         if not found and self._edge is not None:
             self.write(keys.TARGET, self._edge)
+            self.write(keys.INSPECTION_DEAD_END, self._edge)
             self._resumed = True
             return
         if not found:

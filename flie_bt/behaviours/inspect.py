@@ -219,6 +219,17 @@ class Inspect(FlieBehaviour):
             "section between them.",
         ),
         Parameter(
+            "dead_end_radius",
+            float,
+            0.3,
+            "m",
+            0.0,
+            10.0,
+            doc="With edge_check: an edge within this (horizontal) distance of one E1 found no "
+            "continuation beyond is wrapped around at once, on any level, without stopping for E1 "
+            "again; 0 = stop at every edge.",
+        ),
+        Parameter(
             "inspect_foot",
             bool,
             True,
@@ -275,6 +286,7 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_BELOW_CUT,
         keys.INSPECTION_OPEN,
         keys.INSPECTION_EDGE,
+        keys.INSPECTION_DEAD_END,
         keys.INSPECTION_REFUSED,
         keys.INSPECTION_STEPS,
         keys.INSPECTED_POIS,
@@ -341,8 +353,10 @@ class Inspect(FlieBehaviour):
         else:  # back at the last edge after E1 found nothing; else E1 crossed to a new section
             last = self._edges.last_edge
             keep = last is not None and self._at(last)
-        self._edges = edges.resume(self._edges, keep)
+        dead_end = keep and self.read(keys.INSPECTION_DEAD_END, None) is not None
+        self._edges = edges.resume(self._edges, keep, dead_end)
         self.write(keys.INSPECTION_EDGE, None)
+        self.write(keys.INSPECTION_DEAD_END, None)
         self._steps = 0
         self.target = None
         self._after_corner_view = None
@@ -549,6 +563,10 @@ class Inspect(FlieBehaviour):
         found, self._edges = edges.at_new_edge(
             self._edges, poi, capture, self.planner, self.params.edge_turn_deg
         )
+        radius = self.params.dead_end_radius
+        if found and radius > 0 and edges.is_dead_end(self._edges, poi, radius):
+            self.logger.info(f"convex edge at {common.fmt_xyz(poi)}: a dead end already, wrapping around it")
+            return False
         return found
 
     def _at(self, pose: ViewPose) -> bool:

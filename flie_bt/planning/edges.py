@@ -5,6 +5,10 @@ On a face the nearest point advances about O_h a step; around a convex edge (a w
 a gap) it stays on the edge while the planner wraps around it. Only the step where it *stops* counts,
 and only once the view has turned ``edge_turn_deg`` since the last edge stopped at on this level (a
 wall end's second corner is the same end, ~90° after its first; the next end comes ≥ 180° later).
+
+An edge beyond which E1 found no continuation is a dead end: the world does not change, so the same
+edge met again (the next level's loop, or a restarted one) is wrapped around at once instead of swept
+again (about 10 s each, a quarter of a long mission's time).
 """
 
 from __future__ import annotations
@@ -24,22 +28,40 @@ class EdgeTrack:
 
     ``last_edge``: the capture pose of the last edge stopped at on this level; ``turned``: the view's
     net turn (rad) since; ``prev_yaw``: the previous step's capture yaw; ``prev_poi``: its horizontal
-    POI; ``moving``: the POI moved along the surface at the previous step.
+    POI; ``moving``: the POI moved along the surface at the previous step; ``last_poi``: the POI of the
+    last edge stopped at; ``dead_ends``: the horizontal POIs of edges E1 found no continuation beyond.
     """
 
     last_edge: ViewPose | None = None
+    last_poi: np.ndarray | None = None
+    dead_ends: tuple[np.ndarray, ...] = ()
     turned: float = 0.0
     prev_yaw: float | None = None
     prev_poi: np.ndarray | None = None
     moving: bool = False
 
 
-def resume(track: EdgeTrack, keep_edge: bool) -> EdgeTrack:
+def resume(track: EdgeTrack, keep_edge: bool, dead_end: bool = False) -> EdgeTrack:
     """``track`` when an inspection (re)starts: the step history forgotten, the last edge kept only
-    when ``keep_edge`` (re-engaged back at it, after E1 found no continuation)."""
+    when ``keep_edge`` (re-engaged back at it, after E1 found no continuation), and remembered as a
+    dead end when ``dead_end`` (E1 said so)."""
+    ends = track.dead_ends
+    if dead_end and track.last_poi is not None:
+        ends = (*ends, track.last_poi)
     return replace(
-        track, last_edge=track.last_edge if keep_edge else None, prev_yaw=None, prev_poi=None, moving=False
+        track,
+        last_edge=track.last_edge if keep_edge else None,
+        prev_yaw=None,
+        prev_poi=None,
+        moving=False,
+        dead_ends=ends,
     )
+
+
+def is_dead_end(track: EdgeTrack, poi: np.ndarray, radius: float) -> bool:
+    """Is ``poi`` within ``radius`` (horizontally) of an edge E1 found no continuation beyond?"""
+    here = np.asarray(poi, dtype=float)[:2]
+    return any(float(np.linalg.norm(here - end)) < radius for end in track.dead_ends)
 
 
 def turn(track: EdgeTrack, yaw: float) -> EdgeTrack:
@@ -73,4 +95,4 @@ def at_new_edge(
         return False, track
     if track.last_edge is not None and abs(track.turned) < math.radians(edge_turn_deg):
         return False, track
-    return True, replace(track, last_edge=capture, turned=0.0)
+    return True, replace(track, last_edge=capture, last_poi=here, turned=0.0)
