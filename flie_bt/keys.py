@@ -118,8 +118,8 @@ INSPECTION_POSES = _k(
     "inspection/poses",
     "list[ViewPose]",
     "ξ_insp: the capture poses of the base (first) inspection loop of the current structure, as flown, "
-    "in order; E3 backtracks through them and empties the list.",
-    "Inspect (append), ExploreE3 (clear)",
+    "in order; E3 backtracks through them and takes out those it backtracked (all, finding nothing).",
+    "Inspect (append), ExploreE3 (take)",
 )
 INSPECTION_LEVEL = _k(
     "inspection/level", "int", "Inspection loop index of the current structure (0 = base loop).", "Inspect"

@@ -604,8 +604,9 @@ class ExploreE3(_Explore):
 
     Stops at the first view whose cloud, without the points near inspected structures (``exclude_radius``
     around their POIs, horizontally: finished structures in ``/flie/inspected/pois`` and the one whose
-    loop is backtracked in ``/flie/inspection/pois``), has G > 0. Empties ``/flie/inspection/poses``
-    when done, so a second E3 in the same round has nothing left to backtrack.
+    loop is backtracked in ``/flie/inspection/pois``), has G > 0. Takes the poses it backtracked out of
+    ``/flie/inspection/poses`` (all of them when it finds nothing), so the next E3 goes on from the next
+    pose when the target found leads nowhere.
 
     The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
     ξ_insp itself, ``planning.trail.route_along``), not straight from wherever the vehicle is: after a
@@ -661,9 +662,23 @@ class ExploreE3(_Explore):
             "E3",
             sweep=self._backtrack,
             excluded=self._backtracked,
-            finished=lambda found: self.write(keys.INSPECTION_POSES, []),
+            finished=self._consume,
             first_hit=True,
         )
+
+    def _consume(self, found: bool) -> None:
+        """Forget the base loop's poses backtracked so far: all of them when nothing was found; up to
+        the view that found something otherwise. If that target leads nowhere (the approach fails, or
+        there is nothing to inspect there), the next E3 goes on from the next pose instead of having
+        nothing left: a structure farther along the loop was still to be seen (held-out gen907 missed
+        one that way). A new inspection starts a new base loop and drops the rest."""
+        stored = list(self.read(keys.INSPECTION_POSES, []) or [])
+        if not found:
+            self.write(keys.INSPECTION_POSES, [])
+            return
+        per_pose = 2 if self.params.reanchor else 1
+        backtracked = (self.index - len(self.transits)) // per_pose + 1
+        self.write(keys.INSPECTION_POSES, stored[: max(len(stored) - backtracked, 0)])
 
     def _backtracked(self) -> np.ndarray:
         """Finished structures and the structure whose loop is backtracked (even if unfinished)."""
