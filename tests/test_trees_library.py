@@ -16,6 +16,7 @@ import pytest
 
 from flie_bt import mission_run, runner
 from flie_bt.backends.scripted import Box, World
+from flie_bt.planning.inspection import ViewPose
 from flie_bt.platform import FlightState
 from flie_bt.trees import load_mission, load_mission_text
 from flie_bt.trees.loader import LIBRARY_DIR, library_names
@@ -91,6 +92,25 @@ def test_e3_after_an_inspection_finds_the_next_structure():
     assert result.outcome == "complete"
     assert seen.reached("ExploreE3AfterInspection", "SUCCESS")  # looking outward from the base loop
     assert seen.reached("ExploreE3AfterInspection", "FAILURE")  # ... and nothing after the second one
+    assert py_trees.blackboard.Blackboard.storage["/flie/inspected/count"] == 2
+
+
+def test_a_return_to_base_the_safety_layer_refuses_does_not_skip_e3():
+    """Held-out gen907: the base pose came to lie too near something seen since; the refusal failed the
+    Inspection sequence before E3, and the next structure, beyond the loop, was never looked for."""
+
+    def base_inside_the_box(recorder, backend):
+        storage = py_trees.blackboard.Blackboard.storage
+        if engaged_for(4) and "moved" not in recorder.events:
+            storage["/flie/base_pose"] = ViewPose(np.array([3.0, 0.0, 1.0]), 0.0)  # inside BOX
+            recorder.events.append("moved")
+
+    result, seen, _ = fly(
+        BOX + ", {center: [6.5, 0.0, 1.0], size: [1.0, 1.0, 2.0], texture: 5}", base_inside_the_box
+    )
+    assert result.outcome == "complete"
+    assert seen.reached("ReturnToBase", "FAILURE")  # refused: inside what the camera saw
+    assert seen.reached("ExploreE3AfterInspection", "SUCCESS")  # E3 ran all the same
     assert py_trees.blackboard.Blackboard.storage["/flie/inspected/count"] == 2
 
 

@@ -65,6 +65,10 @@ subtrees:
       Algorithm 1. Inspect the structure in view at d_safety, loop after loop (SceneRecog raises
       visited_scene on a revisit, Inspect then climbs a level), until nothing of it is above the next
       view pose; return to base, then backtrack with E3 looking outward for the next structure.
+      A return to base the safety layer refuses (the base pose is too near something seen since) does
+      not skip E3, which reaches its first view along the flown path from wherever the vehicle is:
+      skipped, the next round's E2 started a new inspection and the structure's loop, with what lay
+      beyond it, was never backtracked (held-out gen907 missed its third structure that way).
       SUCCESS once inspected (whether E3 found a target or not: FlieRound checks);
       FAILURE when no structure is in view or it was lost mid-inspection (Exploration takes over).
     tree:
@@ -78,7 +82,9 @@ subtrees:
               children:
                 - SceneRecog
                 - Inspect
-          - ReturnToBase
+          - failure_is_success:
+              name: ReturnToBaseIfClear
+              child: ReturnToBase
           - failure_is_success:
               name: BacktrackE3
               child:
