@@ -237,7 +237,8 @@ REJECTED = _k(
     "list[ViewPose]",
     "Exploration targets whose approach failed (refused by the safety layer, blocked, not reached) or led "
     "nowhere (the inspection that followed flew `fruitless_steps` view poses at most, or the same target "
-    "came up again): exploration does not choose a view whose target is within d_safety of one of them.",
+    "came up again): exploration does not choose a view whose target is within d_safety of one of them, "
+    "facing within half the view of it.",
     "RejectTarget, ExploreE1/E2/E3",
 )
 LAST_CHOICE = _k(

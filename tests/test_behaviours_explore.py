@@ -362,6 +362,24 @@ def test_a_view_whose_target_was_rejected_gives_way_to_the_next_best():
     assert again.feedback.startswith("E2: G = ")
 
 
+def test_from_the_spot_where_a_target_led_nowhere_a_surface_the_other_way_still_counts():
+    """Held-out gen919: an E1 target 0.8 m from three surfaces led nowhere (its first step refused);
+    the vehicle was at it, every view's target was to stay and turn, and all were taken for that
+    target again: E1, E2 and E3 failed and the mission ended at 167 s with 0.28 of it seen. What
+    failed was looking that way from there; another surface from the same spot is another target."""
+    ahead = box((1.0, 0.0, 1.0), (0.2, 1.0, 2.0))  # face x = 0.9: within d_safety already
+    left = box((0.0, 1.0, 1.0), (1.0, 0.2, 2.0))  # face y = 0.9
+    failed = ViewPose(np.array([0.0, 0.0, 1.0]), 0.0)  # here, facing ahead: led nowhere
+    harness = Harness(ExploreE2(), at_origin(ahead, left), blackboard={"explore/rejected": [failed]})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    target = harness.get("explore/target")
+    assert target.yaw == pytest.approx(math.pi / 2, abs=0.3)  # the wall on the left
+    assert np.linalg.norm(target.position - failed.position) < 0.1  # from the same spot
+    both = [failed, ViewPose(failed.position, math.pi / 2)]
+    harness = Harness(ExploreE2(), at_origin(ahead, left), blackboard={"explore/rejected": both})
+    assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
+
+
 def test_reject_target_remembers_the_failed_target_and_gives_up_after_max_rejections():
     target = ViewPose(np.array([1.0, 0.0, 1.0]), 0.0)
     harness = Harness(RejectTarget(max_rejections=2), gather=False, blackboard={"explore/target": target})

@@ -66,3 +66,7 @@ def test_near_any_is_strictly_within_the_radius():
     assert near_any(tried, ViewPose(np.array([1.5, 0.5, 1.0]), 2.0), 1.0)
     assert not near_any(tried, ViewPose(np.array([2.0, 0.0, 1.0]), 0.0), 1.0)
     assert not near_any([], ViewPose(np.zeros(3), 0.0), 1.0)
+    # facing: within max_turn of the pose's yaw as well (the wrap taken the short way)
+    assert near_any(tried, ViewPose(np.array([1.5, 0.5, 1.0]), 0.5), 1.0, max_turn=0.75)
+    assert not near_any(tried, ViewPose(np.array([1.5, 0.5, 1.0]), 2.0), 1.0, max_turn=0.75)
+    assert near_any([ViewPose(np.zeros(3), 3.1)], ViewPose(np.zeros(3), -3.1), 1.0, max_turn=0.2)

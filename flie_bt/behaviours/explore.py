@@ -412,7 +412,8 @@ class _Explore(FlieBehaviour):
 
     def _choose(self, index: int) -> Status | None:
         """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked),
-        was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``), or is
+        was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``, facing
+        within half the view of it: from the spot a target led nowhere, another surface still counts), or is
         the target chosen last again more than ``max_repeats`` times in a row (within 2
         ``position_tolerance``: the inspection after it is lost at the same place each time, and the tree
         would go round explore, approach, inspect, explore there).
@@ -431,11 +432,12 @@ class _Explore(FlieBehaviour):
         if p.skip_blocked and approach_blocked(target, position, poi, p.d_safety, p.position_tolerance):
             self.blocked.add(index)
             return None
-        if near_any(self.read(keys.REJECTED, None) or [], target, p.d_safety):  # tried before, failed
+        same_way = math.radians(p.hfov_deg) / 2  # facing the same thing: within half the view
+        if near_any(self.read(keys.REJECTED, None) or [], target, p.d_safety, same_way):  # tried, failed
             self.blocked.add(index)
             return None
         last = self.read(keys.LAST_CHOICE, None)
-        again = last is not None and near_any([last[0]], target, 2.0 * p.position_tolerance)
+        again = last is not None and near_any([last[0]], target, 2.0 * p.position_tolerance, same_way)
         repeats = last[2] + 1 if again else 0
         if p.fruitless_steps >= 0 and repeats > p.max_repeats:
             self._reject(target, f"came up {repeats} times again: the inspection is lost there each time")

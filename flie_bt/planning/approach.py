@@ -74,8 +74,14 @@ def approach_blocked(
     return moved < tolerance and reach > d_safety + tolerance
 
 
-def near_any(poses: Iterable[ViewPose], pose: ViewPose, radius: float) -> bool:
+def near_any(poses: Iterable[ViewPose], pose: ViewPose, radius: float, max_turn: float | None = None) -> bool:
     """Is some pose of ``poses`` within ``radius`` of ``pose`` (a target tried before and failed, a view
-    pose refused before near the same spot)?"""
+    pose refused before near the same spot), and with ``max_turn`` (rad) also facing within that of
+    it (the same thing seen from there, not another surface seen from the same spot)?"""
     here = np.asarray(pose.position, dtype=float)
-    return any(float(np.linalg.norm(np.asarray(p.position, dtype=float) - here)) < radius for p in poses)
+    for p in poses:
+        if float(np.linalg.norm(np.asarray(p.position, dtype=float) - here)) >= radius:
+            continue
+        if max_turn is None or abs(math.remainder(p.yaw - pose.yaw, 2.0 * math.pi)) < max_turn:
+            return True
+    return False
