@@ -326,6 +326,21 @@ def test_a_loop_that_stands_still_takes_the_paper_s_step_after_stall_steps():
     assert all(off._unless_stalled(here, planned, still) is still for _ in range(5))
 
 
+def test_a_loop_going_round_a_few_poses_takes_the_paper_s_step_and_not_with_no_window():
+    """The corrected poses go round four spots 0.3 m apart; Inspect remembers the loop's last
+    ``stall_window`` capture poses, so the third step back to one of them flies the paper's step."""
+    spots = [np.array([x, y, 1.0]) for x, y in ((0.0, 0.0), (0.3, 0.0), (0.3, 0.3), (0.0, 0.3))]
+    planned = ViewPose(np.array([-0.4, 0.3, 1.0]), 0.5)
+    for window, fires_at in ((8, 5), (0, None)):  # back at a spot from step 3 on: fires at the third
+        inspect = Inspect(hold_standoff=True, stall_steps=3, stall_window=window)
+        fired = []
+        for step in range(12):
+            here = ViewPose(spots[step % 4], 0.5)
+            held = ViewPose(spots[(step + 1) % 4], 0.5)  # the next spot round: never where it is
+            fired.append(inspect._unless_stalled(here, planned, held) is planned)
+        assert (fired.index(True) if any(fired) else None) == fires_at, window
+
+
 def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     """The base loop went round BOX; the second loop also saw a neighbour 2 m beside it: only BOX's
     points of interest join the finished ones, so exploration can still find the neighbour."""

@@ -87,6 +87,21 @@ def test_a_loop_standing_still_takes_the_planned_step_once_every_stall_steps():
     assert unless_stalled(99, here, planned, still, _params(stall_steps=0)) == (still, 100, False)
 
 
+def test_a_loop_going_round_a_few_poses_stands_still_too():
+    """Benchmark gen903: pushed back and forth between a hall's end and a low block, the loop went round
+    six poses 0.4 m across for 650 s; no held pose was the last capture pose, each was one of a few
+    steps before."""
+    ring = [ViewPose(np.array([x, y, 1.0]), 0.5) for x, y in ((0.0, 0.0), (0.3, 0.0), (0.3, 0.3), (0.0, 0.3))]
+    here, planned = ring[3], ViewPose(np.array([-0.37, 0.3, 1.0]), 0.5)
+    back = ViewPose(ring[0].position + np.array([0.02, 0.01, 0.0]), 0.52)  # where it was 3 steps before
+    p = _params(stall_steps=3)
+    assert unless_stalled(0, here, planned, back, p) == (back, 0, False)  # the last pose alone: moving
+    assert unless_stalled(0, here, planned, back, p, ring[:3]) == (back, 1, False)
+    assert unless_stalled(2, here, planned, back, p, ring[:3]) == (planned, 0, True)
+    away = ViewPose(np.array([-0.37, 0.3, 1.0]), 0.5)
+    assert unless_stalled(2, here, planned, away, p, ring[:3]) == (away, 0, False)
+
+
 def test_a_refused_pose_moves_just_clear_of_its_obstacle_unless_that_is_into_something_else():
     planned = ViewPose(np.array([0.0, 0.0, 1.0]), 1.0)
     obstacle = np.array([0.5, 0.0, 1.0])

@@ -196,8 +196,19 @@ class Inspect(FlieBehaviour):
             0,
             1000,
             doc="With hold_standoff: after this many steps in a row whose corrected pose is where the "
-            "vehicle already is (a step pushed back by what lies beside it: the loop stands still), "
-            "fly the paper's uncorrected step once; the safety layer keeps its clearance. 0 = off.",
+            "vehicle already is, or was in the last stall_window steps (a step pushed back by what lies "
+            "beside it: the loop stands still, or goes round a few poses), fly the paper's uncorrected "
+            "step once; the safety layer keeps its clearance. 0 = off.",
+        ),
+        Parameter(
+            "stall_window",
+            int,
+            8,
+            "steps",
+            0,
+            1000,
+            doc="... the capture poses of this many earlier steps of the loop count as standing still "
+            "too (a loop going round a few poses, never the last one); 0 = only the last.",
         ),
         Parameter(
             "edge_check",
@@ -334,6 +345,7 @@ class Inspect(FlieBehaviour):
         self.target: ViewPose | None = None
         self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
         self._stalled = 0  # steps in a row whose corrected pose was the capture pose
+        self._recent: list[ViewPose] = []  # this loop's last stall_window capture poses
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -361,6 +373,7 @@ class Inspect(FlieBehaviour):
         self.target = None
         self._after_corner_view = None
         self._stalled = 0
+        self._recent = []
         self.request_frame()
 
     def update(self) -> Status:
@@ -459,6 +472,7 @@ class Inspect(FlieBehaviour):
         if climb:
             level += 1
             self._edges = edges.new_level(self._edges)
+            self._recent = []
             self.write(keys.INSPECTION_LOOP, LevelState())
             self.write(keys.INSPECTION_LEVEL_POIS, [])
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
@@ -527,7 +541,9 @@ class Inspect(FlieBehaviour):
     def _unless_stalled(self, here: ViewPose, planned: ViewPose, held: ViewPose) -> ViewPose:
         """``held``, unless the loop stood still ``stall_steps`` steps (``planning.holding``): then
         ``planned``, once, and no wing view queued."""
-        pose, self._stalled, fired = unless_stalled(self._stalled, here, planned, held, self.holding)
+        recent = self._recent
+        pose, self._stalled, fired = unless_stalled(self._stalled, here, planned, held, self.holding, recent)
+        self._recent = [*recent, here][-self.params.stall_window :] if self.params.stall_window else []
         if fired:
             self._after_corner_view = None
             self.logger.warning(

@@ -2,13 +2,15 @@
 keeps the queued wing view and the stall count between steps).
 
 The held pose is d_safety from what was seen (``planning.standoff``), turned to a concave corner's
-next wing. A loop whose held pose stays where the vehicle is for ``stall_steps`` steps in a row (a step
-pushed back by what lies beside it) flies the paper's uncorrected step once. A pose the safety layer
+next wing. A loop whose held pose stays where the vehicle is, or goes back to where it was a few steps
+ago, for ``stall_steps`` steps in a row (a step pushed back by what lies beside it) flies the paper's
+uncorrected step once. A pose the safety layer
 refused as too near a seen voxel is moved just clear of it, once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,14 +81,27 @@ def held_view(
 
 
 def unless_stalled(
-    stalled: int, here: ViewPose, planned: ViewPose, held: ViewPose, p: HoldParams
+    stalled: int,
+    here: ViewPose,
+    planned: ViewPose,
+    held: ViewPose,
+    p: HoldParams,
+    recent: Sequence[ViewPose] = (),
 ) -> tuple[ViewPose, int, bool]:
-    """(pose, stall count, fired): ``held``, unless it has been where the vehicle is (``here``) for
-    ``stall_steps`` steps in a row counting this one: then the paper's ``planned`` step, once (it moves
-    O_h along the face; the safety layer checks its path), and the count starts afresh."""
-    moved = float(np.linalg.norm(held.position - here.position))
-    turned = abs(float(wrap_angle(held.yaw - here.yaw)))
-    still = moved < p.position_tolerance and turned < p.yaw_tolerance
+    """(pose, stall count, fired): ``held``, unless it has been where the vehicle is (``here``) or one
+    of the ``recent`` capture poses of this loop for ``stall_steps`` steps in a row counting this one:
+    then the paper's ``planned`` step, once (it moves O_h along the face; the safety layer checks its
+    path), and the count starts afresh.
+
+    Why the recent poses: pushed back and forth between two surfaces, a loop can go round a few poses
+    a few centimetres apart, never the same as the last (benchmark gen903: six poses, 0.4 m across,
+    for 650 s, until the time limit)."""
+
+    def at(pose: ViewPose) -> bool:
+        moved = float(np.linalg.norm(held.position - pose.position))
+        return moved < p.position_tolerance and abs(float(wrap_angle(held.yaw - pose.yaw))) < p.yaw_tolerance
+
+    still = at(here) or any(at(pose) for pose in recent)
     stalled = stalled + 1 if still else 0
     if not p.stall_steps or stalled < p.stall_steps:
         return held, stalled, False
