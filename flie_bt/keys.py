@@ -118,8 +118,9 @@ INSPECTION_POSES = _k(
     "inspection/poses",
     "list[ViewPose]",
     "ξ_insp: the capture poses of the base (first) inspection loop of the current structure, as flown, "
-    "in order; E3 backtracks through them and takes out those it backtracked (all, finding nothing).",
-    "Inspect (append), ExploreE3 (take)",
+    "in order; E3 backtracks through them and empties the list (what it did not get to: "
+    "`/flie/explore/backtrack`).",
+    "Inspect (append), ExploreE3 (clear)",
 )
 INSPECTION_LEVEL = _k(
     "inspection/level", "int", "Inspection loop index of the current structure (0 = base loop).", "Inspect"
@@ -240,6 +241,14 @@ REJECTED = _k(
     "came up again): exploration does not choose a view whose target is within d_safety of one of them, "
     "facing within half the view of it.",
     "RejectTarget, ExploreE1/E2/E3",
+)
+BACKTRACK = _k(
+    "explore/backtrack",
+    "list[ViewPose]",
+    "Base-loop poses an earlier E3 did not get to (it stopped at a target, in base-loop order): the next "
+    "E3 backtracks them after ξ_insp, so a target that led nowhere does not end the search (the "
+    "inspection it started replaced ξ_insp).",
+    "ExploreE3",
 )
 LAST_CHOICE = _k(
     "explore/last_choice",

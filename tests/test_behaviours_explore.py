@@ -102,27 +102,33 @@ def test_e3_backtracks_looking_away_and_stops_at_the_first_gain():
     assert len(gains) == 1 and gains[0][1] > 0  # the first backtracking view already sees it
     assert abs(abs(gains[0][0]) - math.pi) < 1e-9  # turned by pi
     np.testing.assert_allclose(b.references[0].position, [0.0, 0.4, 1.0])  # reversed order
-    assert harness.get("inspection/poses") == loop_poses()[:2]  # the pose backtracked is taken out
+    assert harness.get("inspection/poses") == []
+    assert harness.get("explore/backtrack") == loop_poses()[:2]  # not got to: for the next E3
     np.testing.assert_allclose(harness.get("explore/target").position, [-1.0, 0.4, 1.0], atol=0.05)
 
 
 @pytest.mark.parametrize("reanchor", [False, True])
 def test_after_a_target_that_led_nowhere_the_next_e3_goes_on_from_the_next_pose(reanchor):
-    """Held-out gen907: E3 stopped at a leftover of the structure just inspected, the target led
-    nowhere, and the next E3 had no poses left: the third structure, farther along the loop, was never
-    seen. Now E3 takes out only what it backtracked; the next one starts at the next pose."""
+    """Held-out gen907 and gen934: E3 stopped at a leftover of the structure just inspected, the
+    target led nowhere (the inspection it started was lost at once, and had replaced ξ_insp), and the
+    next E3 had nothing of the loop left: the next structure, farther along it, was never seen. Now E3
+    keeps what it did not get to in /flie/explore/backtrack; the next one backtracks ξ_insp (here the
+    short loop of the inspection that was lost), then those."""
     e3 = ExploreE3(reanchor=reanchor)
     harness = Harness(e3, at_origin(BEHIND), blackboard={"inspection/poses": loop_poses()})
     harness.tick_until(Status.SUCCESS, max_ticks=3000)
-    left = harness.get("inspection/poses")
+    left = harness.get("explore/backtrack")
     assert [float(p.position[1]) for p in left] == [-0.4, 0.0]
     then = at_origin(BEHIND)
     pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])  # say it was inspected since
-    again = Harness(ExploreE3(), then, blackboard={"inspection/poses": left, "inspected/pois": pois})
+    lost = [ViewPose(np.array([0.5, 0.8, 1.0]), math.pi)]  # the loop of the inspection lost at once
+    state = {"inspection/poses": lost, "explore/backtrack": left, "inspected/pois": pois}
+    again = Harness(ExploreE3(), then, blackboard=state)
     assert again.tick_until(Status.FAILURE, max_ticks=3000) == Status.FAILURE
-    assert again.feedback == "E3: G = 0 in all 2 views"  # the two poses left, from y = 0.0 on
-    np.testing.assert_allclose(then.references[0].position, [-0.3, 0.0, 1.0], atol=1e-9)  # 0.3 m out
-    assert again.get("inspection/poses") == []  # nothing found: all taken out
+    assert again.feedback == "E3: G = 0 in all 3 views"  # the lost loop's pose, then the two left
+    views = [r.position for r in then.references if r.position[0] < 0.4]  # the outward views
+    np.testing.assert_allclose(views[-2:], [[-0.3, 0.0, 1.0], [-0.3, -0.4, 1.0]], atol=1e-9)  # 0.3 m out
+    assert again.get("explore/backtrack") == [] and again.get("inspection/poses") == []
 
 
 def test_e3_ignores_inspected_structures_and_fails_when_done():

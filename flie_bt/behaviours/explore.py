@@ -606,9 +606,11 @@ class ExploreE3(_Explore):
 
     Stops at the first view whose cloud, without the points near inspected structures (``exclude_radius``
     around their POIs, horizontally: finished structures in ``/flie/inspected/pois`` and the one whose
-    loop is backtracked in ``/flie/inspection/pois``), has G > 0. Takes the poses it backtracked out of
-    ``/flie/inspection/poses`` (all of them when it finds nothing), so the next E3 goes on from the next
-    pose when the target found leads nowhere.
+    loop is backtracked in ``/flie/inspection/pois``), has G > 0. Then come the poses an earlier E3 did
+    not get to (``/flie/explore/backtrack``). Empties ``/flie/inspection/poses`` and leaves in
+    ``/flie/explore/backtrack`` the poses it did not get to (none when it found nothing): when the target
+    found leads nowhere, the next E3 goes on from the next pose, even after the inspection it started
+    replaced ξ_insp.
 
     The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
     ξ_insp itself, ``planning.trail.route_along``), not straight from wherever the vehicle is: after a
@@ -626,7 +628,8 @@ class ExploreE3(_Explore):
     on the only stored poses the method flies back to, at one extra frame and half turn per view.
 
     Status: RUNNING while flying and capturing; SUCCESS with ``/flie/explore/target`` set at the first view
-    with G > 0; FAILURE when ξ_insp is empty, when G = 0 at every view, on timeout or on an error.
+    with G > 0; FAILURE when there is nothing to backtrack, when G = 0 at every view, on timeout or on
+    an error.
     """
 
     PARAMETERS = (
@@ -651,7 +654,7 @@ class ExploreE3(_Explore):
         *common.ROUTE,
     )
     READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
-    WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES)
+    WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES, keys.BACKTRACK)
 
     def __init__(
         self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
@@ -668,19 +671,21 @@ class ExploreE3(_Explore):
             first_hit=True,
         )
 
+    def _stored(self) -> list[ViewPose]:
+        """What is left to backtrack, in base-loop order: the poses an earlier E3 did not get to, then
+        ξ_insp (backtracked first)."""
+        return [*(self.read(keys.BACKTRACK, []) or []), *(self.read(keys.INSPECTION_POSES, []) or [])]
+
     def _consume(self, found: bool) -> None:
-        """Forget the base loop's poses backtracked so far: all of them when nothing was found; up to
-        the view that found something otherwise. If that target leads nowhere (the approach fails, or
-        there is nothing to inspect there), the next E3 goes on from the next pose instead of having
-        nothing left: a structure farther along the loop was still to be seen (held-out gen907 missed
-        one that way). A new inspection starts a new base loop and drops the rest."""
-        stored = list(self.read(keys.INSPECTION_POSES, []) or [])
-        if not found:
-            self.write(keys.INSPECTION_POSES, [])
-            return
+        """Keep the poses not backtracked yet (none when nothing was found) for the next E3. If the
+        target leads nowhere (the approach fails, or the inspection there is lost at once), the next E3
+        goes on from the next pose instead of having nothing left: a structure farther along the loop
+        was still to be seen (held-out gen907 and gen934 each missed one that way)."""
+        stored = self._stored()
         per_pose = 2 if self.params.reanchor else 1
-        backtracked = (self.index - len(self.transits)) // per_pose + 1
-        self.write(keys.INSPECTION_POSES, stored[: max(len(stored) - backtracked, 0)])
+        backtracked = (self.index - len(self.transits)) // per_pose + 1 if found else len(stored)
+        self.write(keys.BACKTRACK, stored[: max(len(stored) - backtracked, 0)])
+        self.write(keys.INSPECTION_POSES, [])
 
     def _backtracked(self) -> np.ndarray:
         """Finished structures and the structure whose loop is backtracked (even if unfinished)."""
@@ -693,15 +698,16 @@ class ExploreE3(_Explore):
     def _backtrack(self, state: VehicleState) -> Sweep:
         """The route along the flown path, then the backtracking poses (each preceded by a re-anchoring
         view facing the structure if asked)."""
-        stored = list(self.read(keys.INSPECTION_POSES, []) or [])
+        stored = self._stored()
         views = backtrack_views(stored, self.params.backtrack_margin, self.params.reanchor)
-        transit = self._route(state, views[0]) if views else []
+        transit = self._route(state, stored, views[0]) if views else []
         return backtrack_sweep(transit, views, self.params.reanchor)
 
-    def _route(self, state: VehicleState, first: ViewPose) -> list[ViewPose]:
-        """Waypoints along the flown path (``/flie/trail`` and ξ_insp) to the first view."""
+    def _route(self, state: VehicleState, stored: list[ViewPose], first: ViewPose) -> list[ViewPose]:
+        """Waypoints along the flown path (``/flie/trail`` and the ``stored`` loop poses) to the first
+        view."""
         trail = self.read(keys.TRAIL, None)
-        loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        loop = np.array([pose.position for pose in stored]).reshape(-1, 3)
         paths = [loop] if trail is None else [np.asarray(trail, dtype=float), loop]
         here = np.asarray(state.position, dtype=float)
         p = self.params
