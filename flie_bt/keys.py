@@ -247,8 +247,9 @@ BACKTRACK = _k(
     "list[ViewPose]",
     "Base-loop poses an earlier E3 did not get to (it stopped at a target, in base-loop order): the next "
     "E3 backtracks them after ξ_insp, so a target that led nowhere does not end the search (the "
-    "inspection it started replaced ξ_insp).",
-    "ExploreE3",
+    "inspection it started replaced ξ_insp). Cleared once an inspection completes a base loop: the "
+    "target led somewhere, and E3 backtracks that loop next.",
+    "ExploreE3 (set), Inspect (clear)",
 )
 LAST_CHOICE = _k(
     "explore/last_choice",
