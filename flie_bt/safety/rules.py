@@ -81,8 +81,12 @@ class Geofence:
         return bool(np.all(p >= np.asarray(self.lower)) and np.all(p <= np.asarray(self.upper)))
 
 
+def _number(default: float, unit: str, minimum: float, maximum: float, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "minimum": minimum, "maximum": maximum, "doc": doc})
+
+
 def _timeout(default: float, doc: str) -> Any:
-    return field(default=default, metadata={"unit": "s", "minimum": 0.0, "maximum": 3600.0, "doc": doc})
+    return _number(default, "s", 0.0, 3600.0, doc)
 
 
 @dataclass(frozen=True)
@@ -107,50 +111,27 @@ class SafetyParams:
         default=True,
         metadata={"doc": "check every reference against the seen-space map and stop before obstacles"},
     )
-    clearance: float = field(
-        default=0.5,
-        metadata={
-            "unit": "m",
-            "minimum": 0.0,
-            "maximum": 10.0,
-            "doc": "a reference's path keeps this far "
-            "from every seen (occupied) voxel; blocked paths are re-routed",
-        },
+    clearance: float = _number(
+        0.5,
+        "m",
+        0.0,
+        10.0,
+        "a reference's path keeps this far from every seen (occupied) voxel; blocked paths are re-routed",
     )
-    stop_distance: float = field(
-        default=0.4,
-        metadata={
-            "unit": "m",
-            "minimum": 0.0,
-            "maximum": 10.0,
-            "doc": "stop and hold when the predicted motion comes this near a seen voxel",
-        },
+    stop_distance: float = _number(
+        0.4, "m", 0.0, 10.0, "stop and hold when the predicted motion comes this near a seen voxel"
     )
-    guard_horizon: float = field(
-        default=1.0,
-        metadata={"unit": "s", "minimum": 0.0, "maximum": 10.0, "doc": "how far ahead the guard predicts"},
-    )
-    voxel_size: float = field(
-        default=0.1,
-        metadata={"unit": "m", "minimum": 0.02, "maximum": 0.5, "doc": "seen-space voxel edge"},
-    )
-    map_range: float = field(
-        default=6.0,
-        metadata={"unit": "m", "minimum": 0.5, "maximum": 50.0, "doc": "farthest depth fused into the map"},
-    )
-    map_memory_mb: float = field(
-        default=200.0,
-        metadata={"unit": "MB", "minimum": 1.0, "maximum": 1e5, "doc": "bound on the map's voxel storage"},
-    )
-    map_depth_noise: float = field(
-        default=0.005,
-        metadata={
-            "unit": "1/m",
-            "minimum": 0.0,
-            "maximum": 1.0,
-            "doc": "the camera's depth noise σ(Z) = map_depth_noise·Z²: a hit whose σ exceeds half a voxel "
-            "counts once another frame confirms it; 0 = every hit at once",
-        },
+    guard_horizon: float = _number(1.0, "s", 0.0, 10.0, "how far ahead the guard predicts")
+    voxel_size: float = _number(0.1, "m", 0.02, 0.5, "seen-space voxel edge")
+    map_range: float = _number(6.0, "m", 0.5, 50.0, "farthest depth fused into the map")
+    map_memory_mb: float = _number(200.0, "MB", 1.0, 1e5, "bound on the map's voxel storage")
+    map_depth_noise: float = _number(
+        0.005,
+        "1/m",
+        0.0,
+        1.0,
+        "the camera's depth noise σ(Z) = map_depth_noise·Z²: a hit whose σ exceeds half a voxel counts once "
+        "another frame confirms it; 0 = every hit at once",
     )
 
     def __post_init__(self) -> None:
