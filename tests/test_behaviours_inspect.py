@@ -30,6 +30,14 @@ def facing(structure, x=0.5, resolution=(160, 100), **kw):
     return scripted_backend([structure], start=(x, 0.0, 1.0), flying=True, resolution=resolution, **kw)
 
 
+def engaged_round_box(z: float, level: int, pois: list, more: dict | None = None) -> dict:
+    """The blackboard of an inspection engaged at ``level`` whose base loop went round BOX at ``z``
+    (four poses, the start first), with ``pois`` seen so far and ``more`` keys."""
+    ring = [ViewPose(np.array((*xy, z)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
+    base = {"engaged": True, "inspection/poses": ring, "inspection/level": level, "inspection/pois": pois}
+    return {**base, "base_pose": ring[0], **(more or {})}
+
+
 def test_first_step_plans_from_the_capture_pose():
     b = facing(BOX)
     inspect = Inspect()
@@ -173,15 +181,8 @@ def test_nothing_to_inspect_just_after_a_climb_finishes_the_structure_below():
     """The loop at level 1 climbed to 3 m, 1.4 m above BOX's top: its roof lies below the view, so
     P_c is empty. On the level's first frame that ends the inspection (the structure ends
     below this level), not a lost structure; later in a loop it is still lost."""
-    ring = [ViewPose(np.array((*xy, 1.0)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
-    state = {
-        "engaged": True,
-        "inspection/poses": ring,
-        "inspection/level": 2,
-        "inspection/loop": LevelState(),
-        "inspection/pois": [np.array([1.5, 0.0, 1.0]), np.array([2.0, -0.5, 1.0])],
-        "base_pose": ring[0],
-    }
+    pois = [np.array([1.5, 0.0, 1.0]), np.array([2.0, -0.5, 1.0])]
+    state = engaged_round_box(1.0, 2, pois, {"inspection/loop": LevelState()})
     above = scripted_backend([BOX], start=(0.5, 0.0, 3.0), flying=True, resolution=(160, 100))
     harness = Harness(Inspect(), above, blackboard=dict(state))
     assert harness.run() == Status.SUCCESS
@@ -344,17 +345,9 @@ def test_a_loop_going_round_a_few_poses_takes_the_paper_s_step_and_not_with_no_w
 def test_a_neighbour_a_higher_loop_took_in_is_not_finished_with_the_structure():
     """The base loop went round BOX; the second loop also saw a neighbour 2 m beside it: only BOX's
     points of interest join the finished ones, so exploration can still find the neighbour."""
-    ring = [ViewPose(np.array((*xy, 0.6)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
     ours = [np.array([1.5, 0.0, 1.0]), np.array([2.0, 0.5, 1.0])]
     neighbour = [np.array([2.0, 2.5, 1.0]), np.array([2.5, 2.6, 1.0])]
-    state = {
-        "engaged": True,
-        "inspection/poses": ring,
-        "inspection/level": 1,
-        "inspection/pois": ours + neighbour,
-        "base_pose": ring[0],
-        "visited_scene": True,
-    }
+    state = engaged_round_box(0.6, 1, ours + neighbour, {"visited_scene": True})
     harness = Harness(Inspect(max_levels=2), facing(BOX), blackboard=state)
     harness.tick_until(Status.SUCCESS, max_ticks=10)
     finished = harness.get("inspected/pois")
@@ -366,20 +359,11 @@ def test_a_part_seen_cut_off_that_the_next_loop_did_not_go_round_is_left_open():
     """The base loop went round BOX and a taller part beside it, whose frames were cut off by the top of
     the view; the second loop went round BOX only. The taller part's POIs are not finished with BOX:
     exploration finds them, and their own loops see the top. BOX's cut-off POI, gone round, is."""
-    ring = [ViewPose(np.array((*xy, 0.6)), 0.0) for xy in ((0.5, -1.5), (3.5, -1.5), (3.5, 1.5), (0.5, 1.5))]
     second = [np.array((*xy, 1.2)) for xy in ((0.5, -1.5), (2.5, -1.5), (2.5, 0.8))]
     ours = [np.array([1.5, 0.0, 0.6]), np.array([2.0, -0.5, 0.6])]
     taller = [np.array([3.0, 1.2, 0.6]), np.array([3.2, 1.0, 0.6])]
-    state = {
-        "engaged": True,
-        "inspection/poses": ring,
-        "inspection/level": 1,
-        "inspection/pois": ours + taller,
-        "inspection/level_views": second,
-        "inspection/below_cut": [0, 2, 3],
-        "base_pose": ring[0],
-        "visited_scene": True,
-    }
+    more = {"inspection/level_views": second, "inspection/below_cut": [0, 2, 3], "visited_scene": True}
+    state = engaged_round_box(0.6, 1, ours + taller, more)
     harness = Harness(Inspect(max_levels=2), facing(BOX), blackboard=state)
     harness.tick_until(Status.SUCCESS, max_ticks=10)
     assert sorted(harness.get("inspection/open")) == [2, 3]
