@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from flie_bt.angles import wrap_angle
+from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.inspection import InspectionParams, ViewPose, overlaps
 
 
@@ -29,7 +30,7 @@ class EdgeTrack:
     ``last_edge``: the capture pose of the last edge stopped at on this level; ``turned``: the view's
     net turn (rad) since; ``prev_yaw``: the previous step's capture yaw; ``prev_poi``: its horizontal
     POI; ``moving``: the POI moved along the surface at the previous step; ``last_poi``: the POI of the
-    last edge stopped at; ``dead_ends``: the horizontal POIs of edges E1 found no continuation beyond.
+    last edge stopped at; ``dead_ends``: the POIs of edges E1 found no continuation beyond.
     """
 
     last_edge: ViewPose | None = None
@@ -60,8 +61,8 @@ def resume(track: EdgeTrack, keep_edge: bool, dead_end: bool = False) -> EdgeTra
 
 def is_dead_end(track: EdgeTrack, poi: np.ndarray, radius: float) -> bool:
     """Is ``poi`` within ``radius`` (horizontally) of an edge E1 found no continuation beyond?"""
-    here = np.asarray(poi, dtype=float)[:2]
-    return any(float(np.linalg.norm(here - end)) < radius for end in track.dead_ends)
+    point = np.asarray(poi, dtype=float).reshape(1, 3)
+    return len(exclude_near(point, np.array(track.dead_ends), radius)) == 0
 
 
 def turn(track: EdgeTrack, yaw: float) -> EdgeTrack:
@@ -95,4 +96,4 @@ def at_new_edge(
         return False, track
     if track.last_edge is not None and abs(track.turned) < math.radians(edge_turn_deg):
         return False, track
-    return True, replace(track, last_edge=capture, last_poi=here, turned=0.0)
+    return True, replace(track, last_edge=capture, last_poi=np.asarray(poi, dtype=float).copy(), turned=0.0)
