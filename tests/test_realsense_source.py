@@ -184,23 +184,25 @@ def test_camera_source_places_frames_with_the_vehicle_pose_and_reports_stalls():
 def test_a_recording_plays_back_through_the_pipeline(tmp_path):
     path = tmp_path / "d455.db3"
     cam = SoftwareCamera(record_to=path)
-    push_until_pair(cam)
+    first = push_until_pair(cam)
+    for i in range(8):  # more pairs: the playback pipeline's own syncer may hold back a file's last ones
+        cam.push(first.get_frame_number() + 1 + i)
     cam.close()
     del cam
     assert path.exists() and path.stat().st_size > 0
     clock = [0.0]
-    source = RealSenseCamera(
-        RealSenseParams(playback=str(path), realtime_playback=False), clock=lambda: clock[0]
+    source = RealSenseCamera(  # repeated, so a loaded machine that starts late still sees a pair
+        RealSenseParams(playback=str(path), realtime_playback=False, repeat_playback=True),
+        clock=lambda: clock[0],
     )
     try:
         assert source.depth_scale == pytest.approx(UNITS)  # read from the recorded device
         import time
 
         frame = None
-        for _ in range(200):
+        deadline = time.monotonic() + 10.0
+        while frame is None and time.monotonic() < deadline:
             frame = source.frame(0.0)
-            if frame is not None:
-                break
             time.sleep(0.01)
         assert frame is not None
         k = frame.intrinsics
