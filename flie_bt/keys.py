@@ -254,9 +254,16 @@ BACKTRACK = _k(
 LAST_CHOICE = _k(
     "explore/last_choice",
     "tuple[ViewPose, int, int] | None",
-    "The target chosen last by any policy, `/flie/inspection/steps` then, and how many times in a row it "
-    "came up again; kept when the target is cleared. The next exploration finds from it whether the "
-    "approach led to an inspection, and whether a target is the same again.",
+    "The target chosen last by any policy, `/flie/inspection/steps` then, and how many times it had come "
+    "up among `/flie/explore/recent_choices`; kept when the target is cleared. The next exploration finds "
+    "from it whether the approach led to an inspection.",
+    "ExploreE1, ExploreE2, ExploreE3",
+)
+RECENT_CHOICES = _k(
+    "explore/recent_choices",
+    "list[ViewPose]",
+    "The last repeat_window targets chosen by any policy: a target that comes up among them more than "
+    "max_repeats times (same spot, same heading) is rejected, even when other choices came in between.",
     "ExploreE1, ExploreE2, ExploreE3",
 )
 PHASE = _k("explore/phase", "str", "Last exploration policy run ('E1', 'E2', 'E3').", "ExploreE1/E2/E3")

@@ -446,10 +446,27 @@ def test_the_same_target_again_is_rejected_even_after_some_inspection():
     assert harness.run() == Status.FAILURE and "blocked" in harness.feedback  # lost there each time
     assert [r.position.tolist() for r in harness.get("explore/rejected")] == [target.position.tolist()]
     # from elsewhere the target is another one: chosen
-    harness = Harness(ExploreE2(), at_origin(wall), blackboard={"explore/last_choice": (target, 0, 1)})
+    recent = {"explore/last_choice": (target, 0, 1), "explore/recent_choices": [target, target]}
+    harness = Harness(ExploreE2(), at_origin(wall), blackboard=recent)
     harness.backend.set_reference(Reference(np.array([0.0, 0.5, 1.0]), 0.0))
     harness.backend.advance(5.0)
     assert harness.run() == Status.SUCCESS and harness.get("explore/rejected", []) == []
+
+
+def test_a_target_that_keeps_coming_up_between_other_choices_is_rejected():
+    """A cycle through two spots (E3's leftover refused, E1 at an edge, E2 beside it, ...) repeats no
+    target twice in a row; the recent choices still catch it."""
+    wall = box((2.0, 0.0, 1.0), (0.2, 2.0, 2.0))
+    harness = Harness(ExploreE2(), at_origin(wall))
+    assert harness.run() == Status.SUCCESS
+    target = harness.get("explore/target")
+    elsewhere = ViewPose(np.array([-3.0, 4.0, 1.0]), 1.0)
+    for steps, verdict in ((4, Status.SUCCESS), (8, Status.FAILURE)):
+        harness.set("inspection/steps", steps)  # inspected a little each time, then lost there again
+        harness.set("explore/recent_choices", [*harness.get("explore/recent_choices"), elsewhere])
+        harness.set("explore/last_choice", (elsewhere, steps, 0))  # another spot was chosen in between
+        assert harness.run() == verdict
+    assert [r.position.tolist() for r in harness.get("explore/rejected")] == [target.position.tolist()]
 
 
 def test_fruitless_steps_minus_one_never_rejects():

@@ -163,9 +163,21 @@ class _Explore(FlieBehaviour):
             "",
             0,
             1000,
-            doc="The target chosen last may come up again (within 2 position_tolerance) this many times "
-            "in a row: on its second visit Inspect moves a step refused there before clear of the "
-            "obstacle. One more, and the inspection is lost at the same place each time: rejected.",
+            doc="A target may come up again (within 2 position_tolerance, facing within half the view) "
+            "this many times among the last repeat_window choices: on its second visit Inspect moves a "
+            "step refused there before clear of the obstacle. One more, and the inspection is lost at "
+            "the same place each time: rejected.",
+        ),
+        Parameter(
+            "repeat_window",
+            int,
+            8,
+            "choices",
+            1,
+            1000,
+            doc="... counted over this many of the last choices of any policy, so that a cycle through a "
+            "few spots (E3's leftover, E1 at an edge, E2 beside it) is caught as well as one spot again "
+            "and again.",
         ),
         common.EXCLUDE_RADIUS,
         *common.MOTION,
@@ -184,6 +196,7 @@ class _Explore(FlieBehaviour):
         keys.GAINS,
         keys.TARGET,
         keys.LAST_CHOICE,
+        keys.RECENT_CHOICES,
         keys.REJECTED,
         keys.PHASE,
         keys.REFERENCE,
@@ -414,9 +427,10 @@ class _Explore(FlieBehaviour):
         """SUCCESS with the target of view ``index``; None when its approach is blocked (skip_blocked),
         was tried before and failed (within d_safety of a target in ``/flie/explore/rejected``, facing
         within half the view of it: from the spot a target led nowhere, another surface still counts), or is
-        the target chosen last again more than ``max_repeats`` times in a row (within 2
-        ``position_tolerance``: the inspection after it is lost at the same place each time, and the tree
-        would go round explore, approach, inspect, explore there).
+        a target that came up more than ``max_repeats`` times among the last ``repeat_window`` choices
+        (within 2 ``position_tolerance``, facing the same way: the inspection after it is lost at the same
+        place each time, and the tree would go round explore, approach, inspect, explore there, or
+        through a few such places in turn).
 
         Blocked: the approach pose, backed off until d_safety from everything seen, is within
         ``position_tolerance`` of the vehicle while the point is farther than d_safety
@@ -436,15 +450,15 @@ class _Explore(FlieBehaviour):
         if near_any(self.read(keys.REJECTED, None) or [], target, p.d_safety, same_way):  # tried, failed
             self.blocked.add(index)
             return None
-        last = self.read(keys.LAST_CHOICE, None)
-        again = last is not None and near_any([last[0]], target, 2.0 * p.position_tolerance, same_way)
-        repeats = last[2] + 1 if again else 0
+        recent = list(self.read(keys.RECENT_CHOICES, None) or [])
+        repeats = sum(near_any([chosen], target, 2.0 * p.position_tolerance, same_way) for chosen in recent)
         if p.fruitless_steps >= 0 and repeats > p.max_repeats:
             self._reject(target, f"came up {repeats} times again: the inspection is lost there each time")
             self.blocked.add(index)
             return None
         self.write(keys.TARGET, target)
         self.write(keys.LAST_CHOICE, (target, int(self.read(keys.INSPECTION_STEPS, 0)), repeats))
+        self.write(keys.RECENT_CHOICES, [*recent, target][-p.repeat_window :])
         self.policy.finished(True)
         where = common.fmt_xyz(target.position)
         self.feedback_message = f"{self.policy.name}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
