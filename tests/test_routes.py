@@ -93,3 +93,16 @@ def test_a_vehicle_already_too_near_may_leave_but_not_come_nearer() -> None:
     assert plan_route(seen, near, np.array([0.5, 0.0, 1.0])).kind == "direct"  # backing off
     with pytest.raises(NoRouteError):
         plan_route(seen, near, np.array([1.75, 0.0, 1.0]))  # nearer still
+
+
+def test_from_inside_the_clearance_no_reference_ends_nearer_than_the_start() -> None:
+    """The path may dip a little below the start (its voxel staircase); the reference may not, or a
+    loop stepping along a wall could creep in 0.05 m a step."""
+    seen, _ = seen_from([WALL])
+    start = np.array([1.55, 0.0, 1.0])
+    here, _ = clearance_of(seen, [start], 1.0)
+    assert 0.4 < here < 0.5
+    with pytest.raises(NoRouteError, match="from a seen obstacle") as refused:
+        plan_route(seen, start, start + np.array([0.03, 0.3, 0.0]))  # 0.03 m nearer
+    assert refused.value.clearance == pytest.approx(here)
+    assert plan_route(seen, start, start + np.array([-0.01, 0.3, 0.0])).kind == "direct"  # along, no nearer

@@ -74,8 +74,24 @@ def test_a_reference_next_to_a_seen_wall_is_refused_with_the_reason() -> None:
         layer.set_reference(Reference(np.array([1.8, 0.0, 1.0]), 0.0))
     assert len(backend.references) == sent  # nothing flown
     assert refused.value.obstacle[0] == pytest.approx(2.05, abs=0.06)  # the voxel it is too near
-    assert refused.value.clearance == pytest.approx(0.5)
+    assert refused.value.clearance == pytest.approx(0.55)  # clearance + tracking_margin
     assert [event.kind for event in layer.interventions] == ["refused"]
+
+
+@pytest.mark.parametrize(("margin", "refused"), [(0.05, True), (0.0, False)])
+def test_references_keep_the_tracking_margin_beyond_the_clearance(margin, refused) -> None:
+    """0.52 m from the wall's voxels keeps the 0.5 m clearance, but not with the vehicle a few cm off it."""
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True)
+    layer = SafeBackend(backend, SafetyParams(tracking_margin=margin))
+    layer.frame()
+    face = 2.0  # the wall's near face: its voxels' cubes begin at x = 2.0
+    reference = Reference(np.array([face - 0.52, 0.0, 1.0]), 0.0)
+    if refused:
+        with pytest.raises(BackendError, match=r"is 0\.52 m from"):
+            layer.set_reference(reference)
+    else:
+        layer.set_reference(reference)
+        assert np.allclose(backend.references[-1].position, reference.position)
 
 
 def test_the_geofence_still_refuses_a_reference_outside_it() -> None:

@@ -9,8 +9,9 @@ Pure geometry over a :class:`~flie_bt.perception.seen_space.SeenSpaceMap`, for t
   voxel. Unknown space is allowed on a straight path: the planner's next view pose is beside the
   camera, where it has not looked; only what was seen can block.
 * **Never closer than now**: a vehicle already nearer than ``clearance`` (pushed by a gust, or stopped
-  by the guard at ``stop_distance``) may fly any path that does not bring it nearer still
-  (``required = min(clearance, clearance at the start - 0.05 m)``); else it could never leave.
+  by the guard at ``stop_distance``) may fly to any goal no nearer than it is, along a path that dips at
+  most ``TANGENT_SLACK`` below that (a leg along a rotated wall meets its voxels' staircase); else it
+  could never leave. The goal gets no slack: references could otherwise creep nearer step by step.
 * **A blocked path is re-routed**, first through space known to be free (seen through by the camera,
   or flown: the safety layer marks the vehicle's body free) at ``clearance`` from everything occupied:
   a shortest 6-connected path on the voxel grid of a box around start and goal (``margin`` beyond
@@ -38,6 +39,7 @@ from flie_bt.perception.seen_space import FREE, UNKNOWN, SeenSpaceMap
 __all__ = ["NoRouteError", "Route", "RouteParams", "clearance_of", "plan_route", "required_clearance"]
 
 _PIECE = 2.0  # m: long segments are queried in pieces (a diagonal's bounding box is mostly empty)
+TANGENT_SLACK = 0.05  # m: how far a path from a start nearer than the clearance may dip below the start
 _GOLDEN_STEPS = 20  # 0.618^20 < 1e-4
 
 
@@ -149,10 +151,14 @@ def _nearest_cube(centres: np.ndarray, half: float, a: np.ndarray, b: np.ndarray
 
 
 def required_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
-    """The clearance a path from ``start`` must keep: ``clearance``, or a little less than the start
-    already has when it is nearer (never closer than now)."""
-    here, _ = clearance_of(seen, [start], clearance + 0.05)
-    return min(clearance, here - 0.05)
+    """The clearance a path from ``start`` must keep: ``clearance``, or ``TANGENT_SLACK`` less than the
+    start already has when it is nearer (never closer than now)."""
+    return min(clearance, _start_clearance(seen, start, clearance) - TANGENT_SLACK)
+
+
+def _start_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
+    here, _ = clearance_of(seen, [start], clearance + TANGENT_SLACK)
+    return here
 
 
 def plan_route(
@@ -168,14 +174,15 @@ def plan_route(
     """
     start = np.asarray(start, dtype=float).reshape(3)
     goal = np.asarray(goal, dtype=float).reshape(3)
-    need = required_clearance(seen, start, params.clearance)
+    here = _start_clearance(seen, start, params.clearance)
+    need, goal_need = min(params.clearance, here - TANGENT_SLACK), min(params.clearance, here)
     at_goal, near = clearance_of(seen, [goal], params.clearance)
-    if at_goal < need:
+    if at_goal < goal_need:
         raise NoRouteError(
             f"the reference {_fmt(goal)} is {at_goal:.2f} m from a seen obstacle at {_fmt(near)} "
             f"(clearance {params.clearance:.2f} m)",
             obstacle=np.asarray(near, dtype=float),
-            clearance=need,
+            clearance=goal_need,
         )
     direct, blocker = clearance_of(seen, [start, goal], params.clearance)
     if direct >= need:

@@ -9,15 +9,16 @@ whatever the tree does:
   (each distinct stamp that passes through :meth:`SafeBackend.frame`), at the sensor's full range, and the
   vehicle's own body (a sphere of ``BODY_RADIUS``, marked free every control step: the flown path is free).
 * **Reference check** (:func:`flie_bt.planning.routes.plan_route`): a reference whose straight path keeps
-  ``clearance`` from every occupied voxel is forwarded as it is; a blocked one is re-routed (through
-  seen-free space, or over the top of what was seen) and the layer flies the route's waypoints one after
-  the other, looking along each horizontal leg and taking a frame at each waypoint, then the reference
-  itself; with no route, :class:`~flie_bt.platform.ReferenceRefusedError` with the reason (the
-  behaviour that sent it fails with it, or tries its next place). The path is checked from the
-  vehicle's estimated position (the governor's set point is within its tracking lag of it, which the
-  voxel bound's margin absorbs). Take-off (the climb)
-  and landing (the column down to the ground) are checked the same way; a landing whose column is
-  blocked flies first to the nearest spot (within ``LANDING_SEARCH``) whose column is clear.
+  ``clearance`` + ``tracking_margin`` from every occupied voxel is forwarded as it is (the margin is the
+  vehicle's tracking and estimation error: it is the vehicle that keeps ``clearance``); a blocked one
+  is re-routed (through seen-free space, or over the top of what was seen) and the layer flies the
+  route's waypoints one after the other, looking along each horizontal leg and taking a frame at each
+  waypoint, then the reference itself; with no route, :class:`~flie_bt.platform.ReferenceRefusedError`
+  with the reason (the behaviour that sent it fails with it, or tries its next place). The path is
+  checked from the vehicle's estimated position (the governor's set point is within its tracking lag of
+  it, which the voxel bound's margin absorbs). Take-off (the climb) and landing (the column down to the
+  ground) are checked the same way; a landing whose column is blocked flies first to the nearest spot
+  (within ``LANDING_SEARCH``) whose column is clear.
 * **Guard**: every control step, the motion predicted over ``guard_horizon`` (constant velocity, no
   farther than the active waypoint: the controller stops there) is checked against the map; when it comes
   within ``stop_distance`` of an occupied voxel, nearer than the vehicle is now, the layer holds the
@@ -100,7 +101,8 @@ class SafeBackend:
                 depth_noise=self.safety_params.map_depth_noise,
             )
         )
-        self.route_params = RouteParams(clearance=self.safety_params.clearance)
+        margin = self.safety_params.tracking_margin  # the vehicle keeps clearance, not just its references
+        self.route_params = RouteParams(clearance=self.safety_params.clearance + margin)
         fence = monitor.fence if monitor is not None else None
         self._fence = None if fence is None else (np.asarray(fence.lower), np.asarray(fence.upper))
         self.interventions: list[SafetyEvent] = []
@@ -254,8 +256,8 @@ class SafeBackend:
         self, start: np.ndarray, end: np.ndarray
     ) -> tuple[float, float, np.ndarray | None]:
         """(clearance of the segment, the clearance it must keep from ``start``, the nearest voxel)."""
-        need = required_clearance(self.seen_space, start, self.safety_params.clearance)
-        clear, where = clearance_of(self.seen_space, [start, end], self.safety_params.clearance)
+        need = required_clearance(self.seen_space, start, self.route_params.clearance)
+        clear, where = clearance_of(self.seen_space, [start, end], self.route_params.clearance)
         return clear, need, where
 
     def _landing_spot(self, here: np.ndarray) -> np.ndarray | None:

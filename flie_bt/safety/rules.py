@@ -118,6 +118,14 @@ class SafetyParams:
         10.0,
         "a reference's path keeps this far from every seen (occupied) voxel; blocked paths are re-routed",
     )
+    tracking_margin: float = _number(
+        0.05,
+        "m",
+        0.0,
+        10.0,
+        "references keep clearance + this from seen voxels: the vehicle, which follows them within a few "
+        "cm (and whose estimate is off by a few more), keeps clearance itself",
+    )
     stop_distance: float = _number(
         0.4, "m", 0.0, 10.0, "stop and hold when the predicted motion comes this near a seen voxel"
     )
