@@ -10,7 +10,7 @@ import pytest
 from py_trees.common import Status
 
 from flie_bt.behaviours import ExploreE1, ExploreE2, ExploreE3, RejectTarget
-from flie_bt.planning.exploration import e1_headings, e2_headings
+from flie_bt.planning.exploration import e1_edge_headings, e1_headings, e2_headings
 from flie_bt.planning.inspection import ViewPose
 from flie_bt.platform import Reference, ReferenceRefusedError
 from flie_bt.testing import Harness, box, scripted_backend
@@ -73,6 +73,25 @@ def test_e1_sweeps_the_forward_half_space_and_keeps_engaged_on_success():
         math.pi / 2, abs=0.3
     )
     assert harness.get("engaged") is True
+
+
+def test_after_an_edge_stop_e1_sweeps_only_the_side_ahead_and_else_resumes_at_the_edge():
+    """The loop travels left (v_y = n_z x v_x): a face's continuation beyond the edge is on the left;
+    what is on the right is behind, where the loop came from."""
+    edge = ViewPose(np.array([0.0, 0.0, 1.0]), 0.0)
+    ahead = box((0.0, 2.0, 1.0), (2.0, 0.4, 2.0))  # left (+y), 1.8 m away
+    harness = Harness(ExploreE1(), at_origin(ahead), blackboard={"engaged": True, "inspection/edge": edge})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    gains = harness.get("explore/gains")
+    np.testing.assert_allclose([y for y, _ in gains], e1_edge_headings(0.0, math.radians(86)))
+    assert harness.get("explore/target").position[1] == pytest.approx(0.8, abs=0.1)
+    behind = box((0.0, -2.0, 1.0), (2.0, 0.4, 2.0))  # right (-y): the way the loop came
+    harness = Harness(ExploreE1(), at_origin(behind), blackboard={"engaged": True, "inspection/edge": edge})
+    harness.tick_until(Status.SUCCESS, max_ticks=1000)
+    assert harness.get("explore/target") is edge and harness.get("inspection/dead_end") is edge
+    full = Harness(ExploreE1(edge_ahead_only=False), at_origin(behind), blackboard={"inspection/edge": edge})
+    full.tick_until(Status.SUCCESS, max_ticks=1000)
+    assert full.get("explore/target").position[1] == pytest.approx(-0.8, abs=0.1)
 
 
 def test_e1_picks_the_largest_gain():

@@ -11,7 +11,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, e3_poses, gain
+from flie_bt.planning.exploration import (
+    best_index,
+    e1_edge_headings,
+    e1_headings,
+    e2_headings,
+    e3_poses,
+    gain,
+)
 from flie_bt.planning.inspection import ViewPose
 
 ALPHA = math.radians(86.0)
@@ -46,6 +53,11 @@ def test_e1_headings_are_wrapped():
     # Looking west (yaw = π): the sweep goes from north (+π/2) through west (±π) to south (-π/2).
     out = e1_headings(math.pi, ALPHA)
     np.testing.assert_allclose(np.degrees(out), [90, 126, 162, -162, -126, -90], atol=1e-9)
+
+
+def test_e1_after_an_edge_stop_looks_only_ahead_on_the_loop_s_side():
+    np.testing.assert_allclose(np.degrees(e1_edge_headings(0.0, ALPHA)), [30, 60, 90], atol=1e-9)
+    np.testing.assert_allclose(np.degrees(e1_edge_headings(math.pi, ALPHA)), [-150, -120, -90], atol=1e-9)
 
 
 @deterministic

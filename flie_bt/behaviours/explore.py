@@ -33,7 +33,7 @@ from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
 from flie_bt.planning.approach import approach_blocked, approach_pose, back_off, near_any
 from flie_bt.planning.exclusion import continuation, exclude_near
-from flie_bt.planning.exploration import best_index, e1_headings, e2_headings, gain
+from flie_bt.planning.exploration import best_index, e1_edge_headings, e1_headings, e2_headings, gain
 from flie_bt.planning.inspection import ViewPose
 from flie_bt.planning.sweeps import (
     Sweep,
@@ -476,7 +476,8 @@ class ExploreE1(_Explore):
     ``max_reengagements`` successes on the same one, E1 fails at once instead of ping-ponging between a
     lost surface and its re-approach).
 
-    After Inspect stopped at a convex edge (``edge_check``: ``/flie/inspection/edge`` is set), a sweep
+    After Inspect stopped at a convex edge (``edge_check``: ``/flie/inspection/edge`` is set), the sweep
+    covers only the side ahead (``edge_ahead_only``: yaw to yaw + 90°, ``e1_edge_headings``); one
     that finds nothing is not a lost structure but the end of a face: E1 then succeeds with the target
     set to that edge pose (and ``/flie/inspection/dead_end``: Inspect does not stop at that edge again),
     and the next round's inspection wraps around the edge. E1 clears the key.
@@ -526,6 +527,14 @@ class ExploreE1(_Explore):
             "surface broke off): the widest gap E1 bridges, so it does not jump to another structure; "
             "0 = no limit.",
         ),
+        Parameter(
+            "edge_ahead_only",
+            bool,
+            True,
+            doc="After Inspect stopped at a convex edge, sweep only the side the loop travels towards "
+            "(yaw to yaw + 90°, e1_edge_headings): a face's continuation lies beyond its edge, behind is "
+            "the face just inspected. False: the whole forward half-space, as when the structure is lost.",
+        ),
     )
     READS = (*_Explore.READS, keys.BASE_POSE, keys.INSPECTION_LEVEL_POIS, keys.INSPECTION_LEVEL_VIEWS)
     WRITES = (*_Explore.WRITES, keys.ENGAGED, keys.INSPECTION_EDGE, keys.INSPECTION_DEAD_END)
@@ -543,13 +552,18 @@ class ExploreE1(_Explore):
         """Headings about the current yaw; less the face just inspected and beyond the widest gap."""
         return Policy(
             "E1",
-            sweep=_turning(e1_headings, self.params.hfov_deg),
+            sweep=self._sweep,
             excluded=self._finished_structures,
             narrow=self._continuation,
             finished=self._finished,
             started=self._started,
             resumed=self._resumed_at_edge,
         )
+
+    def _sweep(self, state: VehicleState) -> Sweep:
+        """The forward half-space; after an edge stop (with ``edge_ahead_only``) only its side ahead."""
+        at_edge = self.params.edge_ahead_only and self.read(keys.INSPECTION_EDGE, None) is not None
+        return _turning(e1_edge_headings if at_edge else e1_headings, self.params.hfov_deg)(state)
 
     def _started(self) -> str | None:
         """Count re-engagements per structure (identified by its base pose) and note whether Inspect

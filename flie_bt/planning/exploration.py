@@ -18,6 +18,11 @@ Choices where the paper is silent or inconsistent (each is also a README paragra
   ends on the left, the side the inspection loop was travelling towards (v_y = n_z × v_x points left), where
   a broken surface most likely continues. The total turn is 3π/2, the minimum for a half-space that starts
   in its middle.
+- **E1 after an edge stop** (``edge_check``, our extension): the face ended at a convex edge, so its
+  continuation, if any, lies beyond the edge, on the side the loop was travelling towards: only yaw to
+  yaw + π/2 is swept, in n = ceil(π/α) equal steps (π/(2n) ≤ α/2), the current heading excluded (its
+  frame is the one that stopped at the edge). Behind is the face just inspected. Half the views: ~5 s
+  instead of ~10 s at each edge.
 - **E2, full turn.** m = round(2π/α) (halves round up, at least 1) equal steps of 2π/m counter-clockwise,
   starting at yaw + 2π/m and ending back at the starting heading. With α = 86° that is 4 steps of 90°,
   slightly more than α, so thin gaps of 4° between views remain at the paper's values; set a smaller α
@@ -69,6 +74,14 @@ def e1_headings(yaw: float, hfov_rad: float) -> np.ndarray:
     steps = max(1, math.ceil(math.pi / (0.5 * hfov) - _STEP_TOLERANCE))
     offsets = np.linspace(-0.5 * math.pi, 0.5 * math.pi, steps + 1)
     return wrap_angle(yaw + offsets)
+
+
+def e1_edge_headings(yaw: float, hfov_rad: float) -> np.ndarray:
+    """E1 after an edge stop: headings from yaw (excluded) to yaw + π/2, the loop's side (see the module
+    notes), in equal steps ≤ hfov/2; wrapped to [-π, π]."""
+    yaw, hfov = _finite_yaw_and_fov(yaw, hfov_rad)
+    steps = max(1, math.ceil(0.5 * math.pi / (0.5 * hfov) - _STEP_TOLERANCE))
+    return wrap_angle(yaw + np.arange(1, steps + 1) * (0.5 * math.pi / steps))
 
 
 def e2_headings(yaw: float, hfov_rad: float) -> np.ndarray:
