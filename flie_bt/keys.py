@@ -246,10 +246,10 @@ BACKTRACK = _k(
     "explore/backtrack",
     "list[ViewPose]",
     "Base-loop poses an earlier E3 did not get to (it stopped at a target, in base-loop order): the next "
-    "E3 backtracks them after ξ_insp, so a target that led nowhere does not end the search (the "
-    "inspection it started replaced ξ_insp). Cleared once an inspection completes a base loop: the "
-    "target led somewhere, and E3 backtracks that loop next.",
-    "ExploreE3 (set), Inspect (clear)",
+    "E3 backtracks them after ξ_insp (remainder_spacing apart), so neither a target that led nowhere "
+    "(the inspection it started replaced ξ_insp) nor one that led to the next structure ends the search "
+    "along the earlier loop.",
+    "ExploreE3",
 )
 LAST_CHOICE = _k(
     "explore/last_choice",

@@ -142,12 +142,29 @@ def test_after_a_target_that_led_nowhere_the_next_e3_goes_on_from_the_next_pose(
     pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])  # say it was inspected since
     lost = [ViewPose(np.array([0.5, 0.8, 1.0]), math.pi)]  # the loop of the inspection lost at once
     state = {"inspection/poses": lost, "explore/backtrack": left, "inspected/pois": pois}
-    again = Harness(ExploreE3(), then, blackboard=state)
+    again = Harness(ExploreE3(remainder_spacing=0.0), then, blackboard=state)
     assert again.tick_until(Status.FAILURE, max_ticks=3000) == Status.FAILURE
     assert again.feedback == "E3: G = 0 in all 3 views"  # the lost loop's pose, then the two left
     views = [r.position for r in then.references if r.position[0] < 0.4]  # the outward views
     np.testing.assert_allclose(views[-2:], [[-0.3, 0.0, 1.0], [-0.3, -0.4, 1.0]], atol=1e-9)  # 0.3 m out
     assert again.get("explore/backtrack") == [] and again.get("inspection/poses") == []
+
+
+def test_after_the_next_structure_e3_goes_on_along_the_earlier_loop_spaced_out():
+    """Held-out gen927: E3 found the second structure at the first pose of the first one's loop; once the
+    second was inspected, its own E3 was the last, and a wall 2.4 m beyond the first one's far side was
+    never seen. The first loop's leftover now follows ξ_insp, one pose a metre."""
+    rest = [ViewPose(np.array([0.0, y, 1.0]), 0.0) for y in np.arange(-2.0, 2.01, 0.4)]  # 11 poses, facing +x
+    loop = [ViewPose(np.array([0.0, 4.0, 1.0]), 0.0)]  # the second structure's base loop (one pose)
+    hidden = box((-2.5, -3.6, 1.0), (0.6, 0.6, 2.0))  # seen only looking out from the leftover's far end
+    state = {"inspection/poses": loop, "explore/backtrack": rest}
+    harness = Harness(ExploreE3(), at_origin(hidden), blackboard=state)
+    assert harness.tick_until(Status.SUCCESS, max_ticks=4000) == Status.SUCCESS
+    scored = [float(p.position[1]) for p in harness.backend.references if p.position[0] < -0.2]
+    np.testing.assert_allclose(scored, [4.0, 2.0, 0.8, -0.4, -1.6], atol=1e-9)  # ξ_insp, then every 1.2 m
+    target = harness.get("explore/target").position
+    assert np.linalg.norm(target[:2] - [-2.2, -3.3]) == pytest.approx(1.0, abs=0.15)  # d_safety short of it
+    assert [round(float(p.position[1]), 1) for p in harness.get("explore/backtrack")] == [-2.0]  # the rest
 
 
 def test_e3_ignores_inspected_structures_and_fails_when_done():

@@ -15,6 +15,8 @@ from flie_bt.planning.sweeps import (
     backtrack_route,
     backtrack_sweep,
     backtrack_views,
+    joined,
+    spaced,
     turn_on_spot,
 )
 
@@ -71,3 +73,20 @@ def test_an_anchor_corrects_the_standoff_along_the_line_to_the_point():
     distance, correction = anchor_correction(np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.0, 0.0]), 1.0)
     np.testing.assert_allclose(correction, [-0.4, 0.0])  # too near: backs away
     assert anchor_correction(np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 3.0]), 1.0) is None
+
+
+def test_spaced_keeps_the_last_pose_and_one_every_spacing_back_along_the_loop():
+    line = [ViewPose(np.array([0.0, y, 1.0]), 0.0) for y in np.arange(0.0, 2.01, 0.4)]  # 6 poses
+    assert spaced(line, 1.0) == [2, 5]  # y = 0.8, 2.0: at least 1 m apart along the loop
+    assert spaced(line, 0.0) == list(range(6))
+    assert spaced([], 1.0) == []
+
+
+def test_joined_sweeps_renumber_their_transits_and_anchors():
+    views = backtrack_views(LOOP, 0.3, reanchor=True)
+    one = backtrack_sweep([ViewPose(np.zeros(3), 0.0)], views, reanchor=True)
+    both = joined([one, one])
+    n = len(one.views)
+    assert both.views == one.views + one.views
+    assert both.transits == one.transits | {n + i for i in one.transits}
+    assert both.anchors == one.anchors | {n + i for i in one.anchors}

@@ -41,6 +41,8 @@ from flie_bt.planning.sweeps import (
     backtrack_route,
     backtrack_sweep,
     backtrack_views,
+    joined,
+    spaced,
     turn_on_spot,
 )
 from flie_bt.platform import FlightState, ReferenceRefusedError, VehicleState
@@ -640,6 +642,11 @@ class ExploreE3(_Explore):
     found leads nowhere, the next E3 goes on from the next pose, even after the inspection it started
     replaced ξ_insp.
 
+    The leftover poses come after ξ_insp, reached along the flown path in turn, and only one every
+    ``remainder_spacing`` along their loop: they are an earlier structure's, whose loop the inspection
+    since did not replace, and a structure seen only from there is never found otherwise (held-out gen927:
+    a wall 2.4 m beyond the first structure's far side). Kept until an E3 gets to them.
+
     The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
     ξ_insp itself, ``planning.trail.route_along``), not straight from wherever the vehicle is: after a
     loop cut short that pose is on the far side of the structure. The route's waypoints are flown
@@ -679,6 +686,17 @@ class ExploreE3(_Explore):
             "poses are as old as the inspection (drift since: 0.1 m/min for ~3 min), and looking outward "
             "needs no standoff.",
         ),
+        Parameter(
+            "remainder_spacing",
+            float,
+            1.0,
+            "m",
+            0.0,
+            50.0,
+            doc="Backtrack the poses an earlier E3 left over (/flie/explore/backtrack) this far apart along "
+            "their loop: outward views α wide, d apart, leave no gap beyond d / (2 tan(α/2)) of the loop "
+            "(0.54 m at 1 m, 86°); 0 = every pose, as ξ_insp's.",
+        ),
         *common.ROUTE,
     )
     READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
@@ -688,6 +706,7 @@ class ExploreE3(_Explore):
         self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
     ):
         super().__init__(self._policy, name=name, remappings=remappings, **parameters)
+        self._sources: list[int | None] = []  # per view: its pose's index in _stored() (None: transit)
 
     def _policy(self) -> Policy:
         """Backtrack the base loop, less it and the finished structures; forget it when done."""
@@ -709,10 +728,8 @@ class ExploreE3(_Explore):
         target leads nowhere (the approach fails, or the inspection there is lost at once), the next E3
         goes on from the next pose instead of having nothing left: a structure farther along the loop
         was still to be seen (held-out gen907 and gen934 each missed one that way)."""
-        stored = self._stored()
-        per_pose = 2 if self.params.reanchor else 1
-        backtracked = (self.index - len(self.transits)) // per_pose + 1 if found else len(stored)
-        self.write(keys.BACKTRACK, stored[: max(len(stored) - backtracked, 0)])
+        source = self._sources[self.index] if found else None
+        self.write(keys.BACKTRACK, self._stored()[: source or 0])
         self.write(keys.INSPECTION_POSES, [])
 
     def _backtracked(self) -> np.ndarray:
@@ -724,22 +741,35 @@ class ExploreE3(_Explore):
         return np.vstack([finished, current])
 
     def _backtrack(self, state: VehicleState) -> Sweep:
-        """The route along the flown path, then the backtracking poses (each preceded by a re-anchoring
-        view facing the structure if asked)."""
-        stored = self._stored()
-        views = backtrack_views(stored, self.params.backtrack_margin, self.params.reanchor)
-        transit = self._route(state, stored, views[0]) if views else []
-        return backtrack_sweep(transit, views, self.params.reanchor)
+        """For ξ_insp, then the leftover poses (``remainder_spacing`` apart): the route along the flown
+        path, then the backtracking poses (each preceded by a re-anchoring view facing the structure if
+        asked)."""
+        p = self.params
+        rest = list(self.read(keys.BACKTRACK, []) or [])
+        loop = list(self.read(keys.INSPECTION_POSES, []) or [])
+        kept = spaced(rest, p.remainder_spacing)
+        parts = [(loop, [len(rest) + i for i in range(len(loop))]), ([rest[i] for i in kept], kept)]
+        per_pose = 2 if p.reanchor else 1
+        here, yaw = np.asarray(state.position, dtype=float), state.yaw
+        sweeps, self._sources = [], []
+        for poses, sources in parts:
+            if not poses:
+                continue
+            views = backtrack_views(poses, p.backtrack_margin, p.reanchor)
+            transit = self._route(here, yaw, poses, views[0])
+            sweeps.append(backtrack_sweep(transit, views, p.reanchor))
+            self._sources += [None] * len(transit) + [k for k in reversed(sources) for _ in range(per_pose)]
+            here, yaw = views[-1].position, views[-1].yaw
+        return joined(sweeps)
 
-    def _route(self, state: VehicleState, stored: list[ViewPose], first: ViewPose) -> list[ViewPose]:
-        """Waypoints along the flown path (``/flie/trail`` and the ``stored`` loop poses) to the first
-        view."""
+    def _route(self, here: np.ndarray, yaw: float, stored: list[ViewPose], first: ViewPose) -> list[ViewPose]:
+        """Waypoints along the flown path (``/flie/trail`` and the ``stored`` loop poses) from ``here``
+        to the first view."""
         trail = self.read(keys.TRAIL, None)
         loop = np.array([pose.position for pose in stored]).reshape(-1, 3)
         paths = [loop] if trail is None else [np.asarray(trail, dtype=float), loop]
-        here = np.asarray(state.position, dtype=float)
         p = self.params
-        return backtrack_route(paths, here, state.yaw, first, p.link_radius, p.route_tolerance)
+        return backtrack_route(paths, here, yaw, first, p.link_radius, p.route_tolerance)
 
 
 class RejectTarget(FlieBehaviour):

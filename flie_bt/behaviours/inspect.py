@@ -49,7 +49,6 @@ class Inspect(FlieBehaviour):
     ``/flie/base_pose`` (ξ_insp[0]), ``/flie/scene/new_loop`` (a new structure
     starts: SceneRecog takes a new I_q), ``/flie/visited_scene`` (consumed: set False after a climb),
     ``/flie/inspected/pois`` and ``/flie/inspected/count`` (when the inspection finishes),
-    ``/flie/explore/backtrack`` (cleared once the base loop is complete: E3 backtracks this one next),
     ``/flie/reference``.
 
     A new structure starts (inspection state reset) when ``/flie/engaged`` is False at initialise;
@@ -299,7 +298,6 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_OPEN,
         keys.INSPECTION_EDGE,
         keys.INSPECTION_DEAD_END,
-        keys.BACKTRACK,
         keys.INSPECTION_REFUSED,
         keys.INSPECTION_STEPS,
         keys.INSPECTED_POIS,
@@ -480,7 +478,6 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_LEVEL_VIEWS, [])
             self.write(keys.INSPECTION_REFUSED, [])
             self.write(keys.INSPECTION_BELOW_CUT, self.read(keys.INSPECTION_LEVEL_CUT, []))
-            self.write(keys.BACKTRACK, [])  # the target led somewhere: E3 backtracks this loop next
             self.write(keys.INSPECTION_LEVEL_CUT, [])
             self.write(keys.VISITED_SCENE, False)
             self.write(keys.INSPECTION_LEVEL, level)
@@ -625,7 +622,6 @@ class Inspect(FlieBehaviour):
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         self.write(keys.INSPECTED_POIS, np.vstack([finished, points[ours]]))
         self.write(keys.STRUCTURES, int(self.read(keys.STRUCTURES, 0)) + 1)
-        self.write(keys.BACKTRACK, [])
         self.write(keys.ENGAGED, False)
         self.write(keys.VISITED_SCENE, False)
         self.feedback_message = f"inspection finished: {level + 1} level(s), {len(pois)} views"

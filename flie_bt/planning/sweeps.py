@@ -3,7 +3,9 @@
 E1 and E2 turn on the spot through their headings. E3 backtracks the base loop (``e3_poses``): reached
 along the flown path first (route waypoints, flown through without scoring: the *transits*), each
 outward view optionally preceded by a view facing the structure that corrects the standoff against
-pose drift instead of scoring (the *anchors*); the correction carries over to the later views.
+pose drift instead of scoring (the *anchors*); the correction carries over to the later views. The
+poses an earlier E3 left over (another structure's loop) come after the base loop's, reached along the
+flown path in turn and ``spaced`` out: E3 there only looks for what was missed.
 """
 
 from __future__ import annotations
@@ -67,6 +69,32 @@ def backtrack_sweep(transit: Sequence[ViewPose], views: Sequence[ViewPose], rean
         transits=frozenset(range(len(transit))),
         anchors=frozenset(len(transit) + i for i in anchors),
     )
+
+
+def joined(sweeps: Sequence[Sweep]) -> Sweep:
+    """``sweeps`` flown one after the other, their transits and anchors renumbered."""
+    views: list[ViewPose] = []
+    transits: set[int] = set()
+    anchors: set[int] = set()
+    for sweep in sweeps:
+        transits |= {len(views) + i for i in sweep.transits}
+        anchors |= {len(views) + i for i in sweep.anchors}
+        views += sweep.views
+    return Sweep(tuple(views), frozenset(transits), frozenset(anchors))
+
+
+def spaced(poses: Sequence[ViewPose], spacing: float) -> list[int]:
+    """Indices (ascending) of the loop ``poses`` kept to backtrack them from the last one at least
+    ``spacing`` apart along the loop; every index with ``spacing`` 0."""
+    if not poses:
+        return []
+    kept, run = [len(poses) - 1], 0.0
+    for i in range(len(poses) - 2, -1, -1):
+        run += float(np.linalg.norm(np.asarray(poses[i + 1].position) - np.asarray(poses[i].position)))
+        if run >= spacing:
+            kept.append(i)
+            run = 0.0
+    return kept[::-1]
 
 
 def anchor_correction(
