@@ -57,6 +57,19 @@ def test_first_step_plans_from_the_capture_pose():
     assert harness.get("scene/new_loop") is True  # a new structure: SceneRecog takes a new I_q
 
 
+def test_a_step_whose_standoff_correction_points_down_stays_at_min_altitude():
+    """Beside a structure lower than the camera its top edge is the POI: the paper's 3-D correction
+    v_x (d - d_safety) steps down a little every step (held-out gen921 sank to the ground that way)."""
+    low = box((2.0, 0.0, 0.15), (1.0, 2.0, 0.3))  # top at 0.3 m, near face x = 1.5
+    b = scripted_backend([low], start=(0.2, 0.0, 0.42), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(min_altitude=0.4), b)
+    harness.tick_until(lambda h: len(b.references) > 0, max_ticks=50)
+    poi = harness.get("poi")
+    assert poi[2] < 0.35  # the POI is below the camera: the paper's step would descend
+    assert next_view_pose(np.array([0.2, 0.0, 0.42]), poi, InspectionParams()).position[2] < 0.4
+    assert b.references[-1].position[2] == pytest.approx(0.4)
+
+
 def test_waits_at_each_reached_pose_for_a_fresh_frame():
     b = facing(BOX)
     harness = Harness(Inspect(settle_time=0.2), b)

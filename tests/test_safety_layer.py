@@ -147,3 +147,16 @@ def test_a_frame_carries_the_seen_obstacles_near_the_camera() -> None:
     assert np.all(np.abs(frame.obstacles[:, 0] - 2.05) <= 0.1)  # the wall's face voxels, nothing else
     assert layer.frame() is frame  # the same stamp: not fused again
     assert layer.map_stats.frames == 1
+
+
+def test_a_reference_too_near_the_ground_is_refused() -> None:
+    """The map leaves the ground out (it is what take-off and landing stand on): a reference near it is
+    refused on its height. Held-out gen921 sank, step by step, from 0.4 m to the ground."""
+    backend = scripted_backend([WALL], start=(0, 0, 1), flying=True)
+    layer = SafeBackend(backend, SafetyParams())
+    sent = len(backend.references)
+    with pytest.raises(BackendError, match=r"is 0\.20 m high, below min_height 0\.30 m"):
+        layer.set_reference(Reference(np.array([0.0, 0.5, 0.2]), 0.0))
+    assert len(backend.references) == sent and [e.kind for e in layer.interventions] == ["refused"]
+    layer.set_reference(Reference(np.array([0.0, 0.5, 0.35]), 0.0))
+    assert backend.references[-1].position[2] == pytest.approx(0.35)

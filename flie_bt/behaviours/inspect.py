@@ -272,7 +272,10 @@ class Inspect(FlieBehaviour):
             "m",
             0.0,
             100.0,
-            doc="Never fly the base loop lower than this, whatever foot_height asks.",
+            doc="Never fly a view pose lower than this: not the base loop, whatever foot_height asks, "
+            "nor a step whose standoff correction points down (the paper's v_x (d - d_safety) is 3-D: "
+            "beside a structure lower than the camera its top edge is the POI, and the loop sank a few mm "
+            "a step, to the ground in held-out gen921).",
         ),
     )
     READS = (
@@ -552,8 +555,11 @@ class Inspect(FlieBehaviour):
         return pose
 
     def _fly_to(self, pose: ViewPose) -> None:
+        """Send ``pose`` (raised to ``min_altitude`` if lower) and count the step."""
         assert self.backend is not None
         self._steps += 1
+        if pose.position[2] < self.params.min_altitude:
+            pose = ViewPose(np.array([*pose.position[:2], self.params.min_altitude]), pose.yaw)
         self.target = pose
         self.arrival.reset()
         self._sent_at = self.backend.time()

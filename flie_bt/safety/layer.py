@@ -152,6 +152,7 @@ class SafeBackend:
         if state.flight_state in (FlightState.DISARMED, FlightState.LANDED, FlightState.FAILED):
             self._backend.set_reference(reference)  # the backend refuses or ignores it
             return
+        self._check_height(goal)
         route = self._plan(np.asarray(state.position, dtype=float), goal)
         self._block, self._land_at = None, None
         if route.kind == "direct":
@@ -241,6 +242,15 @@ class SafeBackend:
         finally:
             self.map_stats.checks += 1
             self.map_stats.check_time_s += _time.thread_time() - t0
+
+    def _check_height(self, goal: np.ndarray) -> None:
+        """Refuse a reference nearer the ground than ``min_height`` (the map leaves the ground out)."""
+        floor = self.safety_params.min_height  # the ground is z = 0 (the take-off point's frame)
+        if goal[2] >= floor:
+            return
+        message = f"the reference {_fmt(goal)} is {goal[2]:.2f} m high, below min_height {floor:.2f} m"
+        self._intervene("refused", message)
+        raise ReferenceRefusedError(f"safety: {message}")
 
     def _ground_below(self, point: np.ndarray) -> np.ndarray:
         return np.array([point[0], point[1], self.seen_space.params.ground_z])

@@ -126,6 +126,14 @@ class SafetyParams:
         "references keep clearance + this from seen voxels: the vehicle, which follows them within a few "
         "cm (and whose estimate is off by a few more), keeps clearance itself",
     )
+    min_height: float = _number(
+        0.3,
+        "m",
+        0.0,
+        100.0,
+        "an airborne reference lower than this above the ground (z = 0; the map leaves the ground out) is "
+        "refused; take-off and landing are not references",
+    )
     stop_distance: float = _number(
         0.4, "m", 0.0, 10.0, "stop and hold when the predicted motion comes this near a seen voxel"
     )
