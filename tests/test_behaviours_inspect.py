@@ -408,7 +408,7 @@ def test_a_view_pose_refused_again_as_too_near_a_seen_obstacle_is_moved_clear_of
     """The first refusal fails Inspect (exploration looks again; E1's re-approach usually gets past).
     Back at the same spot, refused again: the pose is moved just clear of the obstacle and sent."""
     planned = next_view_pose(np.array([0.5, 0.0, 1.0]), np.array([1.5, 0.0, 1.0]), InspectionParams())
-    obstacle = planned.position + np.array([0.0, 0.3, 0.0])  # 0.3 m beside the second view pose
+    obstacle = planned.position + np.array([0.3, 0.0, 0.0])  # 0.3 m in front of the second view pose
     b = RefusesNear(facing(BOX), obstacle)
     harness = Harness(Inspect(hold_standoff=True), b)
     assert harness.tick(2) == Status.FAILURE and "ReferenceRefusedError" in harness.feedback
@@ -423,3 +423,15 @@ def test_a_view_pose_refused_again_as_too_near_a_seen_obstacle_is_moved_clear_of
     off.tick(2)
     off.tick_until(lambda h: strict.refused == 2, max_ticks=20)
     assert off.status == Status.FAILURE and "ReferenceRefusedError" in off.feedback
+
+
+def test_a_pose_moved_clear_to_where_the_vehicle_already_is_is_no_step():
+    """Flown, it would be refused the same way at the next step, for good (held-out gen929 stood at
+    one spot for 900 s, a refusal and a 'step' every 0.4 s): the refusal stands."""
+    here = np.array([0.5, 0.0, 1.0])
+    obstacle = here + np.array([0.0, 0.6, 0.0])  # beyond the next pose (0.37 m left): clear of it is here
+    b = RefusesNear(facing(BOX), obstacle)
+    harness = Harness(Inspect(hold_standoff=True), b)
+    assert harness.tick(2) == Status.FAILURE and b.refused == 1
+    harness.tick_until(lambda h: b.refused == 2, max_ticks=20)
+    assert harness.status == Status.FAILURE and "ReferenceRefusedError" in harness.feedback

@@ -493,7 +493,7 @@ class Inspect(FlieBehaviour):
         except ReferenceRefusedError as refusal:
             again = self._refused_here_before(here)
             retry = None if climb or not again else self._clear_of(refusal, nxt, seen)
-            if retry is None:
+            if retry is None or self._stays(here, retry):
                 raise  # FAILURE: exploration looks again (and usually gets past: E1's re-approach)
             self._fly_to(retry)  # refused again: FAILURE as well
             nxt = retry
@@ -533,6 +533,15 @@ class Inspect(FlieBehaviour):
                 f"moved to {common.fmt_xyz(retry.position)}, clear of {common.fmt_xyz(refusal.obstacle)}"
             )
         return retry
+
+    def _stays(self, here: ViewPose, retry: ViewPose) -> bool:
+        """Is the pose moved clear where the vehicle already is? Then it is no step: flown, the next step
+        is refused the same way, for good (held-out gen929: 2 300 refusals in 900 s at one spot)."""
+        moved = float(np.linalg.norm(np.asarray(retry.position) - np.asarray(here.position)))
+        if moved >= self.params.position_tolerance:
+            return False
+        self.logger.info(f"the pose moved clear is where the vehicle is ({moved:.2f} m): no step")
+        return True
 
     def _refused_here_before(self, here: ViewPose) -> bool:
         """Was a view pose refused within d_safety of ``here`` before, on this level (the loop came back
