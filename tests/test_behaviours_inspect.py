@@ -206,6 +206,29 @@ def test_nothing_to_inspect_just_after_a_climb_finishes_the_structure_below():
     assert later.run() == Status.FAILURE and later.feedback == "structure lost: P_c is empty"
 
 
+def test_nothing_in_view_after_a_climb_flies_on_to_where_the_loop_below_was_cut_off():
+    """A loop round a low block and a tower (held-out gen926) climbs beside the block: nothing is in
+    view there, but the loop below was cut off by the top of its view all along the tower. The level
+    goes on from in front of the tower; without that the tower's upper metre was never seen."""
+    tower = box((2.0, 4.0, 1.5), (1.0, 1.0, 3.0))  # face at x = 1.5, y 3.5..4.5, 3 m tall
+    ring = [ViewPose(np.array([0.5, y, 1.0]), 0.0) for y in (-1.5, 0.0, 1.5, 3.0, 4.0)]
+    pois = [np.array([1.5, y, 1.0]) for y in (-1.0, 0.0, 1.0, 3.6, 4.0, 4.4)]
+    state = {
+        **engaged_round_box(1.0, 2, pois, {"inspection/loop": LevelState()}),
+        "inspection/poses": ring,
+        "inspection/below_cut": [3, 4, 5],  # the tower's frames, in a row
+    }
+    b = scripted_backend([BOX, tower], start=(0.5, 0.0, 2.5), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(), b, blackboard=state)
+    harness.tick_until(lambda h: len(b.references) > 0, max_ticks=20)
+    assert harness.status == Status.RUNNING and "on to" in harness.feedback
+    onward = b.references[-1].position
+    assert onward[2] == pytest.approx(2.5) and np.linalg.norm(onward[:2] - [1.5, 3.6]) == pytest.approx(1.0)
+    assert harness.get("scene/new_loop") is True  # the level's I_q is taken there
+    harness.tick_until(lambda h: h.feedback.startswith("step 2"), max_ticks=400)  # the tower in view
+    assert harness.get("engaged") is True and harness.get("inspected/pois", None) is None
+
+
 def test_re_engaging_continues_the_same_inspection():
     start = ViewPose(np.array([0.5, 0.0, 1.0]), 0.0)
     state = {

@@ -57,6 +57,21 @@ def test_cut_off_by_the_top_of_the_view_in_most_frames_means_another_level():
     assert not level_finished(corner_only, 1.6, top_fraction=0.1)
 
 
+def test_a_run_of_cut_off_frames_is_a_taller_part_and_means_another_level():
+    """A tower in a cluster with a low block: the loop round both is cut off only beside the tower, a
+    fifth of its frames but all in a row (held-out gen926); a corner's top edges come a frame at a time."""
+    position = np.array([0.0, 0.0, 1.0])
+    tall, low = face(1.0, 1.53), face(1.0, 1.3)
+    tower, corners = LevelState(), LevelState()
+    for k in range(30):
+        tower = observe(tower, tall if 10 <= k < 16 else low, position, 57.0, 5.0)
+        corners = observe(corners, tall if k % 5 == 0 else low, position, 57.0, 5.0)
+    assert tower.cut_off == 6 and tower.longest_run == 6 and corners.cut_off == 6 and corners.longest_run == 1
+    assert level_finished(tower, 1.6)  # by the fraction alone: 6 of 30
+    assert not level_finished(tower, 1.6, top_run=5) and level_finished(corners, 1.6, top_run=5)
+    assert level_finished(tower, 1.6, top_run=0)
+
+
 def test_the_foot_altitude_puts_the_foot_inside_the_view():
     h = foot_altitude(0.2, 1.0, 57.0, 5.0)
     assert h == pytest.approx(0.2 + math.tan(math.radians(23.5)))

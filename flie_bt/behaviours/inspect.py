@@ -109,6 +109,16 @@ class Inspect(FlieBehaviour):
             doc="... in at least this fraction of a loop's frames (a few views near a corner see a top "
             "edge from close by): then the loop climbs once more.",
         ),
+        Parameter(
+            "top_run",
+            int,
+            5,
+            "frames",
+            0,
+            100000,
+            doc="... or in this many frames in a row: a taller part of what the loop goes round (a tower "
+            "beside a low block; a corner's top edge seen from close by lasts a frame or two); 0 = off.",
+        ),
         Parameter("max_levels", int, 0, "loops", 0, 1000, doc="Stop after this many loops; 0 = no limit."),
         Parameter(
             "max_loop_steps",
@@ -349,6 +359,7 @@ class Inspect(FlieBehaviour):
         self._after_corner_view: ViewPose | None = None  # the wing's view, flown after the corner's
         self._stalled = 0  # steps in a row whose corrected pose was the capture pose
         self._recent: list[ViewPose] = []  # this loop's last stall_window capture poses
+        self._onward = False  # flown on after a climb with nothing in view (once a level)
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -364,6 +375,7 @@ class Inspect(FlieBehaviour):
             self.write(keys.INSPECTION_REFUSED, [])
             for key in (keys.INSPECTION_LEVEL_CUT, keys.INSPECTION_BELOW_CUT, keys.INSPECTION_OPEN):
                 self.write(key, [])
+            self._onward = False
             keep = False
         else:  # back at the last edge after E1 found nothing; else E1 crossed to a new section
             last = self._edges.last_edge
@@ -415,14 +427,18 @@ class Inspect(FlieBehaviour):
         seen = np.asarray(self.read(keys.CLOUD), dtype=float).reshape(-1, 3)
         # What to inspect: P_c less the finished structures. What to keep clear of: all of P_c.
         cloud = exclude_near(seen, self.read(keys.INSPECTED_POIS, None), self.params.exclude_radius)
+        capture = self.read(keys.CAPTURE_POSE)
         if len(cloud) == 0:
             level = int(self.read(keys.INSPECTION_LEVEL, 0))
             if level > 0 and self.read(keys.INSPECTION_LOOP, LevelState()).steps == 0:
-                # Just climbed, and nothing to inspect at the new level: the structure ends below it.
-                return self._finish(list(self.read(keys.INSPECTION_POIS, [])), level - 1)
+                # Just climbed, and nothing to inspect here at the new level: on to where the loop below
+                # was cut off by the top of its view, once; nothing there either, the structure ends below.
+                onward = None if self._onward else self._onward_pose(capture)
+                if onward is None:
+                    return self._finish(list(self.read(keys.INSPECTION_POIS, [])), level - 1)
+                return self._fly_onward(onward)
             self.feedback_message = "structure lost: P_c is empty"
             return Status.FAILURE
-        capture = self.read(keys.CAPTURE_POSE)
         position = np.asarray(capture.position, dtype=float)
         poi = nearest_point(cloud, position)
         assert poi is not None
@@ -462,7 +478,8 @@ class Inspect(FlieBehaviour):
         self.write(keys.INSPECTION_POSES, poses)
         if climb:
             self._close_below(pois)
-        if climb and last_loop(seen_loop, level, float(nxt.position[2]), p.max_levels, p.top_fraction):
+        top = float(nxt.position[2])
+        if climb and last_loop(seen_loop, level, top, p.max_levels, p.top_fraction, p.top_run):
             return self._finish(pois, level)
         self.write(keys.INSPECTION_LOOP, seen_loop)
         self._edges = edges.turn(self._edges, capture.yaw)
@@ -474,6 +491,7 @@ class Inspect(FlieBehaviour):
             return Status.FAILURE
         if climb:
             level += 1
+            self._onward = False
             self._edges = edges.new_level(self._edges)
             self._recent = []
             self.write(keys.INSPECTION_LOOP, LevelState())
@@ -574,6 +592,40 @@ class Inspect(FlieBehaviour):
         self._sent_at = self.backend.time()
         self.send(pose.position, pose.yaw)
         self.write(keys.INSPECTION_STEPS, int(self.read(keys.INSPECTION_STEPS, 0)) + 1)
+
+    def _onward_pose(self, capture: ViewPose) -> ViewPose | None:
+        """The view pose, at this altitude, d_safety in front of where the loop below was cut off by the
+        top of the view longest in a row (a taller part; a corner's top edge is a frame or two): its
+        POI nearest the vehicle but farther than d_safety (nearer, it would be in view), on the side the
+        base loop went round. None without one."""
+        pois = np.asarray(self.read(keys.INSPECTION_POIS, []), dtype=float).reshape(-1, 3)
+        below = sorted(i for i in self.read(keys.INSPECTION_BELOW_CUT, []) if i < len(pois))
+        ring = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        here = np.asarray(capture.position, dtype=float)
+        d = self.params.d_safety
+        runs = np.split(np.array(below, dtype=int), np.flatnonzero(np.diff(below) != 1) + 1) if below else []
+        far = [pois[r][np.linalg.norm(pois[r][:, :2] - here[:2], axis=1) > d] for r in runs]
+        far = [f for f, r in sorted(zip(far, runs, strict=True), key=lambda fr: -len(fr[1])) if len(f)]
+        if not far or not len(ring):
+            return None
+        poi = far[0][np.argmin(np.linalg.norm(far[0][:, :2] - here[:2], axis=1))]
+        side = ring[np.argmin(np.linalg.norm(ring[:, :2] - poi[:2], axis=1))][:2] - poi[:2]
+        if float(np.linalg.norm(side)) < 1e-6:
+            return None
+        out = side / np.linalg.norm(side)
+        position = np.array([*(poi[:2] + d * out), here[2]])
+        return ViewPose(position, math.atan2(-out[1], -out[0]))
+
+    def _fly_onward(self, onward: ViewPose) -> Status:
+        """Fly to ``onward`` (``_onward_pose``) for a new I_q there; its frame is judged as this one was."""
+        self._onward = True
+        self.write(keys.SCENE_NEW_LOOP, True)
+        self._fly_to(onward)
+        self.feedback_message = (
+            f"nothing in view after the climb; on to {common.fmt_xyz(onward.position)}, where the loop below "
+            "was cut off by the top of its view"
+        )
+        return Status.RUNNING
 
     def _descend(self, here: ViewPose) -> Status:
         """Before a new structure's base loop: straight down to the lowest level, the foot in view."""

@@ -11,7 +11,9 @@ the view's top edge may be cut off there. The loop counts such frames; the struc
 when at least ``top_fraction`` of the loop's frames were cut off. One frame is not evidence for a whole
 level: a view near a corner or a notch sees some top edge from close by, at a steep angle, while
 everywhere else the loop saw the top with free space above it (the mock-up's second loop, flown at
-1.27 m round its 1.5 m top, climbed once more on "some frame reached the top edge").
+1.27 m round its 1.5 m top, climbed once more on "some frame reached the top edge"). A run of
+``top_run`` frames in a row is: a taller part of what the loop goes round (a tower in a cluster with a
+low block, whose loop is mostly round the block: held-out gen926 left the tower's upper 1 m unseen).
 
 The foot of the structure: from altitude h at standoff d the view reaches down to h - d·tan(β/2). At the
 1.0 m take-off altitude and d = 1 m that is 0.46 m: the lowest ~0.45 m of every face was never seen
@@ -33,12 +35,15 @@ class LevelState:
     """What the frames of the loop in progress saw of the structure (world z in metres).
 
     ``top_z``: the highest point seen; ``cut_off``: frames whose P_c reached the top edge of the view;
-    ``steps``: frames observed.
+    ``steps``: frames observed; ``run``: cut-off frames in a row up to the last one; ``longest_run``:
+    the most in a row.
     """
 
     top_z: float = -math.inf
     cut_off: int = 0
     steps: int = 0
+    run: int = 0
+    longest_run: int = 0
 
 
 def reaches_top(cloud: np.ndarray, position: np.ndarray, vfov_deg: float, top_margin_deg: float) -> bool:
@@ -62,13 +67,24 @@ def observe(
     points = np.asarray(cloud, dtype=float).reshape(-1, 3)
     top = float(points[:, 2].max()) if len(points) else -math.inf
     cut = reaches_top(points, position, vfov_deg, top_margin_deg)
-    return LevelState(top_z=max(state.top_z, top), cut_off=state.cut_off + int(cut), steps=state.steps + 1)
+    run = state.run + 1 if cut else 0
+    return LevelState(
+        top_z=max(state.top_z, top),
+        cut_off=state.cut_off + int(cut),
+        steps=state.steps + 1,
+        run=run,
+        longest_run=max(state.longest_run, run),
+    )
 
 
-def level_finished(state: LevelState, next_altitude: float, top_fraction: float = 0.5) -> bool:
-    """Is the completed loop the last one? Nothing it saw is at or above ``next_altitude``, and fewer
-    than ``top_fraction`` of its frames were cut off by the top of the view."""
+def level_finished(
+    state: LevelState, next_altitude: float, top_fraction: float = 0.5, top_run: int = 0
+) -> bool:
+    """Is the completed loop the last one? Nothing it saw is at or above ``next_altitude``, fewer than
+    ``top_fraction`` of its frames were cut off by the top of the view, and fewer than ``top_run`` in a
+    row (0 = no run counts)."""
     continues = state.steps > 0 and state.cut_off >= top_fraction * state.steps
+    continues |= top_run > 0 and state.longest_run >= top_run
     return state.top_z < float(next_altitude) and not continues
 
 
@@ -135,9 +151,14 @@ def loop_complete(state: LevelState, visited: bool, max_loop_steps: int) -> bool
 
 
 def last_loop(
-    state: LevelState, level: int, next_altitude: float, max_levels: int, top_fraction: float
+    state: LevelState,
+    level: int,
+    next_altitude: float,
+    max_levels: int,
+    top_fraction: float,
+    top_run: int = 0,
 ) -> bool:
     """Is the completed loop at ``level`` the last: ``max_levels`` loops flown (0 = no limit), or
     :func:`level_finished` at ``next_altitude``?"""
     last_level = bool(max_levels) and level + 1 >= max_levels
-    return last_level or level_finished(state, next_altitude, top_fraction)
+    return last_level or level_finished(state, next_altitude, top_fraction, top_run)
