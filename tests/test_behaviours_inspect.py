@@ -408,6 +408,23 @@ def test_a_part_seen_cut_off_that_the_next_loop_did_not_go_round_is_left_open():
     assert all(p[0] < 2.5 for p in harness.get("inspection/pois"))
 
 
+@pytest.mark.parametrize(("below", "expected"), [(0.25, "halfway"), (0.64, "here")])
+def test_a_refused_descent_goes_halfway_or_starts_the_base_loop_where_it_is(below, expected):
+    """Held-out gen931: the descent into a gap between two structures was refused, the inspection
+    failed, the structure was abandoned and a third one never looked for."""
+    b = RefusesNear(facing(BOX), np.array([0.5, 0.0, below]))  # something seen under the vehicle
+    harness = Harness(_Inspect(), b)
+    harness.tick(2)
+    assert harness.status == Status.RUNNING and b.refused >= 1
+    lowest = 0.2 + math.tan(math.radians(28.5 - 5.0))
+    sent = b.references[-1].position
+    if expected == "halfway":
+        assert sent[2] == pytest.approx(0.5 * (1.0 + lowest)) and harness.get("base_pose") is None
+    else:
+        assert b.refused == 2 and harness.get("base_pose").position[2] == pytest.approx(1.0)
+        assert sent[2] == pytest.approx(1.0, abs=0.05)  # the base loop's first step, at this altitude
+
+
 class RefusesNear:
     """A test double of the safety layer: refuses every reference within ``clearance`` of ``obstacle``
     (ReferenceRefusedError carrying the obstacle, as SafeBackend's refusal of a reference too near a

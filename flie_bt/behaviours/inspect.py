@@ -451,8 +451,10 @@ class Inspect(FlieBehaviour):
         self.write(keys.INSPECTION_POIS, pois)
         here = ViewPose(position=position, yaw=capture.yaw)
         if not poses and level == 0:  # a new structure: its base loop
-            if self.lowest is not None and position[2] > self.lowest + 2.0 * self.params.position_tolerance:
-                return self._descend(here)
+            tolerance = 2.0 * self.params.position_tolerance
+            high = self.lowest is not None and position[2] > self.lowest + tolerance
+            if high and self._descend(here):
+                return Status.RUNNING
             self.write(keys.BASE_POSE, here)  # ξ_insp[0], the base pose
         if level == 0:
             poses.append(here)  # ξ_insp: the poses flown on the base loop
@@ -582,15 +584,16 @@ class Inspect(FlieBehaviour):
         return pose
 
     def _fly_to(self, pose: ViewPose) -> None:
-        """Send ``pose`` (raised to ``min_altitude`` if lower) and count the step."""
+        """Send ``pose`` (raised to ``min_altitude`` if lower) and count the step; refused
+        (ReferenceRefusedError), nothing changes."""
         assert self.backend is not None
-        self._steps += 1
         if pose.position[2] < self.params.min_altitude:
             pose = ViewPose(np.array([*pose.position[:2], self.params.min_altitude]), pose.yaw)
+        self.send(pose.position, pose.yaw)
+        self._steps += 1
         self.target = pose
         self.arrival.reset()
         self._sent_at = self.backend.time()
-        self.send(pose.position, pose.yaw)
         self.write(keys.INSPECTION_STEPS, int(self.read(keys.INSPECTION_STEPS, 0)) + 1)
 
     def _onward_pose(self, capture: ViewPose) -> ViewPose | None:
@@ -627,17 +630,27 @@ class Inspect(FlieBehaviour):
         )
         return Status.RUNNING
 
-    def _descend(self, here: ViewPose) -> Status:
-        """Before a new structure's base loop: straight down to the lowest level, the foot in view."""
+    def _descend(self, here: ViewPose) -> bool:
+        """Before a new structure's base loop: straight down to the lowest level, the foot in view, or
+        halfway if the safety layer refuses that. False when it refuses both: the base loop starts here
+        (a loop without its foot beats none: held-out gen931's descent into a 1.1 m gap between two
+        structures was refused, the structure abandoned, and a third one never looked for)."""
         assert self.lowest is not None
-        target = ViewPose(np.array([here.position[0], here.position[1], self.lowest]), here.yaw)
-        self.write(keys.SCENE_NEW_LOOP, True)  # the loop's I_q is taken down there
-        self._fly_to(target)
-        self.feedback_message = (
-            f"descending to the lowest level at {self.lowest:.2f} m (the view reaches down to "
-            f"{self.params.foot_height:.2f} m)"
-        )
-        return Status.RUNNING
+        z = float(here.position[2])
+        for altitude in (self.lowest, 0.5 * (self.lowest + z)):
+            target = ViewPose(np.array([here.position[0], here.position[1], altitude]), here.yaw)
+            try:
+                self._fly_to(target)
+            except ReferenceRefusedError as refusal:
+                self.logger.info(f"descent to {altitude:.2f} m refused ({refusal})")
+                continue
+            self.write(keys.SCENE_NEW_LOOP, True)  # the loop's I_q is taken down there
+            self.feedback_message = (
+                f"descending to the lowest level at {altitude:.2f} m (the view reaches down to "
+                f"{self.params.foot_height:.2f} m at {self.lowest:.2f} m)"
+            )
+            return True
+        return False
 
     def _at_new_edge(self, poi: np.ndarray, capture: ViewPose) -> bool:
         """With ``edge_check``: has the POI just stopped at a new convex edge (``planning.edges``)?"""
