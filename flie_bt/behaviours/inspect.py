@@ -607,11 +607,15 @@ class Inspect(FlieBehaviour):
         here = np.asarray(capture.position, dtype=float)
         d = self.params.d_safety
         runs = np.split(np.array(below, dtype=int), np.flatnonzero(np.diff(below) != 1) + 1) if below else []
-        far = [pois[r][np.linalg.norm(pois[r][:, :2] - here[:2], axis=1) > d] for r in runs]
-        far = [f for f, r in sorted(zip(far, runs, strict=True), key=lambda fr: -len(fr[1])) if len(f)]
-        if not far or not len(ring):
+        if not len(ring):
             return None
-        poi = far[0][np.argmin(np.linalg.norm(far[0][:, :2] - here[:2], axis=1))]
+        for run in sorted(runs, key=len, reverse=True):  # longest first; ties in loop order
+            distance = np.linalg.norm(pois[run][:, :2] - here[:2], axis=1)
+            if np.any(distance > d):
+                poi = pois[run][np.argmin(np.where(distance > d, distance, np.inf))]
+                break
+        else:
+            return None
         side = ring[np.argmin(np.linalg.norm(ring[:, :2] - poi[:2], axis=1))][:2] - poi[:2]
         if float(np.linalg.norm(side)) < 1e-6:
             return None

@@ -153,12 +153,14 @@ def _nearest_cube(centres: np.ndarray, half: float, a: np.ndarray, b: np.ndarray
 def required_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
     """The clearance a path from ``start`` must keep: ``clearance``, or ``TANGENT_SLACK`` less than the
     start already has when it is nearer (never closer than now)."""
-    return min(clearance, _start_clearance(seen, start, clearance) - TANGENT_SLACK)
+    return _needs(seen, start, clearance)[0]
 
 
-def _start_clearance(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> float:
+def _needs(seen: SeenSpaceMap, start: np.ndarray, clearance: float) -> tuple[float, float]:
+    """(what a path from ``start`` must keep, what its goal must keep): ``clearance``, or when the start
+    is nearer, ``TANGENT_SLACK`` less than it for the path and no less for the goal."""
     here, _ = clearance_of(seen, [start], clearance + TANGENT_SLACK)
-    return here
+    return min(clearance, here - TANGENT_SLACK), min(clearance, here)
 
 
 def plan_route(
@@ -174,8 +176,7 @@ def plan_route(
     """
     start = np.asarray(start, dtype=float).reshape(3)
     goal = np.asarray(goal, dtype=float).reshape(3)
-    here = _start_clearance(seen, start, params.clearance)
-    need, goal_need = min(params.clearance, here - TANGENT_SLACK), min(params.clearance, here)
+    need, goal_need = _needs(seen, start, params.clearance)
     at_goal, near = clearance_of(seen, [goal], params.clearance)
     if at_goal < goal_need:
         raise NoRouteError(
