@@ -42,6 +42,29 @@ def test_e2_turns_a_full_circle_and_targets_the_structure_behind():
     assert b.frames_rendered == len(headings)
 
 
+LOW_BEHIND = box((-3.0, 0.0, 0.5), (1.0, 1.0, 1.0))  # 1 m high, face at x = -2.5
+
+
+def test_e2_descends_to_a_part_that_would_be_below_the_view_once_approached():
+    """Seen from 2 m at 2.5 m the face shows from 0.64 m to its 1.0 m top; at the 1 m standoff the view
+    reaches down to 1.57 m only: the approach goes down to the top."""
+    b = scripted_backend([LOW_BEHIND], start=(0.0, 0.0, 2.0), flying=True, resolution=(96, 60))
+    harness = Harness(ExploreE2(), b)
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    np.testing.assert_allclose(harness.get("explore/target").position, [-1.5, 0.0, 1.0], atol=0.06)
+    kept = Harness(ExploreE2(descend_to_part=False), b)
+    assert kept.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert kept.get("explore/target").position[2] == pytest.approx(2.0, abs=0.05)
+
+
+def test_while_a_structure_is_engaged_a_part_below_the_view_is_not_chosen():
+    b = scripted_backend([LOW_BEHIND], start=(0.0, 0.0, 2.0), flying=True, resolution=(96, 60))
+    harness = Harness(ExploreE2(), b, blackboard={"engaged": True})
+    assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
+    assert harness.feedback == "E2: G = 0 in all 4 views (1 blocked)"
+    assert harness.get("explore/target") is None
+
+
 def test_e2_fails_when_nothing_is_in_range():
     harness = Harness(ExploreE2(), at_origin())
     harness.tick_until(Status.FAILURE, max_ticks=1000)

@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from flie_bt.planning.approach import approach_blocked, approach_pose, back_off, near_any
+from flie_bt.planning.approach import (
+    approach_blocked,
+    approach_pose,
+    back_off,
+    below_view,
+    near_any,
+    part_top,
+)
 from flie_bt.planning.inspection import ViewPose
 
 
@@ -70,3 +77,16 @@ def test_near_any_is_strictly_within_the_radius():
     assert near_any(tried, ViewPose(np.array([1.5, 0.5, 1.0]), 0.5), 1.0, max_turn=0.75)
     assert not near_any(tried, ViewPose(np.array([1.5, 0.5, 1.0]), 2.0), 1.0, max_turn=0.75)
     assert near_any([ViewPose(np.zeros(3), 3.1)], ViewPose(np.zeros(3), -3.1), 1.0, max_turn=0.2)
+
+
+def test_part_top_is_the_highest_point_near_the_poi_horizontally():
+    cloud = np.array([[2.0, 0.0, 0.5], [2.0, 0.5, 1.0], [2.0, 3.0, 2.5], [5.0, 0.0, 3.0]])
+    assert part_top(cloud, np.array([2.0, 0.0, 0.5]), 1.0) == pytest.approx(1.0)
+    assert part_top(np.zeros((0, 3)), np.array([2.0, 0.0, 0.5]), 1.0) == pytest.approx(0.5)
+
+
+def test_a_part_lower_than_the_view_reaches_at_the_standoff_is_below_the_view():
+    """From 2 m at 1 m, 57° with 5° margin, the view reaches down to 2 - tan(23.5°) = 1.565 m."""
+    assert below_view(1.5, 2.0, 1.0, 57.0, 5.0)
+    assert not below_view(1.6, 2.0, 1.0, 57.0, 5.0)
+    assert not below_view(1.5, 2.0, 1.0, 57.0, 0.0)  # 2 - tan(28.5°) = 1.457 m

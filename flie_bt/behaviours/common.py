@@ -39,6 +39,19 @@ TIMEOUT = Parameter(
 )
 MOTION = (POSITION_TOLERANCE, YAW_TOLERANCE, SETTLE_TIME, TIMEOUT)
 
+MIN_ALTITUDE = Parameter(
+    "min_altitude",
+    float,
+    0.4,
+    "m",
+    0.0,
+    100.0,
+    doc="Never fly a view pose or an approach lower than this: not the base loop, whatever foot_height "
+    "asks, nor a step whose standoff correction points down (the paper's v_x (d - d_safety) is 3-D: "
+    "beside a structure lower than the camera its top edge is the POI, and the loop sank a few mm a "
+    "step, to the ground in held-out gen921).",
+)
+
 # --- routes along the flown path (planning.trail) --------------------------------------------------------
 LINK_RADIUS = Parameter(
     "link_radius",

@@ -31,7 +31,14 @@ from flie_bt.behaviours import common
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, cluster_points, filter_frame, nearest_point
-from flie_bt.planning.approach import approach_blocked, approach_pose, back_off, near_any
+from flie_bt.planning.approach import (
+    approach_blocked,
+    approach_pose,
+    back_off,
+    below_view,
+    near_any,
+    part_top,
+)
 from flie_bt.planning.exclusion import continuation, exclude_near
 from flie_bt.planning.exploration import best_index, e1_edge_headings, e1_headings, e2_headings, gain
 from flie_bt.planning.inspection import ViewPose
@@ -95,6 +102,7 @@ class _Explore(FlieBehaviour):
 
     PARAMETERS = (
         common.HFOV,
+        common.VFOV,
         common.D_SAFETY,
         Parameter(
             "detection_range",
@@ -181,6 +189,24 @@ class _Explore(FlieBehaviour):
             "few spots (E3's leftover, E1 at an edge, E2 beside it) is caught as well as one spot again "
             "and again.",
         ),
+        Parameter(
+            "descend_to_part",
+            bool,
+            True,
+            doc="A target whose part (what the view saw within d_safety of its point) would be below the "
+            "view once approached is approached at the part's top when no structure is engaged, and not "
+            "chosen when one is (its loop flies at its level, where the part is out of view).",
+        ),
+        Parameter(
+            "view_margin_deg",
+            float,
+            5.0,
+            "deg",
+            0.0,
+            45.0,
+            doc="... below the view: lower than this inside its bottom edge, at d_safety.",
+        ),
+        common.MIN_ALTITUDE,
         common.EXCLUDE_RADIUS,
         *common.MOTION,
     )
@@ -192,6 +218,7 @@ class _Explore(FlieBehaviour):
         keys.INSPECTED_POIS,
         keys.REJECTED,
         keys.INSPECTION_STEPS,
+        keys.ENGAGED,
     )
     WRITES = (
         keys.FRAME_REQUEST,
@@ -443,7 +470,10 @@ class _Explore(FlieBehaviour):
         poi = nearest_point(cloud, position)
         assert poi is not None
         p = self.params
-        target = approach_pose(position, poi, p.d_safety, yaw)
+        target = self._in_view(approach_pose(position, poi, p.d_safety, yaw), cloud, poi)
+        if target is None:
+            self.blocked.add(index)
+            return None
         target = back_off(target, position, seen, p.d_safety)
         if p.skip_blocked and approach_blocked(target, position, poi, p.d_safety, p.position_tolerance):
             self.blocked.add(index)
@@ -465,6 +495,24 @@ class _Explore(FlieBehaviour):
         where = common.fmt_xyz(target.position)
         self.feedback_message = f"{self.policy.name}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
         return Status.SUCCESS
+
+    def _in_view(self, target: ViewPose, cloud: np.ndarray, poi: np.ndarray) -> ViewPose | None:
+        """``target``, if the part approached is in view from it (``descend_to_part``); else lowered to the
+        part's top (not below ``min_altitude``) when no structure is engaged: a new structure is sought,
+        and its base loop starts low anyway. None when one is: its loop goes on at its level."""
+        p = self.params
+        top = part_top(cloud, poi, p.d_safety)
+        altitude = float(target.position[2])
+        if not p.descend_to_part or not below_view(top, altitude, p.d_safety, p.vfov_deg, p.view_margin_deg):
+            return target
+        if self.read(keys.ENGAGED, False):
+            self.logger.info(
+                f"the part at {common.fmt_xyz(poi)} (top {top:.2f} m) is below the view at {altitude:.2f} m, "
+                "where the engaged structure's loop goes on: not chosen"
+            )
+            return None
+        lowered = np.array([*target.position[:2], max(top, p.min_altitude)])
+        return ViewPose(position=lowered, yaw=target.yaw)
 
 
 class ExploreE1(_Explore):

@@ -275,18 +275,7 @@ class Inspect(FlieBehaviour):
             45.0,
             doc="... seen this far inside the view's bottom edge.",
         ),
-        Parameter(
-            "min_altitude",
-            float,
-            0.4,
-            "m",
-            0.0,
-            100.0,
-            doc="Never fly a view pose lower than this: not the base loop, whatever foot_height asks, "
-            "nor a step whose standoff correction points down (the paper's v_x (d - d_safety) is 3-D: "
-            "beside a structure lower than the camera its top edge is the POI, and the loop sank a few mm "
-            "a step, to the ground in held-out gen921).",
-        ),
+        common.MIN_ALTITUDE,
     )
     READS = (
         keys.POSE,

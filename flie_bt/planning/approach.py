@@ -6,6 +6,12 @@ facing it. Parts of that view are left out of the score (finished structures, th
 so another surface may sit nearer the pose: it is backed off towards the vehicle until d_safety from
 everything seen. Backed off all the way to the vehicle while the point is farther than d_safety, the
 approach is blocked: flying there changes nothing.
+
+An approach keeps the altitude, but the view reaches down only d_safety·tan(β/2) below it at the
+standoff: a part seen from afar whose top is lower than that is out of view once approached (found
+from a high level, a neighbour lower than the level; held-out gen931 approached six views of a 1.0 m U
+from 1.9 m, each leading nowhere, and gen901 left a 1.5 m T's open part unseen that way). Such an
+approach descends to the part's top (:func:`below_view`, :func:`part_top`).
 """
 
 from __future__ import annotations
@@ -34,6 +40,21 @@ def approach_pose(position: np.ndarray, poi: np.ndarray, d_safety: float, fallba
     goal = p.copy()
     goal[:2] += direction * advance
     return ViewPose(position=goal, yaw=math.atan2(direction[1], direction[0]))
+
+
+def part_top(cloud: np.ndarray, poi: np.ndarray, radius: float) -> float:
+    """The highest z of ``cloud`` within ``radius`` (horizontally) of ``poi``: the top of the part
+    approached, as far as the view saw it."""
+    pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    near = np.linalg.norm(pts[:, :2] - np.asarray(poi, dtype=float)[:2], axis=1) <= radius
+    return float(pts[near, 2].max()) if near.any() else float(np.asarray(poi, dtype=float)[2])
+
+
+def below_view(top: float, altitude: float, d_safety: float, vfov_deg: float, margin_deg: float) -> bool:
+    """Is a part whose top is at ``top`` below the level view from ``altitude`` at ``d_safety``, with
+    ``margin_deg`` inside the view's bottom edge (the rows at its very edge are few and noisy)?"""
+    reach = d_safety * math.tan(math.radians(max(vfov_deg / 2.0 - margin_deg, 0.0)))
+    return float(top) < float(altitude) - reach
 
 
 def back_off(target: ViewPose, start: np.ndarray, points: np.ndarray, clearance: float) -> ViewPose:
