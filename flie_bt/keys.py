@@ -174,6 +174,13 @@ INSPECTION_OPEN = _k(
     "of `/flie/inspected/pois` when the inspection finishes, for exploration to find.",
     "Inspect",
 )
+OPEN_PARTS = _k(
+    "inspection/open_parts",
+    "ndarray (N, 3)",
+    "The POIs a finished inspection left open (`/flie/inspection/open`): the next E3 looks back at them "
+    "from the base loop before it looks outward, and forgets them.",
+    "Inspect (set), ExploreE3 (clear)",
+)
 INSPECTION_REFUSED = _k(
     "inspection/refused",
     "list[ViewPose]",

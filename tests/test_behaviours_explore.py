@@ -173,6 +173,19 @@ def test_after_a_target_that_led_nowhere_the_next_e3_goes_on_from_the_next_pose(
     assert again.get("explore/backtrack") == [] and again.get("inspection/poses") == []
 
 
+def test_e3_first_looks_back_at_a_part_left_open_and_keeps_the_loop_for_the_next_e3():
+    """Held-out gen916: a 2.0 m T inside the base loop round it and a 1.2 m wall, its top left open; E3
+    only looked outward, found nothing, and the mission ended with the T's top unseen."""
+    ahead = box((2.5, 0.0, 1.0), (1.0, 1.0, 2.0))  # face at x = 2.0, where the loop faced
+    part = np.array([[2.0, y, 1.0] for y in (0.3, 0.5)])
+    state = {"inspection/poses": loop_poses(), "inspection/open_parts": part}
+    harness = Harness(ExploreE3(), at_origin(ahead), blackboard=state)
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert len(harness.get("explore/gains")) == 1  # the view back at it, from the loop pose nearest it
+    np.testing.assert_allclose(harness.get("explore/target").position, [1.0, 0.4, 1.0], atol=0.06)
+    assert harness.get("explore/backtrack") == loop_poses() and harness.get("inspection/open_parts") is None
+
+
 def test_after_the_next_structure_e3_goes_on_along_the_earlier_loop_spaced_out():
     """Held-out gen927: E3 found the second structure at the first pose of the first one's loop; once the
     second was inspected, its own E3 was the last, and a wall 2.4 m beyond the first one's far side was
@@ -269,6 +282,12 @@ def test_a_view_whose_way_the_safety_layer_blocks_is_skipped_and_the_sweep_goes_
     harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
     assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
     assert b.sent >= 2 and harness.get("explore/target") is not None
+
+
+def test_an_error_while_planning_the_views_fails_the_policy_with_the_error():
+    harness = Harness(ExploreE3(), at_origin(BEHIND), blackboard={"inspection/poses": ["not a pose"]})
+    assert harness.tick_until(Status.FAILURE, max_ticks=10) == Status.FAILURE
+    assert harness.feedback.startswith("error in initialise: AttributeError")
 
 
 def test_e3_without_a_base_loop_fails_at_once():

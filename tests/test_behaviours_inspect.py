@@ -403,6 +403,7 @@ def test_a_part_seen_cut_off_that_the_next_loop_did_not_go_round_is_left_open():
     harness = Harness(Inspect(max_levels=2), facing(BOX), blackboard=state)
     harness.tick_until(Status.SUCCESS, max_ticks=10)
     assert sorted(harness.get("inspection/open")) == [2, 3]
+    np.testing.assert_allclose(harness.get("inspection/open_parts"), taller)  # E3 looks back at them
     finished = harness.get("inspected/pois")
     assert len(finished) == 3 and np.all(finished[:, 0] < 2.5)  # BOX's two and this last view's POI
     assert all(p[0] < 2.5 for p in harness.get("inspection/pois"))

@@ -16,6 +16,7 @@ from flie_bt.planning.sweeps import (
     backtrack_sweep,
     backtrack_views,
     joined,
+    open_part_views,
     spaced,
     turn_on_spot,
 )
@@ -90,3 +91,15 @@ def test_joined_sweeps_renumber_their_transits_and_anchors():
     assert both.views == one.views + one.views
     assert both.transits == one.transits | {n + i for i in one.transits}
     assert both.anchors == one.anchors | {n + i for i in one.anchors}
+
+
+def test_views_back_at_an_open_part_are_the_nearest_loop_poses_spaced_out_facing_it():
+    """A square loop round the origin, 2 m out; the open part is at +x, near the loop's first side."""
+    ring = [ViewPose(np.array([2.0, y, 0.6]), math.pi) for y in np.arange(-2.0, 2.01, 0.5)]
+    ring += [ViewPose(np.array([x, 2.0, 0.6]), -math.pi / 2) for x in np.arange(1.5, -2.01, -0.5)]
+    part = np.array([[1.0, y, 1.2] for y in (-0.9, -0.3, 0.3, 0.9)])
+    views = open_part_views(ring, part, 1.0)
+    assert [float(v.position[1]) for v in views] == [-0.5, 1.0]  # of y -1, -0.5, 0.5, 1: 1 m apart
+    assert all(v.position[0] == 2.0 for v in views)
+    np.testing.assert_allclose([v.yaw for v in views], [math.atan2(0.2, -1.0), math.atan2(-0.1, -1.0)])
+    assert open_part_views(ring, np.zeros((0, 3)), 1.0) == [] and open_part_views([], part, 1.0) == []

@@ -49,6 +49,7 @@ from flie_bt.planning.sweeps import (
     backtrack_sweep,
     backtrack_views,
     joined,
+    open_part_views,
     spaced,
     turn_on_spot,
 )
@@ -352,7 +353,7 @@ class _Explore(FlieBehaviour):
         """Turn/fly, capture, score; choose when done."""
         assert self.backend is not None
         if not self.plan:
-            return self._fail(self._refusal or f"{self.policy.name}: no views to explore")
+            return self._give_up(self._refusal or f"{self.policy.name}: no views to explore")
         if self.index >= len(self.plan):  # the views left were refused
             return self._conclude()
         view = self._view(self.index)
@@ -384,7 +385,7 @@ class _Explore(FlieBehaviour):
                 return Status.RUNNING
             elapsed = self.backend.time() - self._sent_at
             if self.params.timeout and elapsed > self.params.timeout:
-                return self._fail(f"{label}: not reached in {elapsed:.1f} s")
+                return self._give_up(f"{label}: not reached in {elapsed:.1f} s")
             self.feedback_message = f"{label}: turning/flying"
             return Status.RUNNING
         if not self.frame_arrived():
@@ -425,9 +426,9 @@ class _Explore(FlieBehaviour):
             remaining[best] = 0
         blocked = f" ({len(self.blocked)} blocked)" if self.blocked else ""
         refused = f" ({self.refused} refused by the safety layer)" if self.refused else ""
-        return self._fail(f"{self.policy.name}: G = 0 in all {len(self.gains)} views{blocked}{refused}")
+        return self._give_up(f"{self.policy.name}: G = 0 in all {len(self.gains)} views{blocked}{refused}")
 
-    def _fail(self, message: str) -> Status:
+    def _give_up(self, message: str) -> Status:
         """FAILURE with ``message``, the policy told; SUCCESS instead if it resumes (E1's edge)."""
         self.policy.finished(False)
         note = self.policy.resumed()
@@ -748,7 +749,7 @@ class ExploreE3(_Explore):
         *common.ROUTE,
     )
     READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
-    WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES, keys.BACKTRACK)
+    WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES, keys.BACKTRACK, keys.OPEN_PARTS)
 
     def __init__(
         self, name: str | None = None, remappings: dict[str, str] | None = None, **parameters: object
@@ -789,17 +790,26 @@ class ExploreE3(_Explore):
         return np.vstack([finished, current])
 
     def _backtrack(self, state: VehicleState) -> Sweep:
-        """For ξ_insp, then the leftover poses (``remainder_spacing`` apart): the route along the flown
-        path, then the backtracking poses (each preceded by a re-anchoring view facing the structure if
-        asked)."""
+        """The views back at the parts the inspection left open (``open_part_views``, then forgotten),
+        ξ_insp, then the leftover poses (``remainder_spacing`` apart): each reached along the flown path,
+        the backtracking poses each preceded by a re-anchoring view facing the structure if asked. A view
+        back at an open part keeps every pose for the next E3: what it finds replaces ξ_insp."""
         p = self.params
         rest = list(self.read(keys.BACKTRACK, []) or [])
         loop = list(self.read(keys.INSPECTION_POSES, []) or [])
+        parts = self.read(keys.OPEN_PARTS, None)
+        inward = [] if parts is None else open_part_views(loop, parts, p.remainder_spacing)
+        self.write(keys.OPEN_PARTS, None)
+        here, yaw = np.asarray(state.position, dtype=float), state.yaw
+        sweeps, self._sources = [], []
+        for view in inward:
+            transit = self._route(here, yaw, loop, view)
+            sweeps.append(backtrack_sweep(transit, [view], False))
+            self._sources += [None] * len(transit) + [len(rest) + len(loop)]
+            here, yaw = view.position, view.yaw
         kept = spaced(rest, p.remainder_spacing)
         parts = [(loop, [len(rest) + i for i in range(len(loop))]), ([rest[i] for i in kept], kept)]
         per_pose = 2 if p.reanchor else 1
-        here, yaw = np.asarray(state.position, dtype=float), state.yaw
-        sweeps, self._sources = [], []
         for poses, sources in parts:
             if not poses:
                 continue

@@ -298,6 +298,7 @@ class Inspect(FlieBehaviour):
         keys.INSPECTION_LEVEL_CUT,
         keys.INSPECTION_BELOW_CUT,
         keys.INSPECTION_OPEN,
+        keys.OPEN_PARTS,
         keys.INSPECTION_EDGE,
         keys.INSPECTION_DEAD_END,
         keys.INSPECTION_REFUSED,
@@ -678,7 +679,8 @@ class Inspect(FlieBehaviour):
         """The structure is finished: what its base loop went round joins the inspected POIs. Left out,
         so that exploration finds them and their own base loop sees them whole: a neighbour a higher loop
         took in on the way (its foot unseen), and a part seen cut off by the top of the view that the
-        next loop did not go round (its top unseen)."""
+        next loop did not go round (its top unseen; ``/flie/inspection/open_parts``: E3 looks back at
+        it first)."""
         points = np.asarray(pois, dtype=float).reshape(-1, 3)
         loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
         ours = inside_loop(points, loop)
@@ -686,6 +688,7 @@ class Inspect(FlieBehaviour):
             outside = int((~ours).sum())
             self.logger.info(f"{outside} of {len(points)} views saw a neighbour, outside the base loop")
         open_ = sorted({i for i in self.read(keys.INSPECTION_OPEN, []) if ours[i]})
+        self.write(keys.OPEN_PARTS, points[open_])
         if open_:
             ours[open_] = False
             self.logger.info(

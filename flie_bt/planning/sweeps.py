@@ -5,7 +5,9 @@ along the flown path first (route waypoints, flown through without scoring: the 
 outward view optionally preceded by a view facing the structure that corrects the standoff against
 pose drift instead of scoring (the *anchors*); the correction carries over to the later views. The
 poses an earlier E3 left over (another structure's loop) come after the base loop's, reached along the
-flown path in turn and ``spaced`` out: E3 there only looks for what was missed.
+flown path in turn and ``spaced`` out: E3 there only looks for what was missed. First of all come the
+views back at the parts the inspection left open (``open_part_views``): inside the base loop, no outward
+view sees them.
 """
 
 from __future__ import annotations
@@ -107,3 +109,27 @@ def anchor_correction(
     if distance < 1e-6:
         return None
     return distance, offset / distance * (distance - d_safety)
+
+
+def open_part_views(loop: Sequence[ViewPose], pois: np.ndarray, spacing: float) -> list[ViewPose]:
+    """Views back at the parts a finished inspection left open (``pois``: seen cut off by the top of
+    the view, and no higher loop went round them), from its base ``loop``: the loop poses nearest to
+    them, at least ``spacing`` apart along the loop (``spaced``), in loop order, each facing its
+    nearest open POI.
+
+    Such a part is often inside the base loop: a taller member of a cluster the base loop went round
+    whole, passed by the next loop (held-out gen916: a 2.0 m T beside a 1.2 m wall, its upper part never
+    seen). Looking outward, E3 never faces it, and the mission ended with the part unseen.
+    """
+    points = np.asarray(pois, dtype=float).reshape(-1, 3)
+    if not len(loop) or not len(points):
+        return []
+    ring = np.array([pose.position for pose in loop], dtype=float).reshape(-1, 3)
+    gap = np.linalg.norm(ring[:, None, :2] - points[None, :, :2], axis=2)
+    nearest = sorted({int(i) for i in np.argmin(gap, axis=0)})
+    views = []
+    for k in spaced([loop[i] for i in nearest], spacing):
+        i = nearest[k]
+        offset = points[int(np.argmin(gap[i]))][:2] - ring[i, :2]
+        views.append(ViewPose(ring[i].copy(), float(np.arctan2(offset[1], offset[0]))))
+    return views
