@@ -221,6 +221,20 @@ def test_e3_ignores_inspected_structures_and_fails_when_done():
     assert harness.feedback == "E3: G = 0 in all 3 views"
 
 
+def test_e3_counts_a_neighbour_a_higher_loop_of_the_lost_inspection_took_in():
+    """Held-out gen909: the loop round two blocks took in a wall at its second level and was lost at its
+    third; E3 left the wall out with the blocks, and the mission ended with the wall's foot and top
+    unseen. Outside the base loop, it counts, as a finished inspection leaves it out."""
+    corners = ((0.0, -0.4), (0.0, 0.4), (1.0, 0.4), (1.0, -0.4))
+    ring = [ViewPose(np.array([x, y, 1.0]), 0.0) for x, y in corners]
+    wall = [np.array([-2.0, y, 1.0]) for y in np.linspace(-0.5, 0.5, 5)]  # BEHIND's face, outside the ring
+    inside = [np.array([0.5, 0.0, 1.0])]
+    for level, expected in ((1, Status.SUCCESS), (0, Status.FAILURE)):
+        state = {"inspection/poses": ring, "inspection/pois": wall + inside, "inspection/level": level}
+        harness = Harness(ExploreE3(), at_origin(BEHIND), blackboard=state)
+        assert harness.tick_until(expected, max_ticks=3000) == expected, level
+
+
 class Refusing:
     """A test double of the safety layer: the first ``count`` references (all with None) raise
     ReferenceRefusedError (no route keeps the clearance), the rest reach the backend."""

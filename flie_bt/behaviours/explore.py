@@ -42,6 +42,7 @@ from flie_bt.planning.approach import (
 from flie_bt.planning.exclusion import continuation, exclude_near
 from flie_bt.planning.exploration import best_index, e1_edge_headings, e1_headings, e2_headings, gain
 from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.levels import inside_loop
 from flie_bt.planning.sweeps import (
     Sweep,
     anchor_correction,
@@ -748,7 +749,7 @@ class ExploreE3(_Explore):
         ),
         *common.ROUTE,
     )
-    READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.TRAIL)
+    READS = (*_Explore.READS, keys.INSPECTION_POIS, keys.INSPECTION_LEVEL, keys.TRAIL)
     WRITES = (*_Explore.WRITES, keys.INSPECTION_POSES, keys.BACKTRACK, keys.OPEN_PARTS)
 
     def __init__(
@@ -782,11 +783,18 @@ class ExploreE3(_Explore):
         self.write(keys.INSPECTION_POSES, [])
 
     def _backtracked(self) -> np.ndarray:
-        """Finished structures and the structure whose loop is backtracked (even if unfinished)."""
+        """Finished structures and the structure whose loop is backtracked (even if unfinished), less
+        what its higher loops took in outside its base loop (a neighbour: ``planning.levels.inside_loop``,
+        as a finished inspection leaves it out). Held-out gen909: the loop round two blocks took in a
+        wall at its second level and was lost at its third; E3 left the wall out with the blocks and
+        the mission ended with its foot and top unseen."""
         finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
         current = np.asarray(self.read(keys.INSPECTION_POIS, []) or np.zeros((0, 3)), dtype=float).reshape(
             -1, 3
         )
+        if int(self.read(keys.INSPECTION_LEVEL, 0)) > 0:  # the base loop went round: higher loops exist
+            loop = [pose.position for pose in self.read(keys.INSPECTION_POSES, []) or []]
+            current = current[inside_loop(current, np.asarray(loop, dtype=float).reshape(-1, 3))]
         return np.vstack([finished, current])
 
     def _backtrack(self, state: VehicleState) -> Sweep:
