@@ -253,7 +253,7 @@ BACKTRACK = _k(
     "explore/backtrack",
     "list[ViewPose]",
     "Base-loop poses an earlier E3 did not get to (it stopped at a target, in base-loop order): the next "
-    "E3 backtracks them after ξ_insp (remainder_spacing apart), so neither a target that led nowhere "
+    "E3 backtracks them after ξ_insp (backtrack_spacing apart), so neither a target that led nowhere "
     "(the inspection it started replaced ξ_insp) nor one that led to the next structure ends the search "
     "along the earlier loop.",
     "ExploreE3",

@@ -165,7 +165,7 @@ def test_after_a_target_that_led_nowhere_the_next_e3_goes_on_from_the_next_pose(
     pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])  # say it was inspected since
     lost = [ViewPose(np.array([0.5, 0.8, 1.0]), math.pi)]  # the loop of the inspection lost at once
     state = {"inspection/poses": lost, "explore/backtrack": left, "inspected/pois": pois}
-    again = Harness(ExploreE3(remainder_spacing=0.0), then, blackboard=state)
+    again = Harness(ExploreE3(backtrack_spacing=0.0), then, blackboard=state)
     assert again.tick_until(Status.FAILURE, max_ticks=3000) == Status.FAILURE
     assert again.feedback == "E3: G = 0 in all 3 views"  # the lost loop's pose, then the two left
     views = [r.position for r in then.references if r.position[0] < 0.4]  # the outward views
@@ -203,17 +203,30 @@ def test_after_the_next_structure_e3_goes_on_along_the_earlier_loop_spaced_out()
     assert [round(float(p.position[1]), 1) for p in harness.get("explore/backtrack")] == [-2.0]  # the rest
 
 
+def test_e3_backtracks_one_pose_a_metre_of_the_base_loop():
+    """The base loop's poses are 0.3-0.4 m apart; outward views 86° wide overlap by 80% there, and an
+    E3 took 130-200 s of a cluster's missions. One every backtrack_spacing, the last first."""
+    ring = [ViewPose(np.array([0.0, y, 1.0]), 0.0) for y in np.arange(-2.0, 2.01, 0.4)]  # 11 poses, facing +x
+    b = at_origin()
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": ring})
+    assert harness.tick_until(Status.FAILURE, max_ticks=4000) == Status.FAILURE
+    scored = [float(p.position[1]) for p in b.references if p.position[0] < -0.2]
+    np.testing.assert_allclose(scored, [2.0, 0.8, -0.4, -1.6], atol=1e-9)
+    assert harness.feedback == "E3: G = 0 in all 4 views"
+
+
 def test_e3_ignores_inspected_structures_and_fails_when_done():
     b = at_origin(BEHIND)
     pois = np.array([[-2.0, y, 1.0] for y in np.linspace(-0.5, 0.5, 5)])
-    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses(), "inspected/pois": pois})
+    state = {"inspection/poses": loop_poses(), "inspected/pois": pois}
+    harness = Harness(ExploreE3(backtrack_spacing=0.0), b, blackboard=state)
     assert harness.tick_until(Status.FAILURE, max_ticks=2000) == Status.FAILURE
     assert harness.feedback == "E3: G = 0 in all 3 views"
     assert len(harness.get("explore/gains")) == 3
     assert harness.get("inspection/poses") == []
     # the structure whose loop is backtracked is ignored too, even unfinished
     harness = Harness(
-        ExploreE3(),
+        ExploreE3(backtrack_spacing=0.0),
         at_origin(BEHIND),
         blackboard={"inspection/poses": loop_poses(), "inspection/pois": list(pois)},
     )
@@ -254,11 +267,12 @@ class Refusing:
 
 def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
     b = Refusing(at_origin(BEHIND), count=1)
-    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
+    harness = Harness(ExploreE3(backtrack_spacing=0.0), b, blackboard={"inspection/poses": loop_poses()})
     assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
     assert b.refused == 1 and len(harness.get("explore/gains")) == 1  # scored from the second view on
     assert harness.get("explore/target").position[0] == pytest.approx(-1.0, abs=0.05)  # d_safety short
-    harness = Harness(ExploreE3(), Refusing(at_origin(BEHIND)), blackboard={"inspection/poses": loop_poses()})
+    every = ExploreE3(backtrack_spacing=0.0)
+    harness = Harness(every, Refusing(at_origin(BEHIND)), blackboard={"inspection/poses": loop_poses()})
     assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
     # refused: the waypoint on the way along the flown path and the 3 views
     assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"
@@ -336,7 +350,7 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     # the stored loop says 1 m from the face, but the estimate has drifted: the poses are 0.6 m away
     drifted = [ViewPose(np.array([0.9, y, 1.0]), 0.0) for y in (-0.4, 0.0, 0.4)]
     b = at_origin(ahead)
-    e3 = ExploreE3(reanchor=True)
+    e3 = ExploreE3(reanchor=True, backtrack_spacing=0.0)
     harness = Harness(e3, b, blackboard={"inspection/poses": drifted})
     harness.tick_until(Status.FAILURE, max_ticks=3000)
     refs = b.references[len(e3.transits) :]  # after the route from the origin to the stored loop
@@ -351,7 +365,7 @@ def test_e3_reanchor_corrects_the_standoff_of_drifted_poses():
     assert len(harness.get("explore/gains")) == 3
     assert b.min_clearance > 0.55
     plain = at_origin(ahead)
-    Harness(ExploreE3(), plain, blackboard={"inspection/poses": drifted}).tick_until(
+    Harness(ExploreE3(backtrack_spacing=0.0), plain, blackboard={"inspection/poses": drifted}).tick_until(
         Status.FAILURE, max_ticks=3000
     )
     np.testing.assert_allclose(plain.references[1].position, [0.9, 0.4, 1.0])  # no correction

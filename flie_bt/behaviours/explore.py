@@ -692,10 +692,12 @@ class ExploreE3(_Explore):
     found leads nowhere, the next E3 goes on from the next pose, even after the inspection it started
     replaced ξ_insp.
 
-    The leftover poses come after ξ_insp, reached along the flown path in turn, and only one every
-    ``remainder_spacing`` along their loop: they are an earlier structure's, whose loop the inspection
-    since did not replace, and a structure seen only from there is never found otherwise (held-out gen927:
-    a wall 2.4 m beyond the first structure's far side). Kept until an E3 gets to them.
+    The leftover poses come after ξ_insp, reached along the flown path in turn: they are an earlier
+    structure's, whose loop the inspection since did not replace, and a structure seen only from there is
+    never found otherwise (held-out gen927: a wall 2.4 m beyond the first structure's far side). Kept
+    until an E3 gets to them. Of either loop E3 backtracks one pose every ``backtrack_spacing`` (1 m),
+    not each of the base loop's (0.3-0.4 m apart: views 86° wide overlap by 80%): an E3 took 130-200 s
+    of a cluster's missions, which timed out.
 
     The first view (the base loop's last pose) is reached along the flown path (``/flie/trail`` and
     ξ_insp itself, ``planning.trail.route_along``), not straight from wherever the vehicle is: after a
@@ -737,15 +739,15 @@ class ExploreE3(_Explore):
             "needs no standoff.",
         ),
         Parameter(
-            "remainder_spacing",
+            "backtrack_spacing",
             float,
             1.0,
             "m",
             0.0,
             50.0,
-            doc="Backtrack the poses an earlier E3 left over (/flie/explore/backtrack) this far apart along "
-            "their loop: outward views α wide, d apart, leave no gap beyond d / (2 tan(α/2)) of the loop "
-            "(0.54 m at 1 m, 86°); 0 = every pose, as ξ_insp's.",
+            doc="Backtrack one pose every this far along a loop (ξ_insp, then the poses an earlier E3 left "
+            "over): outward views α wide, d apart, leave no gap beyond d / (2 tan(α/2)) of them (0.54 m "
+            "at 1 m, 86°), where the base loop's poses are 0.3-0.4 m apart; 0 = every pose (the paper's).",
         ),
         *common.ROUTE,
     )
@@ -799,14 +801,14 @@ class ExploreE3(_Explore):
 
     def _backtrack(self, state: VehicleState) -> Sweep:
         """The views back at the parts the inspection left open (``open_part_views``, then forgotten),
-        ξ_insp, then the leftover poses (``remainder_spacing`` apart): each reached along the flown path,
+        ξ_insp, then the leftover poses (``backtrack_spacing`` apart): each reached along the flown path,
         the backtracking poses each preceded by a re-anchoring view facing the structure if asked. A view
         back at an open part keeps every pose for the next E3: what it finds replaces ξ_insp."""
         p = self.params
         rest = list(self.read(keys.BACKTRACK, []) or [])
         loop = list(self.read(keys.INSPECTION_POSES, []) or [])
         parts = self.read(keys.OPEN_PARTS, None)
-        inward = [] if parts is None else open_part_views(loop, parts, p.remainder_spacing)
+        inward = [] if parts is None else open_part_views(loop, parts, p.backtrack_spacing)
         self.write(keys.OPEN_PARTS, None)
         here, yaw = np.asarray(state.position, dtype=float), state.yaw
         sweeps, self._sources = [], []
@@ -815,8 +817,8 @@ class ExploreE3(_Explore):
             sweeps.append(backtrack_sweep(transit, [view], False))
             self._sources += [None] * len(transit) + [len(rest) + len(loop)]
             here, yaw = view.position, view.yaw
-        kept = spaced(rest, p.remainder_spacing)
-        parts = [(loop, [len(rest) + i for i in range(len(loop))]), ([rest[i] for i in kept], kept)]
+        ours, kept = spaced(loop, p.backtrack_spacing), spaced(rest, p.backtrack_spacing)
+        parts = [([loop[i] for i in ours], [len(rest) + i for i in ours]), ([rest[i] for i in kept], kept)]
         per_pose = 2 if p.reanchor else 1
         for poses, sources in parts:
             if not poses:
