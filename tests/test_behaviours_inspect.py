@@ -47,7 +47,7 @@ def test_first_step_plans_from_the_capture_pose():
     assert inspect.feedback_message.startswith("step 1, level 0")
     poi = harness.get("poi")
     assert poi[0] == pytest.approx(1.5, abs=0.03) and abs(poi[1]) < 0.05
-    expected = next_view_pose(np.array([0.5, 0.0, 1.0]), poi, InspectionParams())
+    expected = next_view_pose(np.array([0.5, 0.0, 1.0]), poi, InspectionParams(), level=True)
     np.testing.assert_allclose(b.references[-1].position, expected.position)
     assert b.references[-1].yaw == pytest.approx(expected.yaw)
     poses = harness.get("inspection/poses")
@@ -62,12 +62,27 @@ def test_a_step_whose_standoff_correction_points_down_stays_at_min_altitude():
     v_x (d - d_safety) steps down a little every step (held-out gen921 sank to the ground that way)."""
     low = box((2.0, 0.0, 0.15), (1.0, 2.0, 0.3))  # top at 0.3 m, near face x = 1.5
     b = scripted_backend([low], start=(0.2, 0.0, 0.42), flying=True, resolution=(160, 100))
-    harness = Harness(Inspect(min_altitude=0.4), b)
+    harness = Harness(Inspect(min_altitude=0.4, hold_level=False), b)
     harness.tick_until(lambda h: len(b.references) > 0, max_ticks=50)
     poi = harness.get("poi")
     assert poi[2] < 0.35  # the POI is below the camera: the paper's step would descend
     assert next_view_pose(np.array([0.2, 0.0, 0.42]), poi, InspectionParams()).position[2] < 0.4
     assert b.references[-1].position[2] == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("hold_level", [True, False])
+def test_beside_a_structure_lower_than_the_camera_the_loop_holds_its_altitude(hold_level):
+    """Held-out gen923: at a 1.2 m wall the loop at 1.8 m sank 0.45 m in one loop, and its loop round a
+    cluster needed five levels for 2.25 m. With hold_level only the horizontal part of the paper's
+    correction v_x (d - d_safety) is kept."""
+    low = box((2.5, 0.0, 0.6), (1.0, 3.0, 1.2))  # top at 1.2 m, near face x = 2.0
+    b = scripted_backend([low], start=(0.7, 0.0, 1.8), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(hold_level=hold_level, inspect_foot=False), b)
+    harness.tick_until(lambda h: len(b.references) > 0, max_ticks=50)
+    assert harness.get("poi")[2] < 1.25  # the top edge, 0.6 m below the camera
+    sent = b.references[-1].position
+    assert bool(sent[2] == pytest.approx(1.8)) is hold_level
+    assert sent[0] > 0.7  # nearer, horizontally: 1.43 m from the edge, 1 m wanted
 
 
 def test_waits_at_each_reached_pose_for_a_fresh_frame():

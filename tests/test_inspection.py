@@ -182,6 +182,12 @@ def test_next_pose_with_a_poi_below_the_horizon_of_the_view():
     np.testing.assert_allclose(
         pose.position, [2.4 - 0.8 * 2.714778, 1.865030, 3.2 + 0.6 * 2.714778], atol=1e-5
     )
+    # level: the standoff correction's horizontal part only; the climb is the same
+    np.testing.assert_allclose(
+        next_view_pose(v(0, 0, 0), v(3, 0, 4), PAPER, level=True).position, [2.4, 1.865030, 0.0]
+    )
+    pose = next_view_pose(v(0, 0, 0), v(3, 0, 4), PAPER, visited_scene=True, level=True)
+    np.testing.assert_allclose(pose.position, [2.4 - 0.8 * 2.714778, 1.865030, 0.6 * 2.714778], atol=1e-5)
 
 
 def test_next_pose_backs_off_when_too_close():

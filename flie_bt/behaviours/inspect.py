@@ -276,6 +276,15 @@ class Inspect(FlieBehaviour):
             doc="... seen this far inside the view's bottom edge.",
         ),
         common.MIN_ALTITUDE,
+        Parameter(
+            "hold_level",
+            bool,
+            True,
+            doc="Hold the loop's altitude between climbs: keep only the horizontal part of the paper's "
+            "standoff correction v_x (d - d_safety). It is 3-D: beside a structure lower than the camera "
+            "the POI is its top edge, and each step went down with it (held-out gen923 sank 0.45 m in "
+            "one loop at a 1.2 m wall, and its loop round a cluster needed five levels for 2.25 m).",
+        ),
     )
     READS = (
         keys.POSE,
@@ -464,7 +473,9 @@ class Inspect(FlieBehaviour):
         if turning:
             nxt = queued
         else:
-            nxt = next_view_pose(position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw)
+            nxt = next_view_pose(
+                position, poi, self.planner, visited_scene=climb, fallback_yaw=capture.yaw, level=p.hold_level
+            )
             if p.hold_standoff:
                 nxt = self._unless_stalled(here, nxt, self._held(position, nxt, seen))
         self.write(keys.INSPECTION_POSES, poses)

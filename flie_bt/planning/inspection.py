@@ -220,12 +220,14 @@ def next_view_pose(
     params: InspectionParams = InspectionParams(),
     visited_scene: bool = False,
     fallback_yaw: float = 0.0,
+    level: bool = False,
 ) -> ViewPose:
     """The next inspection view pose ξ+ = [p+, ψ+] from the current position and point of interest.
 
     p+ = p + v_y O_h + v_x (d - d_safety), plus climb · v_z O_v when ``visited_scene`` (the loop closed);
-    ψ+ looks along the horizontal part of v_x. Raises ``DegenerateGeometry`` when ``poi`` is at
-    ``position``.
+    ψ+ looks along the horizontal part of v_x. With ``level`` only the horizontal part of the standoff
+    correction v_x (d - d_safety) is kept: the loop holds its altitude. Raises ``DegenerateGeometry``
+    when ``poi`` is at ``position``.
     """
     d, ax, ay, az, yx, yy, _, zx, zy, zz, yaw = _frame(position, poi, fallback_yaw)
     o_h, o_v = overlaps(d, params)
@@ -233,7 +235,7 @@ def next_view_pose(
     px, py, pz = _xyz(position, "position")
     x = px + yx * o_h + ax * forward
     y = py + yy * o_h + ay * forward
-    z = pz + az * forward
+    z = pz if level else pz + az * forward
     if visited_scene:
         up = params.climb * o_v
         x += zx * up
