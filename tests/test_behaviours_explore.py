@@ -57,12 +57,13 @@ def test_e2_descends_to_a_part_that_would_be_below_the_view_once_approached():
     assert kept.get("explore/target").position[2] == pytest.approx(2.0, abs=0.05)
 
 
-def test_while_a_structure_is_engaged_a_part_below_the_view_is_not_chosen():
+def test_while_a_structure_is_engaged_a_part_below_the_view_is_approached_at_its_level():
+    """gen901: a cluster's loop at a level above its low member, abandoned there, left its tower's upper
+    levels unflown. An engaged structure's loop goes on at its level."""
     b = scripted_backend([LOW_BEHIND], start=(0.0, 0.0, 2.0), flying=True, resolution=(96, 60))
     harness = Harness(ExploreE2(), b, blackboard={"engaged": True})
-    assert harness.tick_until(Status.FAILURE, max_ticks=1000) == Status.FAILURE
-    assert harness.feedback == "E2: G = 0 in all 4 views (1 blocked)"
-    assert harness.get("explore/target") is None
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert harness.get("explore/target").position[2] == pytest.approx(2.0, abs=0.05)
 
 
 def test_e2_fails_when_nothing_is_in_range():

@@ -14,6 +14,7 @@ from flie_bt.planning.approach import (
     below_view,
     near_any,
     part_top,
+    standoff_pose,
 )
 from flie_bt.planning.inspection import ViewPose
 
@@ -90,3 +91,12 @@ def test_a_part_lower_than_the_view_reaches_at_the_standoff_is_below_the_view():
     assert below_view(1.5, 2.0, 1.0, 57.0, 5.0)
     assert not below_view(1.6, 2.0, 1.0, 57.0, 5.0)
     assert not below_view(1.5, 2.0, 1.0, 57.0, 0.0)  # 2 - tan(28.5°) = 1.457 m
+
+
+def test_a_standoff_pose_is_d_safety_out_from_the_point_on_the_vehicle_s_side_at_the_altitude():
+    far = standoff_pose(np.array([0.0, 0.0, 2.0]), np.array([3.0, 4.0, 0.5]), 1.0, 0.7, 0.0)
+    np.testing.assert_allclose(far.position, [2.4, 3.2, 0.7])
+    assert far.yaw == pytest.approx(math.atan2(4, 3))
+    above = standoff_pose(np.array([0.6, 0.0, 1.4]), np.array([0.0, 0.0, 0.7]), 1.0, 0.7, 0.0)
+    np.testing.assert_allclose(above.position, [1.0, 0.0, 0.7])  # 0.6 m out, over the part: back out
+    assert abs(above.yaw) == pytest.approx(math.pi)

@@ -38,6 +38,7 @@ from flie_bt.planning.approach import (
     below_view,
     near_any,
     part_top,
+    standoff_pose,
 )
 from flie_bt.planning.exclusion import continuation, exclude_near
 from flie_bt.planning.exploration import best_index, e1_edge_headings, e1_headings, e2_headings, gain
@@ -196,8 +197,8 @@ class _Explore(FlieBehaviour):
             bool,
             True,
             doc="A target whose part (what the view saw within d_safety of its point) would be below the "
-            "view once approached is approached at the part's top when no structure is engaged, and not "
-            "chosen when one is (its loop flies at its level, where the part is out of view).",
+            "view once approached is approached at the part's top, d_safety from its point, when no "
+            "structure is engaged (an engaged structure's loop goes on at its level).",
         ),
         Parameter(
             "view_margin_deg",
@@ -472,10 +473,7 @@ class _Explore(FlieBehaviour):
         poi = nearest_point(cloud, position)
         assert poi is not None
         p = self.params
-        target = self._in_view(approach_pose(position, poi, p.d_safety, yaw), cloud, poi)
-        if target is None:
-            self.blocked.add(index)
-            return None
+        target = self._in_view(approach_pose(position, poi, p.d_safety, yaw), position, cloud, poi)
         target = back_off(target, position, seen, p.d_safety)
         if p.skip_blocked and approach_blocked(target, position, poi, p.d_safety, p.position_tolerance):
             self.blocked.add(index)
@@ -498,23 +496,21 @@ class _Explore(FlieBehaviour):
         self.feedback_message = f"{self.policy.name}: G = {g} at yaw {math.degrees(yaw):.0f}°; target {where}"
         return Status.SUCCESS
 
-    def _in_view(self, target: ViewPose, cloud: np.ndarray, poi: np.ndarray) -> ViewPose | None:
-        """``target``, if the part approached is in view from it (``descend_to_part``); else lowered to the
-        part's top (not below ``min_altitude``) when no structure is engaged: a new structure is sought,
-        and its base loop starts low anyway. None when one is: its loop goes on at its level."""
+    def _in_view(
+        self, target: ViewPose, position: np.ndarray, cloud: np.ndarray, poi: np.ndarray
+    ) -> ViewPose:
+        """``target``, unless no structure is engaged and the part approached would be below the view from
+        it (``descend_to_part``): then the pose d_safety (horizontally) from its point, on the vehicle's
+        side, at the part's top (not below ``min_altitude``). A new structure is sought, and its base
+        loop starts low anyway. An engaged structure's loop goes on at its level: a cluster's loop at a
+        level above its low member, abandoned there, left its tower's upper levels unflown (gen901)."""
         p = self.params
         top = part_top(cloud, poi, p.d_safety)
         altitude = float(target.position[2])
-        if not p.descend_to_part or not below_view(top, altitude, p.d_safety, p.vfov_deg, p.view_margin_deg):
+        below = below_view(top, altitude, p.d_safety, p.vfov_deg, p.view_margin_deg)
+        if not p.descend_to_part or not below or self.read(keys.ENGAGED, False):
             return target
-        if self.read(keys.ENGAGED, False):
-            self.logger.info(
-                f"the part at {common.fmt_xyz(poi)} (top {top:.2f} m) is below the view at {altitude:.2f} m, "
-                "where the engaged structure's loop goes on: not chosen"
-            )
-            return None
-        lowered = np.array([*target.position[:2], max(top, p.min_altitude)])
-        return ViewPose(position=lowered, yaw=target.yaw)
+        return standoff_pose(position, poi, p.d_safety, max(top, p.min_altitude), target.yaw)
 
 
 class ExploreE1(_Explore):

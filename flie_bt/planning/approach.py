@@ -11,7 +11,8 @@ An approach keeps the altitude, but the view reaches down only d_safety·tan(β/
 standoff: a part seen from afar whose top is lower than that is out of view once approached (found
 from a high level, a neighbour lower than the level; held-out gen931 approached six views of a 1.0 m U
 from 1.9 m, each leading nowhere, and gen901 left a 1.5 m T's open part unseen that way). Such an
-approach descends to the part's top (:func:`below_view`, :func:`part_top`).
+approach descends to the part's top, d_safety from its point (:func:`below_view`, :func:`part_top`,
+:func:`standoff_pose`): the vehicle may be nearer than that horizontally, above the part.
 """
 
 from __future__ import annotations
@@ -55,6 +56,23 @@ def below_view(top: float, altitude: float, d_safety: float, vfov_deg: float, ma
     ``margin_deg`` inside the view's bottom edge (the rows at its very edge are few and noisy)?"""
     reach = d_safety * math.tan(math.radians(max(vfov_deg / 2.0 - margin_deg, 0.0)))
     return float(top) < float(altitude) - reach
+
+
+def standoff_pose(
+    position: np.ndarray, poi: np.ndarray, d_safety: float, altitude: float, fallback_yaw: float
+) -> ViewPose:
+    """The pose ``d_safety`` (horizontally) from ``poi`` on the side of ``position``, at ``altitude``,
+    facing it: nearer than that (above a low part), it moves back out."""
+    p = np.asarray(position, dtype=float)
+    q = np.asarray(poi, dtype=float)
+    offset = p[:2] - q[:2]
+    distance = float(np.linalg.norm(offset))
+    if distance < 1e-6:
+        return ViewPose(position=np.array([*p[:2], altitude]), yaw=float(fallback_yaw))
+    out = offset / distance
+    return ViewPose(
+        position=np.array([*(q[:2] + d_safety * out), altitude]), yaw=math.atan2(-out[1], -out[0])
+    )
 
 
 def back_off(target: ViewPose, start: np.ndarray, points: np.ndarray, clearance: float) -> ViewPose:
