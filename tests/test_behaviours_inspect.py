@@ -424,6 +424,22 @@ def test_a_part_seen_cut_off_that_the_next_loop_did_not_go_round_is_left_open():
     assert all(p[0] < 2.5 for p in harness.get("inspection/pois"))
 
 
+def test_on_a_higher_loop_with_nothing_in_view_the_loop_flies_on_along_the_base_loop():
+    """Held-out gen901: the loop at 1.4 m round a cluster lost its surface above a 0.7 m block, was
+    abandoned, and the 3 m tower's upper levels were never flown."""
+    state = engaged_round_box(0.6, 1, [np.array([1.5, 0.0, 1.0])], {"inspection/loop": LevelState(steps=5)})
+    b = scripted_backend([], start=(0.6, -1.4, 1.4), flying=True, resolution=(160, 100))
+    harness = Harness(Inspect(), b, blackboard=state)
+    harness.tick(2)
+    assert harness.status == Status.RUNNING and "on along the base loop" in harness.feedback
+    np.testing.assert_allclose(b.references[-1].position, [3.5, -1.5, 1.4])  # the next pose 0.75 m on
+    lost = Harness(
+        Inspect(coast_step=0.0), scripted_backend([], start=(0.6, -1.4, 1.4), flying=True), blackboard=state
+    )
+    assert lost.tick_until(Status.FAILURE, max_ticks=5) == Status.FAILURE
+    assert lost.feedback == "structure lost: P_c is empty"
+
+
 @pytest.mark.parametrize(("below", "expected"), [(0.25, "halfway"), (0.64, "here")])
 def test_a_refused_descent_goes_halfway_or_starts_the_base_loop_where_it_is(below, expected):
     """Held-out gen931: the descent into a gap between two structures was refused, the inspection

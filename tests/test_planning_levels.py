@@ -9,6 +9,7 @@ import pytest
 
 from flie_bt.planning.levels import (
     LevelState,
+    along_loop,
     foot_altitude,
     inside_loop,
     last_loop,
@@ -123,3 +124,11 @@ def test_a_part_cut_off_below_that_this_loop_did_not_go_round_is_left_open_with_
     assert open_part(pois, [0], views, 0.5) == []
     assert open_part(pois, [], views, 0.5) == []
     assert open_part(pois, [2], views[:2], 0.5) == []  # two positions enclose nothing
+
+
+def test_along_loop_is_the_first_pose_a_step_on_from_the_nearest_round_the_end():
+    ring = np.array([[x, y, 0.6] for x, y in ((0, 0), (1, 0), (2, 0), (2, 1), (0, 1))], dtype=float)
+    assert along_loop(ring, np.array([0.9, -0.2, 1.4]), 0.75) == 2
+    assert along_loop(ring, np.array([0.9, -0.2, 1.4]), 1.5) == 3
+    assert along_loop(ring, np.array([0.1, 1.1, 1.4]), 0.75) == 0  # round the end
+    assert along_loop(ring, np.zeros(3), 100.0) is None and along_loop(ring[:2], np.zeros(3), 0.5) is None

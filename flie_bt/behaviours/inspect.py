@@ -25,6 +25,7 @@ from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stal
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
 from flie_bt.planning.levels import (
     LevelState,
+    along_loop,
     foot_altitude,
     inside_loop,
     last_loop,
@@ -277,6 +278,17 @@ class Inspect(FlieBehaviour):
         ),
         common.MIN_ALTITUDE,
         Parameter(
+            "coast_step",
+            float,
+            0.75,
+            "m",
+            0.0,
+            10.0,
+            doc="On a higher loop with nothing in view (a member of a cluster lower than the level, below "
+            "the view), fly on along the base loop this far a step, at the level, until something is in "
+            "view again, for at most the base loop's length; 0 = the structure is lost at once.",
+        ),
+        Parameter(
             "hold_level",
             bool,
             True,
@@ -359,6 +371,7 @@ class Inspect(FlieBehaviour):
         self._stalled = 0  # steps in a row whose corrected pose was the capture pose
         self._recent: list[ViewPose] = []  # this loop's last stall_window capture poses
         self._onward = False  # flown on after a climb with nothing in view (once a level)
+        self._coasted = 0.0  # m flown on along the base loop with nothing in view, since P_c was last
 
     def initialise(self) -> None:
         """Start (or continue) an inspection: request the first frame."""
@@ -388,6 +401,7 @@ class Inspect(FlieBehaviour):
         self._after_corner_view = None
         self._stalled = 0
         self._recent = []
+        self._coasted = 0.0
         self.request_frame()
 
     def update(self) -> Status:
@@ -436,8 +450,11 @@ class Inspect(FlieBehaviour):
                 if onward is None:
                     return self._finish(list(self.read(keys.INSPECTION_POIS, [])), level - 1)
                 return self._fly_onward(onward)
+            if level > 0 and self._coast(capture):
+                return Status.RUNNING
             self.feedback_message = "structure lost: P_c is empty"
             return Status.FAILURE
+        self._coasted = 0.0
         position = np.asarray(capture.position, dtype=float)
         poi = nearest_point(cloud, position)
         assert poi is not None
@@ -623,6 +640,31 @@ class Inspect(FlieBehaviour):
         out = side / np.linalg.norm(side)
         position = np.array([*(poi[:2] + d * out), here[2]])
         return ViewPose(position, math.atan2(-out[1], -out[0]))
+
+    def _coast(self, capture: ViewPose) -> bool:
+        """Nothing in view on a higher loop: fly on along the base loop (``planning.levels.along_loop``),
+        ``coast_step`` at a time at this altitude, facing as it did, until something is in view again;
+        False (the structure is lost) after the base loop's length, or when the safety layer refuses."""
+        step = self.params.coast_step
+        poses = list(self.read(keys.INSPECTION_POSES, []))
+        ring = np.array([pose.position for pose in poses]).reshape(-1, 3)
+        length = float(np.linalg.norm(np.diff(ring[:, :2], axis=0), axis=1).sum()) if len(ring) else 0.0
+        here = np.asarray(capture.position, dtype=float)
+        index = along_loop(ring, here, step) if step > 0 and self._coasted < length else None
+        if index is None:
+            return False
+        pose = ViewPose(np.array([*ring[index][:2], here[2]]), poses[index].yaw)
+        try:
+            self._fly_to(pose)
+        except ReferenceRefusedError as refusal:
+            self.logger.info(f"flying on along the base loop refused ({refusal})")
+            return False
+        self._coasted += float(np.linalg.norm(pose.position[:2] - here[:2]))
+        self.feedback_message = (
+            f"nothing in view; on along the base loop to {common.fmt_xyz(pose.position)} "
+            f"({self._coasted:.1f} of {length:.1f} m)"
+        )
+        return True
 
     def _fly_onward(self, onward: ViewPose) -> Status:
         """Fly to ``onward`` (``_onward_pose``) for a new I_q there; its frame is judged as this one was."""
