@@ -279,6 +279,34 @@ def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
     assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"
 
 
+class RefusesBeyond:
+    """A test double of the safety layer: refuses every reference with x below ``x`` (too near something
+    seen there); the rest reach the backend."""
+
+    def __init__(self, backend, x: float) -> None:
+        self._backend, self.x, self.refused = backend, x, 0
+
+    def set_reference(self, reference) -> None:
+        if reference.position[0] < self.x:
+            self.refused += 1
+            raise ReferenceRefusedError("safety: too near a seen obstacle (test double)")
+        self._backend.set_reference(reference)
+
+    def __getattr__(self, name):
+        return getattr(self._backend, name)
+
+
+def test_an_outward_view_the_safety_layer_refuses_is_tried_at_its_stored_pose():
+    """Held-out gen928: the one outward view near a low block was refused 0.50 m from it (the 0.3 m
+    margin took it there), the views 1 m on either side did not face it, and the block was never found."""
+    b = RefusesBeyond(at_origin(BEHIND), -0.2)
+    harness = Harness(ExploreE3(), b, blackboard={"inspection/poses": loop_poses()})
+    assert harness.tick_until(Status.SUCCESS, max_ticks=1000) == Status.SUCCESS
+    assert b.refused == 1 and len(harness.get("explore/gains")) == 1
+    np.testing.assert_allclose(b.references[-1].position, [0.0, 0.4, 1.0])  # the stored pose, facing out
+    assert abs(abs(b.references[-1].yaw) - math.pi) < 1e-9
+
+
 class BlockingOnce:
     """A test double of the safety layer: the way to the first reference sent is blocked on the next
     step (a re-route found no way on: the vehicle holds, ``safety_block`` set until the next reference)."""

@@ -264,6 +264,7 @@ class _Explore(FlieBehaviour):
         self.plan: list[ViewPose] = []
         self.transits: frozenset[int] = frozenset()  # indices of views only flown through on the way (E3)
         self.anchors: frozenset[int] = frozenset()  # indices of views that re-anchor instead of scoring (E3)
+        self.fallbacks: dict[int, ViewPose] = {}  # view to try instead of a refused one, by index (E3)
         self.gains: list[tuple[float, int]] = []
         self.clouds: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # scored, position, whole view
         self.index = 0
@@ -278,6 +279,7 @@ class _Explore(FlieBehaviour):
         state = self.pose()
         sweep = self.policy.sweep(state)
         self.plan, self.transits, self.anchors = list(sweep.views), sweep.transits, sweep.anchors
+        self.fallbacks = dict(sweep.fallbacks)
         self.gains = []
         self.clouds = []
         self.index = 0
@@ -331,6 +333,12 @@ class _Explore(FlieBehaviour):
                 self.send(view.position, view.yaw)
                 return
             except ReferenceRefusedError as refusal:
+                fallback = self.fallbacks.pop(self.index, None)
+                if fallback is not None:  # E3: the stored pose itself, without the outward margin
+                    name = f"{self.policy.name} view {self.index + 1}"
+                    self.logger.info(f"{name} refused ({refusal}); the stored pose instead")
+                    self.plan[self.index] = fallback
+                    continue
                 self.refused += 1
                 self.logger.warning(f"{self.policy.name} view {self.index + 1} skipped: {refusal}")
                 self.index += 1
@@ -820,8 +828,10 @@ class ExploreE3(_Explore):
             if not poses:
                 continue
             views = backtrack_views(poses, p.backtrack_margin, p.reanchor)
+            at_pose = backtrack_views(poses, 0.0, p.reanchor)  # a refused view's fallback: no margin
+            fallbacks = [None if p.reanchor and k % 2 == 0 else v for k, v in enumerate(at_pose)]
             transit = self._route(here, yaw, poses, views[0])
-            sweeps.append(backtrack_sweep(transit, views, p.reanchor))
+            sweeps.append(backtrack_sweep(transit, views, p.reanchor, fallbacks))
             self._sources += [None] * len(transit) + [k for k in reversed(sources) for _ in range(per_pose)]
             here, yaw = views[-1].position, views[-1].yaw
         return joined(sweeps)

@@ -12,8 +12,8 @@ view sees them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,12 +24,14 @@ from flie_bt.planning.trail import route_along, route_poses
 
 @dataclass(frozen=True)
 class Sweep:
-    """The views in flight order, and the indices of those only flown through (``transits``) or that
-    re-anchor instead of scoring (``anchors``)."""
+    """The views in flight order, the indices of those only flown through (``transits``) or that
+    re-anchor instead of scoring (``anchors``), and the view to try instead of one the safety layer
+    refuses (``fallbacks``, by index: E3's outward view at the stored pose itself, without its margin)."""
 
     views: tuple[ViewPose, ...] = ()
     transits: frozenset[int] = frozenset()
     anchors: frozenset[int] = frozenset()
+    fallbacks: Mapping[int, ViewPose] = field(default_factory=dict)
 
 
 def turn_on_spot(position: np.ndarray, headings: Sequence[float] | np.ndarray) -> Sweep:
@@ -63,13 +65,20 @@ def backtrack_route(
     return route_poses(waypoints, yaw, first.yaw)[:-1]
 
 
-def backtrack_sweep(transit: Sequence[ViewPose], views: Sequence[ViewPose], reanchor: bool) -> Sweep:
-    """``transit`` then ``views``; with ``reanchor`` every other view (the facing ones) re-anchors."""
+def backtrack_sweep(
+    transit: Sequence[ViewPose],
+    views: Sequence[ViewPose],
+    reanchor: bool,
+    fallbacks: Sequence[ViewPose | None] = (),
+) -> Sweep:
+    """``transit`` then ``views``; with ``reanchor`` every other view (the facing ones) re-anchors;
+    ``fallbacks`` (per view, None for none) are tried instead of a view the safety layer refuses."""
     anchors = range(0, len(views), 2) if reanchor else ()
     return Sweep(
         tuple(transit) + tuple(views),
         transits=frozenset(range(len(transit))),
         anchors=frozenset(len(transit) + i for i in anchors),
+        fallbacks={len(transit) + i: pose for i, pose in enumerate(fallbacks) if pose is not None},
     )
 
 
@@ -78,11 +87,13 @@ def joined(sweeps: Sequence[Sweep]) -> Sweep:
     views: list[ViewPose] = []
     transits: set[int] = set()
     anchors: set[int] = set()
+    fallbacks: dict[int, ViewPose] = {}
     for sweep in sweeps:
         transits |= {len(views) + i for i in sweep.transits}
         anchors |= {len(views) + i for i in sweep.anchors}
+        fallbacks |= {len(views) + i: pose for i, pose in sweep.fallbacks.items()}
         views += sweep.views
-    return Sweep(tuple(views), frozenset(transits), frozenset(anchors))
+    return Sweep(tuple(views), frozenset(transits), frozenset(anchors), fallbacks)
 
 
 def spaced(poses: Sequence[ViewPose], spacing: float) -> list[int]:
