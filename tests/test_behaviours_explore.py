@@ -256,8 +256,11 @@ class Refusing:
     def __init__(self, backend, count=None) -> None:
         self._backend, self.count, self.refused = backend, count, 0
 
+    def refuses(self, reference) -> bool:
+        return self.count is None or self.refused < self.count
+
     def set_reference(self, reference) -> None:
-        if self.count is None or self.refused < self.count:
+        if self.refuses(reference):
             self.refused += 1
             raise ReferenceRefusedError("safety: no route keeps 0.50 m from what was seen (test double)")
         self._backend.set_reference(reference)
@@ -279,21 +282,15 @@ def test_e3_skips_a_view_the_safety_layer_refuses_and_backtracks_on():
     assert harness.feedback == "E3: G = 0 in all 0 views (4 refused by the safety layer)"
 
 
-class RefusesBeyond:
-    """A test double of the safety layer: refuses every reference with x below ``x`` (too near something
-    seen there); the rest reach the backend."""
+class RefusesBeyond(Refusing):
+    """:class:`Refusing` every reference with x below ``x`` (too near something seen there)."""
 
     def __init__(self, backend, x: float) -> None:
-        self._backend, self.x, self.refused = backend, x, 0
+        super().__init__(backend)
+        self.x = x
 
-    def set_reference(self, reference) -> None:
-        if reference.position[0] < self.x:
-            self.refused += 1
-            raise ReferenceRefusedError("safety: too near a seen obstacle (test double)")
-        self._backend.set_reference(reference)
-
-    def __getattr__(self, name):
-        return getattr(self._backend, name)
+    def refuses(self, reference) -> bool:
+        return reference.position[0] < self.x
 
 
 def test_an_outward_view_the_safety_layer_refuses_is_tried_at_its_stored_pose():
