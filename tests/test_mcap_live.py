@@ -71,7 +71,10 @@ def test_a_client_sees_the_channels_advertised_and_receives_the_mission(live_run
         info = None
         deadline = time.monotonic() + 30
         while set(TOPICS) - set(channels) and time.monotonic() < deadline:
-            message = json.loads(ws.recv(timeout=10))
+            frame = ws.recv(timeout=10)
+            if not isinstance(frame, str):
+                continue  # the server's time (binary) may come before the last advertisement
+            message = json.loads(frame)
             if message["op"] == "serverInfo":
                 info = message
             elif message["op"] == "advertise":
