@@ -811,8 +811,8 @@ class ExploreE3(_Explore):
         p = self.params
         rest = list(self.read(keys.BACKTRACK, []) or [])
         loop = list(self.read(keys.INSPECTION_POSES, []) or [])
-        parts = self.read(keys.OPEN_PARTS, None)
-        inward = [] if parts is None else open_part_views(loop, parts, p.backtrack_spacing)
+        open_pois = self.read(keys.OPEN_PARTS, None)
+        inward = [] if open_pois is None else open_part_views(loop, open_pois, p.backtrack_spacing)
         self.write(keys.OPEN_PARTS, None)
         here, yaw = np.asarray(state.position, dtype=float), state.yaw
         sweeps, self._sources = [], []

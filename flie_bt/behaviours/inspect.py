@@ -19,7 +19,7 @@ from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import nearest_point
 from flie_bt.planning import edges
-from flie_bt.planning.approach import near_any
+from flie_bt.planning.approach import near_any, standoff_pose
 from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stalled
 from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
@@ -634,12 +634,10 @@ class Inspect(FlieBehaviour):
                 break
         else:
             return None
-        side = ring[np.argmin(np.linalg.norm(ring[:, :2] - poi[:2], axis=1))][:2] - poi[:2]
-        if float(np.linalg.norm(side)) < 1e-6:
+        side = ring[np.argmin(np.linalg.norm(ring[:, :2] - poi[:2], axis=1))]
+        if float(np.linalg.norm(side[:2] - poi[:2])) < 1e-6:
             return None
-        out = side / np.linalg.norm(side)
-        position = np.array([*(poi[:2] + d * out), here[2]])
-        return ViewPose(position, math.atan2(-out[1], -out[0]))
+        return standoff_pose(side, poi, d, float(here[2]), capture.yaw)
 
     def _coast(self, capture: ViewPose) -> bool:
         """Nothing in view on a higher loop: fly on along the base loop (``planning.levels.along_loop``),
