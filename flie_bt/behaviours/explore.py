@@ -42,7 +42,7 @@ from flie_bt.planning.approach import (
 )
 from flie_bt.planning.exclusion import continuation, exclude_near
 from flie_bt.planning.exploration import best_index, e1_edge_headings, e1_headings, e2_headings, gain
-from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.inspection import ViewPose, positions
 from flie_bt.planning.levels import inside_loop
 from flie_bt.planning.sweeps import (
     Sweep,
@@ -799,8 +799,7 @@ class ExploreE3(_Explore):
             -1, 3
         )
         if int(self.read(keys.INSPECTION_LEVEL, 0)) > 0:  # the base loop went round: higher loops exist
-            loop = [pose.position for pose in self.read(keys.INSPECTION_POSES, []) or []]
-            current = current[inside_loop(current, np.asarray(loop, dtype=float).reshape(-1, 3))]
+            current = current[inside_loop(current, positions(self.read(keys.INSPECTION_POSES, []) or []))]
         return np.vstack([finished, current])
 
     def _backtrack(self, state: VehicleState) -> Sweep:
@@ -840,7 +839,7 @@ class ExploreE3(_Explore):
         """Waypoints along the flown path (``/flie/trail`` and the ``stored`` loop poses) from ``here``
         to the first view."""
         trail = self.read(keys.TRAIL, None)
-        loop = np.array([pose.position for pose in stored]).reshape(-1, 3)
+        loop = positions(stored)
         paths = [loop] if trail is None else [np.asarray(trail, dtype=float), loop]
         p = self.params
         return backtrack_route(paths, here, yaw, first, p.link_radius, p.route_tolerance)

@@ -22,7 +22,7 @@ from flie_bt.planning import edges
 from flie_bt.planning.approach import near_any, standoff_pose
 from flie_bt.planning.exclusion import exclude_near
 from flie_bt.planning.holding import HoldParams, cleared, held_view, unless_stalled
-from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose
+from flie_bt.planning.inspection import InspectionParams, ViewPose, next_view_pose, positions
 from flie_bt.planning.levels import (
     LevelState,
     along_loop,
@@ -621,7 +621,7 @@ class Inspect(FlieBehaviour):
         base loop went round. None without one."""
         pois = np.asarray(self.read(keys.INSPECTION_POIS, []), dtype=float).reshape(-1, 3)
         below = sorted(i for i in self.read(keys.INSPECTION_BELOW_CUT, []) if i < len(pois))
-        ring = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        ring = positions(self.read(keys.INSPECTION_POSES, []))
         here = np.asarray(capture.position, dtype=float)
         d = self.params.d_safety
         runs = np.split(np.array(below, dtype=int), np.flatnonzero(np.diff(below) != 1) + 1) if below else []
@@ -645,7 +645,7 @@ class Inspect(FlieBehaviour):
         False (the structure is lost) after the base loop's length, or when the safety layer refuses."""
         step = self.params.coast_step
         poses = list(self.read(keys.INSPECTION_POSES, []))
-        ring = np.array([pose.position for pose in poses]).reshape(-1, 3)
+        ring = positions(poses)
         length = float(np.linalg.norm(np.diff(ring[:, :2], axis=0), axis=1).sum()) if len(ring) else 0.0
         here = np.asarray(capture.position, dtype=float)
         index = along_loop(ring, here, step) if step > 0 and self._coasted < length else None
@@ -733,7 +733,7 @@ class Inspect(FlieBehaviour):
         next loop did not go round (its top unseen; ``/flie/inspection/open_parts``: E3 looks back at
         it first)."""
         points = np.asarray(pois, dtype=float).reshape(-1, 3)
-        loop = np.array([pose.position for pose in self.read(keys.INSPECTION_POSES, [])]).reshape(-1, 3)
+        loop = positions(self.read(keys.INSPECTION_POSES, []))
         ours = inside_loop(points, loop)
         if not ours.all():
             outside = int((~ours).sum())

@@ -48,6 +48,7 @@ coordinates instead of ``np.cross`` and ``np.linalg.norm`` on tiny arrays.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,6 +121,11 @@ class ViewPose:
         return self.yaw == other.yaw and bool(np.array_equal(self.position, other.position))
 
     __hash__ = None  # type: ignore[assignment]  # holds an array: equal poses compare, they do not hash
+
+
+def positions(poses: Sequence[ViewPose]) -> np.ndarray:
+    """The (N, 3) positions of ``poses`` (a loop's, for its path); (0, 3) for none."""
+    return np.array([pose.position for pose in poses], dtype=float).reshape(-1, 3)
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flie_bt.planning.exploration import e3_poses
-from flie_bt.planning.inspection import ViewPose
+from flie_bt.planning.inspection import ViewPose, positions
 from flie_bt.planning.trail import route_along, route_poses
 
 
@@ -135,7 +135,7 @@ def open_part_views(loop: Sequence[ViewPose], pois: np.ndarray, spacing: float) 
     points = np.asarray(pois, dtype=float).reshape(-1, 3)
     if not len(loop) or not len(points):
         return []
-    ring = np.array([pose.position for pose in loop], dtype=float).reshape(-1, 3)
+    ring = positions(loop)
     gap = np.linalg.norm(ring[:, None, :2] - points[None, :, :2], axis=2)
     nearest = sorted({int(i) for i in np.argmin(gap, axis=0)})
     views = []
