@@ -83,6 +83,14 @@ CLOUD = _k(
     "P_c: the latest frame filtered (range, lateral, ground mask, voxel grid), world frame, metres.",
     "GatherFrame",
 )
+SURFACES = _k(
+    "surfaces",
+    "SurfaceLedger",
+    "Every frame's surfaces out to GatherFrame's seen_range, and those in P_c (flie_bt.perception."
+    "surfaces): LookBack flies to what a finished inspection saw but never inspected. No view of the "
+    "loop is taken from it.",
+    "GatherFrame",
+)
 
 # --- inspection ---------------------------------------------------------------------------------------
 POI = _k(

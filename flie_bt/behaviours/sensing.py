@@ -19,6 +19,7 @@ from flie_bt.behaviours import common, formatting
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
+from flie_bt.perception.surfaces import SurfaceLedger
 from flie_bt.planning.trail import extend_trail
 from flie_bt.platform import FlightState
 from flie_bt.safety.rules import CameraStallRule, Facts, SafetyParams
@@ -84,7 +85,8 @@ class GatherFrame(FlieBehaviour):
     Writes: ``/flie/frame/request`` (cleared on capture), ``/flie/frame/seq`` (+1 per capture),
     ``/flie/frame/stamp``, ``/flie/frame/raw`` (its RGB is read from there, by SceneRecog: a simulated
     frame renders it only then), ``/flie/frame/pose``, ``/flie/cloud`` (P_c, (M,3) world);
-    ``/flie/outcome`` and ``/flie/reference`` when the camera has failed (below).
+    ``/flie/surfaces`` (the surface ledger: each frame to ``seen_range``, and its P_c; LookBack reads
+    it); ``/flie/outcome`` and ``/flie/reference`` when the camera has failed (below).
 
     Bad frames are never published (with ``reject_invalid``): a frame without a single valid depth pixel
     (all 0 or NaN: a dead or blinded sensor) or whose stamp is not newer than the previous frame's (a
@@ -112,6 +114,17 @@ class GatherFrame(FlieBehaviour):
         common.STRIDE,
         Parameter("always", bool, False, doc="Capture every tick, requested or not (costly in simulation)."),
         Parameter(
+            "seen_range",
+            float,
+            3.0,
+            "m",
+            0.0,
+            50.0,
+            doc="The surface ledger (/flie/surfaces) counts a surface seen out to this depth (0.1 m voxels, "
+            "every 3rd pixel: ~1 ms a frame); 0 = no ledger. LookBack flies to what was seen but never "
+            "in P_c.",
+        ),
+        Parameter(
             "reject_invalid",
             bool,
             True,
@@ -134,6 +147,7 @@ class GatherFrame(FlieBehaviour):
         keys.FRAME,
         keys.CAPTURE_POSE,
         keys.CLOUD,
+        keys.SURFACES,
         keys.OUTCOME,
         keys.REFERENCE,
     )
@@ -152,6 +166,18 @@ class GatherFrame(FlieBehaviour):
             voxel_size=self.params.voxel_size,
             stride=self.params.stride,
         )
+        self.seen_params = (
+            FilterParams(
+                min_range=self.params.min_range,
+                max_range=self.params.seen_range,
+                lateral_limit=self.params.seen_range,
+                ground_mask=self.params.ground_mask,
+                voxel_size=SurfaceLedger().voxel_size,
+                stride=3,
+            )
+            if self.params.seen_range > self.params.min_range
+            else None
+        )
         self._last_stamp: float | None = None  # stamp of the last frame handed out (accepted or not)
         self._pending_since: float | None = None  # backend time the pending request started waiting
         self._failed: str | None = None  # set once the camera has failed: landing
@@ -167,6 +193,7 @@ class GatherFrame(FlieBehaviour):
         self.blackboard.set(keys.FRAME_SEQ.name, 0, overwrite=False)
         self.blackboard.set(keys.FRAME.name, None, overwrite=False)
         self.blackboard.set(keys.CLOUD.name, np.zeros((0, 3)), overwrite=False)
+        self.blackboard.set(keys.SURFACES.name, SurfaceLedger(), overwrite=False)
 
     def update(self) -> Status:
         """Capture if requested; drop bad frames; past ``frame_timeout`` without a good one, land."""
@@ -190,6 +217,10 @@ class GatherFrame(FlieBehaviour):
             return Status.SUCCESS
         self._pending_since = None
         cloud = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.filter_params)
+        ledger = self.read(keys.SURFACES, None) if self.seen_params is not None else None
+        if ledger is not None:
+            seen = filter_frame(frame.depth, frame.intrinsics, frame.T_world_optical, self.seen_params)
+            ledger.add_frame(np.asarray(frame.T_world_optical, dtype=float)[:3, 3], seen, cloud)
         seq = int(self.read(keys.FRAME_SEQ, 0)) + 1
         self.write(keys.FRAME, frame)
         self.write(keys.CLOUD, cloud)
