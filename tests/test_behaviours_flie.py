@@ -25,6 +25,7 @@ from flie_bt.behaviours import (
     Inspect,
     InspectionEngaged,
     Land,
+    LookBack,
     RejectTarget,
     ReturnToBase,
     SceneRecog,
@@ -49,6 +50,7 @@ def flie_tree(altitude: float = 1.0) -> py_trees.behaviour.Behaviour:
         children=[
             StructureInView(),
             Sequence("InspectionStep", memory=False, children=[SceneRecog(), Inspect()]),
+            py_trees.decorators.FailureIsSuccess("LookBackIfAny", LookBack()),
             ReturnToBase(),
             py_trees.decorators.FailureIsSuccess("BacktrackE3", ExploreE3(name="ExploreE3AfterInspection")),
         ],

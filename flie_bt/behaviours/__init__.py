@@ -11,6 +11,7 @@ from flie_bt.behaviours.conditions import InspectionEngaged, StructureInView
 from flie_bt.behaviours.explore import ExploreE1, ExploreE2, ExploreE3, RejectTarget
 from flie_bt.behaviours.flight import GoTo, Land, ReturnToBase, TakeOff
 from flie_bt.behaviours.inspect import Inspect
+from flie_bt.behaviours.look_back import LookBack
 from flie_bt.behaviours.parameters import REQUIRED, Parameter, ParameterError
 from flie_bt.behaviours.scene_recog import SceneRecog
 from flie_bt.behaviours.sensing import GatherFrame, GatherPose
@@ -25,6 +26,7 @@ BEHAVIOURS: dict[str, type[FlieBehaviour]] = {
         ReturnToBase,
         Land,
         Inspect,
+        LookBack,
         SceneRecog,
         ExploreE1,
         ExploreE2,
@@ -49,6 +51,7 @@ __all__ = [
     "Inspect",
     "InspectionEngaged",
     "Land",
+    "LookBack",
     "Parameter",
     "ParameterError",
     "RejectTarget",

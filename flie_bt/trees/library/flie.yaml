@@ -64,7 +64,9 @@ subtrees:
     doc: >-
       Algorithm 1. Inspect the structure in view at d_safety, loop after loop (SceneRecog raises
       visited_scene on a revisit, Inspect then climbs a level), until nothing of it is above the next
-      view pose; return to base, then backtrack with E3 looking outward for the next structure.
+      view pose; look back at what the loops saw and never had in P_c (LookBack: the inner faces of a
+      pocket between the members of a cluster, whose mouth the loop passed); return to base, then
+      backtrack with E3 looking outward for the next structure.
       A return to base the safety layer refuses (the base pose is too near something seen since) does
       not skip E3, which reaches its first view along the flown path from wherever the vehicle is:
       skipped, the next round's E2 started a new inspection and the structure's loop, with what lay
@@ -82,6 +84,9 @@ subtrees:
               children:
                 - SceneRecog
                 - Inspect
+          - failure_is_success:
+              name: LookBackIfAny
+              child: LookBack
           - failure_is_success:
               name: ReturnToBaseIfClear
               child: ReturnToBase
