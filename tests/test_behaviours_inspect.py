@@ -469,7 +469,9 @@ class RefusesNear:
     def set_reference(self, reference) -> None:
         if np.linalg.norm(reference.position - self.obstacle) < self.clearance:
             self.refused += 1
-            raise ReferenceRefusedError("safety: too near a seen obstacle (test double)", self.obstacle, 0.5)
+            raise ReferenceRefusedError(
+                "safety: too near a seen obstacle (test double)", self.obstacle, self.clearance
+            )
         self._backend.set_reference(reference)
 
     def __getattr__(self, name: str):
@@ -495,6 +497,21 @@ def test_a_view_pose_refused_again_as_too_near_a_seen_obstacle_is_moved_clear_of
     off.tick(2)
     off.tick_until(lambda h: strict.refused == 2, max_ticks=20)
     assert off.status == Status.FAILURE and "ReferenceRefusedError" in off.feedback
+
+
+def test_a_view_pose_refused_for_a_voxel_of_the_structure_in_view_is_moved_clear_at_once():
+    """The step cut a corner of the structure itself (the refusal's voxel is in P_c): failed, E1 left
+    the structure's face out and found nothing, and gen901's tower lost its top. Moved clear, the loop
+    goes on."""
+    b0 = facing(BOX)
+    probe = Harness(Inspect(hold_standoff=True), b0)
+    probe.tick(2)
+    planned = b0.references[-1].position
+    obstacle = np.array([1.5, planned[1], 1.0])  # on the face in view, ~1 m ahead of the next pose
+    b = RefusesNear(facing(BOX), obstacle, clearance=1.05)
+    harness = Harness(Inspect(hold_standoff=True), b)
+    assert harness.tick(2) == Status.RUNNING and b.refused == 1
+    assert np.linalg.norm(b.references[-1].position - obstacle) == pytest.approx(1.15, abs=1e-6)
 
 
 def test_a_pose_moved_clear_to_where_the_vehicle_already_is_is_no_step():

@@ -35,6 +35,10 @@ from flie_bt.planning.levels import (
 )
 from flie_bt.platform import FlightState, ReferenceRefusedError
 
+# A refusal's obstacle this near a point of P_c is the structure in view: a 0.1 m voxel's centre, off
+# the surface by depth noise seen from afar (gen901: 0.17 m from the tower's corner).
+_OWN_VOXEL = 0.3
+
 
 class Inspect(FlieBehaviour):
     """Inspect the structure in view at the standoff ``d_safety``, loop after loop, climbing on revisits.
@@ -62,7 +66,8 @@ class Inspect(FlieBehaviour):
     asks SceneRecog for a new I_q there; the loops climb from that level.
 
     A view pose the safety layer refuses fails Inspect (exploration looks again); refused again near the
-    same spot on the same level, as too near a seen voxel, it is moved just clear of that voxel
+    same spot on the same level, or refused for a voxel of the structure in view (in this frame's P_c:
+    the step cut one of its corners), as too near a seen voxel, it is moved just clear of that voxel
     (``clear_margin``) and sent once more.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
@@ -529,7 +534,7 @@ class Inspect(FlieBehaviour):
         try:
             self._fly_to(nxt)
         except ReferenceRefusedError as refusal:
-            again = self._refused_here_before(here)
+            again = self._refused_here_before(here) or self._own_obstacle(refusal, seen)
             retry = None if climb or not again else self._clear_of(refusal, nxt, seen)
             if retry is None or self._stays(here, retry):
                 raise  # FAILURE: exploration looks again (and usually gets past: E1's re-approach)
@@ -571,6 +576,18 @@ class Inspect(FlieBehaviour):
                 f"moved to {common.fmt_xyz(retry.position)}, clear of {common.fmt_xyz(refusal.obstacle)}"
             )
         return retry
+
+    def _own_obstacle(self, refusal: ReferenceRefusedError, seen: np.ndarray) -> bool:
+        """Was the pose refused for a voxel of the structure in view (within ``_OWN_VOXEL`` of this
+        frame's P_c)? The step cut a corner of the structure itself: moved clear, the loop goes on.
+        Failed instead, exploration excluded the structure's face and found nothing: benchmark gen901's
+        tower, re-found as an open part, was lost at its first corner and its top never seen."""
+        obstacle = refusal.obstacle
+        points = np.asarray(seen, dtype=float).reshape(-1, 3)
+        if obstacle is None or not len(points):
+            return False
+        gap = np.linalg.norm(points - np.asarray(obstacle, dtype=float), axis=1).min()
+        return bool(gap <= _OWN_VOXEL)
 
     def _stays(self, here: ViewPose, retry: ViewPose) -> bool:
         """Is the pose moved clear where the vehicle already is? Then it is no step: flown, the next step
