@@ -333,6 +333,6 @@ def test_the_shipped_mission_tree_collapses_in_a_small_terminal():
     nodes, _ = nodes_of(root)
     inspect = next(i for i, n in enumerate(nodes) if n.name == "Inspect")
     rows = layout(nodes, inspect, 24 - 7)
-    assert len(nodes) == 30 and len(rows) <= 17 and inspect in rows
+    assert len(nodes) == 32 and len(rows) <= 17 and inspect in rows
     names = {nodes[r].name for r in rows if isinstance(r, int)}
     assert {"SingleStructure", "Mission", "FLIE", "Inspection", "InspectionStep", "SceneRecog"} <= names
