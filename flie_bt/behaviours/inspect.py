@@ -183,8 +183,10 @@ class Inspect(FlieBehaviour):
             0.0,
             5.0,
             doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle, "
-            "where one was refused before on this level (exploration led back to the same near miss), is "
-            "moved straight away from it to its clearance plus this and sent once more (0: never).",
+            "where one was refused before on this level (exploration led back to the same near miss) or "
+            "for a surface exploration leaves out (in P_c, or near a POI of this or a finished "
+            "structure), is moved straight away from it to its clearance plus this and sent once more "
+            "(0: never).",
         ),
         Parameter(
             "corner_turn_deg",
