@@ -184,8 +184,7 @@ class Inspect(FlieBehaviour):
             5.0,
             doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle, "
             "where one was refused before on this level (exploration led back to the same near miss) or "
-            "for a surface exploration leaves out (in P_c, or near a POI of this or a finished "
-            "structure), is moved straight away from it to its clearance plus this and sent once more "
+            "for a surface exploration leaves out (in P_c, or near a finished structure's POI), is moved straight away from it to its clearance plus this and sent once more "
             "(0: never).",
         ),
         Parameter(
@@ -582,10 +581,12 @@ class Inspect(FlieBehaviour):
     def _known_obstacle(self, refusal: ReferenceRefusedError, seen: np.ndarray) -> bool:
         """Was the pose refused for a surface exploration would not look at: in this frame's P_c (within
         ``_OWN_VOXEL``: the step cut a corner of the structure in view), or within ``exclude_radius`` of a
-        POI of this structure or a finished one (exploration leaves those out)? Failing then leads
-        nowhere, so the pose is moved clear and the loop goes on. Failed, E1 left the face out and E2
-        and E3 the finished structures: benchmark gen901's tower and held-out gen909's wall, each re-found
-        as a part left open, were lost at their first near miss and their tops never seen."""
+        finished structure's POI (exploration leaves those out)? Failing then leads nowhere, so the pose
+        is moved clear and the loop goes on. Failed, E1 left the face out and E2 and E3 the finished
+        structures: benchmark gen901's tower and held-out gen909's wall, each re-found as a part left
+        open, were lost at their first near miss and their tops never seen. Near this structure's own
+        POIs is not enough: moved clear there at every refusal, held-out gen934's loop stood 1 000 s in
+        a cramped spot, refusal after refusal, and never finished."""
         obstacle = refusal.obstacle
         if obstacle is None:
             return False
@@ -593,11 +594,8 @@ class Inspect(FlieBehaviour):
         points = np.asarray(seen, dtype=float).reshape(-1, 3)
         if len(points) and np.linalg.norm(points - where, axis=1).min() <= _OWN_VOXEL:
             return True
-        known = [
-            np.asarray(self.read(keys.INSPECTION_POIS, []) or np.zeros((0, 3)), dtype=float).reshape(-1, 3),
-            np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3),
-        ]
-        return len(exclude_near(where, np.vstack(known), self.params.exclude_radius)) == 0
+        finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        return len(exclude_near(where, finished, self.params.exclude_radius)) == 0
 
     def _stays(self, here: ViewPose, retry: ViewPose) -> bool:
         """Is the pose moved clear where the vehicle already is? Then it is no step: flown, the next step
