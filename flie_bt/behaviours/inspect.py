@@ -184,7 +184,8 @@ class Inspect(FlieBehaviour):
             5.0,
             doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle, "
             "where one was refused before on this level (exploration led back to the same near miss) or "
-            "for a surface exploration leaves out (in P_c, or near a finished structure's POI), is moved straight away from it to its clearance plus this and sent once more "
+            "for a surface exploration leaves out (in P_c, or near a finished structure's POI), is "
+            "moved straight away from it to its clearance plus this and sent once more "
             "(0: never).",
         ),
         Parameter(
