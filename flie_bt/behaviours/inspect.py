@@ -67,7 +67,7 @@ class Inspect(FlieBehaviour):
 
     A view pose the safety layer refuses fails Inspect (exploration looks again); refused again near the
     same spot on the same level, or refused for a surface exploration leaves out (in this frame's P_c,
-    or near a POI of this structure or a finished one), as too near a seen voxel, it is moved just clear
+    or near a finished structure's POI), as too near a seen voxel, it is moved just clear
     of that voxel (``clear_margin``) and sent once more.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
