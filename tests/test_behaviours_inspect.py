@@ -514,18 +514,6 @@ def test_a_view_pose_refused_for_a_voxel_of_the_structure_in_view_is_moved_clear
     assert np.linalg.norm(b.references[-1].position - obstacle) == pytest.approx(1.15, abs=1e-6)
 
 
-def test_a_view_pose_refused_for_a_finished_structure_is_moved_clear_at_once():
-    """Exploration leaves a finished structure out: failed, E1 and E2 found nothing beside it, and
-    held-out gen909's wall, re-found as a part left open, was lost at its first near miss."""
-    planned = next_view_pose(np.array([0.5, 0.0, 1.0]), np.array([1.5, 0.0, 1.0]), InspectionParams())
-    obstacle = planned.position + np.array([0.3, 0.0, 0.0])  # not in P_c, not near this POI
-    b = RefusesNear(facing(BOX), obstacle)
-    finished = {"inspected/pois": obstacle.reshape(1, 3)}
-    harness = Harness(Inspect(hold_standoff=True), b, blackboard=finished)
-    assert harness.tick(2) == Status.RUNNING and b.refused == 1
-    assert np.linalg.norm(b.references[-1].position - obstacle) == pytest.approx(0.6, abs=1e-6)
-
-
 def test_a_pose_moved_clear_to_where_the_vehicle_already_is_is_no_step():
     """Flown, it would be refused the same way at the next step, for good (held-out gen929 stood at
     one spot for 900 s, a refusal and a 'step' every 0.4 s): the refusal stands."""

@@ -66,9 +66,9 @@ class Inspect(FlieBehaviour):
     asks SceneRecog for a new I_q there; the loops climb from that level.
 
     A view pose the safety layer refuses fails Inspect (exploration looks again); refused again near the
-    same spot on the same level, or refused for a surface exploration leaves out (in this frame's P_c,
-    or near a finished structure's POI), as too near a seen voxel, it is moved just clear
-    of that voxel (``clear_margin``) and sent once more.
+    same spot on the same level, or refused for a voxel of the structure in view (in this frame's P_c:
+    the step cut one of its corners), as too near a seen voxel, it is moved just clear of that voxel
+    (``clear_margin``) and sent once more.
 
     The end test (Algorithm 1's: nothing of P_c at or above the next level) is judged when a loop is
     complete (a revisit, or ``max_loop_steps``), on everything the loop's frames saw of the structure
@@ -184,9 +184,8 @@ class Inspect(FlieBehaviour):
             5.0,
             doc="With hold_standoff: a view pose the safety layer refuses as too near a seen obstacle, "
             "where one was refused before on this level (exploration led back to the same near miss) or "
-            "for a surface exploration leaves out (in P_c, or near a finished structure's POI), is "
-            "moved straight away from it to its clearance plus this and sent once more "
-            "(0: never).",
+            "for a voxel of the structure in view (within 0.3 m of P_c), is moved straight away from it "
+            "to its clearance plus this and sent once more (0: never).",
         ),
         Parameter(
             "corner_turn_deg",
@@ -536,7 +535,7 @@ class Inspect(FlieBehaviour):
         try:
             self._fly_to(nxt)
         except ReferenceRefusedError as refusal:
-            again = self._refused_here_before(here) or self._known_obstacle(refusal, seen)
+            again = self._refused_here_before(here) or self._own_obstacle(refusal, seen)
             retry = None if climb or not again else self._clear_of(refusal, nxt, seen)
             if retry is None or self._stays(here, retry):
                 raise  # FAILURE: exploration looks again (and usually gets past: E1's re-approach)
@@ -579,24 +578,20 @@ class Inspect(FlieBehaviour):
             )
         return retry
 
-    def _known_obstacle(self, refusal: ReferenceRefusedError, seen: np.ndarray) -> bool:
-        """Was the pose refused for a surface exploration would not look at: in this frame's P_c (within
-        ``_OWN_VOXEL``: the step cut a corner of the structure in view), or within ``exclude_radius`` of a
-        finished structure's POI (exploration leaves those out)? Failing then leads nowhere, so the pose
-        is moved clear and the loop goes on. Failed, E1 left the face out and E2 and E3 the finished
-        structures: benchmark gen901's tower and held-out gen909's wall, each re-found as a part left
-        open, were lost at their first near miss and their tops never seen. Near this structure's own
-        POIs is not enough: moved clear there at every refusal, held-out gen934's loop stood 1 000 s in
-        a cramped spot, refusal after refusal, and never finished."""
+    def _own_obstacle(self, refusal: ReferenceRefusedError, seen: np.ndarray) -> bool:
+        """Was the pose refused for a voxel of the structure in view (within ``_OWN_VOXEL`` of this
+        frame's P_c)? The step cut a corner of the structure itself: moved clear, the loop goes on.
+        Failed instead, exploration excluded the structure's face and found nothing: benchmark gen901's
+        tower, re-found as an open part, was lost at its first corner and its top never seen. A voxel
+        near a finished structure's POIs (or this one's), not in view, was tried as well and dropped:
+        moved clear at every such refusal, held-out gen934's loop stood 1 000 s in a cramped spot
+        between its two structures, and gen929 and gen932 timed out."""
         obstacle = refusal.obstacle
-        if obstacle is None:
-            return False
-        where = np.asarray(obstacle, dtype=float).reshape(1, 3)
         points = np.asarray(seen, dtype=float).reshape(-1, 3)
-        if len(points) and np.linalg.norm(points - where, axis=1).min() <= _OWN_VOXEL:
-            return True
-        finished = np.asarray(self.read(keys.INSPECTED_POIS, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
-        return len(exclude_near(where, finished, self.params.exclude_radius)) == 0
+        if obstacle is None or not len(points):
+            return False
+        gap = np.linalg.norm(points - np.asarray(obstacle, dtype=float), axis=1).min()
+        return bool(gap <= _OWN_VOXEL)
 
     def _stays(self, here: ViewPose, retry: ViewPose) -> bool:
         """Is the pose moved clear where the vehicle already is? Then it is no step: flown, the next step
