@@ -15,6 +15,7 @@ import os
 import time
 
 import numpy as np
+from safety_map import median_ms  # the map benchmark's timing: a sibling script, on the path when run
 
 from flie_bt.perception.cloud import FilterParams, filter_frame
 from flie_bt.perception.surfaces import SurfaceLedger
@@ -23,15 +24,6 @@ from flie_bt.testing import box, scripted_backend
 
 FRAMES = 120
 SEEN = FilterParams(max_range=3.0, lateral_limit=3.0, voxel_size=0.1, stride=3)
-
-
-def median_ms(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * float(np.median(times))
 
 
 def main() -> None:
@@ -73,7 +65,8 @@ def main() -> None:
         angle = 2 * np.pi * k / FRAMES
         position = np.array([3.5 * np.sin(angle), -3.5 * np.cos(angle), 1.0])
         yaw = float(angle + np.pi / 2)
-        f = scripted_backend([block], start=position, start_yaw=yaw, flying=True, resolution=(848, 480)).frame()
+        camera = scripted_backend([block], start=position, start_yaw=yaw, flying=True, resolution=(848, 480))
+        f = camera.frame()
         seen = filter_frame(f.depth, f.intrinsics, f.T_world_optical, SEEN)
         inspected = seen[seen[:, 0] < 1.9]  # the +x face never in P_c
         ledger.add_frame(position, seen, inspected)
