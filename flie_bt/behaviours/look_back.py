@@ -19,6 +19,7 @@ from flie_bt import keys
 from flie_bt.behaviours import common, formatting
 from flie_bt.behaviours.base import Arrival, FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
+from flie_bt.perception.cloud import FilterParams
 from flie_bt.planning.inspection import ViewPose, positions
 from flie_bt.planning.levels import inside_loop
 from flie_bt.planning.look_back import LookBackParams, look_back_views
@@ -103,9 +104,7 @@ class LookBack(FlieBehaviour):
             d_safety=p.d_safety,
             clearance=p.clearance,
             min_altitude=p.min_altitude,
-            min_range=p.min_range,
-            max_range=p.max_range,
-            lateral_limit=p.lateral_limit,
+            crop=FilterParams(min_range=p.min_range, max_range=p.max_range, lateral_limit=p.lateral_limit),
             hfov_deg=p.hfov_deg,
             vfov_deg=p.vfov_deg,
             min_voxels=p.min_voxels,

@@ -13,11 +13,12 @@ passes it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from flie_bt.perception.cloud import FilterParams
 from flie_bt.planning.inspection import ViewPose
 
 # Candidate poses closer than this (m) to one already generated add nothing but cost.
@@ -29,18 +30,15 @@ class LookBackParams:
     """Where a look-back pose may be and what its frame takes in.
 
     ``d_safety``: standoff from the missed surface; ``clearance``: least distance from a pose to
-    anything seen; ``min_altitude``: the lowest pose; ``min_range``/``max_range``/``lateral_limit``:
-    P_c's crop (the optical depth and lateral bounds of the inspection filter); ``hfov_deg``/
-    ``vfov_deg``: the camera's; ``min_voxels``: a view must take in at least this many missed voxels;
-    ``max_views``: at most this many views.
+    anything seen; ``min_altitude``: the lowest pose; ``crop``: P_c's filter (its depth and lateral
+    bounds decide what a frame takes in); ``hfov_deg``/``vfov_deg``: the camera's; ``min_voxels``: a view
+    must take in at least this many missed voxels; ``max_views``: at most this many views.
     """
 
     d_safety: float = 1.0
     clearance: float = 0.8
     min_altitude: float = 0.4
-    min_range: float = 0.5
-    max_range: float = 1.5
-    lateral_limit: float = 1.0
+    crop: FilterParams = field(default_factory=FilterParams)
     hfov_deg: float = 86.0
     vfov_deg: float = 57.0
     min_voxels: int = 8
@@ -83,11 +81,11 @@ def takes_in(pose: ViewPose, missed: np.ndarray, facing: np.ndarray, params: Loo
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     depth = offset[:, 0] * c + offset[:, 1] * s
     lateral = np.abs(-offset[:, 0] * s + offset[:, 1] * c)
-    in_crop = (depth >= params.min_range) & (depth <= params.max_range)
-    in_crop &= lateral <= np.minimum(
-        params.lateral_limit, depth * math.tan(math.radians(params.hfov_deg) / 2)
-    )
-    in_crop &= np.abs(offset[:, 2]) <= depth * math.tan(math.radians(params.vfov_deg) / 2)
+    crop = params.crop
+    half_h, half_v = math.radians(params.hfov_deg) / 2, math.radians(params.vfov_deg) / 2
+    in_crop = (depth >= crop.min_range) & (depth <= crop.max_range)
+    in_crop &= lateral <= np.minimum(crop.lateral_limit, depth * math.tan(half_h))
+    in_crop &= np.abs(offset[:, 2]) <= depth * math.tan(half_v)
     toward = -(offset[:, :2] * np.asarray(facing, dtype=float).reshape(-1, 2)).sum(axis=1)
     return in_crop & (toward > 0.0)
 
