@@ -99,6 +99,7 @@ EXCLUDE_RADIUS = Parameter(
 
 # --- point-cloud filter (exploration's own, longer-range filter) ------------------------------------------
 MIN_RANGE = Parameter("min_range", float, 0.5, "m", 0.0, 50.0, doc="Nearest depth kept (optical z).")
+MAX_RANGE = Parameter("max_range", float, 1.5, "m", 0.0, 50.0, doc="Farthest depth kept in P_c (optical z).")
 LATERAL_LIMIT = Parameter(
     "lateral_limit", float, 1.0, "m", 0.01, 50.0, doc="Largest absolute optical x (lateral offset) kept."
 )

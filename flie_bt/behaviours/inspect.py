@@ -586,12 +586,11 @@ class Inspect(FlieBehaviour):
         near a finished structure's POIs (or this one's), not in view, was tried as well and dropped:
         moved clear at every such refusal, held-out gen934's loop stood 1 000 s in a cramped spot
         between its two structures, and gen929 and gen932 timed out."""
-        obstacle = refusal.obstacle
-        points = np.asarray(seen, dtype=float).reshape(-1, 3)
-        if obstacle is None or not len(points):
+        if refusal.obstacle is None:
             return False
-        gap = np.linalg.norm(points - np.asarray(obstacle, dtype=float), axis=1).min()
-        return bool(gap <= _OWN_VOXEL)
+        obstacle = np.asarray(refusal.obstacle, dtype=float)
+        nearest = nearest_point(seen, obstacle)
+        return nearest is not None and float(np.linalg.norm(nearest - obstacle)) <= _OWN_VOXEL
 
     def _stays(self, here: ViewPose, retry: ViewPose) -> bool:
         """Is the pose moved clear where the vehicle already is? Then it is no step: flown, the next step

@@ -44,7 +44,7 @@ class LookBack(FlieBehaviour):
         common.HFOV,
         common.VFOV,
         common.MIN_RANGE,
-        Parameter("max_range", float, 1.5, "m", 0.0, 50.0, doc="P_c's farthest depth (GatherFrame's)."),
+        common.MAX_RANGE,
         common.LATERAL_LIMIT,
         common.MIN_ALTITUDE,
         Parameter(

@@ -19,7 +19,7 @@ from flie_bt.behaviours import common, formatting
 from flie_bt.behaviours.base import FlieBehaviour
 from flie_bt.behaviours.parameters import Parameter
 from flie_bt.perception.cloud import FilterParams, filter_frame
-from flie_bt.perception.surfaces import SurfaceLedger
+from flie_bt.perception.surfaces import VOXEL_SIZE, SurfaceLedger
 from flie_bt.planning.trail import extend_trail
 from flie_bt.platform import FlightState
 from flie_bt.safety.rules import CameraStallRule, Facts, SafetyParams
@@ -107,7 +107,7 @@ class GatherFrame(FlieBehaviour):
 
     PARAMETERS = (
         common.MIN_RANGE,
-        Parameter("max_range", float, 1.5, "m", 0.0, 50.0, doc="Farthest depth kept (optical z)."),
+        common.MAX_RANGE,
         common.LATERAL_LIMIT,
         common.GROUND_MASK,
         common.VOXEL_SIZE,
@@ -121,7 +121,7 @@ class GatherFrame(FlieBehaviour):
             0.0,
             50.0,
             doc="The surface ledger (/flie/surfaces) counts a surface seen out to this depth (0.1 m voxels, "
-            "every 3rd pixel: ~1 ms a frame); 0 = no ledger. LookBack flies to what was seen but never "
+            "every 3rd pixel: ~0.6 ms a frame); 0 = no ledger. LookBack flies to what was seen but never "
             "in P_c.",
         ),
         Parameter(
@@ -172,7 +172,7 @@ class GatherFrame(FlieBehaviour):
                 max_range=self.params.seen_range,
                 lateral_limit=self.params.seen_range,
                 ground_mask=self.params.ground_mask,
-                voxel_size=SurfaceLedger().voxel_size,
+                voxel_size=VOXEL_SIZE,
                 stride=3,
             )
             if self.params.seen_range > self.params.min_range

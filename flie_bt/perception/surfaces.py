@@ -24,7 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SurfaceLedger"]
+__all__ = ["VOXEL_SIZE", "SurfaceLedger"]
+
+VOXEL_SIZE = 0.1  # m: a surface voxel (the safety map's, and the run's coverage tolerance)
 
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
@@ -51,7 +53,7 @@ def _empty() -> _Merged:
 class SurfaceLedger:
     """Seen and inspected surface voxels of a mission (see the module docstring)."""
 
-    def __init__(self, voxel_size: float = 0.1, compact_points: int = 200_000) -> None:
+    def __init__(self, voxel_size: float = VOXEL_SIZE, compact_points: int = 200_000) -> None:
         if not voxel_size > 0:
             raise ValueError(f"voxel_size must be > 0, got {voxel_size!r}")
         self.voxel_size = float(voxel_size)

@@ -6,8 +6,8 @@ beyond P_c's range, and never inspected (benchmark gen901: a T's concave corner 
 its two inner faces at 0.84 of the T). :func:`look_back_views` chooses a few poses that bring them into
 P_c: each d_safety out from a missed surface along the side it faces, clear of everything seen by
 ``clearance``, chosen greedily by how much of what is missed it would take in, and flown in
-nearest-first order. A pocket narrower than 2·d_safety has no such pose and is passed by, as the loop
-passes it.
+nearest-first order. A pocket narrower than d_safety + clearance has no such pose and is passed by,
+as the loop passes it.
 """
 
 from __future__ import annotations
